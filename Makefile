@@ -1,0 +1,44 @@
+# vsphere: the two commands of the README, and the ones around them.
+#   make demo   experiment 1 of the paper, figures in runs/exp1-paper/
+#   make test   every test
+# Both install the Debian packages the opencv crate needs when pkg-config
+# cannot find OpenCV (as root, or through sudo).
+
+SHELL := /bin/bash
+CARGO ?= cargo
+DEB_PACKAGES := libopencv-dev libopencv-contrib-dev clang libclang-dev pkg-config
+DEMO_OUT := runs/exp1-paper
+
+.PHONY: deps build demo demo-all test bench clean
+
+deps:
+	@if pkg-config --exists opencv4 2>/dev/null && command -v clang >/dev/null; then \
+	  echo "deps: OpenCV $$(pkg-config --modversion opencv4) and clang found"; \
+	else \
+	  SUDO=; [ "$$(id -u)" -eq 0 ] || SUDO=sudo; \
+	  echo "deps: installing $(DEB_PACKAGES)"; \
+	  $$SUDO apt-get update -qq && \
+	  DEBIAN_FRONTEND=noninteractive $$SUDO apt-get install -y -qq --no-install-recommends $(DEB_PACKAGES); \
+	fi
+
+build: deps
+	$(CARGO) build --release --locked
+
+demo: build
+	./target/release/vsphere simulate datasets/scenarios/exp1-paper.toml --out $(DEMO_OUT)
+	@echo "figures: $(DEMO_OUT)/{image_trajectories,errors,translational_velocity,rotational_velocity}.{png,svg}"
+
+demo-all: build
+	./target/release/vsphere simulate --all datasets/scenarios --out runs
+
+# Tests build in release mode: the same artefacts serve `make demo`, and
+# the closed-loop tests run hundreds of iterations.
+test: deps
+	$(CARGO) test --release --locked
+
+bench: deps
+	$(CARGO) bench --locked
+
+clean:
+	$(CARGO) clean
+	rm -rf runs

@@ -1,0 +1,322 @@
+//! The paper's decoupled 2½D law, eqs. (7) and (15)–(16).
+
+use super::{condition_number, ControlError, ControlLaw, LawOutput};
+use crate::board::{Board, PointName};
+use crate::features::{resolve_pair, FeatureError, PairSpec, ThetaU, VirtualSphere};
+use crate::lift::SphereView;
+use nalgebra::{Matrix3, Matrix6, Rotation3, Vector3, Vector6};
+use serde::{Deserialize, Serialize};
+
+/// What the law uses for L̂_ω⁻¹ in eq. (16).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum LOmegaInverse {
+    /// I₃, the paper's default: exact on θu since L_ω θu = θu.
+    #[default]
+    Identity,
+    /// The exact inverse of L_ω at the current θu.
+    Full,
+}
+
+/// Parameters of the virtual-sphere law (defaults: the paper's §IV).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct VirtualSphereConfig {
+    /// Gain λ > 0 of eq. (7) (1/s).
+    #[serde(default = "default_lambda")]
+    pub lambda: f64,
+    /// The constant estimate R̂ > 0 of the virtual sphere's radius (m).
+    #[serde(default = "default_r_hat")]
+    pub r_hat: f64,
+    /// The points of the virtual sphere.
+    #[serde(default)]
+    pub pair: PairSpec,
+    /// L̂_ω⁻¹ in eq. (16).
+    #[serde(default)]
+    pub l_omega_inverse: LOmegaInverse,
+    /// Below this r (eq. 6) the pair is degenerate.
+    #[serde(default = "default_min_radius")]
+    pub min_radius: f64,
+}
+
+fn default_lambda() -> f64 {
+    0.1
+}
+fn default_r_hat() -> f64 {
+    0.2
+}
+fn default_min_radius() -> f64 {
+    1e-3
+}
+
+impl VirtualSphereConfig {
+    /// Check that λ, R̂ and min_radius are finite and positive.
+    pub fn validate(&self) -> Result<(), ControlError> {
+        let positive = |field, value: f64, expected| {
+            if value.is_finite() && value > 0.0 {
+                Ok(())
+            } else {
+                Err(ControlError::InvalidParameter {
+                    field,
+                    value,
+                    expected,
+                })
+            }
+        };
+        positive(
+            "lambda",
+            self.lambda,
+            "a finite gain λ > 0 (the paper uses 0.1)",
+        )?;
+        positive(
+            "r_hat",
+            self.r_hat,
+            "a finite radius estimate R̂ > 0 m (the paper uses 0.2)",
+        )?;
+        positive("min_radius", self.min_radius, "a finite threshold > 0 on r")?;
+        if self.pair.p2 == crate::features::PairRule::Named(self.pair.p1) {
+            return Err(ControlError::SamePoint {
+                name: self.pair.p1.to_string(),
+            });
+        }
+        Ok(())
+    }
+}
+
+impl Default for VirtualSphereConfig {
+    fn default() -> Self {
+        Self {
+            lambda: default_lambda(),
+            r_hat: default_r_hat(),
+            pair: PairSpec::default(),
+            l_omega_inverse: LOmegaInverse::default(),
+            min_radius: default_min_radius(),
+        }
+    }
+}
+
+/// The law of eq. (16), with s = [S1/r, θu], s* = [S1*/r*, 0]:
+///
+/// ```text
+/// τ = −λ [ L̂v⁻¹   −L̂v⁻¹ L_s1ω L̂ω⁻¹ ] (s − s*),   L̂v⁻¹ = −R̂ I₃,  L_s1ω = [s1]×
+///        [ 0₃      L̂ω⁻¹            ]
+/// ```
+///
+/// that is v = λR̂ (e₁ − [s1]× L̂ω⁻¹ e₂) and ω = −λ L̂ω⁻¹ e₂. This is exactly
+/// −λ L̂⁻¹ e for the block-triangular L̂ of eq. (15) with R̂ in place of R.
+/// Under pure translation θu = 0, so ω = 0 exactly: the decoupling of §III.
+#[derive(Debug, Clone)]
+pub struct VirtualSphereLaw {
+    config: VirtualSphereConfig,
+    p1: PointName,
+    p2: PointName,
+    desired_s1: Vector3<f64>,
+}
+
+impl VirtualSphereLaw {
+    /// Validate `config`, resolve the pair on the desired view and compute s*.
+    pub fn new(
+        config: &VirtualSphereConfig,
+        board: &Board,
+        desired: &SphereView,
+    ) -> Result<Self, ControlError> {
+        config.validate()?;
+        let (p1, p2) = resolve_pair(&config.pair, board, desired)?;
+        let desired_sphere = Self::sphere(p1, p2, desired, config.min_radius)?;
+        Ok(Self {
+            config: *config,
+            p1,
+            p2,
+            desired_s1: desired_sphere.value(),
+        })
+    }
+
+    fn sphere(
+        p1: PointName,
+        p2: PointName,
+        view: &SphereView,
+        min_radius: f64,
+    ) -> Result<VirtualSphere, FeatureError> {
+        let get = |name: PointName| {
+            view.get(&name).ok_or(FeatureError::MissingPoint {
+                name: name.to_string(),
+                reason: "in the view",
+            })
+        };
+        VirtualSphere::from_pair(get(p1)?, get(p2)?, min_radius)
+    }
+}
+
+impl ControlLaw for VirtualSphereLaw {
+    fn compute(
+        &self,
+        current: &SphereView,
+        desired_from_current: &Rotation3<f64>,
+    ) -> Result<LawOutput, ControlError> {
+        let sphere = Self::sphere(self.p1, self.p2, current, self.config.min_radius)?;
+        let theta_u = ThetaU::from_rotation(desired_from_current);
+        let s1 = sphere.value();
+        let e1 = s1 - self.desired_s1;
+        let e2 = theta_u.value();
+        let (l_omega_hat, l_omega_hat_inverse) = match self.config.l_omega_inverse {
+            LOmegaInverse::Identity => (Matrix3::identity(), Matrix3::identity()),
+            LOmegaInverse::Full => (
+                theta_u.rotation_interaction(),
+                theta_u.rotation_interaction_inverse(),
+            ),
+        };
+        let l_s1_omega = sphere.rotational_interaction();
+        let (lambda, r_hat) = (self.config.lambda, self.config.r_hat);
+        let omega = -lambda * l_omega_hat_inverse * e2;
+        let v = lambda * r_hat * (e1 - l_s1_omega * l_omega_hat_inverse * e2);
+
+        let mut interaction = Matrix6::zeros();
+        interaction
+            .fixed_view_mut::<3, 6>(0, 0)
+            .copy_from(&sphere.interaction(r_hat));
+        interaction
+            .fixed_view_mut::<3, 3>(3, 3)
+            .copy_from(&l_omega_hat);
+        let stack = |a: Vector3<f64>, b: Vector3<f64>| Vector6::new(a.x, a.y, a.z, b.x, b.y, b.z);
+        Ok(LawOutput {
+            features: stack(s1, e2),
+            desired_features: stack(self.desired_s1, Vector3::zeros()),
+            error: stack(e1, e2),
+            velocity: stack(v, omega),
+            condition_number: condition_number(&interaction),
+            interaction,
+            radius: sphere.r(),
+        })
+    }
+
+    fn pair(&self) -> Option<(PointName, PointName)> {
+        Some((self.p1, self.p2))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::board::{BoardSpec, TagFamily};
+    use crate::geometry::so3;
+
+    fn board() -> Board {
+        Board::new(BoardSpec {
+            family: TagFamily::Tag36h11,
+            rows: 3,
+            cols: 3,
+            first_id: 0,
+            tag_size: 0.12,
+            pitch: 0.25,
+        })
+        .unwrap()
+    }
+
+    fn view(current_from_board: &crate::geometry::Pose) -> SphereView {
+        board()
+            .points()
+            .iter()
+            .map(|p| {
+                (
+                    p.name,
+                    (current_from_board * nalgebra::Point3::from(p.p_board))
+                        .coords
+                        .normalize(),
+                )
+            })
+            .collect()
+    }
+
+    fn desired_pose() -> crate::geometry::Pose {
+        crate::geometry::Pose::translation(0.0, 0.0, 2.0)
+    }
+
+    #[test]
+    fn law_is_minus_lambda_inverse_interaction_times_error() {
+        let current = crate::geometry::se3::exp(&Vector6::new(0.2, -0.1, 0.3, 0.2, 0.1, -0.4))
+            * desired_pose();
+        let rotation = so3::exp(&Vector3::new(0.3, -0.2, 0.5));
+        for l_omega_inverse in [LOmegaInverse::Identity, LOmegaInverse::Full] {
+            let config = VirtualSphereConfig {
+                l_omega_inverse,
+                lambda: 0.3,
+                r_hat: 0.4,
+                ..Default::default()
+            };
+            let law = VirtualSphereLaw::new(&config, &board(), &view(&desired_pose())).unwrap();
+            let out = law.compute(&view(&current), &rotation).unwrap();
+            let expected = -0.3 * out.interaction.try_inverse().unwrap() * out.error;
+            assert!(
+                (out.velocity - expected).norm() < 1e-12,
+                "{l_omega_inverse:?}"
+            );
+            assert!(out.condition_number >= 1.0 && out.condition_number.is_finite());
+        }
+    }
+
+    #[test]
+    fn identity_and_full_inverse_agree_on_rotation() {
+        // L_ω θu = θu, so both options give the same ω (end of §III).
+        let current = view(&desired_pose());
+        let rotation = so3::exp(&Vector3::new(0.0, 0.0, 3.0));
+        let w = |l_omega_inverse| {
+            let config = VirtualSphereConfig {
+                l_omega_inverse,
+                ..Default::default()
+            };
+            let law = VirtualSphereLaw::new(&config, &board(), &current).unwrap();
+            law.compute(&current, &rotation).unwrap().velocity
+        };
+        let (a, b) = (w(LOmegaInverse::Identity), w(LOmegaInverse::Full));
+        assert!((a - b).norm() < 1e-12);
+        let omega: Vector3<f64> = a.fixed_rows::<3>(3).into_owned();
+        let expected = Vector3::new(0.0, 0.0, -0.3);
+        assert!((omega - expected).norm() < 1e-15);
+    }
+
+    #[test]
+    fn pure_translation_gives_exactly_zero_rotation_velocity() {
+        let law =
+            VirtualSphereLaw::new(&Default::default(), &board(), &view(&desired_pose())).unwrap();
+        let current = crate::geometry::Pose::translation(0.4, -0.3, 0.5) * desired_pose();
+        let out = law
+            .compute(&view(&current), &Rotation3::identity())
+            .unwrap();
+        assert_eq!(
+            out.velocity.fixed_rows::<3>(3).into_owned(),
+            Vector3::zeros()
+        );
+        // The translation still moves the camera toward the goal: v has the
+        // sign of the displacement of s1 (v = λR̂ e₁).
+        assert!(
+            (out.velocity.fixed_rows::<3>(0) - 0.1 * 0.2 * out.error.fixed_rows::<3>(0)).norm()
+                < 1e-15
+        );
+    }
+
+    #[test]
+    fn zero_at_the_goal() {
+        let desired = view(&desired_pose());
+        let law = VirtualSphereLaw::new(&Default::default(), &board(), &desired).unwrap();
+        let out = law.compute(&desired, &Rotation3::identity()).unwrap();
+        assert_eq!(out.error, Vector6::zeros());
+        assert_eq!(out.velocity, Vector6::zeros());
+    }
+
+    #[test]
+    fn invalid_gains_are_rejected() {
+        let desired = view(&desired_pose());
+        for (lambda, r_hat) in [(0.0, 0.2), (-1.0, 0.2), (0.1, 0.0), (f64::NAN, 0.2)] {
+            let config = VirtualSphereConfig {
+                lambda,
+                r_hat,
+                ..Default::default()
+            };
+            let err = VirtualSphereLaw::new(&config, &board(), &desired).unwrap_err();
+            assert!(
+                matches!(err, ControlError::InvalidParameter { .. }),
+                "{err}"
+            );
+        }
+    }
+}

@@ -1,0 +1,133 @@
+//! Stage `homography`: the homography of the board plane between the desired
+//! and the current view, estimated from points on the unit sphere, so that it
+//! works for any ξ ([`crate::conventions::frames`]):
+//!
+//! ```text
+//! S ∝ H S*,   H = cRc* + (ctc* / d*) n*ᵀ
+//! ```
+
+mod sphere_dlt;
+
+pub use sphere_dlt::SphereDlt;
+
+use nalgebra::{Matrix3, Vector3};
+use serde::{Deserialize, Serialize};
+
+/// Fewest correspondences a homography needs.
+pub const MIN_POINTS: usize = 4;
+
+/// Why no homography was estimated.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum HomographyError {
+    /// Fewer than [`MIN_POINTS`] correspondences.
+    #[error("a homography needs at least {needed} point correspondences, got {got}")]
+    TooFewPoints {
+        /// Correspondences given.
+        got: usize,
+        /// Correspondences needed.
+        needed: usize,
+    },
+    /// The two lists differ in length.
+    #[error("{desired} desired points but {current} current points: correspondences must pair up")]
+    Mismatch {
+        /// Desired points given.
+        desired: usize,
+        /// Current points given.
+        current: usize,
+    },
+    /// The points do not determine a homography (e.g. three are collinear
+    /// and the rest coincide), or are not finite.
+    #[error("the points do not determine a homography: the second-smallest singular value of the DLT system is {ratio:.2e} of the largest (needs > {threshold:.0e})")]
+    Degenerate {
+        /// σ₈ / σ₁ of the DLT system.
+        ratio: f64,
+        /// The threshold on that ratio.
+        threshold: f64,
+    },
+}
+
+/// Estimates H from matched unit vectors.
+pub trait HomographyEstimator {
+    /// H with S ∝ H S* for each pair (`desired[i]`, `current[i]`), scaled so
+    /// that its middle singular value is 1 and signed so that S ᵀ H S* > 0
+    /// (both views in front of the plane).
+    fn estimate(
+        &self,
+        desired: &[Vector3<f64>],
+        current: &[Vector3<f64>],
+    ) -> Result<Matrix3<f64>, HomographyError>;
+}
+
+/// The homography estimator of a scenario, by name.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "kebab-case", deny_unknown_fields)]
+pub enum HomographyConfig {
+    /// Normalised DLT on bearing vectors ([`SphereDlt`]).
+    #[default]
+    SphereDlt,
+}
+
+impl HomographyConfig {
+    /// Build the estimator.
+    pub fn build(&self) -> Box<dyn HomographyEstimator> {
+        match self {
+            HomographyConfig::SphereDlt => Box::new(SphereDlt),
+        }
+    }
+}
+
+/// Scale `h` so that its middle singular value is 1 and sign it so that
+/// Σ Sᵢᵀ H S*ᵢ > 0. Shared by every estimator and by the decomposer, which
+/// may be handed an H from elsewhere.
+pub fn normalise(
+    h: &Matrix3<f64>,
+    desired: &[Vector3<f64>],
+    current: &[Vector3<f64>],
+) -> Matrix3<f64> {
+    let mut sv = h.singular_values();
+    sv.as_mut_slice().sort_by(|a, b| b.total_cmp(a));
+    let scaled = h / sv[1];
+    let agreement: f64 = desired
+        .iter()
+        .zip(current)
+        .map(|(d, c)| c.dot(&(scaled * d)))
+        .sum();
+    if agreement < 0.0 {
+        -scaled
+    } else {
+        scaled
+    }
+}
+
+#[cfg(test)]
+pub(crate) mod test_scenes {
+    //! Synthetic planar scenes shared by the homography and decomposition tests.
+
+    use crate::geometry::Pose;
+    use nalgebra::{Point3, Vector3};
+
+    /// Board points of the paper's 3×3 layout in the desired frame at depth `depth`.
+    pub fn plane_points(depth: f64, half_width: f64, n: usize) -> Vec<Point3<f64>> {
+        let mut out = Vec::new();
+        for i in 0..n {
+            for j in 0..n {
+                let x = -half_width + 2.0 * half_width * i as f64 / (n - 1) as f64;
+                let y = -half_width + 2.0 * half_width * j as f64 / (n - 1) as f64;
+                out.push(Point3::new(x, y, depth));
+            }
+        }
+        out
+    }
+
+    pub fn views(
+        current_from_desired: &Pose,
+        points: &[Point3<f64>],
+    ) -> (Vec<Vector3<f64>>, Vec<Vector3<f64>>) {
+        let desired = points.iter().map(|p| p.coords.normalize()).collect();
+        let current = points
+            .iter()
+            .map(|p| (current_from_desired * p).coords.normalize())
+            .collect();
+        (desired, current)
+    }
+}

@@ -1,0 +1,40 @@
+//! # vsphere
+//!
+//! Decoupled visual servoing from the spherical projection of a set of
+//! points: an implementation of Hadj-Abdelkader, Mezouar and Martinet's
+//! virtual-sphere 2½D scheme for any central camera of the unified model.
+//!
+//! The modules mirror the pipeline:
+//!
+//! | stage | module | paper |
+//! |---|---|---|
+//! | camera model | [`camera`] | §II-A, eqs. (1)–(3) |
+//! | observation | [`observe`] | §IV (noise model) |
+//! | lift | [`lift`] | eqs. (2)–(3) |
+//! | homography | [`homography`] | §III |
+//! | decomposition | [`decompose`] | §III |
+//! | features | [`features`] | eqs. (5)–(14) |
+//! | control | [`control`] | eqs. (7), (15)–(16) |
+//! | closed loop | [`sim`] | §IV |
+//!
+//! [`pipeline`] chains the stages; [`config`] builds them from files by name.
+//! The conventions every module relies on are written once, in
+//! [`conventions`].
+
+#![deny(missing_docs)]
+
+pub mod baseline;
+pub mod board;
+pub mod camera;
+pub mod config;
+pub mod control;
+pub mod conventions;
+pub mod decompose;
+pub mod features;
+pub mod geometry;
+pub mod homography;
+pub mod lift;
+pub mod observe;
+pub mod pipeline;
+pub mod plot;
+pub mod sim;

@@ -1,0 +1,188 @@
+//! The stages chained: observation → lift → homography → decomposition →
+//! features and law. [`Pipeline::step`] returns one [`StepReport`] with
+//! everything it computed; logs, plots and tests read that report.
+
+use crate::board::Board;
+use crate::camera::UnifiedCamera;
+use crate::control::{ControlConfig, ControlError, ControlLaw, LawOutput};
+use crate::decompose::{DecomposeError, Decomposer, DecomposerConfig, Decomposition};
+use crate::homography::{HomographyConfig, HomographyError, HomographyEstimator, MIN_POINTS};
+use crate::lift::{Lifter, LifterConfig, SphereView};
+use crate::observe::Observation;
+use nalgebra::{Matrix3, Vector3};
+use serde::{Deserialize, Serialize};
+
+/// The stage choices, by name: the `[stages]` table of a scenario.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StagesConfig {
+    /// `[stages.lifter]`.
+    #[serde(default)]
+    pub lifter: LifterConfig,
+    /// `[stages.homography]`.
+    #[serde(default)]
+    pub homography: HomographyConfig,
+    /// `[stages.decomposer]`.
+    #[serde(default)]
+    pub decomposer: DecomposerConfig,
+    /// `[stages.control]`.
+    #[serde(default)]
+    pub control: ControlConfig,
+}
+
+/// Why a pipeline could not be built or stepped.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum PipelineError {
+    /// Too few board points to estimate a homography.
+    #[error("target lost: {seen} board points matched the desired view ({tags} tags), at least {needed} are needed")]
+    Lost {
+        /// Points matched.
+        seen: usize,
+        /// Tags with at least one matched point.
+        tags: usize,
+        /// Points needed.
+        needed: usize,
+    },
+    /// A stage's configuration is invalid.
+    #[error("stage `{stage}`: {message}")]
+    Config {
+        /// The stage.
+        stage: &'static str,
+        /// What is wrong.
+        message: String,
+    },
+    /// The homography stage failed.
+    #[error("homography: {0}")]
+    Homography(#[from] HomographyError),
+    /// The decomposition stage failed.
+    #[error("decomposition: {0}")]
+    Decompose(#[from] DecomposeError),
+    /// The control stage failed.
+    #[error("control: {0}")]
+    Control(#[from] ControlError),
+}
+
+/// Everything one step computed.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StepReport {
+    /// The current points on the sphere.
+    pub current: SphereView,
+    /// Pixels that could not be lifted (outside the mirror).
+    pub unliftable: usize,
+    /// Number of correspondences with the desired view.
+    pub correspondences: usize,
+    /// The estimated homography (normalised, signed).
+    pub homography: Matrix3<f64>,
+    /// All its motions and the chosen one.
+    pub decomposition: Decomposition,
+    /// Features, error, interaction and velocity.
+    pub law: LawOutput,
+}
+
+/// The built stages and the desired view.
+pub struct Pipeline {
+    lifter: Box<dyn Lifter>,
+    homography: Box<dyn HomographyEstimator>,
+    decomposer: Box<dyn Decomposer>,
+    law: Box<dyn ControlLaw>,
+    desired: SphereView,
+}
+
+impl Pipeline {
+    /// Build the stages of `config` for the controller's `camera` model and
+    /// fix the desired view from `desired`.
+    pub fn new(
+        config: &StagesConfig,
+        camera: UnifiedCamera,
+        board: &Board,
+        desired: &Observation,
+    ) -> Result<Self, PipelineError> {
+        let lifter = config.lifter.build(camera);
+        let (desired, _) = lift_all(lifter.as_ref(), desired);
+        if desired.len() < MIN_POINTS {
+            return Err(PipelineError::Lost {
+                seen: desired.len(),
+                tags: tag_count(&desired),
+                needed: MIN_POINTS,
+            });
+        }
+        let decomposer = config
+            .decomposer
+            .build()
+            .map_err(|message| PipelineError::Config {
+                stage: "decomposer",
+                message,
+            })?;
+        let law = config.control.build(board, &desired)?;
+        Ok(Self {
+            lifter,
+            homography: config.homography.build(),
+            decomposer,
+            law,
+            desired,
+        })
+    }
+
+    /// The desired view on the sphere.
+    pub fn desired(&self) -> &SphereView {
+        &self.desired
+    }
+
+    /// The law's virtual-sphere pair, if any.
+    pub fn pair(&self) -> Option<(crate::board::PointName, crate::board::PointName)> {
+        self.law.pair()
+    }
+
+    /// Run every stage on one observation.
+    pub fn step(&self, observation: &Observation) -> Result<StepReport, PipelineError> {
+        let (current, unliftable) = lift_all(self.lifter.as_ref(), observation);
+        let (desired_points, current_points): (Vec<Vector3<f64>>, Vec<Vector3<f64>>) = current
+            .iter()
+            .filter_map(|(name, s)| self.desired.get(name).map(|d| (*d, *s)))
+            .unzip();
+        if current_points.len() < MIN_POINTS {
+            return Err(PipelineError::Lost {
+                seen: current_points.len(),
+                tags: tag_count(&current),
+                needed: MIN_POINTS,
+            });
+        }
+        let homography = self.homography.estimate(&desired_points, &current_points)?;
+        let decomposition =
+            self.decomposer
+                .decompose(&homography, &desired_points, &current_points)?;
+        let desired_from_current = decomposition
+            .motion()
+            .current_from_desired_rotation
+            .transpose();
+        let law = self.law.compute(&current, &desired_from_current)?;
+        Ok(StepReport {
+            correspondences: current_points.len(),
+            current,
+            unliftable,
+            homography,
+            decomposition,
+            law,
+        })
+    }
+}
+
+fn lift_all(lifter: &dyn Lifter, observation: &Observation) -> (SphereView, usize) {
+    let mut view = SphereView::new();
+    let mut failed = 0;
+    for point in &observation.points {
+        match lifter.lift(&point.pixel) {
+            Ok(s) => {
+                view.insert(point.name, s);
+            }
+            Err(_) => failed += 1,
+        }
+    }
+    (view, failed)
+}
+
+fn tag_count(view: &SphereView) -> usize {
+    let mut tags: Vec<u32> = view.keys().map(|n| n.tag()).collect();
+    tags.dedup();
+    tags.len()
+}

@@ -1,0 +1,267 @@
+//! Figures of a run in the style of the paper's Figs. 3–7: (a) point
+//! trajectories in the image, (b) the error vector s − s*, (c) translational
+//! and (d) rotational velocities. Each is written as PNG and SVG.
+
+use crate::camera::CentralCamera;
+use crate::config::Scenario;
+use crate::observe::Observation;
+use crate::sim::IterationRecord;
+use plotters::coord::Shift;
+use plotters::prelude::*;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::sync::Once;
+
+const SIZE: (u32, u32) = (800, 600);
+const FONT: &str = "sans-serif";
+
+/// The bitmap backend draws text with a font registered once from the
+/// `epaint_default_fonts` crate, so no system font is needed.
+fn register_font() {
+    static ONCE: Once = Once::new();
+    ONCE.call_once(|| {
+        // A font that fails to parse only loses the PNG labels.
+        let _ = plotters::style::register_font(
+            FONT,
+            FontStyle::Normal,
+            epaint_default_fonts::UBUNTU_LIGHT,
+        );
+    });
+}
+
+type FigureError = (PathBuf, String);
+
+/// Write the four figures into `dir`; returns the files written.
+pub fn write_figures(
+    dir: &Path,
+    scenario: &Scenario,
+    desired: &Observation,
+    trace: &[IterationRecord],
+) -> Result<Vec<PathBuf>, FigureError> {
+    register_font();
+    let mut written = Vec::new();
+    let iterations: Vec<f64> = trace.iter().map(|r| r.iteration as f64).collect();
+    let column = |i: usize, of: fn(&IterationRecord) -> nalgebra::Vector6<f64>| -> Vec<f64> {
+        trace.iter().map(|r| of(r)[i]).collect()
+    };
+    let error: fn(&IterationRecord) -> nalgebra::Vector6<f64> = |r| r.report.law.error;
+    let velocity: fn(&IterationRecord) -> nalgebra::Vector6<f64> = |r| r.report.law.velocity;
+    let error_names = ["s1x", "s1y", "s1z", "θux", "θuy", "θuz"];
+    let charts: [(&str, String, &str, Vec<(String, Vec<f64>)>); 3] = [
+        (
+            "errors",
+            format!("{}: (b) errors s − s*", scenario.name),
+            "s − s*",
+            (0..6)
+                .map(|i| (error_names[i].to_string(), column(i, error)))
+                .collect(),
+        ),
+        (
+            "translational_velocity",
+            format!("{}: (c) translational velocities", scenario.name),
+            "v (m/s)",
+            ["vx", "vy", "vz"]
+                .iter()
+                .enumerate()
+                .map(|(i, n)| (n.to_string(), column(i, velocity)))
+                .collect(),
+        ),
+        (
+            "rotational_velocity",
+            format!("{}: (d) rotational velocities", scenario.name),
+            "ω (rad/s)",
+            ["ωx", "ωy", "ωz"]
+                .iter()
+                .enumerate()
+                .map(|(i, n)| (n.to_string(), column(i + 3, velocity)))
+                .collect(),
+        ),
+    ];
+
+    let mut trajectories: BTreeMap<String, Vec<(f64, f64)>> = BTreeMap::new();
+    for record in trace {
+        for p in &record.observation.points {
+            trajectories
+                .entry(p.name.to_string())
+                .or_default()
+                .push((p.pixel.x, p.pixel.y));
+        }
+    }
+    let size = scenario.true_camera.size();
+    let title = format!("{}: (a) image trajectories", scenario.name);
+    let stem = dir.join("image_trajectories");
+    let figure = TrajectorySpec {
+        title: &title,
+        size: (size.width, size.height),
+        paths: &trajectories,
+        desired,
+    };
+    written.extend(both_backends(&stem, &figure)?);
+    for (name, title, y_label, series) in &charts {
+        let figure = LineSpec {
+            title,
+            y_label,
+            x: &iterations,
+            series,
+        };
+        written.extend(both_backends(&dir.join(name), &figure)?);
+    }
+    Ok(written)
+}
+
+/// One figure, drawable on any plotters backend.
+trait Figure {
+    fn draw_on<DB: DrawingBackend>(&self, area: &DrawingArea<DB, Shift>) -> Result<(), String>;
+}
+
+/// Draw `figure` into `stem.png` and `stem.svg`.
+fn both_backends(stem: &Path, figure: &impl Figure) -> Result<Vec<PathBuf>, FigureError> {
+    let png = stem.with_extension("png");
+    let svg = stem.with_extension("svg");
+    {
+        let area = BitMapBackend::new(&png, SIZE).into_drawing_area();
+        figure.draw_on(&area).map_err(|m| (png.clone(), m))?;
+        area.present().map_err(|e| (png.clone(), e.to_string()))?;
+    }
+    {
+        let area = SVGBackend::new(&svg, SIZE).into_drawing_area();
+        figure.draw_on(&area).map_err(|m| (svg.clone(), m))?;
+        area.present().map_err(|e| (svg.clone(), e.to_string()))?;
+    }
+    Ok(vec![png, svg])
+}
+
+/// Time series against the iteration.
+struct LineSpec<'a> {
+    title: &'a str,
+    y_label: &'a str,
+    x: &'a [f64],
+    series: &'a [(String, Vec<f64>)],
+}
+
+/// Point paths in the image, with start and desired positions.
+struct TrajectorySpec<'a> {
+    title: &'a str,
+    size: (u32, u32),
+    paths: &'a BTreeMap<String, Vec<(f64, f64)>>,
+    desired: &'a Observation,
+}
+
+fn palette(i: usize) -> RGBColor {
+    const COLORS: [RGBColor; 6] = [
+        RGBColor(31, 119, 180),
+        RGBColor(255, 127, 14),
+        RGBColor(44, 160, 44),
+        RGBColor(214, 39, 40),
+        RGBColor(148, 103, 189),
+        RGBColor(140, 86, 75),
+    ];
+    COLORS[i % COLORS.len()]
+}
+
+impl Figure for LineSpec<'_> {
+    fn draw_on<DB: DrawingBackend>(&self, area: &DrawingArea<DB, Shift>) -> Result<(), String> {
+        let spec = self;
+        let err = |e: DrawingAreaErrorKind<DB::ErrorType>| e.to_string();
+        area.fill(&WHITE).map_err(err)?;
+        let x_max = spec.x.last().copied().unwrap_or(1.0).max(1.0);
+        let (mut lo, mut hi) = spec
+            .series
+            .iter()
+            .flat_map(|(_, ys)| ys.iter().copied())
+            .filter(|y| y.is_finite())
+            .fold((0.0f64, 0.0f64), |(lo, hi), y| (lo.min(y), hi.max(y)));
+        if hi - lo < 1e-12 {
+            lo -= 1.0;
+            hi += 1.0;
+        }
+        let pad = 0.05 * (hi - lo);
+        let mut chart = ChartBuilder::on(area)
+            .caption(spec.title, (FONT, 22))
+            .margin(12)
+            .x_label_area_size(40)
+            .y_label_area_size(70)
+            .build_cartesian_2d(0.0..x_max, (lo - pad)..(hi + pad))
+            .map_err(err)?;
+        chart
+            .configure_mesh()
+            .x_desc("iteration")
+            .y_desc(spec.y_label)
+            .label_style((FONT, 14))
+            .draw()
+            .map_err(err)?;
+        for (i, (name, ys)) in spec.series.iter().enumerate() {
+            let color = palette(i);
+            chart
+                .draw_series(LineSeries::new(
+                    spec.x.iter().copied().zip(ys.iter().copied()),
+                    color.stroke_width(2),
+                ))
+                .map_err(err)?
+                .label(name.as_str())
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
+                });
+        }
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .label_font((FONT, 14))
+            .draw()
+            .map_err(err)?;
+        Ok(())
+    }
+}
+
+impl Figure for TrajectorySpec<'_> {
+    fn draw_on<DB: DrawingBackend>(&self, area: &DrawingArea<DB, Shift>) -> Result<(), String> {
+        let spec = self;
+        let err = |e: DrawingAreaErrorKind<DB::ErrorType>| e.to_string();
+        area.fill(&WHITE).map_err(err)?;
+        let (w, h) = (spec.size.0 as f64, spec.size.1 as f64);
+        // v grows downwards, as in the image.
+        let mut chart = ChartBuilder::on(area)
+            .caption(spec.title, (FONT, 22))
+            .margin(12)
+            .x_label_area_size(40)
+            .y_label_area_size(60)
+            .build_cartesian_2d(-0.5..(w - 0.5), (h - 0.5)..-0.5)
+            .map_err(err)?;
+        chart
+            .configure_mesh()
+            .x_desc("u (px)")
+            .y_desc("v (px)")
+            .label_style((FONT, 14))
+            .draw()
+            .map_err(err)?;
+        for path in spec.paths.values() {
+            chart
+                .draw_series(LineSeries::new(
+                    path.iter().copied(),
+                    palette(0).stroke_width(1),
+                ))
+                .map_err(err)?;
+        }
+        let starts = spec.paths.values().filter_map(|p| p.first().copied());
+        chart
+            .draw_series(starts.map(|p| Circle::new(p, 3, palette(3).stroke_width(1))))
+            .map_err(err)?
+            .label("start")
+            .legend(|(x, y)| Circle::new((x + 10, y), 3, palette(3).stroke_width(1)));
+        let goals = spec.desired.points.iter().map(|p| (p.pixel.x, p.pixel.y));
+        chart
+            .draw_series(goals.map(|p| Cross::new(p, 4, palette(2).stroke_width(2))))
+            .map_err(err)?
+            .label("desired")
+            .legend(|(x, y)| Cross::new((x + 10, y), 4, palette(2).stroke_width(2)));
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .label_font((FONT, 14))
+            .draw()
+            .map_err(err)?;
+        Ok(())
+    }
+}

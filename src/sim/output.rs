@@ -1,0 +1,222 @@
+//! The files of one run: `log.csv`, `points.csv`, `summary.json` and the
+//! figures. Rows are written and flushed as each iteration completes, whole
+//! rows at a time, so a run that stops early leaves valid files behind.
+
+use super::{IterationRecord, Simulation, StartError, Stop};
+use crate::config::Scenario;
+use crate::plot;
+use serde::Serialize;
+use std::fs::File;
+use std::io::{BufWriter, Write};
+use std::path::{Path, PathBuf};
+
+/// The exact start of `log.csv`'s header; more columns follow.
+pub const LOG_HEADER: &str = "iter,e0,e1,e2,e3,e4,e5,vx,vy,vz,wx,wy,wz,t_err_m,r_err_deg,r";
+
+/// Why a run's files could not be written.
+#[derive(Debug, thiserror::Error)]
+pub enum RunError {
+    /// The run could not start.
+    #[error(transparent)]
+    Start(#[from] StartError),
+    /// An output file could not be written.
+    #[error("cannot write {path}: {source}")]
+    Output {
+        /// The file.
+        path: PathBuf,
+        /// The I/O error.
+        source: std::io::Error,
+    },
+    /// A figure could not be drawn.
+    #[error("cannot draw {path}: {message}")]
+    Figure {
+        /// The file.
+        path: PathBuf,
+        /// What went wrong.
+        message: String,
+    },
+}
+
+/// What `summary.json` holds.
+#[derive(Debug, Clone, Serialize)]
+pub struct RunSummary {
+    /// Scenario name.
+    pub scenario: String,
+    /// Whether ‖e‖ < tol was reached.
+    pub converged: bool,
+    /// How the run ended.
+    #[serde(flatten)]
+    pub stop: Stop,
+    /// Iterations logged.
+    pub iterations: u32,
+    /// ‖e‖ at the last logged iteration.
+    pub final_e_norm: Option<f64>,
+    /// ‖c*tc‖ (m) at the last logged iteration.
+    pub final_t_err_m: Option<f64>,
+    /// Angle of c*Rc (deg) at the last logged iteration.
+    pub final_r_err_deg: Option<f64>,
+    /// Largest |ωᵢ| (rad/s) commanded over the run.
+    pub max_abs_w: f64,
+    /// Largest |vᵢ| (m/s) commanded over the run.
+    pub max_abs_v: f64,
+    /// Smallest distance (px) of a seen point to the image border.
+    pub min_border_px: Option<f64>,
+    /// Whether every board point was seen at every iteration.
+    pub board_always_in_view: bool,
+    /// The virtual-sphere pair (P1, P2).
+    pub pair: Option<[String; 2]>,
+    /// Figures written, relative to the run folder.
+    pub figures: Vec<String>,
+}
+
+impl RunSummary {
+    /// Whether the run ended in a fault (exit code 1).
+    pub fn is_fault(&self) -> bool {
+        self.stop.is_fault()
+    }
+}
+
+/// Open files of a run.
+pub struct RunFiles {
+    dir: PathBuf,
+    log: BufWriter<File>,
+    points: BufWriter<File>,
+}
+
+impl RunFiles {
+    /// Create `dir` and the CSV files with their headers.
+    pub fn create(dir: &Path) -> Result<Self, RunError> {
+        std::fs::create_dir_all(dir).map_err(|source| RunError::Output {
+            path: dir.to_path_buf(),
+            source,
+        })?;
+        let open = |name: &str, header: &str| -> Result<BufWriter<File>, RunError> {
+            let path = dir.join(name);
+            let output = |source| RunError::Output {
+                path: path.clone(),
+                source,
+            };
+            let mut w = BufWriter::new(File::create(&path).map_err(output)?);
+            writeln!(w, "{header}")
+                .and_then(|_| w.flush())
+                .map_err(output)?;
+            Ok(w)
+        };
+        Ok(Self {
+            dir: dir.to_path_buf(),
+            log: open(
+                "log.csv",
+                &format!("{LOG_HEADER},e_norm,cond,margin_rad,points_seen"),
+            )?,
+            points: open("points.csv", "iter,point,u,v")?,
+        })
+    }
+
+    /// Append one iteration, whole rows at a time, and flush.
+    pub fn append(&mut self, record: &IterationRecord) -> Result<(), RunError> {
+        let law = &record.report.law;
+        let mut row = record.iteration.to_string();
+        for x in law.error.iter().chain(law.velocity.iter()) {
+            row.push_str(&format!(",{x}"));
+        }
+        let margin = record
+            .report
+            .decomposition
+            .margin_rad
+            .map(|m| m.to_string())
+            .unwrap_or_default();
+        row.push_str(&format!(
+            ",{},{},{},{},{},{},{}\n",
+            record.t_err_m,
+            record.r_err_deg,
+            law.radius,
+            law.error.norm(),
+            law.condition_number,
+            margin,
+            record.observation.points.len()
+        ));
+        let mut points = String::new();
+        for p in &record.observation.points {
+            points.push_str(&format!(
+                "{},{},{},{}\n",
+                record.iteration, p.name, p.pixel.x, p.pixel.y
+            ));
+        }
+        let dir = &self.dir;
+        let output = |name: &str| {
+            let path = dir.join(name);
+            move |source| RunError::Output { path, source }
+        };
+        self.log
+            .write_all(row.as_bytes())
+            .and_then(|_| self.log.flush())
+            .map_err(output("log.csv"))?;
+        self.points
+            .write_all(points.as_bytes())
+            .and_then(|_| self.points.flush())
+            .map_err(output("points.csv"))
+    }
+}
+
+/// Run `scenario` and write its files into `dir`. `progress` is advanced
+/// once per iteration. A run that stops on a fault still writes its summary
+/// and figures and returns `Ok`; see [`RunSummary::is_fault`].
+pub fn write_run(
+    scenario: &Scenario,
+    dir: &Path,
+    progress: &indicatif::ProgressBar,
+) -> Result<RunSummary, RunError> {
+    let mut files = RunFiles::create(dir)?;
+    let mut simulation = Simulation::new(scenario)?;
+    let pair = simulation
+        .pipeline()
+        .pair()
+        .map(|(a, b)| [a.to_string(), b.to_string()]);
+    let desired = simulation.desired().clone();
+    let mut trace: Vec<IterationRecord> = Vec::new();
+    let stop = simulation.run(|record| {
+        files.append(record)?;
+        trace.push(record.clone());
+        progress.inc(1);
+        Ok::<(), RunError>(())
+    })?;
+
+    let figures = plot::write_figures(dir, scenario, &desired, &trace)
+        .map_err(|(path, message)| RunError::Figure { path, message })?;
+    let last = trace.last();
+    let max_abs = |range: std::ops::Range<usize>| {
+        trace
+            .iter()
+            .flat_map(|r| range.clone().map(move |i| r.report.law.velocity[i].abs()))
+            .fold(0.0, f64::max)
+    };
+    let summary = RunSummary {
+        scenario: scenario.name.clone(),
+        converged: stop == Stop::Converged,
+        stop,
+        iterations: trace.len() as u32,
+        final_e_norm: last.map(|r| r.report.law.error.norm()),
+        final_t_err_m: last.map(|r| r.t_err_m),
+        final_r_err_deg: last.map(|r| r.r_err_deg),
+        max_abs_w: max_abs(3..6),
+        max_abs_v: max_abs(0..3),
+        min_border_px: trace
+            .iter()
+            .map(|r| r.min_border_px)
+            .reduce(f64::min)
+            .filter(|d| d.is_finite()),
+        board_always_in_view: trace.iter().all(|r| r.observation.hidden == 0),
+        pair,
+        figures: figures
+            .iter()
+            .filter_map(|p| p.file_name().map(|n| n.to_string_lossy().into_owned()))
+            .collect(),
+    };
+    let path = dir.join("summary.json");
+    let json = serde_json::to_string_pretty(&summary).map_err(|e| RunError::Output {
+        path: path.clone(),
+        source: e.into(),
+    })?;
+    std::fs::write(&path, json + "\n").map_err(|source| RunError::Output { path, source })?;
+    Ok(summary)
+}
