@@ -71,7 +71,11 @@ fn pure_translation_commands_no_rotation() {
         assert_eq!(stop, Stop::Converged);
         for r in &trace {
             let w = r.report.law.velocity.fixed_rows::<3>(3).norm();
-            assert!(w < 1e-12, "{name}: |ω| = {w:e} at iteration {}", r.iteration);
+            assert!(
+                w < 1e-12,
+                "{name}: |ω| = {w:e} at iteration {}",
+                r.iteration
+            );
         }
         // …while the translation really moved the camera.
         assert!(trace[0].t_err_m > 1.0 && trace.last().unwrap().t_err_m < 1e-3);
@@ -94,8 +98,14 @@ fn closest_pairing_has_a_higher_translational_gain_than_farthest() {
     // Experiment 4: v scales with 1/R, and R grows with the distance between
     // the paired points. Same first point (c4), so ω is unchanged.
     for camera in ["persp", "cata"] {
-        let (_, closest) = run(&scenario_dir().join(format!("exp4-{camera}-closest-ideal.toml")), &[]);
-        let (_, farthest) = run(&scenario_dir().join(format!("exp4-{camera}-farthest-ideal.toml")), &[]);
+        let (_, closest) = run(
+            &scenario_dir().join(format!("exp4-{camera}-closest-ideal.toml")),
+            &[],
+        );
+        let (_, farthest) = run(
+            &scenario_dir().join(format!("exp4-{camera}-farthest-ideal.toml")),
+            &[],
+        );
         let v0 = |t: &[IterationRecord]| t[0].report.law.velocity.fixed_rows::<3>(0).norm();
         assert!(v0(&closest) > v0(&farthest), "{camera}");
         let w = |t: &[IterationRecord]| t[0].report.law.velocity.fixed_rows::<3>(3).into_owned();
@@ -132,9 +142,18 @@ fn noise_free_calibration_error_still_converges_exactly() {
     // pose — still converge; calibration error only bends the path.
     let (stop, trace) = run(
         &scenario_dir().join("exp2-paper.toml"),
-        &["observer.noise_variance_px2=0", "sim.max_iterations=2000", "sim.tol=1e-8"],
+        &[
+            "observer.noise_variance_px2=0",
+            "sim.max_iterations=2000",
+            "sim.tol=1e-8",
+        ],
     );
     assert_eq!(stop, Stop::Converged);
     let last = trace.last().unwrap();
-    assert!(last.t_err_m < 1e-6 && last.r_err_deg < 1e-5, "{} {}", last.t_err_m, last.r_err_deg);
+    assert!(
+        last.t_err_m < 1e-6 && last.r_err_deg < 1e-5,
+        "{} {}",
+        last.t_err_m,
+        last.r_err_deg
+    );
 }

@@ -93,7 +93,11 @@ impl Decomposer for SvdDecomposer {
             });
         }
         let h = normalise(h, desired, current);
-        Ok(choose(motions(&h, &self.prior_normal), desired, &self.prior_normal))
+        Ok(choose(
+            motions(&h, &self.prior_normal),
+            desired,
+            &self.prior_normal,
+        ))
     }
 }
 
@@ -203,11 +207,14 @@ mod tests {
         // t/d* at the noise level: n* is arbitrary, so no candidate may pass
         // cheirality, but every candidate's R is within O(t) of the truth.
         let r = so3::exp(&Vector3::new(0.01, 0.02, -0.01));
-        let h = r.into_inner() + Vector3::new(1e-4, 0.0, 0.0) * Vector3::new(1.0, 0.0, 0.0).transpose();
+        let h =
+            r.into_inner() + Vector3::new(1e-4, 0.0, 0.0) * Vector3::new(1.0, 0.0, 0.0).transpose();
         let points = plane_points(0.8, 0.5, 5);
         let d: Vec<_> = points.iter().map(|p| p.coords.normalize()).collect();
         let c: Vec<_> = d.iter().map(|s| (h * s).normalize()).collect();
-        let dec = SvdDecomposer::new(Vector3::z()).decompose(&h, &d, &c).unwrap();
+        let dec = SvdDecomposer::new(Vector3::z())
+            .decompose(&h, &d, &c)
+            .unwrap();
         assert!(!dec.cheiral);
         assert!(dec.margin_rad.is_none());
         assert!(rotation_error(&dec.motion().current_from_desired_rotation, &r) < 1e-3);

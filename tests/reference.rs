@@ -1,0 +1,204 @@
+//! An independent reference for the ideal variants, written from the paper's
+//! equations with nalgebra alone (none of vsphere's modules): true 3D points
+//! instead of pixels, nalgebra's `scaled_axis` for θu, the matrix
+//! exponential of the twist for the pose update. `vsphere simulate` must
+//! reproduce its velocities, iteration by iteration.
+
+use nalgebra::{Matrix3, Matrix4, Rotation3, Vector3};
+use std::path::Path;
+use std::process::Command;
+
+const LAMBDA: f64 = 0.1;
+const R_HAT: f64 = 0.2;
+const PITCH: f64 = 0.25;
+
+fn skew(w: &Vector3<f64>) -> Matrix3<f64> {
+    Matrix3::new(0.0, -w.z, w.y, w.z, 0.0, -w.x, -w.y, w.x, 0.0)
+}
+
+/// θu of a rotation with θ < π, from its skew part and trace:
+/// sin θ u = vee(R − Rᵀ)/2, cos θ = (tr R − 1)/2, θ = atan2(sin θ, cos θ).
+/// (nalgebra's `scaled_axis` takes acos of the trace and loses ~4% of θ at
+/// θ ≈ 3e-7 rad, which is where the runs end.)
+fn rotation_vector(r: &Rotation3<f64>) -> Vector3<f64> {
+    let m = r.matrix();
+    let a = 0.5
+        * Vector3::new(
+            m[(2, 1)] - m[(1, 2)],
+            m[(0, 2)] - m[(2, 0)],
+            m[(1, 0)] - m[(0, 1)],
+        );
+    let sin = a.norm();
+    if sin == 0.0 {
+        return Vector3::zeros();
+    }
+    let theta = sin.atan2(0.5 * (m.trace() - 1.0));
+    a * (theta / sin)
+}
+
+/// A tag centre of the 3×3 board, in the desired camera frame (board at depth
+/// d*, row-major from the top left, x right, y down).
+fn centre(id: usize, depth: f64) -> Vector3<f64> {
+    let (row, col) = (id / 3, id % 3);
+    Vector3::new(
+        (col as f64 - 1.0) * PITCH,
+        (row as f64 - 1.0) * PITCH,
+        depth,
+    )
+}
+
+/// (current_from_desired as 4×4, P1 id, P2 id) → the velocity rows.
+fn reference_run(
+    mut current_from_desired: Matrix4<f64>,
+    depth: f64,
+    p1: usize,
+    p2: usize,
+    tol: f64,
+    max_iterations: usize,
+) -> Vec<[f64; 6]> {
+    let features = |m: &Matrix4<f64>| {
+        let to_current = |p: Vector3<f64>| (m * p.push(1.0)).xyz();
+        let s1 = to_current(centre(p1, depth)).normalize();
+        let s2 = to_current(centre(p2, depth)).normalize();
+        let r = (1.0 - s1.dot(&s2).powi(2)).sqrt(); // eq. (6)
+        s1 / r
+    };
+    let desired_s1 = features(&Matrix4::identity());
+    let mut rows = Vec::new();
+    for _ in 0..max_iterations {
+        let s1 = features(&current_from_desired);
+        let r_cd = Rotation3::from_matrix_unchecked(
+            current_from_desired.fixed_view::<3, 3>(0, 0).into_owned(),
+        );
+        let theta_u = rotation_vector(&r_cd.transpose()); // θu of c*Rc
+        let e1 = s1 - desired_s1;
+        // Eq. (16) with L̂ω⁻¹ = I, L̂v⁻¹ = −R̂ I, L_s1ω = [s1]×.
+        let v = -LAMBDA * (-R_HAT * e1 + R_HAT * skew(&s1) * theta_u);
+        let w = -LAMBDA * theta_u;
+        rows.push([v.x, v.y, v.z, w.x, w.y, w.z]);
+        let e_norm = (e1.norm_squared() + theta_u.norm_squared()).sqrt();
+        if e_norm < tol {
+            break;
+        }
+        // previous_from_next = exp([ω]×, v; 0, 0) for dt = 1.
+        let mut twist = Matrix4::zeros();
+        twist.fixed_view_mut::<3, 3>(0, 0).copy_from(&skew(&w));
+        twist.fixed_view_mut::<3, 1>(0, 3).copy_from(&v);
+        let previous_from_next = twist.exp();
+        current_from_desired = previous_from_next.try_inverse().unwrap() * current_from_desired;
+    }
+    rows
+}
+
+fn pose(t: [f64; 3], theta_u_deg: [f64; 3]) -> Matrix4<f64> {
+    let r = Rotation3::from_scaled_axis(Vector3::from(theta_u_deg).map(f64::to_radians));
+    let mut m = Matrix4::identity();
+    m.fixed_view_mut::<3, 3>(0, 0).copy_from(r.matrix());
+    m.fixed_view_mut::<3, 1>(0, 3).copy_from(&Vector3::from(t));
+    m
+}
+
+fn simulated_velocities(scenario: &str, dir: &Path) -> Vec<[f64; 6]> {
+    let out = dir.join(scenario);
+    let status = Command::new(env!("CARGO_BIN_EXE_vsphere"))
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .args([
+            "simulate",
+            &format!("datasets/scenarios/{scenario}.toml"),
+            "--out",
+        ])
+        .arg(&out)
+        .status()
+        .unwrap();
+    assert!(status.success());
+    let log = std::fs::read_to_string(out.join("log.csv")).unwrap();
+    let mut lines = log.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let col = |name: &str| header.iter().position(|h| *h == name).unwrap();
+    let cols = ["vx", "vy", "vz", "wx", "wy", "wz"].map(col);
+    lines
+        .map(|l| {
+            let f: Vec<f64> = l
+                .split(',')
+                .map(|x| x.parse().unwrap_or(f64::NAN))
+                .collect();
+            cols.map(|c| f[c])
+        })
+        .collect()
+}
+
+fn compare(scenario: &str, reference: Vec<[f64; 6]>) {
+    let dir = tempfile::tempdir().unwrap();
+    let ours = simulated_velocities(scenario, dir.path());
+    assert_eq!(
+        ours.len(),
+        reference.len(),
+        "{scenario}: iteration counts differ"
+    );
+    for (k, (a, b)) in ours.iter().zip(&reference).enumerate() {
+        let d = a
+            .iter()
+            .zip(b)
+            .map(|(x, y)| (x - y).abs())
+            .fold(0.0, f64::max);
+        assert!(
+            d < 1e-9,
+            "{scenario} iteration {k}: ours {a:?}, reference {b:?}"
+        );
+    }
+}
+
+fn inverse(m: Matrix4<f64>) -> Matrix4<f64> {
+    m.try_inverse().unwrap()
+}
+
+#[test]
+fn exp1_ideal_matches_the_reference() {
+    let start = pose([1.0, 0.7, 0.7], [0.0, 0.0, 178.0]); // cMc*
+    compare("exp1-ideal", reference_run(start, 2.0, 4, 5, 1e-4, 1000));
+}
+
+#[test]
+fn exp2_ideal_matches_the_reference() {
+    let start = pose([0.0, 1.0, 0.0], [0.0, 60.0, 120.0]);
+    compare("exp2-ideal", reference_run(start, 0.8, 4, 5, 1e-4, 1000));
+}
+
+#[test]
+fn exp3_ideal_matches_the_reference() {
+    // start_in_desired is c*Mc: invert for cMc*.
+    let start = inverse(pose([2.0, 1.0, -2.0], [0.0; 3]));
+    compare(
+        "exp3-persp-ideal",
+        reference_run(start, 2.0, 4, 5, 1e-4, 1000),
+    );
+    let start = inverse(pose([-0.5, 2.6, -0.5], [0.0; 3]));
+    compare(
+        "exp3-cata-ideal",
+        reference_run(start, 0.8, 4, 5, 1e-4, 1000),
+    );
+}
+
+#[test]
+fn exp4_ideal_matches_the_reference() {
+    // Seen from the desired pose, c1, c3, c5, c7 tie as closest to c4 and
+    // c0, c2, c6, c8 as farthest; ties go to the lowest id.
+    let persp = pose([1.0, 0.7, 0.7], [0.0, 0.0, 178.0]);
+    let cata = pose([0.0, 1.0, 0.0], [0.0, 60.0, 120.0]);
+    compare(
+        "exp4-persp-closest-ideal",
+        reference_run(persp, 2.0, 4, 1, 1e-4, 1000),
+    );
+    compare(
+        "exp4-persp-farthest-ideal",
+        reference_run(persp, 2.0, 4, 0, 1e-4, 1000),
+    );
+    compare(
+        "exp4-cata-closest-ideal",
+        reference_run(cata, 0.8, 4, 1, 1e-4, 1000),
+    );
+    compare(
+        "exp4-cata-farthest-ideal",
+        reference_run(cata, 0.8, 4, 0, 1e-4, 1000),
+    );
+}
