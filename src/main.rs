@@ -68,10 +68,27 @@ fn main() -> ExitCode {
     match run(cli) {
         Ok(code) => code,
         Err(failure) => {
-            eprintln!("error: {:#}", failure.error);
+            eprintln!("error: {}", error_chain(&failure.error));
             ExitCode::from(failure.code)
         }
     }
+}
+
+/// The error and its causes, outermost first, each once: library errors
+/// that already quote their cause are not followed by it again.
+fn error_chain(error: &anyhow::Error) -> String {
+    let mut message = String::new();
+    for cause in error.chain() {
+        let text = cause.to_string();
+        if message.contains(&text) {
+            continue;
+        }
+        if !message.is_empty() {
+            message.push_str(": ");
+        }
+        message.push_str(&text);
+    }
+    message
 }
 
 fn run(cli: Cli) -> Result<ExitCode, Failure> {
@@ -173,11 +190,17 @@ fn simulate_all(dir: &Path, out: &Path, overrides: &[String]) -> Result<ExitCode
     for scenario in &scenarios {
         bar.set_message(scenario.name.clone());
         let hidden = ProgressBar::hidden();
-        let summary = write_run(scenario, &out.join(&scenario.name), &hidden)
-            .with_context(|| format!("scenario {}", scenario.path.display()))
-            .map_err(Failure::runtime)?;
-        faults += usize::from(summary.is_fault());
-        rows.push(summary);
+        match write_run(scenario, &out.join(&scenario.name), &hidden) {
+            Ok(summary) => {
+                faults += usize::from(summary.is_fault());
+                rows.push(summary);
+            }
+            Err(e) => {
+                // One scenario that cannot start does not stop the others.
+                bar.suspend(|| eprintln!("error: scenario {}: {e}", scenario.path.display()));
+                faults += 1;
+            }
+        }
         bar.inc(1);
     }
     bar.finish_and_clear();
@@ -209,7 +232,7 @@ fn simulate_all(dir: &Path, out: &Path, overrides: &[String]) -> Result<ExitCode
     if faults > 0 {
         return Err(Failure::runtime(anyhow::anyhow!(
             "{faults} of {} scenarios stopped on a fault (see their summary.json)",
-            rows.len()
+            scenarios.len()
         )));
     }
     Ok(ExitCode::SUCCESS)

@@ -73,6 +73,7 @@ fn parse_table<T: serde::de::DeserializeOwned>(
 }
 
 fn parse_error(path: &Path, message: String) -> ConfigError {
+    let message = message.trim_end().replace('\n', " ");
     let message = match suggest_key(&message) {
         Some(s) => format!("{}; did you mean `{s}`?", message.trim_end()),
         None => message.trim_end().to_string(),
@@ -90,8 +91,8 @@ fn suggest_key(message: &str) -> Option<String> {
     let rest = message.split("unknown field `").nth(1)?;
     let (unknown, rest) = rest.split_once('`')?;
     let expected = rest.split("expected").nth(1)?;
-    let first_line = expected.lines().next()?;
-    first_line
+    let listed = expected.split(" in `").next()?;
+    listed
         .split('`')
         .skip(1)
         .step_by(2)

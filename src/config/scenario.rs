@@ -333,17 +333,39 @@ impl Scenario {
             ));
         }
         let ControlConfig::VirtualSphere(control) = &file.stages.control;
-        if let Err(crate::control::ControlError::InvalidParameter {
-            field,
-            value,
-            expected,
-        }) = control.validate()
-        {
-            return Err(invalid(
-                &format!("stages.control.{field}"),
-                value.to_string(),
+        match control.validate() {
+            Ok(()) => {}
+            Err(crate::control::ControlError::InvalidParameter {
+                field,
+                value,
                 expected,
-            ));
+            }) => {
+                return Err(invalid(
+                    &format!("stages.control.{field}"),
+                    value.to_string(),
+                    expected,
+                ))
+            }
+            Err(other) => {
+                return Err(invalid(
+                    "stages.control.pair",
+                    other.to_string(),
+                    "two distinct points",
+                ))
+            }
+        }
+        let mut pair_points = vec![("p1", control.pair.p1)];
+        if let crate::features::PairRule::Named(p2) = control.pair.p2 {
+            pair_points.push(("p2", p2));
+        }
+        for (key, name) in pair_points {
+            if board.point(name).is_none() {
+                return Err(invalid(
+                    &format!("stages.control.pair.{key}"),
+                    name.to_string(),
+                    "a point of the board: c<id> or t<id>k<0..3> with the board's tag ids",
+                ));
+            }
         }
         if let Err(message) = file.stages.decomposer.build() {
             return Err(invalid(

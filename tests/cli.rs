@@ -1,0 +1,326 @@
+//! The `vsphere` binary as a user drives it: outputs, overrides, exit codes
+//! and error messages. Each test runs in a temporary folder.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+fn vsphere(args: &[&str], cwd: &Path) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_vsphere"))
+        .current_dir(cwd)
+        .args(args)
+        .output()
+        .unwrap()
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+fn stdout(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stdout).into_owned()
+}
+
+fn scenario(name: &str) -> String {
+    root()
+        .join("datasets/scenarios")
+        .join(format!("{name}.toml"))
+        .to_string_lossy()
+        .into_owned()
+}
+
+/// A copy of exp1-ideal with `edit` applied to its text, in `dir`.
+fn edited_scenario(dir: &Path, edit: impl Fn(String) -> String) -> String {
+    let text = std::fs::read_to_string(scenario("exp1-ideal")).unwrap();
+    let text = text
+        .replace(
+            "../boards/",
+            &format!("{}/datasets/boards/", root().display()),
+        )
+        .replace("../../calib/", &format!("{}/calib/", root().display()));
+    let path = dir.join("edited.toml");
+    std::fs::write(&path, edit(text)).unwrap();
+    path.to_string_lossy().into_owned()
+}
+
+fn assert_clean_failure(o: &Output, code: i32, needles: &[&str]) {
+    let err = stderr(o);
+    assert_eq!(o.status.code(), Some(code), "stderr: {err}");
+    assert!(!err.contains("panicked"), "{err}");
+    for n in needles {
+        assert!(err.contains(n), "expected `{n}` in: {err}");
+    }
+}
+
+#[test]
+fn simulate_writes_logs_summary_and_figures() {
+    let tmp = tempfile::tempdir().unwrap();
+    let o = vsphere(
+        &["simulate", &scenario("exp1-paper"), "--out", "run"],
+        tmp.path(),
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(stdout(&o).contains("run"), "{}", stdout(&o));
+    let dir = tmp.path().join("run");
+    let log = std::fs::read_to_string(dir.join("log.csv")).unwrap();
+    assert!(log.starts_with("iter,e0,e1,e2,e3,e4,e5,vx,vy,vz,wx,wy,wz,t_err_m,r_err_deg,r"));
+    let rows: Vec<&str> = log.lines().skip(1).collect();
+    assert_eq!(rows.len(), 300); // the paper variant's fixed horizon
+    assert!(!log.to_lowercase().contains("nan") && !log.contains("inf"));
+    let points = std::fs::read_to_string(dir.join("points.csv")).unwrap();
+    assert!(points.starts_with("iter,point,u,v\n0,c0,"));
+    assert_eq!(points.lines().count(), 1 + 300 * 45);
+
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+    for key in [
+        "converged",
+        "iterations",
+        "final_t_err_m",
+        "final_r_err_deg",
+        "max_abs_w",
+    ] {
+        assert!(summary.get(key).is_some(), "summary.json lacks {key}");
+    }
+    assert_eq!(summary["iterations"], 300);
+    assert_eq!(summary["board_always_in_view"], true);
+    // The paper's 178° rotation: |ω| starts at λ·178° in rad.
+    let max_w = summary["max_abs_w"].as_f64().unwrap();
+    assert!((max_w - 0.1 * 178f64.to_radians()).abs() < 0.02, "{max_w}");
+
+    for stem in [
+        "image_trajectories",
+        "errors",
+        "translational_velocity",
+        "rotational_velocity",
+    ] {
+        let png = image::open(dir.join(format!("{stem}.png"))).unwrap();
+        assert_eq!((png.width(), png.height()), (800, 600));
+        let svg = std::fs::read_to_string(dir.join(format!("{stem}.svg"))).unwrap();
+        assert!(
+            svg.contains("<svg") && svg.contains("polyline"),
+            "{stem}.svg"
+        );
+    }
+}
+
+#[test]
+fn overrides_change_the_run() {
+    let tmp = tempfile::tempdir().unwrap();
+    let o = vsphere(
+        &[
+            "simulate",
+            &scenario("exp1-ideal"),
+            "--out",
+            "a",
+            "--set",
+            "sim.max_iterations=7",
+        ],
+        tmp.path(),
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let log = std::fs::read_to_string(tmp.path().join("a/log.csv")).unwrap();
+    assert_eq!(log.lines().count(), 1 + 7);
+}
+
+#[test]
+fn all_runs_every_scenario_and_prints_one_table() {
+    let tmp = tempfile::tempdir().unwrap();
+    let scenarios = tmp.path().join("scenarios");
+    std::fs::create_dir(&scenarios).unwrap();
+    for name in ["exp1-ideal", "exp3-cata-ideal"] {
+        let text = std::fs::read_to_string(scenario(name))
+            .unwrap()
+            .replace(
+                "../boards/",
+                &format!("{}/datasets/boards/", root().display()),
+            )
+            .replace("../../calib/", &format!("{}/calib/", root().display()));
+        std::fs::write(scenarios.join(format!("{name}.toml")), text).unwrap();
+    }
+    let o = vsphere(
+        &["simulate", "--all", "scenarios", "--out", "runs"],
+        tmp.path(),
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let out = stdout(&o);
+    let table: Vec<&str> = out.lines().filter(|l| l.contains("converged")).collect();
+    assert_eq!(table.len(), 2, "{out}");
+    assert!(tmp.path().join("runs/exp1-ideal/summary.json").exists());
+    assert!(tmp.path().join("runs/exp3-cata-ideal/log.csv").exists());
+}
+
+#[test]
+fn unknown_key_names_the_key_and_suggests_the_nearest() {
+    let tmp = tempfile::tempdir().unwrap();
+    let path = edited_scenario(tmp.path(), |t| t.replace("lambda = 0.1", "lamda = 0.1"));
+    let o = vsphere(&["simulate", &path, "--out", "x"], tmp.path());
+    assert_clean_failure(&o, 2, &["edited.toml", "lamda", "did you mean `lambda`"]);
+}
+
+#[test]
+fn unknown_stage_name_lists_the_valid_ones() {
+    let tmp = tempfile::tempdir().unwrap();
+    let o = vsphere(
+        &[
+            "simulate",
+            &scenario("exp1-ideal"),
+            "--out",
+            "x",
+            "--set",
+            "stages.homography.kind=ransac",
+        ],
+        tmp.path(),
+    );
+    assert_clean_failure(&o, 2, &["ransac", "sphere-dlt"]);
+}
+
+#[test]
+fn out_of_range_values_name_the_field_and_the_range() {
+    let tmp = tempfile::tempdir().unwrap();
+    for (set, needles) in [
+        (
+            "stages.control.lambda=0",
+            vec!["stages.control.lambda", "λ > 0"],
+        ),
+        (
+            "stages.control.r_hat=-0.2",
+            vec!["stages.control.r_hat", "R̂ > 0"],
+        ),
+        ("sim.tol=0", vec!["sim.tol", "> 0"]),
+        (
+            "sim.max_iterations=0",
+            vec!["sim.max_iterations", "at least 1"],
+        ),
+        ("sim.dt=nan", vec!["sim.dt", "NaN"]),
+        (
+            "observer.noise_variance_px2=-1",
+            vec!["observer.noise_variance_px2"],
+        ),
+        ("model_error.fu=inf", vec!["model_error.fu"]),
+        ("poses.desired_depth=0", vec!["poses.desired_depth"]),
+        (
+            "stages.control.pair.p2=c4",
+            vec!["stages.control.pair", "two distinct points"],
+        ),
+        (
+            "stages.control.pair.p2=c99",
+            vec!["stages.control.pair.p2", "c99", "a point of the board"],
+        ),
+        ("stages.control.pair.p2=nearest", vec!["nearest", "closest"]),
+    ] {
+        let o = vsphere(
+            &[
+                "simulate",
+                &scenario("exp1-ideal"),
+                "--out",
+                "x",
+                "--set",
+                set,
+            ],
+            tmp.path(),
+        );
+        assert_clean_failure(&o, 2, &needles);
+    }
+}
+
+#[test]
+fn invalid_calibration_names_the_file_and_field() {
+    let tmp = tempfile::tempdir().unwrap();
+    let calib = std::fs::read_to_string(root().join("calib/paper-perspective.toml"))
+        .unwrap()
+        .replace("xi = 0.0", "xi = -0.5");
+    std::fs::write(tmp.path().join("bad.toml"), calib).unwrap();
+    let path = edited_scenario(tmp.path(), |t| {
+        t.replace(
+            &format!("{}/calib/paper-perspective.toml", root().display()),
+            &tmp.path().join("bad.toml").display().to_string(),
+        )
+    });
+    let o = vsphere(&["simulate", &path, "--out", "x"], tmp.path());
+    assert_clean_failure(&o, 2, &["bad.toml", "`xi` = -0.5", "ξ ≥ 0"]);
+}
+
+#[test]
+fn both_or_neither_start_pose_is_an_error() {
+    let tmp = tempfile::tempdir().unwrap();
+    let both = edited_scenario(tmp.path(), |t| {
+        t.replace(
+            "desired_in_start =",
+            "start_in_desired = { t = [0.0, 0.0, 0.0], theta_u_deg = [0.0, 0.0, 0.0] }\ndesired_in_start =",
+        )
+    });
+    let o = vsphere(&["simulate", &both, "--out", "x"], tmp.path());
+    assert_clean_failure(
+        &o,
+        2,
+        &["both desired_in_start and start_in_desired", "exactly one"],
+    );
+    let neither = edited_scenario(tmp.path(), |t| {
+        t.lines()
+            .filter(|l| !l.starts_with("desired_in_start"))
+            .collect::<Vec<_>>()
+            .join("\n")
+    });
+    let o = vsphere(&["simulate", &neither, "--out", "x"], tmp.path());
+    assert_clean_failure(&o, 2, &["neither", "exactly one"]);
+}
+
+#[test]
+fn missing_files_and_bad_usage_exit_2() {
+    let tmp = tempfile::tempdir().unwrap();
+    let o = vsphere(&["simulate", "nope.toml", "--out", "x"], tmp.path());
+    assert_clean_failure(&o, 2, &["nope.toml"]);
+    let o = vsphere(&["simulate", "--out", "x"], tmp.path());
+    assert_clean_failure(&o, 2, &[]);
+    let o = vsphere(
+        &[
+            "simulate",
+            &scenario("exp1-ideal"),
+            "--out",
+            "x",
+            "--set",
+            "novalue",
+        ],
+        tmp.path(),
+    );
+    assert_clean_failure(&o, 2, &["--set novalue", "key=value"]);
+    let empty = tmp.path().join("empty");
+    std::fs::create_dir(&empty).unwrap();
+    let o = vsphere(&["simulate", "--all", "empty", "--out", "x"], tmp.path());
+    assert_clean_failure(&o, 2, &["no scenario files"]);
+}
+
+#[test]
+fn losing_the_target_mid_run_keeps_the_logs_and_exits_1() {
+    // A gain of 1.9 over-rotates the camera on the first step (ω dt = −1.9 θu),
+    // turning the board out of the perspective camera's view.
+    let tmp = tempfile::tempdir().unwrap();
+    let o = vsphere(
+        &[
+            "simulate",
+            &scenario("exp1-ideal"),
+            "--out",
+            "lost",
+            "--set",
+            "stages.control.lambda=1.9",
+        ],
+        tmp.path(),
+    );
+    assert_clean_failure(&o, 1, &["target lost at iteration", "lost"]);
+    let log = std::fs::read_to_string(tmp.path().join("lost/log.csv")).unwrap();
+    assert!(
+        log.lines().count() >= 2,
+        "the rows before the loss are kept"
+    );
+    let summary: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(tmp.path().join("lost/summary.json")).unwrap(),
+    )
+    .unwrap();
+    assert_eq!(summary["status"], "target-lost");
+    assert_eq!(summary["converged"], false);
+    assert!(summary["iteration"].as_u64().unwrap() >= 1);
+}
