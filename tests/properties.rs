@@ -1,0 +1,157 @@
+//! Property tests over random inputs (proptest): camera round trips, the
+//! SO(3) exponential, homography decomposition, the decoupling of the law,
+//! and finiteness of every stage.
+
+use nalgebra::{Matrix3, Point3, Rotation3, UnitQuaternion, Vector3};
+use proptest::prelude::*;
+use vsphere::board::{Board, BoardSpec, TagFamily};
+use vsphere::camera::{CentralCamera, Pixel, UnifiedCamera, UnifiedParams};
+use vsphere::control::{ControlLaw, VirtualSphereConfig, VirtualSphereLaw};
+use vsphere::decompose::{Decomposer, SvdDecomposer};
+use vsphere::geometry::{so3, Pose};
+use vsphere::homography::{HomographyEstimator, SphereDlt};
+use vsphere::lift::SphereView;
+
+fn camera(xi: f64) -> UnifiedCamera {
+    UnifiedCamera::new(UnifiedParams {
+        fu: 400.0,
+        fv: 410.0,
+        skew: 0.3,
+        u0: 652.0,
+        v0: 511.0,
+        xi,
+        width: 1304,
+        height: 1022,
+    })
+    .unwrap()
+}
+
+fn unit(v: [f64; 3]) -> Option<Vector3<f64>> {
+    Vector3::from(v).try_normalize(1e-3)
+}
+
+fn board() -> Board {
+    Board::new(BoardSpec {
+        family: TagFamily::Tag36h11,
+        rows: 3,
+        cols: 3,
+        first_id: 0,
+        tag_size: 0.12,
+        pitch: 0.25,
+    })
+    .unwrap()
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(400))]
+
+    #[test]
+    fn project_inverts_lift(xi in 0.0f64..2.0, u in -0.5f64..1303.5, v in -0.5f64..1021.5) {
+        let cam = camera(xi);
+        let pixel = Pixel::new(u, v);
+        if let Ok(ray) = cam.lift(&pixel) {
+            prop_assert!((ray.norm() - 1.0).abs() < 1e-12);
+            let back = cam.project(&ray).unwrap();
+            prop_assert!((back - pixel).norm() < 1e-8, "{} vs {}", back, pixel);
+        } else {
+            prop_assert!(xi > 1.0, "only ξ > 1 has unliftable pixels");
+        }
+    }
+
+    #[test]
+    fn lift_inverts_project(xi in 0.0f64..2.0, d in prop::array::uniform3(-1.0f64..1.0), scale in 0.05f64..50.0) {
+        let Some(direction) = unit(d) else { return Ok(()) };
+        let cam = camera(xi);
+        if let Ok(pixel) = cam.project(&(direction * scale)) {
+            prop_assert!(pixel.x.is_finite() && pixel.y.is_finite());
+            let back = cam.lift(&pixel).unwrap();
+            prop_assert!((back - direction).norm() < 1e-9 * pixel.coords.norm().max(1.0));
+        }
+    }
+
+    #[test]
+    fn log_inverts_exp(axis in prop::array::uniform3(-1.0f64..1.0), angle in 0.0f64..(std::f64::consts::PI - 1e-6)) {
+        let Some(u) = unit(axis) else { return Ok(()) };
+        let theta_u = u * angle;
+        let back = so3::log(&so3::exp(&theta_u));
+        prop_assert!((back - theta_u).norm() < 1e-12, "{} vs {}", back, theta_u);
+    }
+
+    #[test]
+    fn decomposition_recovers_a_random_plane_and_pose(
+        tilt in prop::array::uniform3(-0.6f64..0.6),
+        depth in 0.5f64..3.0,
+        rotation in prop::array::uniform3(-1.2f64..1.2),
+        translation in prop::array::uniform3(-0.8f64..0.8),
+    ) {
+        let normal = (Vector3::z() + Vector3::from(tilt)).normalize();
+        let e1 = normal.cross(&Vector3::x()).normalize();
+        let e2 = normal.cross(&e1);
+        let points: Vec<Point3<f64>> = (0..6)
+            .flat_map(|i| (0..6).map(move |j| (i, j)))
+            .map(|(i, j)| Point3::from(normal * depth + e1 * (i as f64 * 0.16 - 0.4) + e2 * (j as f64 * 0.16 - 0.4)))
+            .collect();
+        let current_from_desired = Pose::from_parts(
+            Vector3::from(translation).into(),
+            UnitQuaternion::from_scaled_axis(Vector3::from(rotation)),
+        );
+        // The current camera must see the plane from the same side, not too close.
+        let desired_from_current = current_from_desired.inverse();
+        let centre = desired_from_current.translation.vector;
+        prop_assume!(depth - normal.dot(&centre) > 0.2);
+        let desired: Vec<_> = points.iter().map(|p| p.coords.normalize()).collect();
+        let current: Vec<_> = points.iter().map(|p| (current_from_desired * p).coords.normalize()).collect();
+        let h = SphereDlt.estimate(&desired, &current).unwrap();
+        let dec = SvdDecomposer::new(normal).decompose(&h, &desired, &current).unwrap();
+        let m = dec.motion();
+        let r_true = current_from_desired.rotation.to_rotation_matrix();
+        prop_assert!(so3::log(&(m.current_from_desired_rotation.transpose() * r_true)).norm() < 1e-8);
+        prop_assert!((m.normal_desired - normal).norm() < 1e-7);
+        prop_assert!((m.translation_over_depth - current_from_desired.translation.vector / depth).norm() < 1e-7);
+        prop_assert!(dec.cheiral);
+    }
+
+    #[test]
+    fn the_law_commands_exactly_zero_rotation_under_pure_translation(
+        t in prop::array::uniform3(-0.5f64..0.5),
+    ) {
+        let view = |current_from_board: &Pose| -> SphereView {
+            board().points().iter()
+                .map(|p| (p.name, (current_from_board * Point3::from(p.p_board)).coords.normalize()))
+                .collect()
+        };
+        let desired = Pose::translation(0.0, 0.0, 2.0);
+        let law = VirtualSphereLaw::new(&VirtualSphereConfig::default(), &board(), &view(&desired)).unwrap();
+        let current = Pose::translation(t[0], t[1], t[2]) * desired;
+        let out = law.compute(&view(&current), &Rotation3::identity()).unwrap();
+        for i in 3..6 {
+            prop_assert_eq!(out.velocity[i], 0.0);
+        }
+    }
+
+    #[test]
+    fn no_stage_returns_non_finite_values_on_finite_input(
+        raw in prop::collection::vec(prop::array::uniform3(-10.0f64..10.0), 8),
+        scale in 1e-6f64..1e6,
+    ) {
+        let desired: Vec<Vector3<f64>> = raw[..4].iter().map(|p| Vector3::from(*p) * scale).collect();
+        let current: Vec<Vector3<f64>> = raw[4..].iter().map(|p| Vector3::from(*p)).collect();
+        if let Ok(h) = SphereDlt.estimate(&desired, &current) {
+            prop_assert!(h.iter().all(|x| x.is_finite()));
+            if let Ok(dec) = SvdDecomposer::new(Vector3::z()).decompose(&h, &desired, &current) {
+                for m in &dec.candidates {
+                    prop_assert!(m.current_from_desired_rotation.matrix().iter().all(|x| x.is_finite()));
+                    prop_assert!(m.translation_over_depth.iter().all(|x| x.is_finite()));
+                    prop_assert!(m.normal_desired.iter().all(|x| x.is_finite()));
+                }
+                prop_assert!(dec.margin_rad.is_none_or(|m| m.is_finite()));
+            }
+        }
+        let random = Matrix3::from_iterator(raw.iter().flatten().copied().take(9));
+        if let Ok(dec) = SvdDecomposer::new(Vector3::z()).decompose(&random, &desired, &current) {
+            for m in &dec.candidates {
+                prop_assert!(m.translation_over_depth.iter().all(|x| x.is_finite()));
+            }
+        }
+    }
+}
