@@ -6,7 +6,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use vsphere::config::{ConfigError, Scenario};
-use vsphere::sim::{write_run, RunSummary};
+use vsphere::sim::{write_run, RunOptions, RunSummary};
 
 /// Visual servoing from the spherical projection of a set of points.
 #[derive(Parser)]
@@ -36,6 +36,9 @@ struct SimulateArgs {
     /// Override a scenario value, e.g. --set sim.tol=1e-8 (repeatable).
     #[arg(long = "set", value_name = "KEY=VALUE")]
     overrides: Vec<String>,
+    /// Write every rendered frame and its ground truth into OUT/frames/.
+    #[arg(long)]
+    save_frames: bool,
 }
 
 /// An error with the exit code it maps to: 2 for usage and configuration,
@@ -114,7 +117,10 @@ fn simulate(args: SimulateArgs) -> Result<ExitCode, Failure> {
         (Some(path), None) => {
             let scenario = Scenario::load(path, &args.overrides)?;
             let bar = progress_bar(scenario.sim.max_iterations as u64, &scenario.name);
-            let summary = write_run(&scenario, &args.out, &bar)
+            let options = RunOptions {
+                save_frames: args.save_frames,
+            };
+            let summary = write_run(&scenario, &args.out, &bar, options)
                 .with_context(|| format!("scenario {}", path.display()))
                 .map_err(Failure::runtime)?;
             bar.finish_and_clear();
@@ -128,7 +134,14 @@ fn simulate(args: SimulateArgs) -> Result<ExitCode, Failure> {
             }
             Ok(ExitCode::SUCCESS)
         }
-        (None, Some(dir)) => simulate_all(dir, &args.out, &args.overrides),
+        (None, Some(dir)) => simulate_all(
+            dir,
+            &args.out,
+            &args.overrides,
+            RunOptions {
+                save_frames: args.save_frames,
+            },
+        ),
         _ => Err(Failure {
             code: 2,
             error: anyhow::anyhow!("give either a SCENARIO file or --all DIR"),
@@ -160,7 +173,12 @@ fn print_summary(summary: &RunSummary, dir: &Path) {
     println!("figures (PNG and SVG) and logs in {}", dir.display());
 }
 
-fn simulate_all(dir: &Path, out: &Path, overrides: &[String]) -> Result<ExitCode, Failure> {
+fn simulate_all(
+    dir: &Path,
+    out: &Path,
+    overrides: &[String],
+    options: RunOptions,
+) -> Result<ExitCode, Failure> {
     let mut paths: Vec<PathBuf> = std::fs::read_dir(dir)
         .map_err(|source| ConfigError::Read {
             path: dir.to_path_buf(),
@@ -190,7 +208,7 @@ fn simulate_all(dir: &Path, out: &Path, overrides: &[String]) -> Result<ExitCode
     for scenario in &scenarios {
         bar.set_message(scenario.name.clone());
         let hidden = ProgressBar::hidden();
-        match write_run(scenario, &out.join(&scenario.name), &hidden) {
+        match write_run(scenario, &out.join(&scenario.name), &hidden, options) {
             Ok(summary) => {
                 faults += usize::from(summary.is_fault());
                 rows.push(summary);

@@ -6,6 +6,7 @@ use crate::board::Board;
 use crate::camera::UnifiedCamera;
 use crate::control::{ControlConfig, ControlError, ControlLaw, LawOutput};
 use crate::decompose::{DecomposeError, Decomposer, DecomposerConfig, Decomposition};
+use crate::detect::DetectorConfig;
 use crate::homography::{HomographyConfig, HomographyError, HomographyEstimator, MIN_POINTS};
 use crate::lift::{Lifter, LifterConfig, SphereView};
 use crate::observe::Observation;
@@ -16,6 +17,9 @@ use serde::{Deserialize, Serialize};
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct StagesConfig {
+    /// `[stages.detector]`, used by image observers.
+    #[serde(default)]
+    pub detector: DetectorConfig,
     /// `[stages.lifter]`.
     #[serde(default)]
     pub lifter: LifterConfig,

@@ -1,5 +1,6 @@
 //! The paper's experiments 1–4, run through the library on the committed
-//! scenario files: what issue #2 asks the geometry loop to show.
+//! geometry scenario files (observer `projection`); the image-in-the-loop
+//! variants (`*-images-*`) are in `tests/images.rs`.
 
 use std::path::{Path, PathBuf};
 use vsphere::config::Scenario;
@@ -13,7 +14,10 @@ fn scenarios(variant: &str) -> Vec<PathBuf> {
     let mut out: Vec<PathBuf> = std::fs::read_dir(scenario_dir())
         .unwrap()
         .map(|e| e.unwrap().path())
-        .filter(|p| p.to_string_lossy().ends_with(&format!("-{variant}.toml")))
+        .filter(|p| {
+            let name = p.to_string_lossy();
+            name.ends_with(&format!("-{variant}.toml")) && !name.contains("-images-")
+        })
         .collect();
     out.sort();
     out

@@ -332,6 +332,18 @@ impl Scenario {
                 e.expected,
             ));
         }
+        if let Err(crate::detect::DetectorError::Invalid {
+            field,
+            value,
+            expected,
+        }) = file.stages.detector.validate()
+        {
+            return Err(invalid(
+                &format!("stages.detector.{field}"),
+                value.to_string(),
+                expected,
+            ));
+        }
         let ControlConfig::VirtualSphere(control) = &file.stages.control;
         match control.validate() {
             Ok(()) => {}

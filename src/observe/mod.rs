@@ -1,15 +1,20 @@
-//! Stage `observe`: what the camera sees of the board at a pose. Here the
-//! true board points projected with the true camera (`projection`); rendered
-//! images come as another observer.
+//! Stage `observe`: what the camera sees of the board at a pose: the true
+//! board points projected with the true camera (`projection`), or tags
+//! detected in rendered images (`images`).
 
+mod images;
 mod projection;
 
-pub use projection::ProjectionObserver;
+pub use images::ImagesObserver;
+pub use projection::{true_pixels, ProjectionObserver};
 
 use crate::board::{Board, PointName};
 use crate::camera::{Pixel, UnifiedCamera};
+use crate::detect::{DetectorConfig, DetectorError, DropCounts};
 use crate::geometry::Pose;
+use crate::render::{GrayImage, InvalidRendererParameter, RendererConfig};
 use serde::{Deserialize, Serialize};
+use std::sync::Arc;
 
 /// One observed board point.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -20,14 +25,27 @@ pub struct ImagePoint {
     pub pixel: Pixel,
 }
 
+/// A rendered frame with its ground truth.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Frame {
+    /// The image.
+    pub image: Arc<GrayImage>,
+    /// The exact pixel of every visible board point (true camera, no noise).
+    pub truth: Vec<ImagePoint>,
+}
+
 /// What one frame showed.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct Observation {
     /// The points seen, in board order.
     pub points: Vec<ImagePoint>,
     /// How many board points were not seen (behind the camera, beyond the
-    /// mirror, or outside the image).
+    /// mirror, outside the image, or not detected).
     pub hidden: usize,
+    /// Detections dropped as duplicate or unknown ids, or left unrefined.
+    pub dropped: DropCounts,
+    /// The image the points were detected in, for image observers.
+    pub frame: Option<Frame>,
 }
 
 /// Produces observations of the board.
@@ -51,6 +69,13 @@ pub enum ObserverConfig {
         #[serde(default)]
         seed: u64,
     },
+    /// Render the board through the true camera and detect its tags with
+    /// the scenario's `[stages.detector]` ([`ImagesObserver`]).
+    Images {
+        /// The renderer.
+        #[serde(default)]
+        renderer: RendererConfig,
+    },
 }
 
 impl Default for ObserverConfig {
@@ -66,12 +91,33 @@ impl Default for ObserverConfig {
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[error("observer parameter `{field}` = {value} is invalid: expected {expected}")]
 pub struct InvalidObserverParameter {
-    /// The parameter.
-    pub field: &'static str,
+    /// The parameter's path below `[observer]`, e.g. `renderer.noise_sigma`.
+    pub field: String,
     /// The value given.
     pub value: f64,
     /// What was expected.
     pub expected: &'static str,
+}
+
+impl From<InvalidRendererParameter> for InvalidObserverParameter {
+    fn from(e: InvalidRendererParameter) -> Self {
+        Self {
+            field: format!("renderer.{}", e.field),
+            value: e.value,
+            expected: e.expected,
+        }
+    }
+}
+
+/// Why an observer could not be built.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ObserverBuildError {
+    /// A parameter is out of range.
+    #[error(transparent)]
+    Invalid(#[from] InvalidObserverParameter),
+    /// The detector could not be built.
+    #[error(transparent)]
+    Detector(#[from] DetectorError),
 }
 
 impl ObserverConfig {
@@ -85,21 +131,25 @@ impl ObserverConfig {
                     Ok(())
                 } else {
                     Err(InvalidObserverParameter {
-                        field: "noise_variance_px2",
+                        field: "noise_variance_px2".into(),
                         value: noise_variance_px2,
                         expected: "a finite variance ≥ 0 px² (the paper uses 2)",
                     })
                 }
             }
+            ObserverConfig::Images { renderer } => Ok(renderer.validate()?),
         }
     }
 
-    /// Build the observer for the true `camera` and `board`.
+    /// Build the observer. The true `camera` projects or renders; the
+    /// `controller` model and `detector` serve the image observer.
     pub fn build(
         &self,
         camera: UnifiedCamera,
+        controller: UnifiedCamera,
         board: Board,
-    ) -> Result<Box<dyn Observer>, InvalidObserverParameter> {
+        detector: &DetectorConfig,
+    ) -> Result<Box<dyn Observer>, ObserverBuildError> {
         self.validate()?;
         match *self {
             ObserverConfig::Projection {
@@ -110,6 +160,16 @@ impl ObserverConfig {
                 board,
                 noise_variance_px2,
                 seed,
+            ))),
+            ObserverConfig::Images { renderer } => Ok(Box::new(ImagesObserver::new(
+                renderer
+                    .build(camera, &board)
+                    .map_err(InvalidObserverParameter::from)?,
+                detector.build()?,
+                detector.refinement(),
+                camera,
+                controller,
+                board,
             ))),
         }
     }

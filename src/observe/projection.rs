@@ -8,6 +8,26 @@ use nalgebra::Point3;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
+/// The exact pixels of every visible board point seen from `current_from_board`.
+pub fn true_pixels(
+    camera: &UnifiedCamera,
+    board: &Board,
+    current_from_board: &Pose,
+) -> Vec<ImagePoint> {
+    board
+        .points()
+        .iter()
+        .filter_map(|point| {
+            let p = current_from_board * Point3::from(point.p_board);
+            let pixel = camera.project(&p.coords).ok()?;
+            camera.size().contains(&pixel).then_some(ImagePoint {
+                name: point.name,
+                pixel,
+            })
+        })
+        .collect()
+}
+
 /// Projects every board point with the true camera and adds independent
 /// uniform noise on each coordinate. A uniform law on [−a, a] has variance
 /// a²/3, so a = √(3 σ²) for the configured variance σ² (the paper's §IV:

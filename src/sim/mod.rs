@@ -5,7 +5,7 @@
 
 mod output;
 
-pub use output::{write_run, RunError, RunFiles, RunSummary, LOG_HEADER};
+pub use output::{write_run, RunError, RunFiles, RunOptions, RunSummary, LOG_HEADER};
 
 use crate::camera::CentralCamera;
 use crate::config::Scenario;
@@ -91,7 +91,12 @@ impl<'a> Simulation<'a> {
         };
         let mut observer = scenario
             .observer
-            .build(scenario.true_camera, scenario.board.clone())
+            .build(
+                scenario.true_camera,
+                scenario.controller_camera,
+                scenario.board.clone(),
+                &scenario.stages.detector,
+            )
             .map_err(|e| {
                 start_error(PipelineError::Config {
                     stage: "observer",

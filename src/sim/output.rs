@@ -4,6 +4,7 @@
 
 use super::{IterationRecord, Simulation, StartError, Stop};
 use crate::config::Scenario;
+use crate::frames::{write_frame, FrameTruth};
 use crate::plot;
 use serde::Serialize;
 use std::fs::File;
@@ -27,6 +28,9 @@ pub enum RunError {
         /// The I/O error.
         source: std::io::Error,
     },
+    /// A frame could not be written.
+    #[error("{0}")]
+    Frame(String),
     /// A figure could not be drawn.
     #[error("cannot draw {path}: {message}")]
     Figure {
@@ -158,6 +162,41 @@ impl RunFiles {
     }
 }
 
+/// Options of [`write_run`].
+#[derive(Debug, Clone, Copy, Default)]
+pub struct RunOptions {
+    /// Write every rendered frame as `frames/000123.png` with its ground
+    /// truth `frames/000123.json` (and `frames/desired.*`).
+    pub save_frames: bool,
+}
+
+fn save_frame(
+    dir: &Path,
+    stem: &str,
+    scenario: &Scenario,
+    iteration: Option<u32>,
+    desired_from_current: &crate::geometry::Pose,
+    observation: &crate::observe::Observation,
+) -> Result<(), RunError> {
+    let Some(frame) = &observation.frame else {
+        return Ok(());
+    };
+    let frames = dir.join("frames");
+    std::fs::create_dir_all(&frames).map_err(|source| RunError::Output {
+        path: frames.clone(),
+        source,
+    })?;
+    let current_from_board = desired_from_current.inverse() * scenario.desired_from_board();
+    let truth = FrameTruth::new(
+        iteration,
+        desired_from_current,
+        &current_from_board,
+        frame,
+        Some(&observation.points),
+    );
+    write_frame(&frames.join(stem), frame, &truth).map_err(|e| RunError::Frame(e.to_string()))
+}
+
 /// Run `scenario` and write its files into `dir`. `progress` is advanced
 /// once per iteration. A run that stops on a fault still writes its summary
 /// and figures and returns `Ok`; see [`RunSummary::is_fault`].
@@ -165,18 +204,44 @@ pub fn write_run(
     scenario: &Scenario,
     dir: &Path,
     progress: &indicatif::ProgressBar,
+    options: RunOptions,
 ) -> Result<RunSummary, RunError> {
     let mut files = RunFiles::create(dir)?;
     let mut simulation = Simulation::new(scenario)?;
+    if options.save_frames {
+        let desired = simulation.desired().clone();
+        save_frame(
+            dir,
+            "desired",
+            scenario,
+            None,
+            &crate::geometry::Pose::identity(),
+            &desired,
+        )?;
+    }
     let pair = simulation
         .pipeline()
         .pair()
         .map(|(a, b)| [a.to_string(), b.to_string()]);
-    let desired = simulation.desired().clone();
+    let mut desired = simulation.desired().clone();
+    desired.frame = None;
     let mut trace: Vec<IterationRecord> = Vec::new();
     let stop = simulation.run(|record| {
         files.append(record)?;
-        trace.push(record.clone());
+        if options.save_frames {
+            let stem = format!("{:06}", record.iteration);
+            save_frame(
+                dir,
+                &stem,
+                scenario,
+                Some(record.iteration),
+                &record.desired_from_current,
+                &record.observation,
+            )?;
+        }
+        let mut kept = record.clone();
+        kept.observation.frame = None; // the figures need points, not pixels
+        trace.push(kept);
         progress.inc(1);
         Ok::<(), RunError>(())
     })?;

@@ -1,0 +1,224 @@
+//! Stage `detect`: tag corners in an image, mapped to named board points.
+//!
+//! Corners come in [`crate::conventions::tag_corner_order`] and in the
+//! pixel convention of [`crate::conventions::pixel_centre`]; the AprilTag
+//! library's own convention is converted in exactly one place,
+//! [`pixel_from_apriltag`].
+
+mod apriltag;
+mod great_circle;
+
+pub use self::apriltag::{pixel_from_apriltag, ApriltagDetector};
+pub use great_circle::refine_tag;
+
+use crate::board::{Board, PointName};
+use crate::camera::{Pixel, UnifiedCamera};
+use crate::observe::{ImagePoint, Observation};
+use crate::render::GrayImage;
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+
+/// One detected tag.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TagDetection {
+    /// The tag id.
+    pub id: u32,
+    /// Corners k = 0..3 ([`crate::conventions::tag_corner_order`]).
+    pub corners: [Pixel; 4],
+    /// The tag centre.
+    pub centre: Pixel,
+    /// AprilTag's decision margin.
+    pub decision_margin: f32,
+    /// Bits corrected.
+    pub hamming: u32,
+}
+
+/// Detects tags.
+pub trait TagDetector {
+    /// Every tag found in `image`, unfiltered.
+    fn detect(&mut self, image: &GrayImage) -> Vec<TagDetection>;
+}
+
+/// How detected corners are refined.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum CornerRefinement {
+    /// AprilTag's corners as they are.
+    #[default]
+    None,
+    /// Sub-pixel edge points lifted to the sphere, one great circle fitted
+    /// per side, corners at the circles' intersections ([`refine_tag`]).
+    GreatCircle,
+}
+
+/// Options of the AprilTag detector (AprilTag 3, family tag36h11).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ApriltagConfig {
+    /// `quad_decimate`: detect quads on an image decimated by this factor.
+    #[serde(default = "default_decimate")]
+    pub decimate: f32,
+    /// `quad_sigma`: Gaussian blur (px) before quad detection; 0 for none.
+    #[serde(default)]
+    pub quad_sigma: f32,
+    /// Worker threads of the detector.
+    #[serde(default = "default_threads")]
+    pub threads: u8,
+    /// `refine_edges`: AprilTag's own edge refinement.
+    #[serde(default = "default_true")]
+    pub refine_edges: bool,
+    /// vsphere's corner refinement on the sphere.
+    #[serde(default)]
+    pub refine: CornerRefinement,
+}
+
+fn default_decimate() -> f32 {
+    2.0
+}
+fn default_threads() -> u8 {
+    1
+}
+fn default_true() -> bool {
+    true
+}
+
+impl Default for ApriltagConfig {
+    fn default() -> Self {
+        Self {
+            decimate: default_decimate(),
+            quad_sigma: 0.0,
+            threads: default_threads(),
+            refine_edges: true,
+            refine: CornerRefinement::None,
+        }
+    }
+}
+
+/// The detector of a scenario, by name.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "kebab-case")]
+pub enum DetectorConfig {
+    /// AprilTag 3 through the `apriltag` crate ([`ApriltagDetector`]).
+    Apriltag(ApriltagConfig),
+}
+
+impl Default for DetectorConfig {
+    fn default() -> Self {
+        DetectorConfig::Apriltag(ApriltagConfig::default())
+    }
+}
+
+/// A detector option out of range, or a detector that could not be created.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum DetectorError {
+    /// An option is out of range.
+    #[error("detector parameter `{field}` = {value} is invalid: expected {expected}")]
+    Invalid {
+        /// The option.
+        field: &'static str,
+        /// The value given.
+        value: f64,
+        /// What was expected.
+        expected: &'static str,
+    },
+    /// The AprilTag library refused to create the detector.
+    #[error("cannot create the AprilTag detector: {0}")]
+    Create(String),
+}
+
+impl DetectorConfig {
+    /// Check the options.
+    pub fn validate(&self) -> Result<(), DetectorError> {
+        let DetectorConfig::Apriltag(c) = self;
+        let bad = |field, value, expected| {
+            Err(DetectorError::Invalid {
+                field,
+                value,
+                expected,
+            })
+        };
+        if !(c.decimate.is_finite() && c.decimate >= 1.0) {
+            return bad("decimate", c.decimate as f64, "a finite factor ≥ 1");
+        }
+        if !(c.quad_sigma.is_finite() && c.quad_sigma >= 0.0) {
+            return bad("quad_sigma", c.quad_sigma as f64, "a finite σ ≥ 0 px");
+        }
+        if c.threads == 0 {
+            return bad("threads", 0.0, "at least 1 thread");
+        }
+        Ok(())
+    }
+
+    /// The corner refinement chosen.
+    pub fn refinement(&self) -> CornerRefinement {
+        let DetectorConfig::Apriltag(c) = self;
+        c.refine
+    }
+
+    /// Build the raw detector.
+    pub fn build(&self) -> Result<Box<dyn TagDetector>, DetectorError> {
+        self.validate()?;
+        let DetectorConfig::Apriltag(c) = self;
+        Ok(Box::new(ApriltagDetector::new(c)?))
+    }
+}
+
+/// What turning detections into an observation dropped.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct DropCounts {
+    /// Detections whose id appeared more than once (all copies dropped).
+    pub duplicates: usize,
+    /// Detections whose id is not on the board.
+    pub unknown: usize,
+    /// Tags whose great-circle refinement failed (raw corners kept).
+    pub unrefined: usize,
+}
+
+/// Map detections to named board points: each tag's centre `c{id}` and
+/// corners `t{id}k{k}`. Ids seen more than once, and ids not on the board,
+/// are dropped and counted. With [`CornerRefinement::GreatCircle`], corners
+/// and centre are refined on the sphere through `camera` first.
+pub fn observe_tags(
+    board: &Board,
+    detections: &[TagDetection],
+    refinement: CornerRefinement,
+    image: &GrayImage,
+    camera: &UnifiedCamera,
+) -> (Observation, DropCounts) {
+    let mut counts = DropCounts::default();
+    let mut by_id: BTreeMap<u32, Vec<&TagDetection>> = BTreeMap::new();
+    for d in detections {
+        by_id.entry(d.id).or_default().push(d);
+    }
+    let known: Vec<u32> = board.tag_ids().collect();
+    let mut observation = Observation::default();
+    for (id, found) in by_id {
+        if !known.contains(&id) {
+            counts.unknown += found.len();
+            continue;
+        }
+        if found.len() > 1 {
+            counts.duplicates += found.len();
+            continue;
+        }
+        let mut tag = *found[0];
+        if refinement == CornerRefinement::GreatCircle {
+            match refine_tag(image, camera, &tag) {
+                Some(refined) => tag = refined,
+                None => counts.unrefined += 1,
+            }
+        }
+        observation.points.push(ImagePoint {
+            name: PointName::Centre(id),
+            pixel: tag.centre,
+        });
+        for (k, corner) in tag.corners.iter().enumerate() {
+            observation.points.push(ImagePoint {
+                name: PointName::Corner(id, k as u8),
+                pixel: *corner,
+            });
+        }
+    }
+    observation.hidden = board.points().len() - observation.points.len();
+    (observation, counts)
+}

@@ -1,0 +1,62 @@
+//! Observation through images: render, detect, map to board points.
+
+use super::{projection::true_pixels, Frame, Observation, Observer};
+use crate::board::Board;
+use crate::camera::UnifiedCamera;
+use crate::detect::{observe_tags, CornerRefinement, TagDetector};
+use crate::geometry::Pose;
+use crate::render::Renderer;
+use std::sync::Arc;
+
+/// Renders the current view with the true camera, detects the tags, and
+/// refines their corners (if configured) with the controller's model, the
+/// only one a real system would have.
+pub struct ImagesObserver {
+    renderer: Box<dyn Renderer>,
+    detector: Box<dyn TagDetector>,
+    refinement: CornerRefinement,
+    camera: UnifiedCamera,
+    controller: UnifiedCamera,
+    board: Board,
+}
+
+impl ImagesObserver {
+    /// An observer from its stages.
+    pub fn new(
+        renderer: Box<dyn Renderer>,
+        detector: Box<dyn TagDetector>,
+        refinement: CornerRefinement,
+        camera: UnifiedCamera,
+        controller: UnifiedCamera,
+        board: Board,
+    ) -> Self {
+        Self {
+            renderer,
+            detector,
+            refinement,
+            camera,
+            controller,
+            board,
+        }
+    }
+}
+
+impl Observer for ImagesObserver {
+    fn observe(&mut self, current_from_board: &Pose) -> Observation {
+        let image = self.renderer.render(current_from_board);
+        let detections = self.detector.detect(&image);
+        let (mut observation, dropped) = observe_tags(
+            &self.board,
+            &detections,
+            self.refinement,
+            &image,
+            &self.controller,
+        );
+        observation.dropped = dropped;
+        observation.frame = Some(Frame {
+            image: Arc::new(image),
+            truth: true_pixels(&self.camera, &self.board, current_from_board),
+        });
+        observation
+    }
+}

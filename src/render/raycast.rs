@@ -1,0 +1,369 @@
+//! Ray casting through the unified model.
+
+use super::texture::{BoardTexture, BACKGROUND, NO_RAY};
+use super::{GrayImage, RaycastConfig, Renderer};
+use crate::board::Board;
+use crate::camera::{CentralCamera, Pixel, UnifiedCamera};
+use crate::geometry::Pose;
+use nalgebra::{Matrix3, Vector3};
+use opencv::prelude::*;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, Normal};
+use rayon::prelude::*;
+
+/// For every sample: lift the sample's position through the true camera
+/// (eqs. 2–3), intersect the ray with the board plane z = 0, and sample the
+/// board's texture; a pixel averages its k × k samples, one in each cell of
+/// a k × k grid over the pixel's square ([`crate::conventions::pixel_centre`]),
+/// jittered ([`sample_offsets`]). Rays that miss the board (or
+/// meet its plane behind the camera) see the grey background; samples that
+/// cannot be lifted are black. Then the optional Gaussian blur (OpenCV's
+/// `GaussianBlur`), then the seeded Gaussian noise, then rounding to 8 bits.
+///
+/// Only pixels that need it are supersampled: the texture is first sampled
+/// at the four corners of every pixel (rays lifted once, when the renderer
+/// is built); a pixel whose corners, and whose eight neighbours' corners,
+/// all see one grey level takes that level. This equals full supersampling
+/// wherever texture cells span more than about two pixels
+/// (`adaptive_supersampling_equals_full_supersampling`).
+pub struct RaycastRenderer {
+    camera: UnifiedCamera,
+    texture: BoardTexture,
+    config: RaycastConfig,
+    rng: ChaCha8Rng,
+    /// Rays through the pixel corners, (W + 1) × (H + 1), row-major; `None`
+    /// where the corner cannot be lifted.
+    corner_rays: Vec<Option<Vector3<f64>>>,
+}
+
+/// splitmix64: a fixed pseudo-random 64-bit value of `x`.
+fn mix(mut x: u64) -> u64 {
+    x = x.wrapping_add(0x9e37_79b9_7f4a_7c15);
+    x = (x ^ (x >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+    x = (x ^ (x >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+    x ^ (x >> 31)
+}
+
+/// The k × k sample positions of pixel (col, row), relative to its centre:
+/// one sample in each cell of a k × k grid over the pixel's square, at a
+/// position jittered within the cell by a fixed hash of the pixel and the
+/// cell (stratified sampling). The same pixel always gets the same
+/// positions, so images are deterministic; neighbouring pixels get
+/// different ones, so a sub-pixel motion of an edge changes the image
+/// whatever the edge's direction (a regular grid would make axis-aligned
+/// edges move in steps of 1/k px).
+fn sample_offsets(col: usize, row: usize, k: usize) -> impl Iterator<Item = (f64, f64)> {
+    let seed = ((row as u64) << 32) ^ col as u64;
+    (0..k * k).map(move |i| {
+        let h = mix(seed.wrapping_mul(31).wrapping_add(i as u64));
+        let jx = (h >> 11) as f64 / (1u64 << 53) as f64;
+        let jy = (mix(h) >> 11) as f64 / (1u64 << 53) as f64;
+        let (a, b) = ((i % k) as f64, (i / k) as f64);
+        ((a + jx) / k as f64 - 0.5, (b + jy) / k as f64 - 0.5)
+    })
+}
+
+/// A ray's grey level: the board seen along `ray` (camera frame).
+#[inline]
+fn shade(
+    texture: &BoardTexture,
+    rotation: &Matrix3<f64>,
+    origin: &Vector3<f64>,
+    ray: Option<&Vector3<f64>>,
+) -> f32 {
+    let Some(ray) = ray else { return NO_RAY };
+    let d = rotation * ray;
+    // origin.z + λ d.z = 0 with λ > 0.
+    let lambda = -origin.z / d.z;
+    if lambda > 0.0 && lambda.is_finite() {
+        texture.sample(origin.x + lambda * d.x, origin.y + lambda * d.y)
+    } else {
+        BACKGROUND
+    }
+}
+
+impl RaycastRenderer {
+    /// A renderer of `board` through `camera`.
+    pub fn new(camera: UnifiedCamera, board: &Board, config: RaycastConfig) -> Self {
+        let size = camera.size();
+        let (w, h) = (size.width as usize + 1, size.height as usize + 1);
+        let mut corner_rays = vec![None; w * h];
+        corner_rays
+            .par_chunks_mut(w)
+            .enumerate()
+            .for_each(|(row, line)| {
+                for (col, ray) in line.iter_mut().enumerate() {
+                    let corner = Pixel::new(col as f64 - 0.5, row as f64 - 0.5);
+                    *ray = camera.lift(&corner).ok();
+                }
+            });
+        Self {
+            camera,
+            texture: BoardTexture::new(board),
+            config,
+            rng: ChaCha8Rng::seed_from_u64(config.seed),
+            corner_rays,
+        }
+    }
+
+    /// The noise-free, unblurred, unrounded image, row-major.
+    fn cast(&self, current_from_board: &Pose) -> Vec<f32> {
+        self.cast_with(current_from_board, true)
+    }
+
+    /// [`Self::cast`], supersampling only the pixels whose corners differ
+    /// (`adaptive`) or every pixel.
+    fn cast_with(&self, current_from_board: &Pose, adaptive: bool) -> Vec<f32> {
+        let size = self.camera.size();
+        let (w, h) = (size.width as usize, size.height as usize);
+        let board_from_current = current_from_board.inverse();
+        let rotation = board_from_current
+            .rotation
+            .to_rotation_matrix()
+            .into_inner();
+        let origin = board_from_current.translation.vector;
+        let texture = &self.texture;
+        let mut corners = vec![0f32; (w + 1) * (h + 1)];
+        corners
+            .par_iter_mut()
+            .zip(self.corner_rays.par_iter())
+            .for_each(|(value, ray)| *value = shade(texture, &rotation, &origin, ray.as_ref()));
+        // A pixel is mixed when its four corners differ; it, and every pixel
+        // next to a mixed one, is supersampled (a cell's corner can poke into
+        // a pixel between its corners, but not without mixing a neighbour).
+        let mixed: Vec<bool> = (0..w * h)
+            .into_par_iter()
+            .map(|i| {
+                let (row, col) = (i / w, i % w);
+                let c = corners[row * (w + 1) + col];
+                !adaptive
+                    || corners[row * (w + 1) + col + 1] != c
+                    || corners[(row + 1) * (w + 1) + col] != c
+                    || corners[(row + 1) * (w + 1) + col + 1] != c
+            })
+            .collect();
+        let k = self.config.supersampling as usize;
+        let weight = 1.0 / (k * k) as f32;
+        let mut out = vec![0f32; w * h];
+        out.par_chunks_mut(w).enumerate().for_each(|(row, line)| {
+            let rows = row.saturating_sub(1)..(row + 2).min(h);
+            for (col, value) in line.iter_mut().enumerate() {
+                let cols = col.saturating_sub(1)..(col + 2).min(w);
+                let near_mixed = rows.clone().any(|r| cols.clone().any(|c| mixed[r * w + c]));
+                if !near_mixed {
+                    *value = corners[row * (w + 1) + col];
+                    continue;
+                }
+                let mut sum = 0f32;
+                for (dx, dy) in sample_offsets(col, row, k) {
+                    let pixel = Pixel::new(col as f64 + dx, row as f64 + dy);
+                    let ray = self.camera.lift(&pixel).ok();
+                    sum += shade(texture, &rotation, &origin, ray.as_ref());
+                }
+                *value = sum * weight;
+            }
+        });
+        out
+    }
+}
+
+/// Gaussian blur of a row-major f32 image with OpenCV (reflected borders).
+fn blur(data: &mut [f32], width: usize, sigma: f64) -> opencv::Result<()> {
+    let rows = (data.len() / width) as i32;
+    let source = Mat::new_rows_cols_with_data(rows, width as i32, data)?.try_clone()?;
+    let mut target = Mat::new_rows_cols_with_data_mut(rows, width as i32, data)?;
+    opencv::imgproc::gaussian_blur(
+        &source,
+        &mut target,
+        opencv::core::Size::new(0, 0),
+        sigma,
+        sigma,
+        opencv::core::BORDER_REFLECT,
+    )
+}
+
+impl Renderer for RaycastRenderer {
+    fn render(&mut self, current_from_board: &Pose) -> GrayImage {
+        let size = self.camera.size();
+        let mut data = self.cast(current_from_board);
+        if self.config.blur_sigma > 0.0 {
+            // Only fails on allocation; the unblurred image is kept then.
+            let _ = blur(&mut data, size.width as usize, self.config.blur_sigma);
+        }
+        if self.config.noise_sigma > 0.0 {
+            if let Ok(normal) = Normal::new(0.0f32, self.config.noise_sigma as f32) {
+                for v in data.iter_mut() {
+                    *v += normal.sample(&mut self.rng);
+                }
+            }
+        }
+        let bytes = data
+            .iter()
+            .map(|v| v.round().clamp(0.0, 255.0) as u8)
+            .collect();
+        GrayImage::from_raw(size.width, size.height, bytes)
+            .unwrap_or_else(|| GrayImage::new(size.width, size.height))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::board::{BoardSpec, TagFamily};
+    use crate::camera::UnifiedParams;
+    use crate::render::{BLACK, WHITE};
+
+    fn setup(xi: f64, f: f64, k: u32) -> RaycastRenderer {
+        let camera = UnifiedCamera::new(UnifiedParams {
+            fu: f,
+            fv: f,
+            skew: 0.0,
+            u0: 652.0,
+            v0: 511.0,
+            xi,
+            width: 1304,
+            height: 1022,
+        })
+        .unwrap();
+        let board = Board::new(BoardSpec {
+            family: TagFamily::Tag36h11,
+            rows: 3,
+            cols: 3,
+            first_id: 0,
+            tag_size: 0.12,
+            pitch: 0.25,
+        })
+        .unwrap();
+        RaycastRenderer::new(
+            camera,
+            &board,
+            RaycastConfig {
+                supersampling: k,
+                ..Default::default()
+            },
+        )
+    }
+
+    #[test]
+    fn fronto_parallel_view_shows_tag_board_and_background_where_expected() {
+        let mut r = setup(0.0, 900.0, 2);
+        let img = r.render(&Pose::translation(0.0, 0.0, 2.0));
+        let at = |u: u32, v: u32| img.get_pixel(u, v).0[0] as f32;
+        // Centre of tag 4's black ring: board x = 0.0525 m → u = 652 + 23.6.
+        assert_eq!(at(652 + 24, 511), BLACK.round());
+        // The white margin between tags 4 and 5: x = 0.125 m → u = 708.
+        assert_eq!(at(708, 511), WHITE.round());
+        // Beyond the board: x > 0.375 m → u > 821.
+        assert_eq!(at(900, 511), BACKGROUND.round());
+    }
+
+    #[test]
+    fn edge_pixels_are_area_averages() {
+        // The black square's right edge of tag 4 at x = 0.06 m falls at
+        // u = 652 + 27 = 679 exactly, so pixel 679 straddles it half and half.
+        let mut r = setup(0.0, 900.0, 4);
+        let img = r.render(&Pose::translation(0.0, 0.0, 2.0));
+        let v = img.get_pixel(679, 511 + 10).0[0] as f32;
+        assert!((v - 0.5 * (BLACK + WHITE)).abs() <= 1.0, "{v}");
+    }
+
+    #[test]
+    fn adaptive_supersampling_equals_full_supersampling() {
+        for (xi, f, depth) in [(0.0, 900.0, 2.0), (1.0, 303.0, 0.8)] {
+            let r = setup(xi, f, 4);
+            let pose =
+                crate::geometry::se3::exp(&nalgebra::Vector6::new(0.1, -0.05, 0.3, 0.3, -0.2, 0.4))
+                    * Pose::translation(0.0, 0.0, depth);
+            let adaptive = r.cast_with(&pose, true);
+            let full = r.cast_with(&pose, false);
+            let max = adaptive
+                .iter()
+                .zip(&full)
+                .map(|(a, b)| (a - b).abs())
+                .fold(0f32, f32::max);
+            assert!(max < 1e-3, "ξ = {xi}: max difference {max}");
+        }
+    }
+
+    #[test]
+    fn unliftable_pixels_are_black_for_xi_above_one() {
+        let mut r = setup(1.5, 300.0, 1);
+        let img = r.render(&Pose::translation(0.0, 0.0, 1.0));
+        // The image of the mirror is the disc r² ≤ 1/(ξ² − 1) = 0.8: 268 px.
+        assert_eq!(img.get_pixel(0, 0).0[0] as f32, NO_RAY);
+        assert_ne!(img.get_pixel(652, 511).0[0] as f32, NO_RAY);
+    }
+
+    #[test]
+    fn noise_is_seeded_and_has_the_configured_sigma() {
+        let mut clean = setup(0.0, 900.0, 1);
+        let pose = Pose::translation(0.0, 0.0, 2.0);
+        let base = clean.render(&pose);
+        let noisy_config = RaycastConfig {
+            supersampling: 1,
+            noise_sigma: 2.0,
+            seed: 5,
+            blur_sigma: 0.0,
+        };
+        let mut a = RaycastRenderer::new(clean.camera, &noisy_board(), noisy_config);
+        let mut b = RaycastRenderer::new(clean.camera, &noisy_board(), noisy_config);
+        let (ia, ib) = (a.render(&pose), b.render(&pose));
+        assert_eq!(ia, ib, "same seed, same noise");
+        assert_ne!(a.render(&pose), ia, "fresh noise on every frame");
+        // Background pixels (128, far from clipping): measure σ.
+        let diffs: Vec<f64> = ia
+            .pixels()
+            .zip(base.pixels())
+            .filter(|(_, c)| c.0[0] == 128)
+            .map(|(n, c)| n.0[0] as f64 - c.0[0] as f64)
+            .collect();
+        let var = diffs.iter().map(|d| d * d).sum::<f64>() / diffs.len() as f64;
+        // Rounding adds 1/12 to the variance.
+        assert!((var - (4.0 + 1.0 / 12.0)).abs() < 0.1, "variance {var}");
+    }
+
+    fn noisy_board() -> Board {
+        Board::new(BoardSpec {
+            family: TagFamily::Tag36h11,
+            rows: 3,
+            cols: 3,
+            first_id: 0,
+            tag_size: 0.12,
+            pitch: 0.25,
+        })
+        .unwrap()
+    }
+
+    #[test]
+    fn blur_keeps_the_mean_and_softens_edges() {
+        let camera = setup(0.0, 900.0, 1).camera;
+        let board = noisy_board();
+        let pose = Pose::translation(0.0, 0.0, 2.0);
+        let mut sharp = RaycastRenderer::new(
+            camera,
+            &board,
+            RaycastConfig {
+                supersampling: 1,
+                ..Default::default()
+            },
+        );
+        let mut soft = RaycastRenderer::new(
+            camera,
+            &board,
+            RaycastConfig {
+                supersampling: 1,
+                blur_sigma: 1.5,
+                ..Default::default()
+            },
+        );
+        let (a, b) = (sharp.render(&pose), soft.render(&pose));
+        let mean = |i: &GrayImage| {
+            i.pixels().map(|p| p.0[0] as f64).sum::<f64>() / (i.width() * i.height()) as f64
+        };
+        assert!((mean(&a) - mean(&b)).abs() < 0.5);
+        // Across the black square's edge at u = 679, the blurred step is wider.
+        let step = |i: &GrayImage, u| i.get_pixel(u, 521).0[0] as i32;
+        assert!(step(&b, 677) > step(&a, 677) && step(&b, 681) < step(&a, 681));
+    }
+}
