@@ -23,6 +23,7 @@
 
 #![deny(missing_docs)]
 
+pub mod accuracy;
 pub mod baseline;
 pub mod board;
 pub mod camera;

@@ -20,6 +20,47 @@ struct Cli {
 enum Command {
     /// Run closed-loop simulations and write logs and figures.
     Simulate(SimulateArgs),
+    /// Render one view of a scenario and write IMG.png with its ground truth IMG.json.
+    Render(RenderArgs),
+    /// Measure detected corners against ground truth over random poses.
+    Corners(CornersArgs),
+}
+
+#[derive(Args)]
+struct RenderArgs {
+    /// The scenario file.
+    scenario: PathBuf,
+    /// Which pose: `start`, `desired`, or `iter:N` (the pose of iteration N
+    /// of the scenario's closed loop).
+    #[arg(long, default_value = "desired")]
+    pose: String,
+    /// The image to write (PNG); the ground truth goes beside it as .json.
+    #[arg(long, value_name = "IMG.png")]
+    out: PathBuf,
+    /// Override a scenario value (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    overrides: Vec<String>,
+}
+
+#[derive(Args)]
+struct CornersArgs {
+    /// The scenario whose camera, board, desired depth and detector are used.
+    scenario: PathBuf,
+    /// Number of random poses.
+    #[arg(long, default_value_t = 50)]
+    poses: usize,
+    /// Seed of the poses and of the image noise.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Image noise levels σ (grey levels), comma-separated.
+    #[arg(long, value_delimiter = ',', default_value = "0,2")]
+    noise: Vec<f64>,
+    /// Output folder: corners.csv, corner_accuracy.{png,svg}.
+    #[arg(long, value_name = "DIR")]
+    out: PathBuf,
+    /// Override a scenario value (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    overrides: Vec<String>,
 }
 
 #[derive(Args)]
@@ -97,6 +138,8 @@ fn error_chain(error: &anyhow::Error) -> String {
 fn run(cli: Cli) -> Result<ExitCode, Failure> {
     match cli.command {
         Command::Simulate(args) => simulate(args),
+        Command::Render(args) => render(args),
+        Command::Corners(args) => corners(args),
     }
 }
 
@@ -253,5 +296,165 @@ fn simulate_all(
             scenarios.len()
         )));
     }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn render(args: RenderArgs) -> Result<ExitCode, Failure> {
+    let scenario = Scenario::load(&args.scenario, &args.overrides)?;
+    let usage = |message: String| Failure {
+        code: 2,
+        error: anyhow::anyhow!(message),
+    };
+    let (iteration, desired_from_current) = match args.pose.as_str() {
+        "desired" => (None, vsphere::geometry::Pose::identity()),
+        "start" => (Some(0), scenario.desired_from_start),
+        other => {
+            let n: u32 = other
+                .strip_prefix("iter:")
+                .and_then(|n| n.parse().ok())
+                .ok_or_else(|| {
+                    usage(format!("--pose {other}: expected start, desired or iter:N"))
+                })?;
+            (Some(n), pose_at_iteration(&scenario, n)?)
+        }
+    };
+    let renderer_config = match scenario.observer {
+        vsphere::observe::ObserverConfig::Images { renderer } => renderer,
+        _ => vsphere::render::RendererConfig::default(),
+    };
+    let mut renderer = renderer_config
+        .build(scenario.true_camera, &scenario.board)
+        .map_err(|e| usage(format!("{}: {e}", args.scenario.display())))?;
+    let current_from_board = desired_from_current.inverse() * scenario.desired_from_board();
+    let image = renderer.render(&current_from_board);
+    let frame = vsphere::observe::Frame {
+        image: std::sync::Arc::new(image),
+        truth: vsphere::observe::true_pixels(
+            &scenario.true_camera,
+            &scenario.board,
+            &current_from_board,
+        ),
+    };
+    let truth = vsphere::frames::FrameTruth::new(
+        iteration,
+        &desired_from_current,
+        &current_from_board,
+        &frame,
+        None,
+    );
+    if let Some(parent) = args.out.parent().filter(|p| !p.as_os_str().is_empty()) {
+        std::fs::create_dir_all(parent)
+            .with_context(|| format!("cannot create {}", parent.display()))
+            .map_err(Failure::runtime)?;
+    }
+    let stem = args.out.with_extension("");
+    vsphere::frames::write_frame(&stem, &frame, &truth).map_err(Failure::runtime)?;
+    println!(
+        "wrote {} and {}",
+        stem.with_extension("png").display(),
+        stem.with_extension("json").display()
+    );
+    Ok(ExitCode::SUCCESS)
+}
+
+/// c*Mc at iteration `n` of the scenario's closed loop.
+fn pose_at_iteration(scenario: &Scenario, n: u32) -> Result<vsphere::geometry::Pose, Failure> {
+    let mut simulation = vsphere::sim::Simulation::new(scenario).map_err(Failure::runtime)?;
+    let mut pose = None;
+    let stop = simulation.run(|record| {
+        if record.iteration == n {
+            pose = Some(record.desired_from_current);
+            return Err(());
+        }
+        Ok(())
+    });
+    match (pose, stop) {
+        (Some(p), _) => Ok(p),
+        (None, Ok(stop)) => Err(Failure::runtime(anyhow::anyhow!(
+            "the run of `{}` ended before iteration {n}: {stop:?}",
+            scenario.name
+        ))),
+        (None, Err(())) => Err(Failure::runtime(anyhow::anyhow!(
+            "iteration {n} not reached"
+        ))),
+    }
+}
+
+fn corners(args: CornersArgs) -> Result<ExitCode, Failure> {
+    let scenario = Scenario::load(&args.scenario, &args.overrides)?;
+    if args.poses == 0 || args.noise.iter().any(|s| !(s.is_finite() && *s >= 0.0)) {
+        return Err(Failure {
+            code: 2,
+            error: anyhow::anyhow!("--poses must be ≥ 1 and every --noise σ a finite value ≥ 0"),
+        });
+    }
+    let poses = vsphere::accuracy::random_poses(
+        &scenario.true_camera,
+        &scenario.board,
+        scenario.desired_depth,
+        args.poses,
+        args.seed,
+    );
+    let runs = vsphere::accuracy::measure(
+        &scenario.true_camera,
+        &scenario.board,
+        &poses,
+        &args.noise,
+        &scenario.stages.detector,
+        args.seed,
+    )
+    .map_err(Failure::runtime)?;
+    std::fs::create_dir_all(&args.out)
+        .with_context(|| format!("cannot create {}", args.out.display()))
+        .map_err(Failure::runtime)?;
+    let mut csv = String::from("noise_sigma,refine,pose,tag,corner,error_px,large_tags\n");
+    for run in &runs {
+        for e in &run.errors {
+            csv.push_str(&format!(
+                "{},{:?},{},{},{},{},{}\n",
+                run.noise_sigma, run.refinement, e.pose, e.tag, e.corner, e.error_px, e.large_tags
+            ));
+        }
+    }
+    let csv_path = args.out.join("corners.csv");
+    std::fs::write(&csv_path, csv)
+        .with_context(|| format!("cannot write {}", csv_path.display()))
+        .map_err(Failure::runtime)?;
+    vsphere::plot::write_corner_figure(&args.out, &scenario.name, &runs).map_err(|(path, m)| {
+        Failure::runtime(anyhow::anyhow!("cannot draw {}: {m}", path.display()))
+    })?;
+    println!(
+        "{}: {} random poses (ξ = {}), corners against ground truth",
+        scenario.name,
+        poses.len(),
+        scenario.true_camera.xi()
+    );
+    println!(
+        "{:>6} {:<12} {:>9} {:>9} {:>16} {:>8} {:>10} {:>10}",
+        "σ", "refine", "RMS px", "max px", "RMS large tags", "missed", "render ms", "detect ms"
+    );
+    let fmt = |x: Option<f64>| x.map(|v| format!("{v:.4}")).unwrap_or_else(|| "-".into());
+    for run in &runs {
+        println!(
+            "{:>6} {:<12} {:>9} {:>9.4} {:>16} {:>8} {:>10} {:>10}",
+            run.noise_sigma,
+            format!("{:?}", run.refinement),
+            fmt(run.rms(false)),
+            run.max(),
+            fmt(run.rms(true)),
+            run.missed,
+            fmt(vsphere::accuracy::AccuracyRun::median(&run.render_ms)),
+            fmt(vsphere::accuracy::AccuracyRun::median(&run.detect_ms)),
+        );
+    }
+    let size = vsphere::camera::CentralCamera::size(&scenario.true_camera);
+    println!(
+        "(times: medians per {}×{} frame, wall clock; detect ms includes the refinement)",
+        size.width, size.height
+    );
+    println!(
+        "corners.csv and corner_accuracy.{{png,svg}} in {}",
+        args.out.display()
+    );
     Ok(ExitCode::SUCCESS)
 }

@@ -100,6 +100,7 @@ pub fn write_figures(
     for (name, title, y_label, series) in &charts {
         let figure = LineSpec {
             title,
+            x_label: "iteration",
             y_label,
             x: &iterations,
             series,
@@ -107,6 +108,42 @@ pub fn write_figures(
         written.extend(both_backends(&dir.join(name), &figure)?);
     }
     Ok(written)
+}
+
+/// The cumulative distribution of corner errors, one line per noise level
+/// and refinement, as `corner_accuracy.{png,svg}` in `dir`.
+pub fn write_corner_figure(
+    dir: &Path,
+    name: &str,
+    runs: &[crate::accuracy::AccuracyRun],
+) -> Result<Vec<PathBuf>, FigureError> {
+    register_font();
+    let max = runs
+        .iter()
+        .map(|r| r.max())
+        .fold(0.0, f64::max)
+        .clamp(0.05, 0.6);
+    let x: Vec<f64> = (0..=200).map(|i| max * i as f64 / 200.0).collect();
+    let series: Vec<(String, Vec<f64>)> = runs
+        .iter()
+        .map(|r| {
+            let n = r.errors.len().max(1) as f64;
+            let cdf = x
+                .iter()
+                .map(|t| r.errors.iter().filter(|e| e.error_px <= *t).count() as f64 / n)
+                .collect();
+            (format!("σ = {}, {:?}", r.noise_sigma, r.refinement), cdf)
+        })
+        .collect();
+    let title = format!("{name}: corner error, fraction ≤ x");
+    let figure = LineSpec {
+        title: &title,
+        x_label: "corner error (px)",
+        y_label: "fraction of corners",
+        x: &x,
+        series: &series,
+    };
+    both_backends(&dir.join("corner_accuracy"), &figure)
 }
 
 /// One figure, drawable on any plotters backend.
@@ -134,6 +171,7 @@ fn both_backends(stem: &Path, figure: &impl Figure) -> Result<Vec<PathBuf>, Figu
 /// Time series against the iteration.
 struct LineSpec<'a> {
     title: &'a str,
+    x_label: &'a str,
     y_label: &'a str,
     x: &'a [f64],
     series: &'a [(String, Vec<f64>)],
@@ -185,7 +223,7 @@ impl Figure for LineSpec<'_> {
             .map_err(err)?;
         chart
             .configure_mesh()
-            .x_desc("iteration")
+            .x_desc(spec.x_label)
             .y_desc(spec.y_label)
             .label_style((FONT, 14))
             .draw()
