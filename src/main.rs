@@ -214,6 +214,12 @@ fn print_summary(summary: &RunSummary, dir: &Path) {
         summary.board_always_in_view,
     );
     println!("figures (PNG and SVG) and logs in {}", dir.display());
+    if summary.dropped_duplicate_ids + summary.dropped_unknown_ids + summary.unrefined_tags > 0 {
+        eprintln!(
+            "warning: over the run, {} detections were dropped for duplicate ids, {} for ids not on the board, and {} tags kept unrefined corners",
+            summary.dropped_duplicate_ids, summary.dropped_unknown_ids, summary.unrefined_tags
+        );
+    }
 }
 
 fn simulate_all(

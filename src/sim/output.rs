@@ -69,6 +69,12 @@ pub struct RunSummary {
     pub board_always_in_view: bool,
     /// The virtual-sphere pair (P1, P2).
     pub pair: Option<[String; 2]>,
+    /// Detections dropped over the run because their id appeared twice in a frame.
+    pub dropped_duplicate_ids: usize,
+    /// Detections dropped over the run because their id is not on the board.
+    pub dropped_unknown_ids: usize,
+    /// Tags whose corner refinement failed over the run (raw corners used).
+    pub unrefined_tags: usize,
     /// Figures written, relative to the run folder.
     pub figures: Vec<String>,
 }
@@ -271,6 +277,9 @@ pub fn write_run(
             .reduce(f64::min)
             .filter(|d| d.is_finite()),
         board_always_in_view: trace.iter().all(|r| r.observation.hidden == 0),
+        dropped_duplicate_ids: trace.iter().map(|r| r.observation.dropped.duplicates).sum(),
+        dropped_unknown_ids: trace.iter().map(|r| r.observation.dropped.unknown).sum(),
+        unrefined_tags: trace.iter().map(|r| r.observation.dropped.unrefined).sum(),
         pair,
         figures: figures
             .iter()
