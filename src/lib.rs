@@ -42,3 +42,5 @@ pub mod pipeline;
 pub mod plot;
 pub mod render;
 pub mod sim;
+#[cfg(test)]
+mod test_fixtures;

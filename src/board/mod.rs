@@ -229,15 +229,7 @@ mod tests {
     use super::*;
 
     pub(crate) fn paper_board() -> Board {
-        Board::new(BoardSpec {
-            family: TagFamily::Tag36h11,
-            rows: 3,
-            cols: 3,
-            first_id: 0,
-            tag_size: 0.12,
-            pitch: 0.25,
-        })
-        .unwrap()
+        crate::test_fixtures::paper_board()
     }
 
     #[test]

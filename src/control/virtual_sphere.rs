@@ -197,23 +197,11 @@ impl ControlLaw for VirtualSphereLaw {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::board::{BoardSpec, TagFamily};
+
     use crate::geometry::so3;
 
-    fn board() -> Board {
-        Board::new(BoardSpec {
-            family: TagFamily::Tag36h11,
-            rows: 3,
-            cols: 3,
-            first_id: 0,
-            tag_size: 0.12,
-            pitch: 0.25,
-        })
-        .unwrap()
-    }
-
     fn view(current_from_board: &crate::geometry::Pose) -> SphereView {
-        board()
+        crate::test_fixtures::paper_board()
             .points()
             .iter()
             .map(|p| {
@@ -243,7 +231,12 @@ mod tests {
                 r_hat: 0.4,
                 ..Default::default()
             };
-            let law = VirtualSphereLaw::new(&config, &board(), &view(&desired_pose())).unwrap();
+            let law = VirtualSphereLaw::new(
+                &config,
+                &crate::test_fixtures::paper_board(),
+                &view(&desired_pose()),
+            )
+            .unwrap();
             let out = law.compute(&view(&current), &rotation).unwrap();
             let expected = -0.3 * out.interaction.try_inverse().unwrap() * out.error;
             assert!(
@@ -264,7 +257,9 @@ mod tests {
                 l_omega_inverse,
                 ..Default::default()
             };
-            let law = VirtualSphereLaw::new(&config, &board(), &current).unwrap();
+            let law =
+                VirtualSphereLaw::new(&config, &crate::test_fixtures::paper_board(), &current)
+                    .unwrap();
             law.compute(&current, &rotation).unwrap().velocity
         };
         let (a, b) = (w(LOmegaInverse::Identity), w(LOmegaInverse::Full));
@@ -276,8 +271,12 @@ mod tests {
 
     #[test]
     fn pure_translation_gives_exactly_zero_rotation_velocity() {
-        let law =
-            VirtualSphereLaw::new(&Default::default(), &board(), &view(&desired_pose())).unwrap();
+        let law = VirtualSphereLaw::new(
+            &Default::default(),
+            &crate::test_fixtures::paper_board(),
+            &view(&desired_pose()),
+        )
+        .unwrap();
         let current = crate::geometry::Pose::translation(0.4, -0.3, 0.5) * desired_pose();
         let out = law
             .compute(&view(&current), &Rotation3::identity())
@@ -297,7 +296,12 @@ mod tests {
     #[test]
     fn zero_at_the_goal() {
         let desired = view(&desired_pose());
-        let law = VirtualSphereLaw::new(&Default::default(), &board(), &desired).unwrap();
+        let law = VirtualSphereLaw::new(
+            &Default::default(),
+            &crate::test_fixtures::paper_board(),
+            &desired,
+        )
+        .unwrap();
         let out = law.compute(&desired, &Rotation3::identity()).unwrap();
         assert_eq!(out.error, Vector6::zeros());
         assert_eq!(out.velocity, Vector6::zeros());
@@ -312,7 +316,9 @@ mod tests {
                 r_hat,
                 ..Default::default()
             };
-            let err = VirtualSphereLaw::new(&config, &board(), &desired).unwrap_err();
+            let err =
+                VirtualSphereLaw::new(&config, &crate::test_fixtures::paper_board(), &desired)
+                    .unwrap_err();
             assert!(
                 matches!(err, ControlError::InvalidParameter { .. }),
                 "{err}"

@@ -226,8 +226,6 @@ pub fn observe_tags(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::board::BoardSpec;
-    use crate::camera::UnifiedParams;
 
     fn tag(id: u32, x: f64) -> TagDetection {
         let p = |dx: f64, dy: f64| Pixel::new(x + dx, 100.0 + dy);
@@ -242,36 +240,32 @@ mod tests {
 
     #[test]
     fn duplicate_and_unknown_ids_are_dropped_and_counted() {
-        let board = Board::new(BoardSpec {
-            family: crate::board::TagFamily::Tag36h11,
-            rows: 3,
-            cols: 3,
-            first_id: 0,
-            tag_size: 0.12,
-            pitch: 0.25,
-        })
-        .unwrap();
-        let camera = UnifiedCamera::new(UnifiedParams {
-            fu: 900.0,
-            fv: 900.0,
-            skew: 0.0,
-            u0: 652.0,
-            v0: 511.0,
-            xi: 0.0,
-            width: 1304,
-            height: 1022,
-        })
-        .unwrap();
+        let board = crate::test_fixtures::paper_board();
+        let camera = crate::test_fixtures::camera(0.0, 900.0);
         let detections = [tag(4, 100.0), tag(3, 200.0), tag(3, 300.0), tag(100, 400.0)];
         let image = GrayImage::new(1304, 1022);
-        let (obs, counts) = observe_tags(&board, &detections, CornerRefinement::None, &image, &camera);
-        assert_eq!(counts, DropCounts { duplicates: 2, unknown: 1, unrefined: 0 });
+        let (obs, counts) =
+            observe_tags(&board, &detections, CornerRefinement::None, &image, &camera);
+        assert_eq!(
+            counts,
+            DropCounts {
+                duplicates: 2,
+                unknown: 1,
+                unrefined: 0
+            }
+        );
         let names: Vec<String> = obs.points.iter().map(|p| p.name.to_string()).collect();
         assert_eq!(names, ["c4", "t4k0", "t4k1", "t4k2", "t4k3"]);
         assert_eq!(obs.points[1].pixel, Pixel::new(95.0, 105.0));
         assert_eq!(obs.hidden, 40);
         // A blank image cannot be refined: the raw corners are kept, counted.
-        let (_, counts) = observe_tags(&board, &detections, CornerRefinement::GreatCircle, &image, &camera);
+        let (_, counts) = observe_tags(
+            &board,
+            &detections,
+            CornerRefinement::GreatCircle,
+            &image,
+            &camera,
+        );
         assert_eq!(counts.unrefined, 1);
     }
 }

@@ -163,23 +163,11 @@ pub fn resolve_pair(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::board::{BoardSpec, TagFamily};
+
     use nalgebra::Vector3;
 
-    fn board() -> Board {
-        Board::new(BoardSpec {
-            family: TagFamily::Tag36h11,
-            rows: 3,
-            cols: 3,
-            first_id: 0,
-            tag_size: 0.12,
-            pitch: 0.25,
-        })
-        .unwrap()
-    }
-
     fn fronto_parallel_view(depth: f64) -> SphereView {
-        board()
+        crate::test_fixtures::paper_board()
             .points()
             .iter()
             .map(|p| {
@@ -199,9 +187,19 @@ mod tests {
             p2,
         };
         // c1, c3, c5, c7 tie for closest; c0, c2, c6, c8 for farthest.
-        let (_, closest) = resolve_pair(&spec(PairRule::Closest), &board(), &view).unwrap();
+        let (_, closest) = resolve_pair(
+            &spec(PairRule::Closest),
+            &crate::test_fixtures::paper_board(),
+            &view,
+        )
+        .unwrap();
         assert_eq!(closest, PointName::Centre(1));
-        let (_, farthest) = resolve_pair(&spec(PairRule::Farthest), &board(), &view).unwrap();
+        let (_, farthest) = resolve_pair(
+            &spec(PairRule::Farthest),
+            &crate::test_fixtures::paper_board(),
+            &view,
+        )
+        .unwrap();
         assert_eq!(farthest, PointName::Centre(0));
     }
 
@@ -213,7 +211,9 @@ mod tests {
             p2: PairRule::Closest,
         };
         assert_eq!(
-            resolve_pair(&spec, &board(), &view).unwrap().1,
+            resolve_pair(&spec, &crate::test_fixtures::paper_board(), &view)
+                .unwrap()
+                .1,
             PointName::Centre(5)
         );
         let spec = PairSpec {
@@ -221,7 +221,9 @@ mod tests {
             ..spec
         };
         assert_eq!(
-            resolve_pair(&spec, &board(), &view).unwrap().1,
+            resolve_pair(&spec, &crate::test_fixtures::paper_board(), &view)
+                .unwrap()
+                .1,
             PointName::Centre(0)
         );
     }
@@ -233,7 +235,7 @@ mod tests {
             p1: PointName::Centre(40),
             p2: PairRule::Closest,
         };
-        let err = resolve_pair(&spec, &board(), &view)
+        let err = resolve_pair(&spec, &crate::test_fixtures::paper_board(), &view)
             .unwrap_err()
             .to_string();
         assert!(err.contains("c40") && err.contains("on the board"), "{err}");

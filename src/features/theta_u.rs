@@ -49,26 +49,15 @@ impl ThetaU {
         Matrix3::identity() + 0.5 * w + c * w * w
     }
 
-    /// The exact inverse of [`ThetaU::rotation_interaction`] (the right
-    /// Jacobian of SO(3)):
+    /// The exact inverse of [`ThetaU::rotation_interaction`]: L_ω is the
+    /// inverse right Jacobian of SO(3), so L_ω⁻¹ = J_r(θu) = V(−θu)
+    /// ([`so3::left_jacobian`]):
     ///
     /// ```text
     /// L_ω⁻¹ = I − (1 − cos θ)/θ² [θu]× + (θ − sin θ)/θ³ [θu]×²
     /// ```
     pub fn rotation_interaction_inverse(&self) -> Matrix3<f64> {
-        let theta = self.theta_u.norm();
-        let w = hat(&self.theta_u);
-        let (a, b) = if theta < SMALL_ANGLE {
-            let t2 = theta * theta;
-            (0.5 - t2 / 24.0, 1.0 / 6.0 - t2 / 120.0)
-        } else {
-            let t2 = theta * theta;
-            (
-                (1.0 - theta.cos()) / t2,
-                (theta - theta.sin()) / (t2 * theta),
-            )
-        };
-        Matrix3::identity() - a * w + b * w * w
+        so3::left_jacobian(&(-self.theta_u))
     }
 
     /// The interaction of eq. (13), d(θu)/dt = [0₃ L_ω] τ.
@@ -146,6 +135,12 @@ mod tests {
             let f = ThetaU { theta_u };
             let prod = f.rotation_interaction() * f.rotation_interaction_inverse();
             assert!((prod - Matrix3::identity()).norm() < 1e-12, "{theta_u}");
+            // Eq. (14) is the inverse right Jacobian of SO(3), V⁻¹(−θu).
+            let jacobian = so3::left_jacobian_inverse(&(-theta_u));
+            assert!(
+                (f.rotation_interaction() - jacobian).norm() < 1e-12,
+                "{theta_u}"
+            );
             // L_ω θu = θu, which lets the law set L̂_ω⁻¹ = I (end of §III).
             assert!((f.rotation_interaction() * theta_u - theta_u).norm() < 1e-14);
         }

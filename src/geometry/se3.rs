@@ -2,49 +2,7 @@
 //! translation first as in [`crate::conventions::frames`].
 
 use super::{so3, Pose};
-use nalgebra::{Matrix3, Translation3, UnitQuaternion, Vector3, Vector6};
-
-/// Below this angle (rad) the coefficients of V switch to their Taylor series.
-const SMALL_ANGLE: f64 = 1e-4;
-
-/// The left Jacobian V(ω) of SO(3), such that exp((v, ω)) has translation
-/// V(ω) v:
-///
-/// ```text
-/// V = I + (1 − cos θ)/θ² [ω]× + (θ − sin θ)/θ³ [ω]×²,   θ = |ω|
-/// ```
-fn left_jacobian(omega: &Vector3<f64>) -> Matrix3<f64> {
-    let theta = omega.norm();
-    let (a, b) = if theta < SMALL_ANGLE {
-        let t2 = theta * theta;
-        (0.5 - t2 / 24.0, 1.0 / 6.0 - t2 / 120.0)
-    } else {
-        let t2 = theta * theta;
-        (
-            (1.0 - theta.cos()) / t2,
-            (theta - theta.sin()) / (t2 * theta),
-        )
-    };
-    let w = so3::hat(omega);
-    Matrix3::identity() + a * w + b * w * w
-}
-
-/// The inverse of [`left_jacobian`]:
-///
-/// ```text
-/// V⁻¹ = I − ½ [ω]× + (1 − (θ/2) cot(θ/2))/θ² [ω]×²
-/// ```
-fn left_jacobian_inverse(omega: &Vector3<f64>) -> Matrix3<f64> {
-    let theta = omega.norm();
-    let c = if theta < SMALL_ANGLE {
-        1.0 / 12.0 + theta * theta / 720.0
-    } else {
-        let half = 0.5 * theta;
-        (1.0 - half / half.tan()) / (theta * theta)
-    };
-    let w = so3::hat(omega);
-    Matrix3::identity() - 0.5 * w + c * w * w
-}
+use nalgebra::{Translation3, UnitQuaternion, Vector6};
 
 /// The pose exp(ξ^) of the twist ξ = (v, ω): the motion of a frame that moves
 /// with constant velocity (v, ω), expressed in its own initial frame, for unit
@@ -54,19 +12,20 @@ pub fn exp(twist: &Vector6<f64>) -> Pose {
     let v = twist.fixed_rows::<3>(0).into_owned();
     let omega = twist.fixed_rows::<3>(3).into_owned();
     let rotation = UnitQuaternion::from_rotation_matrix(&so3::exp(&omega));
-    Pose::from_parts(Translation3::from(left_jacobian(&omega) * v), rotation)
+    Pose::from_parts(Translation3::from(so3::left_jacobian(&omega) * v), rotation)
 }
 
 /// The twist (v, ω) of `pose`, with |ω| ∈ [0, π]; the inverse of [`exp`].
 pub fn log(pose: &Pose) -> Vector6<f64> {
     let omega = so3::log(&pose.rotation.to_rotation_matrix());
-    let v = left_jacobian_inverse(&omega) * pose.translation.vector;
+    let v = so3::left_jacobian_inverse(&omega) * pose.translation.vector;
     Vector6::new(v.x, v.y, v.z, omega.x, omega.y, omega.z)
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use nalgebra::Vector3;
     use std::f64::consts::PI;
 
     fn examples() -> Vec<Vector6<f64>> {
@@ -94,14 +53,6 @@ mod tests {
                 (back - twist).norm() < 1e-12 * twist.norm().max(1.0),
                 "{twist:?} -> {back:?}"
             );
-        }
-    }
-
-    #[test]
-    fn jacobian_inverse_is_inverse() {
-        for w in [Vector3::new(1e-6, 0.0, 0.0), Vector3::new(0.3, -1.0, 2.0)] {
-            let prod = left_jacobian(&w) * left_jacobian_inverse(&w);
-            assert!((prod - Matrix3::identity()).norm() < 1e-13);
         }
     }
 

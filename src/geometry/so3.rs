@@ -34,6 +34,49 @@ pub fn sinc(x: f64) -> f64 {
     }
 }
 
+/// Below this angle (rad) the Jacobians switch to their Taylor series.
+const JACOBIAN_SMALL_ANGLE: f64 = 1e-4;
+
+/// The left Jacobian of SO(3), V(φ), which is also the translation part of
+/// the SE(3) exponential (exp((v, ω)) has translation V(ω) v):
+///
+/// ```text
+/// V = I + (1 − cos θ)/θ² [φ]× + (θ − sin θ)/θ³ [φ]×²,   θ = |φ|
+/// ```
+///
+/// The right Jacobian is V(−φ).
+pub fn left_jacobian(phi: &Vector3<f64>) -> Matrix3<f64> {
+    let theta = phi.norm();
+    let t2 = theta * theta;
+    let (a, b) = if theta < JACOBIAN_SMALL_ANGLE {
+        (0.5 - t2 / 24.0, 1.0 / 6.0 - t2 / 120.0)
+    } else {
+        (
+            (1.0 - theta.cos()) / t2,
+            (theta - theta.sin()) / (t2 * theta),
+        )
+    };
+    let w = hat(phi);
+    Matrix3::identity() + a * w + b * w * w
+}
+
+/// The inverse of [`left_jacobian`]:
+///
+/// ```text
+/// V⁻¹ = I − ½ [φ]× + (1 − (θ/2) cot(θ/2))/θ² [φ]×²
+/// ```
+pub fn left_jacobian_inverse(phi: &Vector3<f64>) -> Matrix3<f64> {
+    let theta = phi.norm();
+    let c = if theta < JACOBIAN_SMALL_ANGLE {
+        1.0 / 12.0 + theta * theta / 720.0
+    } else {
+        let half = 0.5 * theta;
+        (1.0 - half / half.tan()) / (theta * theta)
+    };
+    let w = hat(phi);
+    Matrix3::identity() - 0.5 * w + c * w * w
+}
+
 /// The rotation exp([θu]×), through the unit quaternion
 /// (cos(θ/2), sin(θ/2) u).
 pub fn exp(theta_u: &Vector3<f64>) -> Rotation3<f64> {
@@ -142,6 +185,24 @@ mod tests {
             let rhs = exp(&(u * (a + b)));
             assert!((lhs.matrix() - rhs.matrix()).norm() < 1e-14);
         }
+    }
+
+    #[test]
+    fn jacobian_inverse_is_inverse() {
+        for w in [Vector3::new(1e-6, 0.0, 0.0), Vector3::new(0.3, -1.0, 2.0)] {
+            let prod = left_jacobian(&w) * left_jacobian_inverse(&w);
+            assert!((prod - Matrix3::identity()).norm() < 1e-13);
+        }
+    }
+
+    #[test]
+    fn left_jacobian_maps_small_increments_of_log() {
+        // exp(φ + δ) ≈ exp(V(φ) δ) exp(φ): a numeric check of V.
+        let phi = Vector3::new(0.4, -0.9, 1.3);
+        let delta = Vector3::new(1e-7, -2e-7, 3e-7);
+        let lhs = exp(&(phi + delta)) * exp(&phi).transpose();
+        let numeric = log(&lhs);
+        assert!((numeric - left_jacobian(&phi) * delta).norm() < 1e-13);
     }
 
     #[test]

@@ -84,30 +84,10 @@ impl Observer for ProjectionObserver {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::board::{BoardSpec, TagFamily};
-    use crate::camera::UnifiedParams;
 
     fn setup(variance: f64) -> ProjectionObserver {
-        let camera = UnifiedCamera::new(UnifiedParams {
-            fu: 900.0,
-            fv: 900.0,
-            skew: 0.0,
-            u0: 652.0,
-            v0: 511.0,
-            xi: 0.0,
-            width: 1304,
-            height: 1022,
-        })
-        .unwrap();
-        let board = Board::new(BoardSpec {
-            family: TagFamily::Tag36h11,
-            rows: 3,
-            cols: 3,
-            first_id: 0,
-            tag_size: 0.12,
-            pitch: 0.25,
-        })
-        .unwrap();
+        let camera = crate::test_fixtures::camera(0.0, 900.0);
+        let board = crate::test_fixtures::paper_board();
         ProjectionObserver::new(camera, board, variance, 3)
     }
 

@@ -210,31 +210,12 @@ impl Renderer for RaycastRenderer {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::board::{BoardSpec, TagFamily};
-    use crate::camera::UnifiedParams;
+
     use crate::render::{BLACK, WHITE};
 
     fn setup(xi: f64, f: f64, k: u32) -> RaycastRenderer {
-        let camera = UnifiedCamera::new(UnifiedParams {
-            fu: f,
-            fv: f,
-            skew: 0.0,
-            u0: 652.0,
-            v0: 511.0,
-            xi,
-            width: 1304,
-            height: 1022,
-        })
-        .unwrap();
-        let board = Board::new(BoardSpec {
-            family: TagFamily::Tag36h11,
-            rows: 3,
-            cols: 3,
-            first_id: 0,
-            tag_size: 0.12,
-            pitch: 0.25,
-        })
-        .unwrap();
+        let camera = crate::test_fixtures::camera(xi, f);
+        let board = crate::test_fixtures::paper_board();
         RaycastRenderer::new(
             camera,
             &board,
@@ -306,8 +287,16 @@ mod tests {
             seed: 5,
             blur_sigma: 0.0,
         };
-        let mut a = RaycastRenderer::new(clean.camera, &noisy_board(), noisy_config);
-        let mut b = RaycastRenderer::new(clean.camera, &noisy_board(), noisy_config);
+        let mut a = RaycastRenderer::new(
+            clean.camera,
+            &crate::test_fixtures::paper_board(),
+            noisy_config,
+        );
+        let mut b = RaycastRenderer::new(
+            clean.camera,
+            &crate::test_fixtures::paper_board(),
+            noisy_config,
+        );
         let (ia, ib) = (a.render(&pose), b.render(&pose));
         assert_eq!(ia, ib, "same seed, same noise");
         assert_ne!(a.render(&pose), ia, "fresh noise on every frame");
@@ -323,22 +312,10 @@ mod tests {
         assert!((var - (4.0 + 1.0 / 12.0)).abs() < 0.1, "variance {var}");
     }
 
-    fn noisy_board() -> Board {
-        Board::new(BoardSpec {
-            family: TagFamily::Tag36h11,
-            rows: 3,
-            cols: 3,
-            first_id: 0,
-            tag_size: 0.12,
-            pitch: 0.25,
-        })
-        .unwrap()
-    }
-
     #[test]
     fn blur_keeps_the_mean_and_softens_edges() {
         let camera = setup(0.0, 900.0, 1).camera;
-        let board = noisy_board();
+        let board = crate::test_fixtures::paper_board();
         let pose = Pose::translation(0.0, 0.0, 2.0);
         let mut sharp = RaycastRenderer::new(
             camera,

@@ -113,20 +113,9 @@ impl BoardTexture {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::board::BoardSpec;
 
     fn texture() -> BoardTexture {
-        BoardTexture::new(
-            &Board::new(BoardSpec {
-                family: TagFamily::Tag36h11,
-                rows: 3,
-                cols: 3,
-                first_id: 0,
-                tag_size: 0.12,
-                pitch: 0.25,
-            })
-            .unwrap(),
-        )
+        BoardTexture::new(&crate::test_fixtures::paper_board())
     }
 
     #[test]
