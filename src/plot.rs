@@ -202,7 +202,7 @@ impl Figure for LineSpec<'_> {
         let spec = self;
         let err = |e: DrawingAreaErrorKind<DB::ErrorType>| e.to_string();
         area.fill(&WHITE).map_err(err)?;
-        let x_max = spec.x.last().copied().unwrap_or(1.0).max(1.0);
+        let x_max = spec.x.last().copied().filter(|x| *x > 0.0).unwrap_or(1.0);
         let (mut lo, mut hi) = spec
             .series
             .iter()
