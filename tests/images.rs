@@ -9,7 +9,6 @@ use vsphere::board::PointName;
 use vsphere::config::Scenario;
 use vsphere::detect::CornerRefinement;
 use vsphere::observe::true_pixels;
-use vsphere::render::Renderer;
 use vsphere::sim::{IterationRecord, Simulation, Stop};
 
 fn scenario(name: &str) -> Scenario {
