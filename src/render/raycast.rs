@@ -26,7 +26,9 @@ use rayon::prelude::*;
 /// is built); a pixel whose corners, and whose eight neighbours' corners,
 /// all see one grey level takes that level. This equals full supersampling
 /// wherever texture cells span more than about two pixels
-/// (`adaptive_supersampling_equals_full_supersampling`).
+/// (`adaptive_supersampling_equals_full_supersampling`). And only the
+/// pixels near the board's projected outline are cast at all; the rest copy
+/// a blank frame cast once (`windowed_render_equals_the_full_image_render`).
 pub struct RaycastRenderer {
     camera: UnifiedCamera,
     texture: BoardTexture,
@@ -35,6 +37,8 @@ pub struct RaycastRenderer {
     /// Rays through the pixel corners, (W + 1) × (H + 1), row-major; `None`
     /// where the corner cannot be lifted.
     corner_rays: Vec<Option<Vector3<f64>>>,
+    /// The frame without the board, cast once.
+    blank: Vec<f32>,
 }
 
 /// splitmix64: a fixed pseudo-random 64-bit value of `x`.
@@ -83,6 +87,22 @@ fn shade(
     }
 }
 
+/// A rectangle of pixels, [x0, x1) × [y0, y1).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+struct Window {
+    x0: usize,
+    y0: usize,
+    x1: usize,
+    y1: usize,
+}
+
+/// Pixels beyond the projected board outline by more than this keep the
+/// blank frame: one pixel of mixed-neighbour dilation, one of corner
+/// sampling, one for the straight chords between outline samples.
+const WINDOW_MARGIN: f64 = 4.0;
+/// Samples along each side of the board's outline.
+const OUTLINE_SAMPLES: usize = 128;
+
 impl RaycastRenderer {
     /// A renderer of `board` through `camera`.
     pub fn new(camera: UnifiedCamera, board: &Board, config: RaycastConfig) -> Self {
@@ -98,25 +118,96 @@ impl RaycastRenderer {
                     *ray = camera.lift(&corner).ok();
                 }
             });
-        Self {
+        let mut renderer = Self {
             camera,
             texture: BoardTexture::new(board),
             config,
             rng: ChaCha8Rng::seed_from_u64(config.seed),
             corner_rays,
+            blank: Vec::new(),
+        };
+        // The frame without the board: background, black where no ray.
+        let full = renderer.full_window();
+        let mut blank = vec![0f32; size.width as usize * size.height as usize];
+        renderer.cast_into(&mut blank, full, true, |ray| {
+            if ray.is_some() {
+                BACKGROUND
+            } else {
+                NO_RAY
+            }
+        });
+        renderer.blank = blank;
+        renderer
+    }
+
+    fn full_window(&self) -> Window {
+        let size = self.camera.size();
+        Window {
+            x0: 0,
+            y0: 0,
+            x1: size.width as usize,
+            y1: size.height as usize,
         }
     }
 
-    /// The noise-free, unblurred, unrounded image, row-major.
-    fn cast(&self, current_from_board: &Pose) -> Vec<f32> {
-        self.cast_with(current_from_board, true)
+    /// The pixels the board can touch seen from `current_from_board`: the
+    /// bounding box of its projected outline plus [`WINDOW_MARGIN`], or the
+    /// whole image when part of the outline has no image (the board then
+    /// crosses the camera's horizon and its image is not bounded by it).
+    fn board_window(&self, current_from_board: &Pose) -> Window {
+        let full = self.full_window();
+        let (hx, hy) = self.texture.half_extent();
+        let mut lo = nalgebra::Vector2::new(f64::INFINITY, f64::INFINITY);
+        let mut hi = -lo;
+        let corners = [(-hx, -hy), (hx, -hy), (hx, hy), (-hx, hy)];
+        for side in 0..4 {
+            let (a, b) = (corners[side], corners[(side + 1) % 4]);
+            for i in 0..OUTLINE_SAMPLES {
+                let t = i as f64 / OUTLINE_SAMPLES as f64;
+                let p = nalgebra::Point3::new(a.0 + (b.0 - a.0) * t, a.1 + (b.1 - a.1) * t, 0.0);
+                let Ok(pixel) = self.camera.project(&(current_from_board * p).coords) else {
+                    return full;
+                };
+                lo = lo.inf(&pixel.coords);
+                hi = hi.sup(&pixel.coords);
+            }
+        }
+        let clamp = |v: f64, max: usize| v.clamp(0.0, max as f64) as usize;
+        let window = Window {
+            x0: clamp((lo.x - WINDOW_MARGIN).floor(), full.x1),
+            y0: clamp((lo.y - WINDOW_MARGIN).floor(), full.y1),
+            x1: clamp((hi.x + WINDOW_MARGIN).ceil() + 1.0, full.x1),
+            y1: clamp((hi.y + WINDOW_MARGIN).ceil() + 1.0, full.y1),
+        };
+        if window.x0 >= window.x1 || window.y0 >= window.y1 {
+            // The board is entirely outside the image.
+            return Window {
+                x0: 0,
+                y0: 0,
+                x1: 0,
+                y1: 0,
+            };
+        }
+        window
     }
 
-    /// [`Self::cast`], supersampling only the pixels whose corners differ
-    /// (`adaptive`) or every pixel.
-    fn cast_with(&self, current_from_board: &Pose, adaptive: bool) -> Vec<f32> {
-        let size = self.camera.size();
-        let (w, h) = (size.width as usize, size.height as usize);
+    /// The noise-free, unblurred, unrounded image, row-major: the blank
+    /// frame, with the board cast over the window it can touch.
+    fn cast(&self, current_from_board: &Pose) -> Vec<f32> {
+        let mut out = self.blank.clone();
+        let window = self.board_window(current_from_board);
+        self.cast_board(&mut out, current_from_board, window, true);
+        out
+    }
+
+    /// Cast the board over `window` of `out`.
+    fn cast_board(
+        &self,
+        out: &mut [f32],
+        current_from_board: &Pose,
+        window: Window,
+        adaptive: bool,
+    ) {
         let board_from_current = current_from_board.inverse();
         let rotation = board_from_current
             .rotation
@@ -124,47 +215,89 @@ impl RaycastRenderer {
             .into_inner();
         let origin = board_from_current.translation.vector;
         let texture = &self.texture;
-        let mut corners = vec![0f32; (w + 1) * (h + 1)];
+        self.cast_into(out, window, adaptive, |ray| {
+            shade(texture, &rotation, &origin, ray)
+        });
+    }
+
+    /// Fill `window` of `out` with `shade` of the rays: pixels whose corners
+    /// and whose neighbours' corners all shade alike take that value, the
+    /// others (all of them unless `adaptive`) average k × k samples.
+    fn cast_into(
+        &self,
+        out: &mut [f32],
+        window: Window,
+        adaptive: bool,
+        shade: impl Fn(Option<&Vector3<f64>>) -> f32 + Sync,
+    ) {
+        if window.x0 >= window.x1 || window.y0 >= window.y1 {
+            return;
+        }
+        let size = self.camera.size();
+        let (w, h) = (size.width as usize, size.height as usize);
+        // The window grown by one pixel: its mixed flags decide the window's
+        // pixels exactly as in a full-image pass.
+        let (gx0, gy0) = (window.x0.saturating_sub(1), window.y0.saturating_sub(1));
+        let (gx1, gy1) = ((window.x1 + 1).min(w), (window.y1 + 1).min(h));
+        let gw = gx1 - gx0;
+        let corner_w = gw + 1;
+        let mut corners = vec![0f32; corner_w * (gy1 - gy0 + 1)];
         corners
-            .par_iter_mut()
-            .zip(self.corner_rays.par_iter())
-            .for_each(|(value, ray)| *value = shade(texture, &rotation, &origin, ray.as_ref()));
-        // A pixel is mixed when its four corners differ; it, and every pixel
-        // next to a mixed one, is supersampled (a cell's corner can poke into
-        // a pixel between its corners, but not without mixing a neighbour).
-        let mixed: Vec<bool> = (0..w * h)
+            .par_chunks_mut(corner_w)
+            .enumerate()
+            .for_each(|(r, line)| {
+                let rays = &self.corner_rays[(gy0 + r) * (w + 1) + gx0..][..corner_w];
+                for (value, ray) in line.iter_mut().zip(rays) {
+                    *value = shade(ray.as_ref());
+                }
+            });
+        let corner = |row: usize, col: usize| corners[(row - gy0) * corner_w + (col - gx0)];
+        let mixed: Vec<bool> = (0..gw * (gy1 - gy0))
             .into_par_iter()
             .map(|i| {
-                let (row, col) = (i / w, i % w);
-                let c = corners[row * (w + 1) + col];
+                let (row, col) = (gy0 + i / gw, gx0 + i % gw);
+                let c = corner(row, col);
                 !adaptive
-                    || corners[row * (w + 1) + col + 1] != c
-                    || corners[(row + 1) * (w + 1) + col] != c
-                    || corners[(row + 1) * (w + 1) + col + 1] != c
+                    || corner(row, col + 1) != c
+                    || corner(row + 1, col) != c
+                    || corner(row + 1, col + 1) != c
             })
             .collect();
+        // Dilate the mixed flags by one pixel (3 × 3), separably.
+        let gh = gy1 - gy0;
+        let mut across = vec![false; gw * gh];
+        for r in 0..gh {
+            let row = &mixed[r * gw..(r + 1) * gw];
+            for c in 0..gw {
+                across[r * gw + c] = row[c.saturating_sub(1)] || row[c] || row[(c + 1).min(gw - 1)];
+            }
+        }
+        let near_mixed = |row: usize, col: usize| {
+            let (r, c) = (row - gy0, col - gx0);
+            across[r.saturating_sub(1) * gw + c]
+                || across[r * gw + c]
+                || across[(r + 1).min(gh - 1) * gw + c]
+        };
         let k = self.config.supersampling as usize;
         let weight = 1.0 / (k * k) as f32;
-        let mut out = vec![0f32; w * h];
-        out.par_chunks_mut(w).enumerate().for_each(|(row, line)| {
-            let rows = row.saturating_sub(1)..(row + 2).min(h);
-            for (col, value) in line.iter_mut().enumerate() {
-                let cols = col.saturating_sub(1)..(col + 2).min(w);
-                let near_mixed = rows.clone().any(|r| cols.clone().any(|c| mixed[r * w + c]));
-                if !near_mixed {
-                    *value = corners[row * (w + 1) + col];
-                    continue;
+        out.par_chunks_mut(w)
+            .enumerate()
+            .skip(window.y0)
+            .take(window.y1 - window.y0)
+            .for_each(|(row, line)| {
+                for col in window.x0..window.x1 {
+                    if !near_mixed(row, col) {
+                        line[col] = corner(row, col);
+                        continue;
+                    }
+                    let mut sum = 0f32;
+                    for (dx, dy) in sample_offsets(col, row, k) {
+                        let pixel = Pixel::new(col as f64 + dx, row as f64 + dy);
+                        sum += shade(self.camera.lift(&pixel).ok().as_ref());
+                    }
+                    line[col] = sum * weight;
                 }
-                let mut sum = 0f32;
-                for (dx, dy) in sample_offsets(col, row, k) {
-                    let pixel = Pixel::new(col as f64 + dx, row as f64 + dy);
-                    let ray = self.camera.lift(&pixel).ok();
-                    sum += shade(texture, &rotation, &origin, ray.as_ref());
-                }
-                *value = sum * weight;
-            }
-        });
-        out
+            });
     }
 }
 
@@ -198,9 +331,11 @@ impl Renderer for RaycastRenderer {
                 }
             }
         }
+        // Round half up after clamping (non-negative, so `as` truncation is
+        // floor); unlike f32::round this vectorises.
         let bytes = data
             .iter()
-            .map(|v| v.round().clamp(0.0, 255.0) as u8)
+            .map(|v| (v.clamp(0.0, 255.0) + 0.5) as u8)
             .collect();
         GrayImage::from_raw(size.width, size.height, bytes)
             .unwrap_or_else(|| GrayImage::new(size.width, size.height))
@@ -249,21 +384,55 @@ mod tests {
         assert!((v - 0.5 * (BLACK + WHITE)).abs() <= 1.0, "{v}");
     }
 
+    fn full_render(r: &RaycastRenderer, pose: &Pose, adaptive: bool) -> Vec<f32> {
+        let mut out = vec![0f32; r.blank.len()];
+        r.cast_board(&mut out, pose, r.full_window(), adaptive);
+        out
+    }
+
+    fn max_difference(a: &[f32], b: &[f32]) -> f32 {
+        a.iter()
+            .zip(b)
+            .map(|(x, y)| (x - y).abs())
+            .fold(0f32, f32::max)
+    }
+
+    fn test_poses(depth: f64) -> Vec<Pose> {
+        vec![
+            crate::geometry::se3::exp(&nalgebra::Vector6::new(0.1, -0.05, 0.3, 0.3, -0.2, 0.4))
+                * Pose::translation(0.0, 0.0, depth),
+            Pose::translation(0.0, 0.0, depth),
+            // Board partly outside the image.
+            Pose::translation(0.55 * depth, 0.0, depth),
+        ]
+    }
+
     #[test]
     fn adaptive_supersampling_equals_full_supersampling() {
         for (xi, f, depth) in [(0.0, 900.0, 2.0), (1.0, 303.0, 0.8)] {
             let r = setup(xi, f, 4);
-            let pose =
-                crate::geometry::se3::exp(&nalgebra::Vector6::new(0.1, -0.05, 0.3, 0.3, -0.2, 0.4))
-                    * Pose::translation(0.0, 0.0, depth);
-            let adaptive = r.cast_with(&pose, true);
-            let full = r.cast_with(&pose, false);
-            let max = adaptive
-                .iter()
-                .zip(&full)
-                .map(|(a, b)| (a - b).abs())
-                .fold(0f32, f32::max);
-            assert!(max < 1e-3, "ξ = {xi}: max difference {max}");
+            for pose in test_poses(depth) {
+                let max = max_difference(
+                    &full_render(&r, &pose, true),
+                    &full_render(&r, &pose, false),
+                );
+                assert!(max < 1e-3, "ξ = {xi}: max difference {max}");
+            }
+        }
+    }
+
+    #[test]
+    fn windowed_render_equals_the_full_image_render() {
+        for (xi, f, depth) in [(0.0, 900.0, 2.0), (1.0, 303.0, 0.8), (1.5, 300.0, 0.8)] {
+            let r = setup(xi, f, 4);
+            for pose in test_poses(depth) {
+                let window = r.board_window(&pose);
+                assert!(
+                    window != r.full_window() || xi > 1.0,
+                    "ξ = {xi}: no window for {pose}"
+                );
+                assert_eq!(r.cast(&pose), full_render(&r, &pose, true), "ξ = {xi}");
+            }
         }
     }
 

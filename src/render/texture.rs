@@ -84,6 +84,14 @@ impl BoardTexture {
         }
     }
 
+    /// Half the board's width and height (m): it spans [−x, x] × [−y, y].
+    pub fn half_extent(&self) -> (f64, f64) {
+        (
+            0.5 * self.cols as f64 * self.pitch,
+            0.5 * self.rows as f64 * self.pitch,
+        )
+    }
+
     /// Grey level at board point (x, y) (m).
     #[inline]
     pub fn sample(&self, x: f64, y: f64) -> f32 {

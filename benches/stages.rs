@@ -1,0 +1,375 @@
+//! Every stage beside a baseline run in the same process, on the same
+//! inputs (`make bench`). Criterion measures; the table at the end prints
+//! medians and the ratio ours / baseline. Quoted baselines (ViSP, not
+//! installed here) are marked as such.
+
+use criterion::{black_box, Criterion};
+use nalgebra::{Point2, Point3, Vector3, Vector6};
+use opencv::core::{Mat, Point2f, Size, Vector};
+use opencv::prelude::*;
+use std::path::PathBuf;
+use vsphere::board::{Board, BoardSpec, TagFamily};
+use vsphere::camera::{CentralCamera, UnifiedCamera, UnifiedParams};
+use vsphere::control::{ControlLaw, VirtualSphereConfig, VirtualSphereLaw};
+use vsphere::decompose::{Decomposer, SvdDecomposer};
+use vsphere::detect::{ApriltagConfig, ApriltagDetector, TagDetector};
+use vsphere::geometry::{se3, Pose};
+use vsphere::homography::{HomographyEstimator, SphereDlt};
+use vsphere::lift::{Lifter, SphereView, UnifiedLifter};
+use vsphere::render::{RaycastConfig, RaycastRenderer, Renderer};
+
+fn board() -> Board {
+    Board::new(BoardSpec {
+        family: TagFamily::Tag36h11,
+        rows: 3,
+        cols: 3,
+        first_id: 0,
+        tag_size: 0.12,
+        pitch: 0.25,
+    })
+    .unwrap()
+}
+
+fn camera(xi: f64, f: f64) -> UnifiedCamera {
+    UnifiedCamera::new(UnifiedParams {
+        fu: f,
+        fv: f,
+        skew: 0.0,
+        u0: 652.0,
+        v0: 511.0,
+        xi,
+        width: 1304,
+        height: 1022,
+    })
+    .unwrap()
+}
+
+/// A view of the board from near the goal of exp1.
+fn current_from_board(depth: f64) -> Pose {
+    se3::exp(&Vector6::new(0.05, -0.03, 0.02, 0.05, -0.04, 0.1))
+        * Pose::translation(0.0, 0.0, depth)
+}
+
+fn views(cam: &UnifiedCamera) -> (SphereView, SphereView, Vec<nalgebra::Point2<f64>>) {
+    let b = board();
+    let lifter = UnifiedLifter::new(*cam);
+    let desired_pose = Pose::translation(0.0, 0.0, 2.0);
+    let mut desired = SphereView::new();
+    let mut current = SphereView::new();
+    let mut pixels = Vec::new();
+    for p in b.points() {
+        let pd = desired_pose * Point3::from(p.p_board);
+        let pc = current_from_board(2.0) * Point3::from(p.p_board);
+        desired.insert(
+            p.name,
+            lifter.lift(&cam.project(&pd.coords).unwrap()).unwrap(),
+        );
+        let px = cam.project(&pc.coords).unwrap();
+        pixels.push(px);
+        current.insert(p.name, lifter.lift(&px).unwrap());
+    }
+    (desired, current, pixels)
+}
+
+fn geometry(c: &mut Criterion) {
+    let cam = camera(0.0, 900.0);
+    let (desired, current, pixels) = views(&cam);
+    let lifter = UnifiedLifter::new(cam);
+    let d: Vec<Vector3<f64>> = desired.values().copied().collect();
+    let s: Vec<Vector3<f64>> = current.values().copied().collect();
+    let pinhole = |v: &[Vector3<f64>]| -> Vec<Point2<f64>> {
+        v.iter()
+            .map(|p| Point2::new(p.x / p.z, p.y / p.z))
+            .collect()
+    };
+    let (dn, cn) = (pinhole(&d), pinhole(&s));
+    let h = SphereDlt.estimate(&d, &s).unwrap();
+    let decomposer = SvdDecomposer::new(Vector3::z());
+    let law = VirtualSphereLaw::new(&VirtualSphereConfig::default(), &board(), &desired).unwrap();
+    let rotation = decomposer
+        .decompose(&h, &d, &s)
+        .unwrap()
+        .motion()
+        .current_from_desired_rotation
+        .transpose();
+
+    c.bench_function("lift/45 points", |b| {
+        b.iter(|| {
+            pixels
+                .iter()
+                .map(|p| lifter.lift(black_box(p)).unwrap())
+                .fold(0.0, |a, v| a + v.x)
+        })
+    });
+    c.bench_function("homography/sphere DLT 45", |b| {
+        b.iter(|| SphereDlt.estimate(black_box(&d), black_box(&s)).unwrap())
+    });
+    c.bench_function("homography/OpenCV findHomography 45", |b| {
+        b.iter(|| {
+            vsphere::baseline::opencv::find_homography(black_box(&dn), black_box(&cn)).unwrap()
+        })
+    });
+    c.bench_function("decompose/svd all + choice", |b| {
+        b.iter(|| decomposer.decompose(black_box(&h), &d, &s).unwrap())
+    });
+    c.bench_function("decompose/OpenCV decomposeHomographyMat", |b| {
+        b.iter(|| vsphere::baseline::opencv::decompose_homography(black_box(&h)).unwrap())
+    });
+    c.bench_function("control/law", |b| {
+        b.iter(|| {
+            law.compute(black_box(&current), black_box(&rotation))
+                .unwrap()
+        })
+    });
+    c.bench_function("control/whole step", |b| {
+        b.iter(|| {
+            let view: SphereView = board()
+                .points()
+                .iter()
+                .zip(&pixels)
+                .map(|(p, px)| (p.name, lifter.lift(px).unwrap()))
+                .collect();
+            let s: Vec<Vector3<f64>> = view.values().copied().collect();
+            let h = SphereDlt.estimate(&d, &s).unwrap();
+            let dec = decomposer.decompose(&h, &d, &s).unwrap();
+            let r = dec.motion().current_from_desired_rotation.transpose();
+            law.compute(&view, &r).unwrap()
+        })
+    });
+}
+
+fn texture_mat() -> Mat {
+    // The board texture, 1 px per 1 mm, for OpenCV's warps.
+    let mut renderer = RaycastRenderer::new(
+        camera(0.0, 900.0),
+        &board(),
+        RaycastConfig {
+            supersampling: 1,
+            ..Default::default()
+        },
+    );
+    let image = renderer.render(&Pose::translation(0.0, 0.0, 2.0));
+    let mat =
+        Mat::new_rows_cols_with_data(image.height() as i32, image.width() as i32, image.as_raw())
+            .unwrap();
+    mat.try_clone().unwrap()
+}
+
+fn render(c: &mut Criterion) {
+    let b = board();
+    for (name, xi, f, depth) in [
+        ("perspective", 0.0, 900.0, 2.0),
+        ("catadioptric", 1.0, 303.0, 0.8),
+    ] {
+        let cam = camera(xi, f);
+        let pose = current_from_board(depth);
+        for k in [1u32, 4] {
+            let mut r = RaycastRenderer::new(
+                cam,
+                &b,
+                RaycastConfig {
+                    supersampling: k,
+                    ..Default::default()
+                },
+            );
+            c.bench_function(&format!("render/{name} {k}x{k}"), |bch| {
+                bch.iter(|| r.render(black_box(&pose)))
+            });
+        }
+    }
+    let source = texture_mat();
+    let h =
+        Mat::from_slice_2d(&[[1.01, 0.02, -5.0], [-0.015, 0.99, 3.0], [1e-5, -2e-5, 1.0]]).unwrap();
+    let mut out = Mat::default();
+    c.bench_function("render/OpenCV warpPerspective", |bch| {
+        bch.iter(|| {
+            opencv::imgproc::warp_perspective(
+                &source,
+                &mut out,
+                &h,
+                Size::new(1304, 1022),
+                opencv::imgproc::INTER_LINEAR,
+                opencv::core::BORDER_CONSTANT,
+                Default::default(),
+            )
+            .unwrap()
+        })
+    });
+    let mut map_x =
+        Mat::new_rows_cols_with_default(1022, 1304, opencv::core::CV_32F, 0.0.into()).unwrap();
+    let mut map_y =
+        Mat::new_rows_cols_with_default(1022, 1304, opencv::core::CV_32F, 0.0.into()).unwrap();
+    for r in 0..1022 {
+        for col in 0..1304 {
+            *map_x.at_2d_mut::<f32>(r, col).unwrap() = col as f32 * 0.97 + 10.0;
+            *map_y.at_2d_mut::<f32>(r, col).unwrap() = r as f32 * 1.02 - 5.0;
+        }
+    }
+    c.bench_function("render/OpenCV remap", |bch| {
+        bch.iter(|| {
+            opencv::imgproc::remap(
+                &source,
+                &mut out,
+                &map_x,
+                &map_y,
+                opencv::imgproc::INTER_LINEAR,
+                opencv::core::BORDER_CONSTANT,
+                Default::default(),
+            )
+            .unwrap()
+        })
+    });
+    let _ = Point2f::new(0.0, 0.0);
+    let _ = Vector::<Point2f>::new();
+}
+
+fn detect(c: &mut Criterion) {
+    let cam = camera(0.0, 900.0);
+    for sigma in [0.0, 2.0] {
+        let mut r = RaycastRenderer::new(
+            cam,
+            &board(),
+            RaycastConfig {
+                noise_sigma: sigma,
+                seed: 1,
+                ..Default::default()
+            },
+        );
+        let image = r.render(&current_from_board(2.0));
+        let mut ours = ApriltagDetector::new(&ApriltagConfig::default()).unwrap();
+        c.bench_function(&format!("detect/ours sigma {sigma}"), |b| {
+            b.iter(|| ours.detect(black_box(&image)))
+        });
+        // The raw C detector on a buffer prepared once.
+        let mut raw = apriltag::DetectorBuilder::new()
+            .add_family_bits(apriltag::families::Tag36h11::default(), 1)
+            .build()
+            .unwrap();
+        raw.set_decimation(2.0);
+        let (w, h) = (image.width() as usize, image.height() as usize);
+        let mut buffer = apriltag::Image::zeros_with_stride(w, h, w).unwrap();
+        buffer.as_slice_mut()[..w * h].copy_from_slice(image.as_raw());
+        c.bench_function(&format!("detect/raw apriltag sigma {sigma}"), |b| {
+            b.iter(|| raw.detect(black_box(&buffer)))
+        });
+    }
+}
+
+/// The median (ns) criterion stored for `id`.
+fn median_ns(id: &str) -> Option<f64> {
+    let exe = std::env::current_exe().ok()?;
+    let target = exe
+        .ancestors()
+        .find(|p| p.file_name().is_some_and(|n| n == "target"))?;
+    // Criterion names the folder after the id, with '/' made '_'.
+    let dir: PathBuf = target.join("criterion").join(id.replace('/', "_"));
+    let text = std::fs::read_to_string(dir.join("new/estimates.json")).ok()?;
+    let v: serde_json::Value = serde_json::from_str(&text).ok()?;
+    v["median"]["point_estimate"].as_f64()
+}
+
+fn table() {
+    let rows: [(&str, Option<&str>, Option<f64>, &str); 11] = [
+        ("lift/45 points", None, None, "report ns/point"),
+        (
+            "homography/sphere DLT 45",
+            Some("homography/OpenCV findHomography 45"),
+            None,
+            "≤ 0.2",
+        ),
+        (
+            "decompose/svd all + choice",
+            Some("decompose/OpenCV decomposeHomographyMat"),
+            None,
+            "≤ 0.5",
+        ),
+        ("control/law", None, None, "≤ 1 µs"),
+        (
+            "control/whole step",
+            None,
+            Some(29_000.0),
+            "≤ 6 µs (ViSP 29 µs quoted)",
+        ),
+        (
+            "render/perspective 1x1",
+            Some("render/OpenCV warpPerspective"),
+            None,
+            "≤ 1.5",
+        ),
+        (
+            "render/catadioptric 1x1",
+            Some("render/OpenCV remap"),
+            None,
+            "≤ 1.5",
+        ),
+        (
+            "render/perspective 4x4",
+            Some("render/perspective 1x1"),
+            None,
+            "report",
+        ),
+        (
+            "render/catadioptric 4x4",
+            Some("render/catadioptric 1x1"),
+            None,
+            "report",
+        ),
+        (
+            "detect/ours sigma 0",
+            Some("detect/raw apriltag sigma 0"),
+            None,
+            "≤ 1.05",
+        ),
+        (
+            "detect/ours sigma 2",
+            Some("detect/raw apriltag sigma 2"),
+            None,
+            "report",
+        ),
+    ];
+    println!(
+        "\n{:<30} {:>12} {:>40} {:>12} {:>8}  target",
+        "stage", "median", "baseline", "median", "ratio"
+    );
+    let fmt = |ns: f64| {
+        if ns < 1e3 {
+            format!("{ns:.0} ns")
+        } else if ns < 1e6 {
+            format!("{:.2} µs", ns / 1e3)
+        } else {
+            format!("{:.2} ms", ns / 1e6)
+        }
+    };
+    for (ours, baseline, quoted, target) in rows {
+        let Some(m) = median_ns(ours) else { continue };
+        let base = baseline.and_then(median_ns).or(quoted);
+        let base_name = baseline.unwrap_or(if quoted.is_some() {
+            "ViSP (quoted)"
+        } else {
+            "—"
+        });
+        println!(
+            "{:<30} {:>12} {:>40} {:>12} {:>8}  {target}",
+            ours,
+            fmt(m),
+            base_name,
+            base.map(fmt).unwrap_or_else(|| "—".into()),
+            base.map(|b| format!("{:.2}", m / b))
+                .unwrap_or_else(|| "—".into()),
+        );
+    }
+}
+
+fn main() {
+    let mut c = Criterion::default()
+        .without_plots()
+        .sample_size(30)
+        .measurement_time(std::time::Duration::from_secs(2))
+        .warm_up_time(std::time::Duration::from_millis(500))
+        .configure_from_args();
+    geometry(&mut c);
+    render(&mut c);
+    detect(&mut c);
+    c.final_summary();
+    table();
+}
