@@ -12,6 +12,7 @@ use crate::lift::{Lifter, LifterConfig, SphereView};
 use crate::observe::Observation;
 use nalgebra::{Matrix3, Vector3};
 use serde::{Deserialize, Serialize};
+use std::time::{Duration, Instant};
 
 /// The stage choices, by name: the `[stages]` table of a scenario.
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
@@ -81,6 +82,21 @@ pub struct StepReport {
     pub decomposition: Decomposition,
     /// Features, error, interaction and velocity.
     pub law: LawOutput,
+    /// Wall time of each stage of this step.
+    pub timings: StepTimings,
+}
+
+/// Wall time of each stage of one step.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct StepTimings {
+    /// Lifting and matching the points.
+    pub lift: Duration,
+    /// Homography estimation.
+    pub homography: Duration,
+    /// Decomposition and choice.
+    pub decompose: Duration,
+    /// Features, interaction and law.
+    pub control: Duration,
 }
 
 /// The built stages and the desired view.
@@ -139,6 +155,7 @@ impl Pipeline {
 
     /// Run every stage on one observation.
     pub fn step(&self, observation: &Observation) -> Result<StepReport, PipelineError> {
+        let clock = Instant::now();
         let (current, unliftable) = lift_all(self.lifter.as_ref(), observation);
         let (desired_points, current_points): (Vec<Vector3<f64>>, Vec<Vector3<f64>>) = current
             .iter()
@@ -151,16 +168,26 @@ impl Pipeline {
                 needed: MIN_POINTS,
             });
         }
+        let lift = clock.elapsed();
         let homography = self.homography.estimate(&desired_points, &current_points)?;
+        let after_homography = clock.elapsed();
         let decomposition =
             self.decomposer
                 .decompose(&homography, &desired_points, &current_points)?;
+        let after_decompose = clock.elapsed();
         let desired_from_current = decomposition
             .motion()
             .current_from_desired_rotation
             .transpose();
         let law = self.law.compute(&current, &desired_from_current)?;
+        let timings = StepTimings {
+            lift,
+            homography: after_homography - lift,
+            decompose: after_decompose - after_homography,
+            control: clock.elapsed() - after_decompose,
+        };
         Ok(StepReport {
+            timings,
             correspondences: current_points.len(),
             current,
             unliftable,

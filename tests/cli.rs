@@ -324,3 +324,57 @@ fn losing_the_target_mid_run_keeps_the_logs_and_exits_1() {
     assert_eq!(summary["converged"], false);
     assert!(summary["iteration"].as_u64().unwrap() >= 1);
 }
+
+#[test]
+fn bench_loop_times_every_stage_and_ends_with_the_loop_line() {
+    let tmp = tempfile::tempdir().unwrap();
+    let o = vsphere(
+        &[
+            "bench-loop",
+            &scenario("exp1-images-ideal"),
+            "--iterations",
+            "5",
+        ],
+        tmp.path(),
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let out = stdout(&o);
+    for stage in [
+        "render",
+        "detect",
+        "refine",
+        "lift",
+        "homography",
+        "decompose",
+        "control",
+    ] {
+        assert!(
+            out.lines().any(|l| l.starts_with(stage)),
+            "no {stage} row in {out}"
+        );
+    }
+    let last = out.lines().last().unwrap();
+    let re = |l: &str| {
+        let rest = l.strip_prefix("loop: median ")?;
+        let (median, rest) = rest.split_once(" ms, p95 ")?;
+        let (p95, rest) = rest.split_once(" ms, ")?;
+        let hz = rest.strip_suffix(" Hz")?;
+        Some((
+            median.parse::<f64>().ok()?,
+            p95.parse::<f64>().ok()?,
+            hz.parse::<f64>().ok()?,
+        ))
+    };
+    let (median, p95, hz) = re(last).unwrap_or_else(|| panic!("last line: {last}"));
+    assert!(median > 0.0 && p95 >= median && (hz - 1e3 / median).abs() < 0.1 * hz);
+    let o = vsphere(
+        &[
+            "bench-loop",
+            &scenario("exp1-images-ideal"),
+            "--iterations",
+            "0",
+        ],
+        tmp.path(),
+    );
+    assert_eq!(o.status.code(), Some(2));
+}

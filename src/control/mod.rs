@@ -24,10 +24,16 @@ pub struct LawOutput {
     pub velocity: Vector6<f64>,
     /// The approximated interaction matrix L̂ whose inverse the law applied.
     pub interaction: Matrix6<f64>,
-    /// Condition number of L̂ (ratio of extreme singular values).
-    pub condition_number: f64,
     /// The radius r of the virtual sphere's image, eq. (6).
     pub radius: f64,
+}
+
+impl LawOutput {
+    /// Condition number of L̂ (ratio of extreme singular values), computed on
+    /// demand: the law itself does not need it.
+    pub fn condition_number(&self) -> f64 {
+        condition_number(&self.interaction)
+    }
 }
 
 /// Why a law produced no velocity.

@@ -1,6 +1,6 @@
 //! The paper's decoupled 2½D law, eqs. (7) and (15)–(16).
 
-use super::{condition_number, ControlError, ControlLaw, LawOutput};
+use super::{ControlError, ControlLaw, LawOutput};
 use crate::board::{Board, PointName};
 use crate::features::{resolve_pair, FeatureError, PairSpec, ThetaU, VirtualSphere};
 use crate::lift::SphereView;
@@ -183,7 +183,6 @@ impl ControlLaw for VirtualSphereLaw {
             desired_features: stack(self.desired_s1, Vector3::zeros()),
             error: stack(e1, e2),
             velocity: stack(v, omega),
-            condition_number: condition_number(&interaction),
             interaction,
             radius: sphere.r(),
         })
@@ -243,7 +242,7 @@ mod tests {
                 (out.velocity - expected).norm() < 1e-12,
                 "{l_omega_inverse:?}"
             );
-            assert!(out.condition_number >= 1.0 && out.condition_number.is_finite());
+            assert!(out.condition_number() >= 1.0 && out.condition_number().is_finite());
         }
     }
 

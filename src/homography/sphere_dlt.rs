@@ -2,7 +2,7 @@
 
 use super::{normalise, HomographyError, HomographyEstimator, MIN_POINTS};
 use crate::geometry::so3;
-use nalgebra::{DMatrix, Matrix3, Rotation3, Vector3};
+use nalgebra::{Matrix3, Rotation3, SMatrix, SVector, Vector3};
 
 /// σ₈/σ₁ of the normalised DLT system below which the points are degenerate.
 const DEGENERACY_RATIO: f64 = 1e-10;
@@ -41,6 +41,52 @@ fn normalising_transform(points: &[Vector3<f64>]) -> Matrix3<f64> {
     Matrix3::from_diagonal(&scale) * rotation.matrix()
 }
 
+/// The rows of A h = 0, three per pair: [s]× (H b) with s = T_c S and
+/// b = T_d S* renormalised, h = vec(H) row-major. Row 0 is
+/// s_y (H b)_z − s_z (H b)_y, and cyclically.
+fn dlt_rows(
+    desired: &[Vector3<f64>],
+    current: &[Vector3<f64>],
+    t_desired: &Matrix3<f64>,
+    t_current: &Matrix3<f64>,
+) -> Vec<[f64; 9]> {
+    let mut rows = Vec::with_capacity(3 * desired.len());
+    for (d, c) in desired.iter().zip(current) {
+        let b = (t_desired * d).normalize();
+        let s = (t_current * c).normalize();
+        for (p, q) in [(1usize, 2usize), (2, 0), (0, 1)] {
+            let mut row = [0.0; 9];
+            for j in 0..3 {
+                // + s_p b_j at H[q][j], − s_q b_j at H[p][j]
+                row[3 * q + j] += s[p] * b[j];
+                row[3 * p + j] -= s[q] * b[j];
+            }
+            rows.push(row);
+        }
+    }
+    rows
+}
+
+/// h minimising |A h| with |h| = 1, from the eigenvector of AᵀA (9 × 9) with
+/// the smallest eigenvalue, and σ₈/σ₁ of A. Squaring the condition number
+/// costs digits only where A is ill-conditioned; the normalisation keeps it
+/// small, and `normal_equations_agree_with_the_svd_of_a` bounds the
+/// difference with the SVD of A itself.
+fn null_vector_normal_equations(rows: &[[f64; 9]]) -> (Matrix3<f64>, f64) {
+    let mut ata = SMatrix::<f64, 9, 9>::zeros();
+    for row in rows {
+        let r = SVector::<f64, 9>::from_column_slice(row);
+        ata.syger(1.0, &r, &r, 1.0);
+    }
+    ata.fill_upper_triangle_with_lower_triangle();
+    let eigen = ata.symmetric_eigen();
+    let mut order: [usize; 9] = std::array::from_fn(|i| i);
+    order.sort_by(|&i, &j| eigen.eigenvalues[j].total_cmp(&eigen.eigenvalues[i]));
+    let ratio = (eigen.eigenvalues[order[7]].max(0.0) / eigen.eigenvalues[order[0]]).sqrt();
+    let h = eigen.eigenvectors.column(order[8]);
+    (Matrix3::from_row_slice(h.as_slice()), ratio)
+}
+
 impl HomographyEstimator for SphereDlt {
     fn estimate(
         &self,
@@ -73,33 +119,11 @@ impl HomographyEstimator for SphereDlt {
         }
         let t_desired = normalising_transform(desired);
         let t_current = normalising_transform(current);
-        let mut a = DMatrix::<f64>::zeros(3 * n, 9);
-        for (i, (d, c)) in desired.iter().zip(current).enumerate() {
-            let b = (t_desired * d).normalize();
-            let s = (t_current * c).normalize();
-            // Rows of [s]× (H b), with (H b)_k = Σ_j H_kj b_j:
-            // row 0: s_y (H b)_z − s_z (H b)_y, and cyclically.
-            let rows = [(1usize, 2usize, 0usize), (2, 0, 1), (0, 1, 2)];
-            for (r, &(p, q, _)) in rows.iter().enumerate() {
-                let row = 3 * i + r;
-                for j in 0..3 {
-                    // + s_p b_j at H[q][j], − s_q b_j at H[p][j]
-                    a[(row, 3 * q + j)] += s[p] * b[j];
-                    a[(row, 3 * p + j)] -= s[q] * b[j];
-                }
-            }
-        }
-        let svd = a.svd(false, true);
-        let v_t = svd.v_t.ok_or_else(|| degenerate(0.0))?;
-        let mut order: Vec<usize> = (0..svd.singular_values.len()).collect();
-        order.sort_by(|&i, &j| svd.singular_values[j].total_cmp(&svd.singular_values[i]));
-        let sigma = |k: usize| svd.singular_values[order[k]];
-        let ratio = sigma(7) / sigma(0);
-        if !(ratio > DEGENERACY_RATIO) {
+        let rows = dlt_rows(desired, current, &t_desired, &t_current);
+        let (h_normalised, ratio) = null_vector_normal_equations(&rows);
+        if !(ratio > DEGENERACY_RATIO && h_normalised.iter().all(|x| x.is_finite())) {
             return Err(degenerate(ratio));
         }
-        let h_row = v_t.row(order[8]);
-        let h_normalised = Matrix3::from_row_slice(h_row.clone_owned().as_slice());
         let t_current_inverse = t_current.try_inverse().ok_or_else(|| degenerate(0.0))?;
         let h = t_current_inverse * h_normalised * t_desired;
         Ok(normalise(&h, desired, current))
@@ -169,6 +193,43 @@ mod tests {
             err > 1e-6,
             "noise had no effect: the test is not testing noise"
         );
+    }
+
+    /// The plain solution: the right singular vector of A.
+    fn null_vector_svd(rows: &[[f64; 9]]) -> Matrix3<f64> {
+        let a = nalgebra::DMatrix::from_fn(rows.len(), 9, |i, j| rows[i][j]);
+        let svd = a.svd(false, true);
+        let v_t = svd.v_t.unwrap();
+        let i = svd.singular_values.imin();
+        Matrix3::from_row_slice(v_t.row(i).clone_owned().as_slice())
+    }
+
+    #[test]
+    fn normal_equations_agree_with_the_svd_of_a() {
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        for case in 0..200 {
+            let twist = Vector6::from_fn(|_, _| rng.random_range(-0.5..0.5));
+            let pose = se3::exp(&twist);
+            let depth = rng.random_range(0.5..3.0);
+            let points = plane_points(depth, 0.31, 5);
+            let (d, mut c) = views(&pose, &points);
+            if case % 2 == 1 {
+                for s in c.iter_mut() {
+                    *s = (*s + Vector3::from_fn(|_, _| rng.random_range(-1e-3..1e-3))).normalize();
+                }
+            }
+            let rows = dlt_rows(
+                &d,
+                &c,
+                &normalising_transform(&d),
+                &normalising_transform(&c),
+            );
+            let (fast, _) = null_vector_normal_equations(&rows);
+            let plain = null_vector_svd(&rows);
+            // Same vector up to sign.
+            let diff = (fast - plain).norm().min((fast + plain).norm());
+            assert!(diff < 1e-10, "case {case}: {diff:e}");
+        }
     }
 
     #[test]

@@ -1,12 +1,13 @@
 //! Observation through images: render, detect, map to board points.
 
-use super::{projection::true_pixels, Frame, Observation, Observer};
+use super::{projection::true_pixels, Frame, Observation, ObserveTimings, Observer};
 use crate::board::Board;
 use crate::camera::UnifiedCamera;
 use crate::detect::{observe_tags, CornerRefinement, TagDetector};
 use crate::geometry::Pose;
 use crate::render::Renderer;
 use std::sync::Arc;
+use std::time::Instant;
 
 /// Renders the current view with the true camera, detects the tags, and
 /// refines their corners (if configured) with the controller's model, the
@@ -43,8 +44,11 @@ impl ImagesObserver {
 
 impl Observer for ImagesObserver {
     fn observe(&mut self, current_from_board: &Pose) -> Observation {
+        let clock = Instant::now();
         let image = self.renderer.render(current_from_board);
+        let render = clock.elapsed();
         let detections = self.detector.detect(&image);
+        let detect = clock.elapsed() - render;
         let (mut observation, dropped) = observe_tags(
             &self.board,
             &detections,
@@ -52,6 +56,11 @@ impl Observer for ImagesObserver {
             &image,
             &self.controller,
         );
+        observation.timings = Some(ObserveTimings {
+            render,
+            detect,
+            refine: clock.elapsed() - render - detect,
+        });
         observation.dropped = dropped;
         observation.frame = Some(Frame {
             image: Arc::new(image),

@@ -46,6 +46,20 @@ pub struct Observation {
     pub dropped: DropCounts,
     /// The image the points were detected in, for image observers.
     pub frame: Option<Frame>,
+    /// Wall time of rendering and of detection (refinement included), for
+    /// image observers.
+    pub timings: Option<ObserveTimings>,
+}
+
+/// Wall time of an image observation's stages.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct ObserveTimings {
+    /// Rendering.
+    pub render: std::time::Duration,
+    /// Detection.
+    pub detect: std::time::Duration,
+    /// Corner refinement and mapping to board points.
+    pub refine: std::time::Duration,
 }
 
 /// Produces observations of the board.

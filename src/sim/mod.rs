@@ -31,6 +31,9 @@ pub struct IterationRecord {
     pub r_err_deg: f64,
     /// Smallest distance (px) from a seen point to the image border.
     pub min_border_px: f64,
+    /// Wall time of the iteration: observation, pipeline and logging of the
+    /// previous record excluded, pose update included.
+    pub iteration_time: std::time::Duration,
 }
 
 /// How a run ended.
@@ -140,6 +143,7 @@ impl<'a> Simulation<'a> {
         let desired_from_board = self.scenario.desired_from_board();
         let mut desired_from_current = self.scenario.desired_from_start;
         for iteration in 0..sim.max_iterations {
+            let clock = std::time::Instant::now();
             let current_from_board = desired_from_current.inverse() * desired_from_board;
             let observation = self.observer.observe(&current_from_board);
             let report = match self.pipeline.step(&observation) {
@@ -152,7 +156,10 @@ impl<'a> Simulation<'a> {
                 .iter()
                 .map(|p| size.border_distance(&p.pixel))
                 .fold(f64::INFINITY, f64::min);
+            let screw = report.law.velocity;
+            let next = desired_from_current * se3::exp(&(screw * sim.dt));
             let record = IterationRecord {
+                iteration_time: clock.elapsed(),
                 iteration,
                 observation,
                 desired_from_current,
@@ -167,8 +174,7 @@ impl<'a> Simulation<'a> {
             if record.report.law.error.norm() < sim.tol {
                 return Ok(Stop::Converged);
             }
-            let screw = record.report.law.velocity;
-            desired_from_current *= se3::exp(&(screw * sim.dt));
+            desired_from_current = next;
         }
         Ok(Stop::MaxIterations)
     }

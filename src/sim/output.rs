@@ -141,7 +141,7 @@ impl RunFiles {
             record.r_err_deg,
             law.radius,
             law.error.norm(),
-            law.condition_number,
+            law.condition_number(),
             margin,
             record.observation.points.len()
         ));
