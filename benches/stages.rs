@@ -3,13 +3,14 @@
 //! medians and the ratio ours / baseline. Quoted baselines (ViSP, not
 //! installed here) are marked as such.
 
-use criterion::{black_box, Criterion};
+use criterion::Criterion;
 use nalgebra::{Point2, Point3, Vector3, Vector6};
-use opencv::core::{Mat, Point2f, Size, Vector};
+use opencv::core::{Mat, Size};
 use opencv::prelude::*;
+use std::hint::black_box;
 use std::path::PathBuf;
-use vsphere::board::{Board, BoardSpec, TagFamily};
-use vsphere::camera::{CentralCamera, UnifiedCamera, UnifiedParams};
+use vsphere::board::Board;
+use vsphere::camera::{CentralCamera, UnifiedCamera};
 use vsphere::control::{ControlLaw, VirtualSphereConfig, VirtualSphereLaw};
 use vsphere::decompose::{Decomposer, SvdDecomposer};
 use vsphere::detect::{ApriltagConfig, ApriltagDetector, TagDetector};
@@ -19,29 +20,11 @@ use vsphere::lift::{Lifter, SphereView, UnifiedLifter};
 use vsphere::render::{RaycastConfig, RaycastRenderer, Renderer};
 
 fn board() -> Board {
-    Board::new(BoardSpec {
-        family: TagFamily::Tag36h11,
-        rows: 3,
-        cols: 3,
-        first_id: 0,
-        tag_size: 0.12,
-        pitch: 0.25,
-    })
-    .unwrap()
+    vsphere::testing::paper_board()
 }
 
 fn camera(xi: f64, f: f64) -> UnifiedCamera {
-    UnifiedCamera::new(UnifiedParams {
-        fu: f,
-        fv: f,
-        skew: 0.0,
-        u0: 652.0,
-        v0: 511.0,
-        xi,
-        width: 1304,
-        height: 1022,
-    })
-    .unwrap()
+    vsphere::testing::camera(xi, f)
 }
 
 /// A view of the board from near the goal of exp1.
@@ -219,8 +202,6 @@ fn render(c: &mut Criterion) {
             .unwrap()
         })
     });
-    let _ = Point2f::new(0.0, 0.0);
-    let _ = Vector::<Point2f>::new();
 }
 
 fn detect(c: &mut Criterion) {

@@ -42,5 +42,4 @@ pub mod pipeline;
 pub mod plot;
 pub mod render;
 pub mod sim;
-#[cfg(test)]
-mod test_fixtures;
+pub mod testing;

@@ -4,7 +4,7 @@
 
 use nalgebra::{Matrix3, Point3, Rotation3, UnitQuaternion, Vector3};
 use proptest::prelude::*;
-use vsphere::board::{Board, BoardSpec, TagFamily};
+use vsphere::board::Board;
 use vsphere::camera::{CentralCamera, Pixel, UnifiedCamera, UnifiedParams};
 use vsphere::control::{ControlLaw, VirtualSphereConfig, VirtualSphereLaw};
 use vsphere::decompose::{Decomposer, SvdDecomposer};
@@ -31,15 +31,7 @@ fn unit(v: [f64; 3]) -> Option<Vector3<f64>> {
 }
 
 fn board() -> Board {
-    Board::new(BoardSpec {
-        family: TagFamily::Tag36h11,
-        rows: 3,
-        cols: 3,
-        first_id: 0,
-        tag_size: 0.12,
-        pitch: 0.25,
-    })
-    .unwrap()
+    vsphere::testing::paper_board()
 }
 
 proptest! {

@@ -229,7 +229,7 @@ mod tests {
     use super::*;
 
     pub(crate) fn paper_board() -> Board {
-        crate::test_fixtures::paper_board()
+        crate::testing::paper_board()
     }
 
     #[test]

@@ -200,7 +200,7 @@ mod tests {
     use crate::geometry::so3;
 
     fn view(current_from_board: &crate::geometry::Pose) -> SphereView {
-        crate::test_fixtures::paper_board()
+        crate::testing::paper_board()
             .points()
             .iter()
             .map(|p| {
@@ -232,7 +232,7 @@ mod tests {
             };
             let law = VirtualSphereLaw::new(
                 &config,
-                &crate::test_fixtures::paper_board(),
+                &crate::testing::paper_board(),
                 &view(&desired_pose()),
             )
             .unwrap();
@@ -257,8 +257,7 @@ mod tests {
                 ..Default::default()
             };
             let law =
-                VirtualSphereLaw::new(&config, &crate::test_fixtures::paper_board(), &current)
-                    .unwrap();
+                VirtualSphereLaw::new(&config, &crate::testing::paper_board(), &current).unwrap();
             law.compute(&current, &rotation).unwrap().velocity
         };
         let (a, b) = (w(LOmegaInverse::Identity), w(LOmegaInverse::Full));
@@ -272,7 +271,7 @@ mod tests {
     fn pure_translation_gives_exactly_zero_rotation_velocity() {
         let law = VirtualSphereLaw::new(
             &Default::default(),
-            &crate::test_fixtures::paper_board(),
+            &crate::testing::paper_board(),
             &view(&desired_pose()),
         )
         .unwrap();
@@ -297,7 +296,7 @@ mod tests {
         let desired = view(&desired_pose());
         let law = VirtualSphereLaw::new(
             &Default::default(),
-            &crate::test_fixtures::paper_board(),
+            &crate::testing::paper_board(),
             &desired,
         )
         .unwrap();
@@ -315,9 +314,8 @@ mod tests {
                 r_hat,
                 ..Default::default()
             };
-            let err =
-                VirtualSphereLaw::new(&config, &crate::test_fixtures::paper_board(), &desired)
-                    .unwrap_err();
+            let err = VirtualSphereLaw::new(&config, &crate::testing::paper_board(), &desired)
+                .unwrap_err();
             assert!(
                 matches!(err, ControlError::InvalidParameter { .. }),
                 "{err}"

@@ -240,8 +240,8 @@ mod tests {
 
     #[test]
     fn duplicate_and_unknown_ids_are_dropped_and_counted() {
-        let board = crate::test_fixtures::paper_board();
-        let camera = crate::test_fixtures::camera(0.0, 900.0);
+        let board = crate::testing::paper_board();
+        let camera = crate::testing::camera(0.0, 900.0);
         let detections = [tag(4, 100.0), tag(3, 200.0), tag(3, 300.0), tag(100, 400.0)];
         let image = GrayImage::new(1304, 1022);
         let (obs, counts) =

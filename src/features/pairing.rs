@@ -167,7 +167,7 @@ mod tests {
     use nalgebra::Vector3;
 
     fn fronto_parallel_view(depth: f64) -> SphereView {
-        crate::test_fixtures::paper_board()
+        crate::testing::paper_board()
             .points()
             .iter()
             .map(|p| {
@@ -189,14 +189,14 @@ mod tests {
         // c1, c3, c5, c7 tie for closest; c0, c2, c6, c8 for farthest.
         let (_, closest) = resolve_pair(
             &spec(PairRule::Closest),
-            &crate::test_fixtures::paper_board(),
+            &crate::testing::paper_board(),
             &view,
         )
         .unwrap();
         assert_eq!(closest, PointName::Centre(1));
         let (_, farthest) = resolve_pair(
             &spec(PairRule::Farthest),
-            &crate::test_fixtures::paper_board(),
+            &crate::testing::paper_board(),
             &view,
         )
         .unwrap();
@@ -211,7 +211,7 @@ mod tests {
             p2: PairRule::Closest,
         };
         assert_eq!(
-            resolve_pair(&spec, &crate::test_fixtures::paper_board(), &view)
+            resolve_pair(&spec, &crate::testing::paper_board(), &view)
                 .unwrap()
                 .1,
             PointName::Centre(5)
@@ -221,7 +221,7 @@ mod tests {
             ..spec
         };
         assert_eq!(
-            resolve_pair(&spec, &crate::test_fixtures::paper_board(), &view)
+            resolve_pair(&spec, &crate::testing::paper_board(), &view)
                 .unwrap()
                 .1,
             PointName::Centre(0)
@@ -235,7 +235,7 @@ mod tests {
             p1: PointName::Centre(40),
             p2: PairRule::Closest,
         };
-        let err = resolve_pair(&spec, &crate::test_fixtures::paper_board(), &view)
+        let err = resolve_pair(&spec, &crate::testing::paper_board(), &view)
             .unwrap_err()
             .to_string();
         assert!(err.contains("c40") && err.contains("on the board"), "{err}");

@@ -86,8 +86,8 @@ mod tests {
     use super::*;
 
     fn setup(variance: f64) -> ProjectionObserver {
-        let camera = crate::test_fixtures::camera(0.0, 900.0);
-        let board = crate::test_fixtures::paper_board();
+        let camera = crate::testing::camera(0.0, 900.0);
+        let board = crate::testing::paper_board();
         ProjectionObserver::new(camera, board, variance, 3)
     }
 

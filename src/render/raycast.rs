@@ -349,8 +349,8 @@ mod tests {
     use crate::render::{BLACK, WHITE};
 
     fn setup(xi: f64, f: f64, k: u32) -> RaycastRenderer {
-        let camera = crate::test_fixtures::camera(xi, f);
-        let board = crate::test_fixtures::paper_board();
+        let camera = crate::testing::camera(xi, f);
+        let board = crate::testing::paper_board();
         RaycastRenderer::new(
             camera,
             &board,
@@ -456,16 +456,10 @@ mod tests {
             seed: 5,
             blur_sigma: 0.0,
         };
-        let mut a = RaycastRenderer::new(
-            clean.camera,
-            &crate::test_fixtures::paper_board(),
-            noisy_config,
-        );
-        let mut b = RaycastRenderer::new(
-            clean.camera,
-            &crate::test_fixtures::paper_board(),
-            noisy_config,
-        );
+        let mut a =
+            RaycastRenderer::new(clean.camera, &crate::testing::paper_board(), noisy_config);
+        let mut b =
+            RaycastRenderer::new(clean.camera, &crate::testing::paper_board(), noisy_config);
         let (ia, ib) = (a.render(&pose), b.render(&pose));
         assert_eq!(ia, ib, "same seed, same noise");
         assert_ne!(a.render(&pose), ia, "fresh noise on every frame");
@@ -484,7 +478,7 @@ mod tests {
     #[test]
     fn blur_keeps_the_mean_and_softens_edges() {
         let camera = setup(0.0, 900.0, 1).camera;
-        let board = crate::test_fixtures::paper_board();
+        let board = crate::testing::paper_board();
         let pose = Pose::translation(0.0, 0.0, 2.0);
         let mut sharp = RaycastRenderer::new(
             camera,

@@ -123,7 +123,7 @@ mod tests {
     use super::*;
 
     fn texture() -> BoardTexture {
-        BoardTexture::new(&crate::test_fixtures::paper_board())
+        BoardTexture::new(&crate::testing::paper_board())
     }
 
     #[test]

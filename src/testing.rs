@@ -1,4 +1,5 @@
-//! Fixtures shared by the unit tests: the paper's board and cameras.
+//! Fixtures for tests and benchmarks: the board and the camera geometry of
+//! the paper's scenarios, built in code so that no test depends on a file.
 
 use crate::board::{Board, BoardSpec, TagFamily};
 use crate::camera::{UnifiedCamera, UnifiedParams};
