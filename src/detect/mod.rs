@@ -59,7 +59,10 @@ pub struct ApriltagConfig {
     #[serde(default = "default_decimate")]
     pub decimate: f32,
     /// `quad_sigma`: Gaussian blur (px) before quad detection; 0 for none.
-    #[serde(default)]
+    /// The default, 0.8, was measured with `vsphere corners` (exp1, 20 poses):
+    /// on σ = 2 noise it brings detection from 64.9 ms to 12.9 ms, on clean
+    /// images it costs 5.3 → 8.8 ms, and corner RMS is unchanged to 1e-3 px.
+    #[serde(default = "default_quad_sigma")]
     pub quad_sigma: f32,
     /// Worker threads of the detector.
     #[serde(default = "default_threads")]
@@ -75,6 +78,9 @@ pub struct ApriltagConfig {
 fn default_decimate() -> f32 {
     2.0
 }
+fn default_quad_sigma() -> f32 {
+    0.8
+}
 fn default_threads() -> u8 {
     1
 }
@@ -86,7 +92,7 @@ impl Default for ApriltagConfig {
     fn default() -> Self {
         Self {
             decimate: default_decimate(),
-            quad_sigma: 0.0,
+            quad_sigma: default_quad_sigma(),
             threads: default_threads(),
             refine_edges: true,
             refine: CornerRefinement::None,
