@@ -41,5 +41,6 @@ pub mod observe;
 pub mod pipeline;
 pub mod plot;
 pub mod render;
+pub mod sequence;
 pub mod sim;
 pub mod testing;

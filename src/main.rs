@@ -26,6 +26,34 @@ enum Command {
     Corners(CornersArgs),
     /// Time every stage of a scenario's closed loop, iteration by iteration.
     BenchLoop(BenchLoopArgs),
+    /// Velocities from an image sequence on disk, one row per frame.
+    Process(ProcessArgs),
+}
+
+#[derive(Args)]
+struct ProcessArgs {
+    /// The calibration of the camera (vsphere TOML).
+    #[arg(long, value_name = "CAL")]
+    calib: PathBuf,
+    /// The board file (datasets/boards/*.toml).
+    #[arg(long, value_name = "BOARD")]
+    board: PathBuf,
+    /// The image taken at the desired pose.
+    #[arg(long, value_name = "DESIRED.png")]
+    desired: PathBuf,
+    /// A folder of frames, or a glob such as 'seq/*.png'; read in natural order.
+    #[arg(long, value_name = "DIR_OR_GLOB")]
+    frames: String,
+    /// The output file (CSV, or JSON lines with --jsonl).
+    #[arg(long, value_name = "OUT.csv")]
+    out: PathBuf,
+    /// The stages: a file with a [stages] table (a scenario file works) or
+    /// with [detector], [control], … at the top; defaults as in `simulate`.
+    #[arg(long, value_name = "STAGES.toml")]
+    config: Option<PathBuf>,
+    /// Write JSON lines instead of CSV.
+    #[arg(long)]
+    jsonl: bool,
 }
 
 #[derive(Args)]
@@ -155,6 +183,7 @@ fn run(cli: Cli) -> Result<ExitCode, Failure> {
         Command::Render(args) => render(args),
         Command::Corners(args) => corners(args),
         Command::BenchLoop(args) => bench_loop(args),
+        Command::Process(args) => process(args),
     }
 }
 
@@ -566,6 +595,100 @@ fn bench_loop(args: BenchLoopArgs) -> Result<ExitCode, Failure> {
     println!(
         "loop: median {median:.3} ms, p95 {p95:.3} ms, {:.1} Hz",
         1e3 / median
+    );
+    Ok(ExitCode::SUCCESS)
+}
+
+fn process(args: ProcessArgs) -> Result<ExitCode, Failure> {
+    use std::io::Write;
+    use vsphere::sequence::{self, FrameStatus};
+    let camera = vsphere::config::load_calibration(&args.calib)?;
+    let board = vsphere::config::load_board(&args.board)?;
+    let stages = match &args.config {
+        Some(path) => {
+            let stages = vsphere::config::load_stages(path)?;
+            vsphere::config::check_pair_on_board(path, &stages, &board, "")?;
+            stages
+        }
+        None => vsphere::pipeline::StagesConfig::default(),
+    };
+    let frames = sequence::list_frames(&args.frames).map_err(|e| Failure {
+        code: 2,
+        error: e.into(),
+    })?;
+    let mut detector = stages.detector.build().map_err(Failure::runtime)?;
+    let refinement = stages.detector.refinement();
+    let desired_image = sequence::read_frame(&args.desired, &camera).map_err(Failure::runtime)?;
+    let desired = sequence::observe_image(
+        &desired_image,
+        detector.as_mut(),
+        refinement,
+        &board,
+        &camera,
+    );
+    let pipeline = vsphere::pipeline::Pipeline::new(&stages, camera, &board, &desired)
+        .with_context(|| format!("desired image {}", args.desired.display()))
+        .map_err(Failure::runtime)?;
+    if let Some(parent) = args.out.parent().filter(|p| !p.as_os_str().is_empty()) {
+        std::fs::create_dir_all(parent)
+            .with_context(|| format!("cannot create {}", parent.display()))
+            .map_err(Failure::runtime)?;
+    }
+    let file = std::fs::File::create(&args.out)
+        .with_context(|| format!("cannot write {}", args.out.display()))
+        .map_err(Failure::runtime)?;
+    let mut out = std::io::BufWriter::new(file);
+    let write_error = |e: std::io::Error| {
+        Failure::runtime(anyhow::anyhow!("cannot write {}: {e}", args.out.display()))
+    };
+    if !args.jsonl {
+        writeln!(out, "{}", sequence::csv_header()).map_err(write_error)?;
+    }
+    let bar = progress_bar(frames.len() as u64, "frames");
+    let mut counts = std::collections::BTreeMap::<&str, usize>::new();
+    for path in &frames {
+        let result = sequence::process_frame(
+            path,
+            &pipeline,
+            detector.as_mut(),
+            refinement,
+            &board,
+            &camera,
+        );
+        let line = if args.jsonl {
+            sequence::json_row(&result).to_string()
+        } else {
+            sequence::csv_row(&result)
+        };
+        // A whole row at a time, flushed, so an interrupted run leaves valid rows.
+        out.write_all(format!("{line}\n").as_bytes())
+            .and_then(|_| out.flush())
+            .map_err(write_error)?;
+        *counts.entry(result.status.as_str()).or_default() += 1;
+        bar.inc(1);
+    }
+    bar.finish_and_clear();
+    let summary: Vec<String> = [
+        FrameStatus::Ok,
+        FrameStatus::Lost,
+        FrameStatus::DegeneratePair,
+        FrameStatus::Unreadable,
+        FrameStatus::Failed,
+    ]
+    .iter()
+    .map(|s| {
+        format!(
+            "{} {}",
+            counts.get(s.as_str()).copied().unwrap_or(0),
+            s.as_str()
+        )
+    })
+    .collect();
+    println!(
+        "{} frames: {}; rows in {}",
+        frames.len(),
+        summary.join(", "),
+        args.out.display()
     );
     Ok(ExitCode::SUCCESS)
 }

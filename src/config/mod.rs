@@ -7,7 +7,55 @@ mod calibration;
 mod scenario;
 
 pub use calibration::load_calibration;
-pub use scenario::{PoseSpec, Scenario, SimConfig};
+
+/// Load a board file (`datasets/boards/*.toml`), validated.
+pub fn load_board(path: &Path) -> Result<crate::board::Board, ConfigError> {
+    let spec: crate::board::BoardSpec = parse(path, &read(path)?)?;
+    crate::board::Board::new(spec).map_err(
+        |crate::board::BoardError::Invalid {
+             field,
+             value,
+             expected,
+         }| {
+            ConfigError::Invalid {
+                path: path.to_path_buf(),
+                field: field.to_string(),
+                value: value.to_string(),
+                expected,
+            }
+        },
+    )
+}
+
+/// Load the stages of a pipeline: a file with the `[stages]` table of a
+/// scenario (a scenario file itself works), or with its sub-tables
+/// (`[detector]`, `[lifter]`, `[homography]`, `[decomposer]`, `[control]`)
+/// at the top level. Values are validated as `simulate` validates them.
+pub fn load_stages(path: &Path) -> Result<crate::pipeline::StagesConfig, ConfigError> {
+    let text = read(path)?;
+    let mut table: toml::Table = text
+        .parse()
+        .map_err(|e: toml::de::Error| ConfigError::Parse {
+            path: path.to_path_buf(),
+            message: e.to_string().trim_end().to_string(),
+        })?;
+    let (stages, prefix) = match table.remove("stages") {
+        Some(toml::Value::Table(t)) => (t, "stages."),
+        Some(other) => {
+            return Err(ConfigError::Invalid {
+                path: path.to_path_buf(),
+                field: "stages".into(),
+                value: other.to_string(),
+                expected: "a table of stages".into(),
+            })
+        }
+        None => (table, ""),
+    };
+    let stages: crate::pipeline::StagesConfig = parse_table(path, stages)?;
+    scenario::validate_stages(path, &stages, prefix)?;
+    Ok(stages)
+}
+pub use scenario::{check_pair_on_board, PoseSpec, Scenario, SimConfig};
 
 use std::path::{Path, PathBuf};
 

@@ -332,61 +332,8 @@ impl Scenario {
                 e.expected,
             ));
         }
-        if let Err(crate::detect::DetectorError::Invalid {
-            field,
-            value,
-            expected,
-        }) = file.stages.detector.validate()
-        {
-            return Err(invalid(
-                &format!("stages.detector.{field}"),
-                value.to_string(),
-                expected,
-            ));
-        }
-        let ControlConfig::VirtualSphere(control) = &file.stages.control;
-        match control.validate() {
-            Ok(()) => {}
-            Err(crate::control::ControlError::InvalidParameter {
-                field,
-                value,
-                expected,
-            }) => {
-                return Err(invalid(
-                    &format!("stages.control.{field}"),
-                    value.to_string(),
-                    expected,
-                ))
-            }
-            Err(other) => {
-                return Err(invalid(
-                    "stages.control.pair",
-                    other.to_string(),
-                    "two distinct points",
-                ))
-            }
-        }
-        let mut pair_points = vec![("p1", control.pair.p1)];
-        if let crate::features::PairRule::Named(p2) = control.pair.p2 {
-            pair_points.push(("p2", p2));
-        }
-        for (key, name) in pair_points {
-            if board.point(name).is_none() {
-                return Err(invalid(
-                    &format!("stages.control.pair.{key}"),
-                    name.to_string(),
-                    "a point of the board: c<id> or t<id>k<0..3> with the board's tag ids",
-                ));
-            }
-        }
-        if let Err(message) = file.stages.decomposer.build() {
-            return Err(invalid(
-                "stages.decomposer.prior_normal",
-                message,
-                "a finite, non-zero vector",
-            ));
-        }
-
+        validate_stages(path, &file.stages, "stages.")?;
+        check_pair_on_board(path, &file.stages, &board, "stages.")?;
         let name = file.name.unwrap_or_else(|| {
             path.file_stem()
                 .map(|s| s.to_string_lossy().into_owned())
@@ -406,6 +353,94 @@ impl Scenario {
             sim,
         })
     }
+}
+
+fn invalid_at(path: &Path, field: String, value: String, expected: &str) -> ConfigError {
+    ConfigError::Invalid {
+        path: path.to_path_buf(),
+        field,
+        value,
+        expected: expected.to_string(),
+    }
+}
+
+/// Check every stage's options; `prefix` is the fields' path (`stages.`).
+pub(super) fn validate_stages(
+    path: &Path,
+    stages: &StagesConfig,
+    prefix: &str,
+) -> Result<(), ConfigError> {
+    if let Err(crate::detect::DetectorError::Invalid {
+        field,
+        value,
+        expected,
+    }) = stages.detector.validate()
+    {
+        return Err(invalid_at(
+            path,
+            format!("{prefix}detector.{field}"),
+            value.to_string(),
+            expected,
+        ));
+    }
+    let ControlConfig::VirtualSphere(control) = &stages.control;
+    match control.validate() {
+        Ok(()) => {}
+        Err(crate::control::ControlError::InvalidParameter {
+            field,
+            value,
+            expected,
+        }) => {
+            return Err(invalid_at(
+                path,
+                format!("{prefix}control.{field}"),
+                value.to_string(),
+                expected,
+            ))
+        }
+        Err(other) => {
+            return Err(invalid_at(
+                path,
+                format!("{prefix}control.pair"),
+                other.to_string(),
+                "two distinct points",
+            ))
+        }
+    }
+    if let Err(message) = stages.decomposer.build() {
+        return Err(invalid_at(
+            path,
+            format!("{prefix}decomposer.prior_normal"),
+            message,
+            "a finite, non-zero vector",
+        ));
+    }
+    Ok(())
+}
+
+/// Check that the virtual-sphere pair names points of `board`.
+pub fn check_pair_on_board(
+    path: &Path,
+    stages: &StagesConfig,
+    board: &Board,
+    prefix: &str,
+) -> Result<(), ConfigError> {
+    let ControlConfig::VirtualSphere(control) = &stages.control;
+    let mut pair_points = vec![("p1", control.pair.p1)];
+    if let crate::features::PairRule::Named(p2) = control.pair.p2 {
+        pair_points.push(("p2", p2));
+    }
+    for (key, name) in pair_points {
+        if board.point(name).is_none() {
+            return Err(invalid_at(
+                path,
+                format!("{prefix}control.pair.{key}"),
+                name.to_string(),
+                "a point of the board: c<id> or t<id>k<0..3> with the board's tag ids",
+            ));
+        }
+    }
+    Ok(())
 }
 
 fn check_pose(path: &Path, field: &str, spec: PoseSpec) -> Result<Pose, ConfigError> {

@@ -1,0 +1,384 @@
+//! Image sequences from disk: list and read frames, and turn each frame into
+//! a row of velocities with the same stages as the simulator (`vsphere
+//! process`).
+
+use crate::board::Board;
+use crate::camera::{CentralCamera, UnifiedCamera};
+use crate::detect::{observe_tags, CornerRefinement, TagDetector};
+use crate::features::FeatureError;
+use crate::geometry::so3;
+use crate::observe::Observation;
+use crate::pipeline::{Pipeline, PipelineError, StepReport};
+use crate::render::GrayImage;
+use std::cmp::Ordering;
+use std::path::{Path, PathBuf};
+
+/// File endings read as frames.
+pub const FRAME_EXTENSIONS: &[&str] = &["png", "jpg", "jpeg", "pgm", "ppm", "pnm"];
+
+/// Why frames could not be listed or read.
+#[derive(Debug, thiserror::Error)]
+pub enum SequenceError {
+    /// Nothing matched.
+    #[error("{pattern}: no frames found (a folder of {FRAME_EXTENSIONS:?} files, or a glob such as 'seq/*.png')")]
+    Empty {
+        /// The folder or glob given.
+        pattern: String,
+    },
+    /// The glob pattern is malformed.
+    #[error("{pattern}: not a valid glob pattern: {message}")]
+    BadPattern {
+        /// The pattern given.
+        pattern: String,
+        /// Why.
+        message: String,
+    },
+    /// A folder could not be read.
+    #[error("cannot read folder {path}: {source}")]
+    Folder {
+        /// The folder.
+        path: PathBuf,
+        /// The I/O error.
+        source: std::io::Error,
+    },
+    /// An image could not be decoded.
+    #[error("cannot decode {path}: {message}")]
+    Unreadable {
+        /// The file.
+        path: PathBuf,
+        /// The decoder's message.
+        message: String,
+    },
+    /// An image has another size than the calibration.
+    #[error("{path} is {width}×{height} px but the calibration is for {expected_width}×{expected_height} px")]
+    WrongSize {
+        /// The file.
+        path: PathBuf,
+        /// Its width.
+        width: u32,
+        /// Its height.
+        height: u32,
+        /// The calibration's width.
+        expected_width: u32,
+        /// The calibration's height.
+        expected_height: u32,
+    },
+}
+
+/// Natural order: digit runs compare as numbers, so `f2.png` < `f10.png`.
+pub fn natural_cmp(a: &str, b: &str) -> Ordering {
+    let (mut x, mut y) = (a.chars().peekable(), b.chars().peekable());
+    loop {
+        match (x.peek().copied(), y.peek().copied()) {
+            (None, None) => return Ordering::Equal,
+            (None, Some(_)) => return Ordering::Less,
+            (Some(_), None) => return Ordering::Greater,
+            (Some(c), Some(d)) if c.is_ascii_digit() && d.is_ascii_digit() => {
+                let take = |it: &mut std::iter::Peekable<std::str::Chars>| {
+                    let mut s = String::new();
+                    while let Some(c) = it.peek().copied().filter(char::is_ascii_digit) {
+                        s.push(c);
+                        it.next();
+                    }
+                    s
+                };
+                let (m, n) = (take(&mut x), take(&mut y));
+                let (m, n) = (m.trim_start_matches('0'), n.trim_start_matches('0'));
+                let order = m.len().cmp(&n.len()).then_with(|| m.cmp(n));
+                if order != Ordering::Equal {
+                    return order;
+                }
+            }
+            (Some(c), Some(d)) => {
+                if c != d {
+                    return c.cmp(&d);
+                }
+                x.next();
+                y.next();
+            }
+        }
+    }
+}
+
+/// The frames of `pattern`: every image file of a folder, or the files a
+/// glob matches, in natural order of their names.
+pub fn list_frames(pattern: &str) -> Result<Vec<PathBuf>, SequenceError> {
+    let path = Path::new(pattern);
+    let mut frames: Vec<PathBuf> = if path.is_dir() {
+        std::fs::read_dir(path)
+            .map_err(|source| SequenceError::Folder {
+                path: path.to_path_buf(),
+                source,
+            })?
+            .filter_map(|e| e.ok().map(|e| e.path()))
+            .filter(|p| {
+                p.extension()
+                    .and_then(|e| e.to_str())
+                    .is_some_and(|e| FRAME_EXTENSIONS.contains(&e.to_ascii_lowercase().as_str()))
+            })
+            .collect()
+    } else {
+        glob::glob(pattern)
+            .map_err(|e| SequenceError::BadPattern {
+                pattern: pattern.to_string(),
+                message: e.to_string(),
+            })?
+            .filter_map(Result::ok)
+            .filter(|p| p.is_file())
+            .collect()
+    };
+    frames.sort_by(|a, b| natural_cmp(&a.to_string_lossy(), &b.to_string_lossy()));
+    if frames.is_empty() {
+        return Err(SequenceError::Empty {
+            pattern: pattern.to_string(),
+        });
+    }
+    Ok(frames)
+}
+
+/// Read a frame as 8-bit grey: colour is converted to luma, 16-bit scaled.
+/// The size must be the calibration's.
+pub fn read_frame(path: &Path, camera: &UnifiedCamera) -> Result<GrayImage, SequenceError> {
+    let unreadable = |message: String| SequenceError::Unreadable {
+        path: path.to_path_buf(),
+        message,
+    };
+    let image = image::ImageReader::open(path)
+        .map_err(|e| unreadable(e.to_string()))?
+        .with_guessed_format()
+        .map_err(|e| unreadable(e.to_string()))?
+        .decode()
+        .map_err(|e| unreadable(e.to_string()))?
+        .to_luma8();
+    let size = camera.size();
+    if image.dimensions() != (size.width, size.height) {
+        return Err(SequenceError::WrongSize {
+            path: path.to_path_buf(),
+            width: image.width(),
+            height: image.height(),
+            expected_width: size.width,
+            expected_height: size.height,
+        });
+    }
+    Ok(image)
+}
+
+/// The status of one processed frame.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum FrameStatus {
+    /// Velocities computed.
+    Ok,
+    /// Fewer than 4 board points matched the desired view.
+    Lost,
+    /// The virtual-sphere pair is degenerate (r below its threshold).
+    DegeneratePair,
+    /// The file could not be decoded or has the wrong size.
+    Unreadable,
+    /// Another stage failed (message in the row).
+    Failed,
+}
+
+impl FrameStatus {
+    /// The status as written in the output.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            FrameStatus::Ok => "ok",
+            FrameStatus::Lost => "lost",
+            FrameStatus::DegeneratePair => "degenerate-pair",
+            FrameStatus::Unreadable => "unreadable",
+            FrameStatus::Failed => "failed",
+        }
+    }
+}
+
+/// One processed frame.
+#[derive(Debug, Clone)]
+pub struct FrameResult {
+    /// The file.
+    pub path: PathBuf,
+    /// Its status.
+    pub status: FrameStatus,
+    /// Tags seen.
+    pub tags: usize,
+    /// The pipeline's report when the status is `ok`.
+    pub report: Option<StepReport>,
+    /// The error, when there is one.
+    pub message: Option<String>,
+}
+
+/// Detect the board in `image` and map it to named points.
+pub fn observe_image(
+    image: &GrayImage,
+    detector: &mut dyn TagDetector,
+    refinement: CornerRefinement,
+    board: &Board,
+    camera: &UnifiedCamera,
+) -> Observation {
+    let detections = detector.detect(image);
+    let (mut observation, dropped) = observe_tags(board, &detections, refinement, image, camera);
+    observation.dropped = dropped;
+    observation
+}
+
+/// Run one frame through detection and the pipeline.
+pub fn process_frame(
+    path: &Path,
+    pipeline: &Pipeline,
+    detector: &mut dyn TagDetector,
+    refinement: CornerRefinement,
+    board: &Board,
+    camera: &UnifiedCamera,
+) -> FrameResult {
+    let result = |status, tags, report, message| FrameResult {
+        path: path.to_path_buf(),
+        status,
+        tags,
+        report,
+        message,
+    };
+    let image = match read_frame(path, camera) {
+        Ok(image) => image,
+        Err(e) => return result(FrameStatus::Unreadable, 0, None, Some(e.to_string())),
+    };
+    let observation = observe_image(&image, detector, refinement, board, camera);
+    let mut tags: Vec<u32> = observation.points.iter().map(|p| p.name.tag()).collect();
+    tags.dedup();
+    let tags = tags.len();
+    match pipeline.step(&observation) {
+        Ok(report) => result(FrameStatus::Ok, tags, Some(report), None),
+        Err(e) => {
+            let status = match &e {
+                PipelineError::Lost { .. } => FrameStatus::Lost,
+                PipelineError::Control(crate::control::ControlError::Feature(
+                    FeatureError::DegeneratePair { .. },
+                )) => FrameStatus::DegeneratePair,
+                PipelineError::Control(crate::control::ControlError::Feature(
+                    FeatureError::MissingPoint { .. },
+                )) => FrameStatus::Lost,
+                _ => FrameStatus::Failed,
+            };
+            result(status, tags, None, Some(e.to_string()))
+        }
+    }
+}
+
+/// The exact start of the CSV header of `vsphere process`; more columns follow.
+pub const PROCESS_HEADER: &str = "frame,status,tags,e0,e1,e2,e3,e4,e5,vx,vy,vz,wx,wy,wz";
+
+/// The CSV header: [`PROCESS_HEADER`], the features, the chosen motion and
+/// its margin, the condition number, and the error message.
+pub fn csv_header() -> String {
+    format!("{PROCESS_HEADER},s0,s1,s2,s3,s4,s5,tux,tuy,tuz,nx,ny,nz,margin_rad,cond,message")
+}
+
+fn quote(s: &str) -> String {
+    format!("\"{}\"", s.replace('"', "\"\"").replace('\n', " "))
+}
+
+/// One CSV row (no trailing newline). Numbers are empty when the frame has
+/// no report, never NaN.
+pub fn csv_row(r: &FrameResult) -> String {
+    let name = r
+        .path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let mut row = format!("{},{},{}", quote(&name), r.status.as_str(), r.tags);
+    match &r.report {
+        Some(report) => {
+            let law = &report.law;
+            let motion = report.decomposition.motion();
+            let theta_u = so3::log(&motion.current_from_desired_rotation);
+            let values = law
+                .error
+                .iter()
+                .chain(law.velocity.iter())
+                .chain(law.features.iter())
+                .chain(theta_u.iter())
+                .chain(motion.normal_desired.iter());
+            for v in values {
+                row.push_str(&format!(",{v}"));
+            }
+            let margin = report
+                .decomposition
+                .margin_rad
+                .map(|m| m.to_string())
+                .unwrap_or_default();
+            row.push_str(&format!(",{margin},{},", law.condition_number()));
+        }
+        None => {
+            row.push_str(&",".repeat(6 + 6 + 6 + 3 + 3 + 2));
+            row.push(',');
+            row.push_str(&quote(r.message.as_deref().unwrap_or("")));
+        }
+    }
+    row
+}
+
+/// One JSON line.
+pub fn json_row(r: &FrameResult) -> serde_json::Value {
+    let name = r
+        .path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let mut v = serde_json::json!({ "frame": name, "status": r.status.as_str(), "tags": r.tags });
+    if let Some(report) = &r.report {
+        let law = &report.law;
+        let motion = report.decomposition.motion();
+        let theta_u = so3::log(&motion.current_from_desired_rotation);
+        v["e"] = serde_json::json!(law.error.as_slice());
+        v["velocity"] = serde_json::json!(law.velocity.as_slice());
+        v["s"] = serde_json::json!(law.features.as_slice());
+        v["theta_u_current_from_desired"] = serde_json::json!(theta_u.as_slice());
+        v["normal_desired"] = serde_json::json!(motion.normal_desired.as_slice());
+        v["margin_rad"] = serde_json::json!(report.decomposition.margin_rad);
+        v["cond"] = serde_json::json!(law.condition_number());
+    }
+    if let Some(m) = &r.message {
+        v["message"] = serde_json::json!(m);
+    }
+    v
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn natural_order_compares_numbers_as_numbers() {
+        let mut names = vec![
+            "f10.png", "f2.png", "f1.png", "f002.png", "a.png", "f1b.png",
+        ];
+        names.sort_by(|a, b| natural_cmp(a, b));
+        assert_eq!(
+            names,
+            ["a.png", "f1.png", "f1b.png", "f2.png", "f002.png", "f10.png"]
+        );
+    }
+
+    #[test]
+    fn rows_without_report_have_the_header_width_and_no_nan() {
+        let r = FrameResult {
+            path: "x.png".into(),
+            status: FrameStatus::Unreadable,
+            tags: 0,
+            report: None,
+            message: Some("bad, \"file\"".into()),
+        };
+        let row = csv_row(&r);
+        // Count fields outside quotes.
+        let mut fields = 1;
+        let mut quoted = false;
+        for c in row.chars() {
+            match c {
+                '"' => quoted = !quoted,
+                ',' if !quoted => fields += 1,
+                _ => {}
+            }
+        }
+        assert_eq!(fields, csv_header().split(',').count());
+        assert!(!row.contains("NaN"));
+        assert!(row.starts_with("\"x.png\",unreadable,0,"));
+    }
+}
