@@ -68,7 +68,7 @@ pub mod tag_corner_order {}
 /// θu is the rotation vector (axis u times angle θ ∈ [0, π]) of
 /// `desired_from_current` rotation, c*Rc = (cRc*)ᵀ, with
 /// [`crate::geometry::so3::log`]. With τ = (v, ω) as in [`frames`] the
-/// current frame rotates as d(c*Rc)/dt = c*Rc [ω]×, and differentiating the
+/// current frame rotates as d(c*Rc)/dt = c*Rc \[ω\]×, and differentiating the
 /// logarithm gives
 ///
 /// ```text

@@ -233,3 +233,64 @@ fn unusable_inputs_are_clear_errors() {
     );
     assert!(!err.contains("panicked"));
 }
+
+#[test]
+fn committed_sequences_give_back_their_simulated_velocities() {
+    for (folder, calib, scenario) in [
+        ("exp1-perspective", "paper-perspective", "exp1-images-ideal"),
+        (
+            "exp2-catadioptric",
+            "paper-catadioptric",
+            "exp2-images-ideal",
+        ),
+    ] {
+        let tmp = tempfile::tempdir().unwrap();
+        let dir = root().join("datasets/sequences").join(folder);
+        let frames = dir.join("0*.png");
+        let o = vsphere(
+            &[
+                "process",
+                "--calib",
+                root().join(format!("calib/{calib}.toml")).to_str().unwrap(),
+                "--board",
+                root()
+                    .join("datasets/boards/paper-3x3.toml")
+                    .to_str()
+                    .unwrap(),
+                "--desired",
+                dir.join("desired.png").to_str().unwrap(),
+                "--frames",
+                frames.to_str().unwrap(),
+                "--config",
+                root()
+                    .join(format!("datasets/scenarios/{scenario}.toml"))
+                    .to_str()
+                    .unwrap(),
+                "--out",
+                "v.csv",
+            ],
+            tmp.path(),
+        );
+        assert!(
+            o.status.success(),
+            "{folder}: {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+        let processed = columns(
+            &std::fs::read_to_string(tmp.path().join("v.csv")).unwrap(),
+            &VELOCITY,
+        );
+        let simulated = columns(
+            &std::fs::read_to_string(dir.join("simulated.csv")).unwrap(),
+            &VELOCITY,
+        );
+        assert_eq!(processed.len(), 40, "{folder}");
+        assert_eq!(simulated.len(), 40, "{folder}");
+        for (k, (a, b)) in processed.iter().zip(&simulated).enumerate() {
+            for (x, y) in a.iter().zip(b) {
+                let (x, y): (f64, f64) = (x.parse().unwrap(), y.parse().unwrap());
+                assert!((x - y).abs() <= 1e-9, "{folder} frame {k}: {x} vs {y}");
+            }
+        }
+    }
+}

@@ -102,7 +102,7 @@ impl Default for VirtualSphereConfig {
 ///        [ 0₃      L̂ω⁻¹            ]
 /// ```
 ///
-/// that is v = λR̂ (e₁ − [s1]× L̂ω⁻¹ e₂) and ω = −λ L̂ω⁻¹ e₂. This is exactly
+/// that is v = λR̂ (e₁ − \[s1\]× L̂ω⁻¹ e₂) and ω = −λ L̂ω⁻¹ e₂. This is exactly
 /// −λ L̂⁻¹ e for the block-triangular L̂ of eq. (15) with R̂ in place of R.
 /// Under pure translation θu = 0, so ω = 0 exactly: the decoupling of §III.
 #[derive(Debug, Clone)]

@@ -100,12 +100,12 @@ fn outward_normal(v: &Vector2<f64>, at: &Pixel, centre: &Pixel) -> Option<Vector
 
 /// Refine one tag. Each side is sampled between its corners; at each sample
 /// the edge is located to sub-pixel precision along the image normal
-/// ([`edge_offset`]), lifted through `camera`, and a great circle is fitted
+/// (the area method), lifted through `camera`, and a great circle is fitted
 /// to the side's edge points. Corners are the intersections of adjacent
 /// circles, the centre the intersection of the diagonals' circles (exact
 /// for any central projection of a planar square). A second pass re-centres
 /// the profiles on the fitted arcs. Returns `None` when a side has too few
-/// edge points or a corner moves more than [`MAX_CORNER_SHIFT`].
+/// edge points or a corner moves more than 4 px (`MAX_CORNER_SHIFT`).
 pub fn refine_tag(
     image: &GrayImage,
     camera: &UnifiedCamera,

@@ -7,7 +7,7 @@ mod pairing;
 mod theta_u;
 mod virtual_sphere;
 
-pub use pairing::{resolve_pair, PairRule, PairSpec};
+pub use pairing::{resolve_pair, PairRule, PairSpec, TIE_TOLERANCE};
 pub use theta_u::ThetaU;
 pub use virtual_sphere::VirtualSphere;
 

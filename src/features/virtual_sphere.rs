@@ -99,7 +99,7 @@ impl VirtualSphere {
         l
     }
 
-    /// The rotational block L_s1ω = [s1]× of eq. (12); it does not depend on R.
+    /// The rotational block L_s1ω = \[s1\]× of eq. (12); it does not depend on R.
     pub fn rotational_interaction(&self) -> Matrix3<f64> {
         hat(&self.value())
     }

@@ -10,12 +10,12 @@ use nalgebra::{Matrix3, Quaternion, Rotation3, UnitQuaternion, Vector3};
 /// Below this angle (rad) `exp` and `log` switch to their Taylor series.
 const SMALL_ANGLE: f64 = 1e-8;
 
-/// The skew-symmetric matrix [w]× such that [w]× a = w × a.
+/// The skew-symmetric matrix \[w\]× such that \[w\]× a = w × a.
 pub fn hat(w: &Vector3<f64>) -> Matrix3<f64> {
     Matrix3::new(0.0, -w.z, w.y, w.z, 0.0, -w.x, -w.y, w.x, 0.0)
 }
 
-/// The vector w of a skew-symmetric matrix [w]×; the inverse of [`hat`].
+/// The vector w of a skew-symmetric matrix \[w\]×; the inverse of [`hat`].
 /// The symmetric part of `m`, if any, is ignored.
 pub fn vee(m: &Matrix3<f64>) -> Vector3<f64> {
     0.5 * Vector3::new(
@@ -77,7 +77,7 @@ pub fn left_jacobian_inverse(phi: &Vector3<f64>) -> Matrix3<f64> {
     Matrix3::identity() - 0.5 * w + c * w * w
 }
 
-/// The rotation exp([θu]×), through the unit quaternion
+/// The rotation exp(\[θu\]×), through the unit quaternion
 /// (cos(θ/2), sin(θ/2) u).
 pub fn exp(theta_u: &Vector3<f64>) -> Rotation3<f64> {
     let theta = theta_u.norm();

@@ -16,7 +16,7 @@ use rayon::prelude::*;
 /// (eqs. 2–3), intersect the ray with the board plane z = 0, and sample the
 /// board's texture; a pixel averages its k × k samples, one in each cell of
 /// a k × k grid over the pixel's square ([`crate::conventions::pixel_centre`]),
-/// jittered ([`sample_offsets`]). Rays that miss the board (or
+/// jittered (stratified: one sample per cell of a k × k grid, at a fixed hashed offset). Rays that miss the board (or
 /// meet its plane behind the camera) see the grey background; samples that
 /// cannot be lifted are black. Then the optional Gaussian blur (OpenCV's
 /// `GaussianBlur`), then the seeded Gaussian noise, then rounding to 8 bits.
