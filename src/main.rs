@@ -187,6 +187,19 @@ fn run(cli: Cli) -> Result<ExitCode, Failure> {
     }
 }
 
+/// A flag set by SIGINT (Ctrl-C): long runs stop after the row they are
+/// writing, keep their files valid and say `interrupted`.
+fn interrupt_flag() -> &'static std::sync::atomic::AtomicBool {
+    static FLAG: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+    static INSTALL: std::sync::Once = std::sync::Once::new();
+    INSTALL.call_once(|| {
+        // Without a handler (e.g. one already installed) Ctrl-C just kills
+        // the process; the rows written so far are still whole.
+        let _ = ctrlc::set_handler(|| FLAG.store(true, std::sync::atomic::Ordering::SeqCst));
+    });
+    &FLAG
+}
+
 fn progress_bar(len: u64, label: &str) -> ProgressBar {
     // indicatif draws to stderr and hides itself when stderr is not a terminal.
     let bar = ProgressBar::new(len);
@@ -206,6 +219,7 @@ fn simulate(args: SimulateArgs) -> Result<ExitCode, Failure> {
             let bar = progress_bar(scenario.sim.max_iterations as u64, &scenario.name);
             let options = RunOptions {
                 save_frames: args.save_frames,
+                interrupt: Some(interrupt_flag()),
             };
             let summary = write_run(&scenario, &args.out, &bar, options)
                 .with_context(|| format!("scenario {}", path.display()))
@@ -227,6 +241,7 @@ fn simulate(args: SimulateArgs) -> Result<ExitCode, Failure> {
             &args.overrides,
             RunOptions {
                 save_frames: args.save_frames,
+                interrupt: Some(interrupt_flag()),
             },
         ),
         _ => Err(Failure {
@@ -240,6 +255,9 @@ fn stop_message(summary: &RunSummary) -> String {
     match &summary.stop {
         vsphere::sim::Stop::TargetLost { message, .. }
         | vsphere::sim::Stop::Failed { message, .. } => message.clone(),
+        vsphere::sim::Stop::Interrupted { iteration } => {
+            format!("interrupted after iteration {iteration}")
+        }
         other => format!("{other:?}"),
     }
 }
@@ -270,7 +288,7 @@ fn simulate_all(
     dir: &Path,
     out: &Path,
     overrides: &[String],
-    options: RunOptions,
+    options: RunOptions<'_>,
 ) -> Result<ExitCode, Failure> {
     let mut paths: Vec<PathBuf> = std::fs::read_dir(dir)
         .map_err(|source| ConfigError::Read {
@@ -326,6 +344,7 @@ fn simulate_all(
             vsphere::sim::Stop::MaxIterations => "max-iterations",
             vsphere::sim::Stop::TargetLost { .. } => "target-lost",
             vsphere::sim::Stop::Failed { .. } => "failed",
+            vsphere::sim::Stop::Interrupted { .. } => "interrupted",
         };
         println!(
             "{:<26} {:<15} {:>6} {:>10} {:>10} {:>10} {:>10.2e} {:>7}",
@@ -646,7 +665,13 @@ fn process(args: ProcessArgs) -> Result<ExitCode, Failure> {
     }
     let bar = progress_bar(frames.len() as u64, "frames");
     let mut counts = std::collections::BTreeMap::<&str, usize>::new();
+    let interrupt = interrupt_flag();
+    let mut processed = 0;
     for path in &frames {
+        if interrupt.load(std::sync::atomic::Ordering::SeqCst) {
+            break;
+        }
+        processed += 1;
         let result = sequence::process_frame(
             path,
             &pipeline,
@@ -686,9 +711,15 @@ fn process(args: ProcessArgs) -> Result<ExitCode, Failure> {
     .collect();
     println!(
         "{} frames: {}; rows in {}",
-        frames.len(),
+        processed,
         summary.join(", "),
         args.out.display()
     );
+    if processed < frames.len() {
+        return Err(Failure::runtime(anyhow::anyhow!(
+            "interrupted after {processed} of {} frames; the rows written are complete",
+            frames.len()
+        )));
+    }
     Ok(ExitCode::SUCCESS)
 }

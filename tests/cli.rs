@@ -378,3 +378,99 @@ fn bench_loop_times_every_stage_and_ends_with_the_loop_line() {
     );
     assert_eq!(o.status.code(), Some(2));
 }
+
+#[test]
+fn sigint_stops_a_run_with_whole_rows_and_an_interrupted_summary() {
+    let tmp = tempfile::tempdir().unwrap();
+    // An image run long enough to be interrupted.
+    let mut child = Command::new(env!("CARGO_BIN_EXE_vsphere"))
+        .current_dir(tmp.path())
+        .args([
+            "simulate",
+            &scenario("exp1-images-paper"),
+            "--out",
+            "run",
+            "--set",
+            "sim.max_iterations=2000",
+        ])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let log = tmp.path().join("run/log.csv");
+    let started = std::time::Instant::now();
+    while std::fs::read_to_string(&log)
+        .map(|l| l.lines().count())
+        .unwrap_or(0)
+        < 4
+    {
+        assert!(started.elapsed().as_secs() < 60, "the run did not start");
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+    let status = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(status.success());
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(err.contains("interrupted after iteration"), "{err}");
+    let summary: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(tmp.path().join("run/summary.json")).unwrap(),
+    )
+    .unwrap();
+    assert_eq!(summary["status"], "interrupted");
+    let text = std::fs::read_to_string(&log).unwrap();
+    let rows: Vec<&str> = text.lines().collect();
+    assert!(rows.len() >= 4 && rows.len() < 2001);
+    let width = rows[0].split(',').count();
+    assert!(
+        rows.iter().all(|r| r.split(',').count() == width),
+        "a half-written row"
+    );
+    assert_eq!(
+        summary["iterations"].as_u64().unwrap() as usize,
+        rows.len() - 1
+    );
+}
+
+#[test]
+fn unwritable_outputs_are_runtime_errors() {
+    let tmp = tempfile::tempdir().unwrap();
+    std::fs::write(tmp.path().join("a_file"), "x").unwrap();
+    // A folder under a regular file cannot be created, even by root.
+    let o = vsphere(
+        &["simulate", &scenario("exp1-ideal"), "--out", "a_file/run"],
+        tmp.path(),
+    );
+    assert_clean_failure(&o, 1, &["a_file/run"]);
+    // A full disk: /dev/full refuses every write.
+    if Path::new("/dev/full").exists() {
+        let seq = root().join("datasets/sequences/exp1-perspective");
+        let frames = seq.join("00000*.png");
+        let o = vsphere(
+            &[
+                "process",
+                "--calib",
+                root()
+                    .join("calib/paper-perspective.toml")
+                    .to_str()
+                    .unwrap(),
+                "--board",
+                root()
+                    .join("datasets/boards/paper-3x3.toml")
+                    .to_str()
+                    .unwrap(),
+                "--desired",
+                seq.join("desired.png").to_str().unwrap(),
+                "--frames",
+                frames.to_str().unwrap(),
+                "--out",
+                "/dev/full",
+            ],
+            tmp.path(),
+        );
+        assert_clean_failure(&o, 1, &["/dev/full", "No space left"]);
+    }
+}

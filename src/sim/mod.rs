@@ -51,6 +51,11 @@ pub enum Stop {
         /// Why.
         message: String,
     },
+    /// The user interrupted the run (SIGINT).
+    Interrupted {
+        /// The last iteration written.
+        iteration: u32,
+    },
     /// Another stage failed (e.g. the pair became degenerate).
     Failed {
         /// The iteration at which it happened.
@@ -63,7 +68,10 @@ pub enum Stop {
 impl Stop {
     /// Whether the run ended in a fault (exit code 1).
     pub fn is_fault(&self) -> bool {
-        matches!(self, Stop::TargetLost { .. } | Stop::Failed { .. })
+        matches!(
+            self,
+            Stop::TargetLost { .. } | Stop::Failed { .. } | Stop::Interrupted { .. }
+        )
     }
 }
 

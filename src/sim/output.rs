@@ -31,6 +31,9 @@ pub enum RunError {
     /// A frame could not be written.
     #[error("{0}")]
     Frame(String),
+    /// The run was interrupted (internal: turned into [`Stop::Interrupted`]).
+    #[error("interrupted at iteration {0}")]
+    Interrupted(u32),
     /// A figure could not be drawn.
     #[error("cannot draw {path}: {message}")]
     Figure {
@@ -170,10 +173,13 @@ impl RunFiles {
 
 /// Options of [`write_run`].
 #[derive(Debug, Clone, Copy, Default)]
-pub struct RunOptions {
+pub struct RunOptions<'a> {
     /// Write every rendered frame as `frames/000123.png` with its ground
     /// truth `frames/000123.json` (and `frames/desired.*`).
     pub save_frames: bool,
+    /// When set (e.g. by a SIGINT handler), the run stops after the
+    /// iteration being written and says `interrupted` in its summary.
+    pub interrupt: Option<&'a std::sync::atomic::AtomicBool>,
 }
 
 fn save_frame(
@@ -210,7 +216,7 @@ pub fn write_run(
     scenario: &Scenario,
     dir: &Path,
     progress: &indicatif::ProgressBar,
-    options: RunOptions,
+    options: RunOptions<'_>,
 ) -> Result<RunSummary, RunError> {
     let mut files = RunFiles::create(dir)?;
     let mut simulation = Simulation::new(scenario)?;
@@ -232,7 +238,7 @@ pub fn write_run(
     let mut desired = simulation.desired().clone();
     desired.frame = None;
     let mut trace: Vec<IterationRecord> = Vec::new();
-    let stop = simulation.run(|record| {
+    let result = simulation.run(|record| {
         files.append(record)?;
         if options.save_frames {
             let stem = format!("{:06}", record.iteration);
@@ -249,8 +255,17 @@ pub fn write_run(
         kept.observation.frame = None; // the figures need points, not pixels
         trace.push(kept);
         progress.inc(1);
-        Ok::<(), RunError>(())
-    })?;
+        match options.interrupt {
+            Some(flag) if flag.load(std::sync::atomic::Ordering::SeqCst) => {
+                Err(RunError::Interrupted(record.iteration))
+            }
+            _ => Ok(()),
+        }
+    });
+    let stop = match result {
+        Err(RunError::Interrupted(iteration)) => Stop::Interrupted { iteration },
+        other => other?,
+    };
 
     let figures = plot::write_figures(dir, scenario, &desired, &trace)
         .map_err(|(path, message)| RunError::Figure { path, message })?;
