@@ -79,6 +79,7 @@ fn random_start_poses_converge_without_nan() {
             Stop::TargetLost { .. } => lost += 1,
             Stop::Failed { message, .. } if message.contains("degenerate") => degenerate += 1,
             Stop::Failed { message, .. } => panic!("unexpected failure: {message}"),
+            Stop::Interrupted { .. } => unreachable!("nothing interrupts this run"),
             Stop::Converged | Stop::MaxIterations => match last {
                 Some((t, r)) if t < CONVERGED_T_M && r < CONVERGED_R_DEG => converged += 1,
                 _ => {
