@@ -23,8 +23,8 @@ use rayon::prelude::*;
 ///
 /// Only pixels that need it are supersampled: the texture is first sampled
 /// at the four corners of every pixel (rays lifted once, when the renderer
-/// is built); a pixel whose corners, and whose eight neighbours' corners,
-/// all see one grey level takes that level. This equals full supersampling
+/// is built); a pixel whose four corners see one grey level, and that holds
+/// no corner of a texture cell (projected every frame), takes that level. This equals full supersampling
 /// wherever texture cells span more than about two pixels
 /// (`adaptive_supersampling_equals_full_supersampling`). And only the
 /// pixels near the board's projected outline are cast at all; the rest copy
@@ -97,8 +97,8 @@ struct Window {
 }
 
 /// Pixels beyond the projected board outline by more than this keep the
-/// blank frame: one pixel of mixed-neighbour dilation, one of corner
-/// sampling, one for the straight chords between outline samples.
+/// blank frame: one pixel of corner sampling, one for the straight chords
+/// between outline samples, and slack.
 const WINDOW_MARGIN: f64 = 4.0;
 /// Samples along each side of the board's outline.
 const OUTLINE_SAMPLES: usize = 128;
@@ -129,7 +129,7 @@ impl RaycastRenderer {
         // The frame without the board: background, black where no ray.
         let full = renderer.full_window();
         let mut blank = vec![0f32; size.width as usize * size.height as usize];
-        renderer.cast_into(&mut blank, full, true, |ray| {
+        renderer.cast_into(&mut blank, full, true, &[], |ray| {
             if ray.is_some() {
                 BACKGROUND
             } else {
@@ -215,7 +215,18 @@ impl RaycastRenderer {
             .into_inner();
         let origin = board_from_current.translation.vector;
         let texture = &self.texture;
-        self.cast_into(out, window, adaptive, |ray| {
+        // The pixels (row, col) that contain a corner of a texture cell.
+        let poked: Vec<(usize, usize)> = texture
+            .corners()
+            .iter()
+            .filter_map(|&(x, y)| {
+                let p = current_from_board * nalgebra::Point3::new(x, y, 0.0);
+                let pixel = self.camera.project(&p.coords).ok()?;
+                let (col, row) = ((pixel.x + 0.5).floor(), (pixel.y + 0.5).floor());
+                (col >= 0.0 && row >= 0.0).then_some((row as usize, col as usize))
+            })
+            .collect();
+        self.cast_into(out, window, adaptive, &poked, |ray| {
             shade(texture, &rotation, &origin, ray)
         });
     }
@@ -228,6 +239,7 @@ impl RaycastRenderer {
         out: &mut [f32],
         window: Window,
         adaptive: bool,
+        poked: &[(usize, usize)],
         shade: impl Fn(Option<&Vector3<f64>>) -> f32 + Sync,
     ) {
         if window.x0 >= window.x1 || window.y0 >= window.y1 {
@@ -263,21 +275,15 @@ impl RaycastRenderer {
                     || corner(row + 1, col + 1) != c
             })
             .collect();
-        // Dilate the mixed flags by one pixel (3 × 3), separably.
-        let gh = gy1 - gy0;
-        let mut across = vec![false; gw * gh];
-        for r in 0..gh {
-            let row = &mixed[r * gw..(r + 1) * gw];
-            for c in 0..gw {
-                across[r * gw + c] = row[c.saturating_sub(1)] || row[c] || row[(c + 1).min(gw - 1)];
+        // A texture corner inside a pixel can cover part of it without
+        // changing any of its corner samples: such pixels are mixed too.
+        let mut mixed = mixed;
+        for &(row, col) in poked {
+            if (gy0..gy1).contains(&row) && (gx0..gx1).contains(&col) {
+                mixed[(row - gy0) * gw + (col - gx0)] = true;
             }
         }
-        let near_mixed = |row: usize, col: usize| {
-            let (r, c) = (row - gy0, col - gx0);
-            across[r.saturating_sub(1) * gw + c]
-                || across[r * gw + c]
-                || across[(r + 1).min(gh - 1) * gw + c]
-        };
+        let near_mixed = |row: usize, col: usize| mixed[(row - gy0) * gw + (col - gx0)];
         let k = self.config.supersampling as usize;
         let weight = 1.0 / (k * k) as f32;
         out.par_chunks_mut(w)

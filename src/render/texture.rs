@@ -28,6 +28,7 @@ pub struct BoardTexture {
     pitch: f64,
     cell: f64,
     bitmaps: Vec<Bitmap>,
+    corners: Vec<(f64, f64)>,
 }
 
 /// The bitmap of tag `id` of `family`, from `apriltag_to_image`.
@@ -74,14 +75,43 @@ impl BoardTexture {
     pub fn new(board: &Board) -> Self {
         let spec = board.spec();
         let cell = spec.tag_size / width_at_border(spec.family) as f64;
-        let bitmaps = board.tag_ids().map(|id| bitmap(spec.family, id)).collect();
+        let bitmaps: Vec<Bitmap> = board.tag_ids().map(|id| bitmap(spec.family, id)).collect();
+        // Every corner of every bitmap cell, and the board's own corners.
+        let mut corners = Vec::new();
+        for (i, b) in bitmaps.iter().enumerate() {
+            let (row, col) = (
+                (i / spec.cols as usize) as f64,
+                (i % spec.cols as usize) as f64,
+            );
+            let cx = (col - 0.5 * (spec.cols as f64 - 1.0)) * spec.pitch;
+            let cy = (row - 0.5 * (spec.rows as f64 - 1.0)) * spec.pitch;
+            let half = 0.5 * b.size as f64 * cell;
+            for j in 0..=b.size {
+                for k in 0..=b.size {
+                    corners.push((cx - half + k as f64 * cell, cy - half + j as f64 * cell));
+                }
+            }
+        }
+        let (hx, hy) = (
+            0.5 * spec.cols as f64 * spec.pitch,
+            0.5 * spec.rows as f64 * spec.pitch,
+        );
+        corners.extend([(-hx, -hy), (hx, -hy), (hx, hy), (-hx, hy)]);
         Self {
             rows: spec.rows,
             cols: spec.cols,
             pitch: spec.pitch,
             cell,
             bitmaps,
+            corners,
         }
+    }
+
+    /// The board-frame corners of every texture cell and of the board: the
+    /// only points where a pixel can be partly covered without any of its
+    /// corners seeing it.
+    pub fn corners(&self) -> &[(f64, f64)] {
+        &self.corners
     }
 
     /// Half the board's width and height (m): it spans [−x, x] × [−y, y].
