@@ -226,7 +226,12 @@ fn detect(c: &mut Criterion) {
             .add_family_bits(apriltag::families::Tag36h11::default(), 1)
             .build()
             .unwrap();
-        raw.set_decimation(2.0);
+        // The same options as ours.
+        let options = ApriltagConfig::default();
+        raw.set_decimation(options.decimate);
+        raw.set_sigma(options.quad_sigma);
+        raw.set_thread_number(options.threads);
+        raw.set_refine_edges(options.refine_edges);
         let (w, h) = (image.width() as usize, image.height() as usize);
         let mut buffer = apriltag::Image::zeros_with_stride(w, h, w).unwrap();
         buffer.as_slice_mut()[..w * h].copy_from_slice(image.as_raw());

@@ -31,8 +31,8 @@ pub struct IterationRecord {
     pub r_err_deg: f64,
     /// Smallest distance (px) from a seen point to the image border.
     pub min_border_px: f64,
-    /// Wall time of the iteration: observation, pipeline and logging of the
-    /// previous record excluded, pose update included.
+    /// Wall time of this iteration: observation, pipeline and pose update
+    /// (the writing of its files comes after and is not included).
     pub iteration_time: std::time::Duration,
 }
 
