@@ -4,9 +4,10 @@
 //! was expected.
 
 mod calibration;
+pub mod formats;
 mod scenario;
 
-pub use calibration::load_calibration;
+pub use calibration::{load_calibration, save_calibration};
 
 /// Load a board file (`datasets/boards/*.toml`), validated.
 pub fn load_board(path: &Path) -> Result<crate::board::Board, ConfigError> {
