@@ -383,7 +383,7 @@ fn bench_loop_times_every_stage_and_ends_with_the_loop_line() {
 fn sigint_stops_a_run_with_whole_rows_and_an_interrupted_summary() {
     let tmp = tempfile::tempdir().unwrap();
     // An image run long enough to be interrupted.
-    let mut child = Command::new(env!("CARGO_BIN_EXE_vsphere"))
+    let child = Command::new(env!("CARGO_BIN_EXE_vsphere"))
         .current_dir(tmp.path())
         .args([
             "simulate",
