@@ -18,6 +18,29 @@ fn scenario(name: &str) -> Scenario {
     Scenario::load(&path, &[]).unwrap()
 }
 
+/// The scenario's renderer's image from `pose`, and the exact pixel of every
+/// visible board point.
+fn render_with_truth(
+    s: &Scenario,
+    pose: &vsphere::geometry::Pose,
+) -> (
+    image::GrayImage,
+    std::collections::BTreeMap<PointName, vsphere::camera::Pixel>,
+) {
+    let vsphere::observe::ObserverConfig::Images { renderer } = s.observer else {
+        panic!("{} is not an image scenario", s.name)
+    };
+    let image = renderer
+        .build(s.true_camera, &s.board)
+        .unwrap()
+        .render(pose);
+    let truth = true_pixels(&s.true_camera, &s.board, pose)
+        .into_iter()
+        .map(|p| (p.name, p.pixel))
+        .collect();
+    (image, truth)
+}
+
 fn accuracy(name: &str) -> Vec<AccuracyRun> {
     let s = scenario(name);
     let poses = random_poses(&s.true_camera, &s.board, s.desired_depth, 50, 1);
@@ -45,18 +68,8 @@ fn apriltag_pixel_convention_is_converted_once() {
     // the truth; without the conversion they would sit at +½ px in u and v.
     let s = scenario("exp1-images-ideal");
     let pose = s.desired_from_start.inverse() * s.desired_from_board();
-    let vsphere::observe::ObserverConfig::Images { renderer } = s.observer else {
-        panic!()
-    };
-    let image = renderer
-        .build(s.true_camera, &s.board)
-        .unwrap()
-        .render(&pose);
+    let (image, truth) = render_with_truth(&s, &pose);
     let detections = s.stages.detector.build().unwrap().detect(&image);
-    let truth: std::collections::BTreeMap<_, _> = true_pixels(&s.true_camera, &s.board, &pose)
-        .into_iter()
-        .map(|p| (p.name, p.pixel))
-        .collect();
     let mut mean = Vector2::zeros();
     let mut n = 0.0;
     for d in &detections {
@@ -261,17 +274,7 @@ fn renderer_and_truth_agree_on_where_the_tags_are() {
     // corner (along the diagonal, away from the tag) is white.
     let s = scenario("exp2-images-ideal");
     let pose = s.desired_from_board();
-    let vsphere::observe::ObserverConfig::Images { renderer } = s.observer else {
-        panic!()
-    };
-    let image = renderer
-        .build(s.true_camera, &s.board)
-        .unwrap()
-        .render(&pose);
-    let truth: std::collections::BTreeMap<_, _> = true_pixels(&s.true_camera, &s.board, &pose)
-        .into_iter()
-        .map(|p| (p.name, p.pixel))
-        .collect();
+    let (image, truth) = render_with_truth(&s, &pose);
     for id in 0..9 {
         let corner = truth[&PointName::Corner(id, 0)];
         let centre = truth[&PointName::Centre(id)];

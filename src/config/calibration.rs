@@ -3,7 +3,7 @@
 //! ([`super::formats`]).
 
 use super::formats::{self, CalibrationFormat};
-use super::{parse_table, read, ConfigError};
+use super::{parse_table, parse_toml_table, read, ConfigError};
 use crate::camera::{UnifiedCamera, UnifiedParams};
 use std::path::Path;
 
@@ -11,12 +11,7 @@ use std::path::Path;
 const MODELS: &[&str] = &["unified"];
 
 fn vsphere_params(path: &Path, text: &str) -> Result<UnifiedParams, ConfigError> {
-    let mut table: toml::Table = text
-        .parse()
-        .map_err(|e: toml::de::Error| ConfigError::Parse {
-            path: path.to_path_buf(),
-            message: e.to_string().trim_end().to_string(),
-        })?;
+    let mut table = parse_toml_table(path, text)?;
     if let Some(model) = table.remove("model") {
         if model.as_str().is_none_or(|m| !MODELS.contains(&m)) {
             return Err(ConfigError::Invalid {

@@ -34,12 +34,7 @@ pub fn load_board(path: &Path) -> Result<crate::board::Board, ConfigError> {
 /// at the top level. Values are validated as `simulate` validates them.
 pub fn load_stages(path: &Path) -> Result<crate::pipeline::StagesConfig, ConfigError> {
     let text = read(path)?;
-    let mut table: toml::Table = text
-        .parse()
-        .map_err(|e: toml::de::Error| ConfigError::Parse {
-            path: path.to_path_buf(),
-            message: e.to_string().trim_end().to_string(),
-        })?;
+    let mut table = parse_toml_table(path, &text)?;
     let (stages, prefix) = match table.remove("stages") {
         Some(toml::Value::Table(t)) => (t, "stages."),
         Some(other) => {
@@ -99,6 +94,15 @@ pub enum ConfigError {
         /// What is wrong.
         message: String,
     },
+}
+
+/// Parse `text` (read from `path`) as a TOML table.
+fn parse_toml_table(path: &Path, text: &str) -> Result<toml::Table, ConfigError> {
+    text.parse()
+        .map_err(|e: toml::de::Error| ConfigError::Parse {
+            path: path.to_path_buf(),
+            message: e.to_string().trim_end().to_string(),
+        })
 }
 
 fn read(path: &Path) -> Result<String, ConfigError> {

@@ -2,7 +2,9 @@
 //! poses, the observer, the controller's model error, the stages and the
 //! simulation settings of one closed-loop run.
 
-use super::{apply_override, load_calibration, parse, parse_table, read, ConfigError};
+use super::{
+    apply_override, load_calibration, parse, parse_table, parse_toml_table, read, ConfigError,
+};
 use crate::board::{Board, BoardSpec};
 use crate::camera::{UnifiedCamera, UnifiedParams};
 use crate::control::ControlConfig;
@@ -199,12 +201,7 @@ impl Scenario {
         let file: ScenarioFile = if overrides.is_empty() {
             parse(path, &text)?
         } else {
-            let mut table: toml::Table =
-                text.parse()
-                    .map_err(|e: toml::de::Error| ConfigError::Parse {
-                        path: path.to_path_buf(),
-                        message: e.to_string().trim_end().to_string(),
-                    })?;
+            let mut table = parse_toml_table(path, &text)?;
             for arg in overrides {
                 apply_override(&mut table, arg)?;
             }
