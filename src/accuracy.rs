@@ -181,8 +181,7 @@ pub fn measure(
             });
             for run in per_refinement.iter_mut() {
                 let started = Instant::now();
-                let (observation, _) =
-                    observe_tags(board, &detections, run.refinement, &image, camera);
+                let observation = observe_tags(board, &detections, run.refinement, &image, camera);
                 run.render_ms.push(render_ms);
                 run.detect_ms
                     .push(raw_ms + started.elapsed().as_secs_f64() * 1e3);

@@ -215,9 +215,7 @@ pub fn observe_image(
     camera: &UnifiedCamera,
 ) -> Observation {
     let detections = detector.detect(image);
-    let (mut observation, dropped) = observe_tags(board, &detections, refinement, image, camera);
-    observation.dropped = dropped;
-    observation
+    observe_tags(board, &detections, refinement, image, camera)
 }
 
 /// Run one frame through detection and the pipeline.

@@ -45,7 +45,7 @@ fn frame(scenario: &str, pose: &str) -> (image::GrayImage, BTreeMap<String, [f64
         .unwrap()
         .render(&current_from_board);
     let detections = s.stages.detector.build().unwrap().detect(&image);
-    let (observation, _) = observe_tags(
+    let observation = observe_tags(
         &s.board,
         &detections,
         s.stages.detector.refinement(),

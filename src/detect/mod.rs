@@ -182,7 +182,7 @@ pub struct DropCounts {
 
 /// Map detections to named board points: each tag's centre `c{id}` and
 /// corners `t{id}k{k}`. Ids seen more than once, and ids not on the board,
-/// are dropped and counted. With [`CornerRefinement::GreatCircle`], corners
+/// are dropped and counted in the observation's `dropped`. With [`CornerRefinement::GreatCircle`], corners
 /// and centre are refined on the sphere through `camera` first.
 pub fn observe_tags(
     board: &Board,
@@ -190,7 +190,7 @@ pub fn observe_tags(
     refinement: CornerRefinement,
     image: &GrayImage,
     camera: &UnifiedCamera,
-) -> (Observation, DropCounts) {
+) -> Observation {
     let mut counts = DropCounts::default();
     let mut by_id: BTreeMap<u32, Vec<&TagDetection>> = BTreeMap::new();
     for d in detections {
@@ -226,7 +226,8 @@ pub fn observe_tags(
         }
     }
     observation.hidden = board.points().len() - observation.points.len();
-    (observation, counts)
+    observation.dropped = counts;
+    observation
 }
 
 #[cfg(test)]
@@ -250,10 +251,9 @@ mod tests {
         let camera = crate::testing::camera(0.0, 900.0);
         let detections = [tag(4, 100.0), tag(3, 200.0), tag(3, 300.0), tag(100, 400.0)];
         let image = GrayImage::new(1304, 1022);
-        let (obs, counts) =
-            observe_tags(&board, &detections, CornerRefinement::None, &image, &camera);
+        let obs = observe_tags(&board, &detections, CornerRefinement::None, &image, &camera);
         assert_eq!(
-            counts,
+            obs.dropped,
             DropCounts {
                 duplicates: 2,
                 unknown: 1,
@@ -265,13 +265,13 @@ mod tests {
         assert_eq!(obs.points[1].pixel, Pixel::new(95.0, 105.0));
         assert_eq!(obs.hidden, 40);
         // A blank image cannot be refined: the raw corners are kept, counted.
-        let (_, counts) = observe_tags(
+        let refined = observe_tags(
             &board,
             &detections,
             CornerRefinement::GreatCircle,
             &image,
             &camera,
         );
-        assert_eq!(counts.unrefined, 1);
+        assert_eq!(refined.dropped.unrefined, 1);
     }
 }

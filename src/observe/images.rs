@@ -49,7 +49,7 @@ impl Observer for ImagesObserver {
         let render = clock.elapsed();
         let detections = self.detector.detect(&image);
         let detect = clock.elapsed() - render;
-        let (mut observation, dropped) = observe_tags(
+        let mut observation = observe_tags(
             &self.board,
             &detections,
             self.refinement,
@@ -61,7 +61,6 @@ impl Observer for ImagesObserver {
             detect,
             refine: clock.elapsed() - render - detect,
         });
-        observation.dropped = dropped;
         observation.frame = Some(Frame {
             image: Arc::new(image),
             truth: true_pixels(&self.camera, &self.board, current_from_board),
