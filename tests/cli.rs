@@ -1,20 +1,12 @@
 //! The `vsphere` binary as a user drives it: outputs, overrides, exit codes
 //! and error messages. Each test runs in a temporary folder.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::{Command, Output};
 
-fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
+mod common;
 
-fn vsphere(args: &[&str], cwd: &Path) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_vsphere"))
-        .current_dir(cwd)
-        .args(args)
-        .output()
-        .unwrap()
-}
+use common::{root, vsphere};
 
 fn stderr(o: &Output) -> String {
     String::from_utf8_lossy(&o.stderr).into_owned()

@@ -2,19 +2,11 @@
 //! user would, on frames written by `vsphere simulate --save-frames`.
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Output;
 
-fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
+mod common;
 
-fn vsphere(args: &[&str], cwd: &Path) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_vsphere"))
-        .current_dir(cwd)
-        .args(args)
-        .output()
-        .unwrap()
-}
+use common::{root, vsphere};
 
 /// Frames of 6 iterations of exp1-images-ideal in `dir/run`.
 fn record(dir: &Path) -> PathBuf {
