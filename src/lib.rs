@@ -26,6 +26,7 @@
 pub mod accuracy;
 pub mod baseline;
 pub mod board;
+pub mod calibrate;
 pub mod camera;
 pub mod config;
 pub mod control;

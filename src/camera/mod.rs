@@ -7,7 +7,7 @@
 pub mod conformance;
 mod unified;
 
-pub use unified::{UnifiedCamera, UnifiedParams};
+pub use unified::{InvalidCameraParameter, UnifiedCamera, UnifiedParams};
 
 use nalgebra::{Point2, Vector3};
 

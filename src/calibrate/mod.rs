@@ -1,0 +1,457 @@
+//! Calibration of the unified model (K, ξ) from views of a planar board.
+//!
+//! The solver is pure Rust: an initial guess from homographies estimated on
+//! the sphere ([`init`]), then Levenberg–Marquardt (the `levenberg-marquardt`
+//! crate) on the reprojection error of every view, intrinsics and poses
+//! together ([`bundle`]). OpenCV's `cv::omnidir::calibrate` and
+//! `cv::calibrateCamera` are the cross-checks (`crate::baseline::opencv`).
+//!
+//! Each view's pose is `camera_from_board`
+//! ([`crate::conventions::frames`]); pixels follow
+//! [`crate::conventions::pixel_centre`]. Skew is held at 0 and no lens
+//! distortion is modelled, as in the rest of vsphere: a camera with
+//! distortion shows it as a large RMS here.
+
+mod bundle;
+mod init;
+mod poses;
+
+pub use poses::calibration_poses;
+
+use crate::camera::{ImageSize, InvalidCameraParameter, Pixel, UnifiedCamera, UnifiedParams};
+use crate::geometry::{so3, Pose};
+use nalgebra::{DMatrix, DVector, Point2, Translation3, UnitQuaternion, Vector3};
+use serde::Serialize;
+
+/// Fewest board points a view needs to count.
+pub const MIN_POINTS_PER_VIEW: usize = 8;
+/// Fewest usable views: five intrinsics need three views of a plane (Zhang).
+pub const MIN_VIEWS: usize = 3;
+
+/// Which model is fitted.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum CameraModel {
+    /// fu, fv, u0, v0 and ξ.
+    Unified,
+    /// fu, fv, u0, v0, with ξ held at 0.
+    Pinhole,
+}
+
+/// One board point seen in one view.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Correspondence {
+    /// Its board coordinates (m) on the plane z = 0.
+    pub board: Point2<f64>,
+    /// Where it was detected.
+    pub pixel: Pixel,
+}
+
+/// The board points seen in one image.
+#[derive(Debug, Clone, PartialEq)]
+pub struct View {
+    /// The image's name, for reports.
+    pub name: String,
+    /// Its correspondences.
+    pub points: Vec<Correspondence>,
+}
+
+/// Options of [`calibrate`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CalibrationOptions {
+    /// The model fitted.
+    pub model: CameraModel,
+    /// Image size of every view.
+    pub size: ImageSize,
+}
+
+/// A view left out, and why.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct SkippedView {
+    /// The view's name.
+    pub name: String,
+    /// Why it was left out.
+    pub reason: String,
+}
+
+/// One view's share of the result.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ViewReport {
+    /// The view's name.
+    pub name: String,
+    /// Points used.
+    pub points: usize,
+    /// RMS reprojection error (px).
+    pub rms_px: f64,
+    /// camera_from_board: translation (m).
+    pub t: [f64; 3],
+    /// camera_from_board: rotation θu (rad, [`crate::conventions::theta_u_sign`]).
+    pub theta_u: [f64; 3],
+}
+
+/// One standard deviation of each intrinsic, from the Gauss–Newton
+/// covariance σ² (JᵀJ)⁻¹ at the solution, σ² = ‖r‖² / (m − n).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct ParameterStdDev {
+    /// fu (px).
+    pub fu: f64,
+    /// fv (px).
+    pub fv: f64,
+    /// u0 (px).
+    pub u0: f64,
+    /// v0 (px).
+    pub v0: f64,
+    /// ξ; 0 when held fixed.
+    pub xi: f64,
+}
+
+/// The result of [`calibrate`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct Calibration {
+    /// The calibrated camera.
+    pub camera: UnifiedCamera,
+    /// The initial guess it started from.
+    pub initial: UnifiedParams,
+    /// Standard deviations of the intrinsics.
+    pub std_dev: ParameterStdDev,
+    /// RMS reprojection error over all points (px).
+    pub rms_px: f64,
+    /// Views used, in input order.
+    pub views: Vec<ViewReport>,
+    /// Views left out, in input order.
+    pub skipped: Vec<SkippedView>,
+    /// How the solver stopped.
+    pub termination: String,
+    /// Residual evaluations the solver made.
+    pub evaluations: usize,
+}
+
+impl Calibration {
+    /// Each used view's camera_from_board pose.
+    pub fn poses(&self) -> Vec<Pose> {
+        self.views
+            .iter()
+            .map(|v| pose_from_parts(&Vector3::from(v.theta_u), &Vector3::from(v.t)))
+            .collect()
+    }
+}
+
+/// Why no calibration was computed.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum CalibrationError {
+    /// Too few views were usable.
+    #[error("{used} usable view(s), but a calibration needs at least {needed}: {skipped}")]
+    TooFewViews {
+        /// Views usable.
+        used: usize,
+        /// Views needed.
+        needed: usize,
+        /// Why the others were left out, one clause per view.
+        skipped: String,
+    },
+    /// A board point does not lie on z = 0, or a value is not finite.
+    #[error("view `{view}`, point {index}: {what}")]
+    BadInput {
+        /// The view.
+        view: String,
+        /// The point's index in the view.
+        index: usize,
+        /// What is wrong with it.
+        what: String,
+    },
+    /// The solver failed.
+    #[error("the least-squares solver stopped without a solution: {reason}")]
+    Solver {
+        /// The solver's termination reason.
+        reason: String,
+    },
+    /// The solution is not a valid camera.
+    #[error("the solution is not a valid camera: {0}")]
+    InvalidCamera(#[from] InvalidCameraParameter),
+    /// JᵀJ is singular: the views do not determine the parameters.
+    #[error("the views do not determine the parameters (JᵀJ is singular); add views with more varied tilt")]
+    Undetermined,
+}
+
+/// camera_from_board from (θu, t).
+pub(crate) fn pose_from_parts(theta_u: &Vector3<f64>, t: &Vector3<f64>) -> Pose {
+    Pose::from_parts(
+        Translation3::from(*t),
+        UnitQuaternion::from_rotation_matrix(&so3::exp(theta_u)),
+    )
+}
+
+/// Calibrate from `views`: views with fewer than [`MIN_POINTS_PER_VIEW`]
+/// points, or whose initial pose cannot be recovered, are skipped and
+/// reported; at least [`MIN_VIEWS`] must remain.
+pub fn calibrate(
+    views: &[View],
+    options: &CalibrationOptions,
+) -> Result<Calibration, CalibrationError> {
+    for view in views {
+        for (index, c) in view.points.iter().enumerate() {
+            let finite = [c.board.x, c.board.y, c.pixel.x, c.pixel.y]
+                .iter()
+                .all(|v| v.is_finite());
+            if !finite {
+                return Err(CalibrationError::BadInput {
+                    view: view.name.clone(),
+                    index,
+                    what: format!(
+                        "board ({}, {}) ↔ pixel ({}, {}) is not finite",
+                        c.board.x, c.board.y, c.pixel.x, c.pixel.y
+                    ),
+                });
+            }
+        }
+    }
+    let mut skipped = Vec::new();
+    let mut candidates = Vec::new();
+    for view in views {
+        if view.points.len() < MIN_POINTS_PER_VIEW {
+            skipped.push(SkippedView {
+                name: view.name.clone(),
+                reason: format!(
+                    "{} board point(s) seen, {MIN_POINTS_PER_VIEW} needed",
+                    view.points.len()
+                ),
+            });
+        } else {
+            candidates.push(view);
+        }
+    }
+    let too_few = |used: usize, skipped: &[SkippedView]| CalibrationError::TooFewViews {
+        used,
+        needed: MIN_VIEWS,
+        skipped: if skipped.is_empty() {
+            "no view was skipped".into()
+        } else {
+            skipped
+                .iter()
+                .map(|s| format!("`{}`: {}", s.name, s.reason))
+                .collect::<Vec<_>>()
+                .join("; ")
+        },
+    };
+    if candidates.len() < MIN_VIEWS {
+        return Err(too_few(candidates.len(), &skipped));
+    }
+    let guess = init::initial_guess(&candidates, options);
+    let mut used = Vec::new();
+    let mut poses = Vec::new();
+    for (view, pose) in candidates.iter().zip(&guess.poses) {
+        match pose {
+            Ok(pose) => {
+                used.push(*view);
+                poses.push(*pose);
+            }
+            Err(reason) => skipped.push(SkippedView {
+                name: view.name.clone(),
+                reason: reason.clone(),
+            }),
+        }
+    }
+    if used.len() < MIN_VIEWS {
+        return Err(too_few(used.len(), &skipped));
+    }
+    // Keep the skipped list in input order.
+    skipped.sort_by_key(|s| views.iter().position(|v| v.name == s.name));
+
+    let mut solution = bundle::solve(&used, options, &guess.params, &poses)?;
+    if options.model == CameraModel::Unified && solution.params.xi < 0.0 {
+        // ξ < 0 is not a central camera of the model: the best valid one has
+        // ξ = 0, so fit the pinhole model from here.
+        let pinhole = CalibrationOptions {
+            model: CameraModel::Pinhole,
+            ..*options
+        };
+        let mut start = solution.params;
+        start.xi = 0.0;
+        solution = bundle::solve(&used, &pinhole, &start, &solution.poses)?;
+    }
+    let camera = UnifiedCamera::new(solution.params)?;
+    let (rms_px, per_view) = bundle::reprojection_rms(&used, &camera, &solution.poses);
+    let views = used
+        .iter()
+        .zip(&solution.poses)
+        .zip(per_view)
+        .map(|((view, pose), rms)| ViewReport {
+            name: view.name.clone(),
+            points: view.points.len(),
+            rms_px: rms,
+            t: pose.translation.vector.into(),
+            theta_u: so3::log(&pose.rotation.to_rotation_matrix()).into(),
+        })
+        .collect();
+    Ok(Calibration {
+        camera,
+        initial: guess.params,
+        std_dev: solution.std_dev,
+        rms_px,
+        views,
+        skipped,
+        termination: solution.termination,
+        evaluations: solution.evaluations,
+    })
+}
+
+/// σ (JᵀJ)⁻¹ diagonal: the standard deviations of every parameter.
+pub(crate) fn std_devs(
+    jacobian: &DMatrix<f64>,
+    residuals: &DVector<f64>,
+) -> Result<DVector<f64>, CalibrationError> {
+    let (m, n) = jacobian.shape();
+    let dof = m.saturating_sub(n).max(1) as f64;
+    let sigma2 = residuals.norm_squared() / dof;
+    let normal = jacobian.transpose() * jacobian;
+    let inverse = normal
+        .cholesky()
+        .ok_or(CalibrationError::Undetermined)?
+        .inverse();
+    Ok(inverse.diagonal().map(|v| (sigma2 * v.max(0.0)).sqrt()))
+}
+
+#[cfg(test)]
+pub(crate) mod synthetic;
+
+#[cfg(test)]
+mod tests {
+    use super::synthetic::{noisy_views, paper_views};
+    use super::*;
+    use crate::camera::CentralCamera;
+    use crate::testing::camera;
+
+    fn relative(a: f64, b: f64) -> f64 {
+        (a - b).abs() / b.abs()
+    }
+
+    #[test]
+    fn exact_views_give_the_camera_back_for_each_model() {
+        for (xi, f, model) in [
+            (0.0, 900.0, CameraModel::Pinhole),
+            (0.0, 900.0, CameraModel::Unified),
+            (1.0, 303.0, CameraModel::Unified),
+            (0.6, 500.0, CameraModel::Unified),
+        ] {
+            let truth = camera(xi, f);
+            let views = paper_views(&truth, 15, 3);
+            let result = calibrate(
+                &views,
+                &CalibrationOptions {
+                    model,
+                    size: truth.size(),
+                },
+            )
+            .unwrap();
+            let (p, q) = (result.camera.params(), truth.params());
+            assert!(relative(p.fu, q.fu) < 1e-7, "{model:?} ξ={xi}: {p:?}");
+            assert!(relative(p.fv, q.fv) < 1e-7, "{model:?} ξ={xi}: {p:?}");
+            assert!((p.u0 - q.u0).abs() < 1e-5, "{p:?}");
+            assert!((p.v0 - q.v0).abs() < 1e-5, "{p:?}");
+            assert!((p.xi - q.xi).abs() < 1e-8, "{p:?}");
+            assert!(result.rms_px < 1e-6, "rms {}", result.rms_px);
+            assert_eq!(result.views.len(), 15);
+        }
+    }
+
+    #[test]
+    fn noisy_views_land_within_a_few_standard_deviations() {
+        for (xi, f) in [(0.0, 900.0), (1.0, 303.0)] {
+            let truth = camera(xi, f);
+            let views = noisy_views(&paper_views(&truth, 20, 5), 0.3, 11);
+            let result = calibrate(
+                &views,
+                &CalibrationOptions {
+                    model: CameraModel::Unified,
+                    size: truth.size(),
+                },
+            )
+            .unwrap();
+            let (p, q, s) = (result.camera.params(), truth.params(), result.std_dev);
+            // Gaussian noise σ = 0.3 px per axis: RMS distance ≈ 0.3·√2.
+            assert!(
+                (result.rms_px - 0.3 * 2f64.sqrt()).abs() < 0.1,
+                "rms {}",
+                result.rms_px
+            );
+            for (name, got, want, sd) in [
+                ("fu", p.fu, q.fu, s.fu),
+                ("fv", p.fv, q.fv, s.fv),
+                ("u0", p.u0, q.u0, s.u0),
+                ("v0", p.v0, q.v0, s.v0),
+                ("xi", p.xi, q.xi, s.xi),
+            ] {
+                if name == "xi" && sd == 0.0 {
+                    // ξ ran below 0 and was held at 0: the truth here.
+                    assert_eq!((got, want), (0.0, 0.0));
+                    continue;
+                }
+                assert!(sd > 0.0 && sd.is_finite(), "{name}: σ {sd}");
+                assert!(
+                    (got - want).abs() < 5.0 * sd,
+                    "ξ={xi} {name}: {got} vs {want}, σ {sd}"
+                );
+            }
+            assert!(relative(p.fu, q.fu) < 0.01);
+        }
+    }
+
+    #[test]
+    fn sparse_views_are_skipped_and_named() {
+        let truth = camera(0.0, 900.0);
+        let mut views = paper_views(&truth, 5, 7);
+        views[1].points.truncate(5);
+        let result = calibrate(
+            &views,
+            &CalibrationOptions {
+                model: CameraModel::Pinhole,
+                size: truth.size(),
+            },
+        )
+        .unwrap();
+        assert_eq!(result.views.len(), 4);
+        assert_eq!(result.skipped.len(), 1);
+        assert_eq!(result.skipped[0].name, views[1].name);
+        assert!(result.skipped[0].reason.contains("5 board point(s)"));
+    }
+
+    #[test]
+    fn too_few_views_is_an_error_listing_why() {
+        let truth = camera(0.0, 900.0);
+        let mut views = paper_views(&truth, 3, 7);
+        views[2].points.clear();
+        let err = calibrate(
+            &views,
+            &CalibrationOptions {
+                model: CameraModel::Pinhole,
+                size: truth.size(),
+            },
+        )
+        .unwrap_err();
+        let text = err.to_string();
+        assert!(
+            matches!(err, CalibrationError::TooFewViews { used: 2, .. }),
+            "{text}"
+        );
+        assert!(text.contains(&views[2].name), "{text}");
+    }
+
+    #[test]
+    fn non_finite_input_is_rejected_with_its_place() {
+        let truth = camera(0.0, 900.0);
+        let mut views = paper_views(&truth, 3, 7);
+        views[0].points[4].pixel.x = f64::NAN;
+        let err = calibrate(
+            &views,
+            &CalibrationOptions {
+                model: CameraModel::Pinhole,
+                size: truth.size(),
+            },
+        )
+        .unwrap_err();
+        assert!(
+            matches!(err, CalibrationError::BadInput { index: 4, .. }),
+            "{err}"
+        );
+    }
+}
