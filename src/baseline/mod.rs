@@ -3,3 +3,4 @@
 //! Only this module and the I/O stages touch C libraries.
 
 pub mod opencv;
+pub mod opencv_calibration;

@@ -16,7 +16,7 @@ pub struct OpenCvError {
     pub message: String,
 }
 
-fn cv<T>(call: &'static str, r: opencv::Result<T>) -> Result<T, OpenCvError> {
+pub(super) fn cv<T>(call: &'static str, r: opencv::Result<T>) -> Result<T, OpenCvError> {
     r.map_err(|e| OpenCvError {
         call,
         message: e.message,
