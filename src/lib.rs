@@ -43,5 +43,6 @@ pub mod pipeline;
 pub mod plot;
 pub mod render;
 pub mod sequence;
+pub mod shots;
 pub mod sim;
 pub mod testing;

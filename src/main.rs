@@ -8,6 +8,8 @@ use std::process::ExitCode;
 use vsphere::config::{ConfigError, Scenario};
 use vsphere::sim::{write_run, RunOptions, RunSummary};
 
+mod cli;
+
 /// Visual servoing from the spherical projection of a set of points.
 #[derive(Parser)]
 #[command(name = "vsphere", version, about)]
@@ -28,6 +30,11 @@ enum Command {
     BenchLoop(BenchLoopArgs),
     /// Velocities from an image sequence on disk, one row per frame.
     Process(ProcessArgs),
+    /// Calibrate the unified (or pinhole) model from board images.
+    Calibrate(cli::calibration::CalibrateArgs),
+    /// Render board views with a scenario's camera, calibrate from them, and
+    /// servo with the calibrated model: parameter errors and convergence.
+    CheckCalibration(cli::calibration::CheckCalibrationArgs),
 }
 
 #[derive(Args)]
@@ -184,6 +191,8 @@ fn run(cli: Cli) -> Result<ExitCode, Failure> {
         Command::Corners(args) => corners(args),
         Command::BenchLoop(args) => bench_loop(args),
         Command::Process(args) => process(args),
+        Command::Calibrate(args) => cli::calibration::calibrate(args),
+        Command::CheckCalibration(args) => cli::calibration::check_calibration(args),
     }
 }
 

@@ -146,6 +146,91 @@ pub fn write_corner_figure(
     both_backends(&dir.join("corner_accuracy"), &figure)
 }
 
+/// Reprojection residuals (detected minus reprojected, px) of a
+/// calibration, one series per solver, as `reprojection_residuals.{png,svg}`
+/// in `dir`.
+pub fn write_residual_figure(
+    dir: &Path,
+    name: &str,
+    series: &[(String, Vec<(f64, f64)>)],
+) -> Result<Vec<PathBuf>, FigureError> {
+    register_font();
+    let title = format!("{name}: reprojection residuals");
+    both_backends(
+        &dir.join("reprojection_residuals"),
+        &ScatterSpec {
+            title: &title,
+            series,
+        },
+    )
+}
+
+/// Filled dots for the first series, rings for the others, so that clouds
+/// that coincide stay visible.
+fn marker<C>(series: usize, at: C, color: RGBColor) -> Circle<C, i32> {
+    if series == 0 {
+        Circle::new(at, 2, color.filled())
+    } else {
+        Circle::new(at, 4, color.stroke_width(1))
+    }
+}
+
+/// Residual clouds on equal axes.
+struct ScatterSpec<'a> {
+    title: &'a str,
+    series: &'a [(String, Vec<(f64, f64)>)],
+}
+
+impl Figure for ScatterSpec<'_> {
+    fn draw_on<DB: DrawingBackend>(&self, area: &DrawingArea<DB, Shift>) -> Result<(), String> {
+        let err = |e: DrawingAreaErrorKind<DB::ErrorType>| e.to_string();
+        area.fill(&WHITE).map_err(err)?;
+        let extent = self
+            .series
+            .iter()
+            .flat_map(|(_, p)| p.iter().map(|(x, y)| x.abs().max(y.abs())))
+            .filter(|v| v.is_finite())
+            .fold(0.0f64, f64::max)
+            .max(1e-3)
+            * 1.1;
+        let mut chart = ChartBuilder::on(area)
+            .caption(self.title, (FONT, 22))
+            .margin(12)
+            .x_label_area_size(40)
+            .y_label_area_size(70)
+            .build_cartesian_2d(-extent * 4.0 / 3.0..extent * 4.0 / 3.0, -extent..extent)
+            .map_err(err)?;
+        chart
+            .configure_mesh()
+            .x_desc("Δu (px)")
+            .y_desc("Δv (px)")
+            .label_style((FONT, 14))
+            .draw()
+            .map_err(err)?;
+        for (i, (label, points)) in self.series.iter().enumerate() {
+            let color = palette(i);
+            chart
+                .draw_series(
+                    points
+                        .iter()
+                        .filter(|(x, y)| x.is_finite() && y.is_finite())
+                        .map(move |&p| marker(i, p, color)),
+                )
+                .map_err(err)?
+                .label(label.as_str())
+                .legend(move |(x, y)| marker(i, (x + 10, y), color));
+        }
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .label_font((FONT, 14))
+            .draw()
+            .map_err(err)?;
+        Ok(())
+    }
+}
+
 /// One figure, drawable on any plotters backend.
 trait Figure {
     fn draw_on<DB: DrawingBackend>(&self, area: &DrawingArea<DB, Shift>) -> Result<(), String>;

@@ -139,17 +139,7 @@ pub fn list_frames(pattern: &str) -> Result<Vec<PathBuf>, SequenceError> {
 /// Read a frame as 8-bit grey: colour is converted to luma, 16-bit scaled.
 /// The size must be the calibration's.
 pub fn read_frame(path: &Path, camera: &UnifiedCamera) -> Result<GrayImage, SequenceError> {
-    let unreadable = |message: String| SequenceError::Unreadable {
-        path: path.to_path_buf(),
-        message,
-    };
-    let image = image::ImageReader::open(path)
-        .map_err(|e| unreadable(e.to_string()))?
-        .with_guessed_format()
-        .map_err(|e| unreadable(e.to_string()))?
-        .decode()
-        .map_err(|e| unreadable(e.to_string()))?
-        .to_luma8();
+    let image = read_grey(path)?;
     let size = camera.size();
     if image.dimensions() != (size.width, size.height) {
         return Err(SequenceError::WrongSize {
@@ -161,6 +151,22 @@ pub fn read_frame(path: &Path, camera: &UnifiedCamera) -> Result<GrayImage, Sequ
         });
     }
     Ok(image)
+}
+
+/// Read an image as 8-bit grey, whatever its size: colour is converted to
+/// luma, 16-bit scaled. The format is found from the content.
+pub fn read_grey(path: &Path) -> Result<GrayImage, SequenceError> {
+    let unreadable = |message: String| SequenceError::Unreadable {
+        path: path.to_path_buf(),
+        message,
+    };
+    Ok(image::ImageReader::open(path)
+        .map_err(|e| unreadable(e.to_string()))?
+        .with_guessed_format()
+        .map_err(|e| unreadable(e.to_string()))?
+        .decode()
+        .map_err(|e| unreadable(e.to_string()))?
+        .to_luma8())
 }
 
 /// The status of one processed frame.

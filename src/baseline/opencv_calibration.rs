@@ -30,6 +30,8 @@ pub struct OpenCvCalibration {
     /// vsphere's projection from OpenCV's poses, so that it compares with
     /// [`crate::calibrate::Calibration::rms_px`].
     pub rms_px: f64,
+    /// Detected minus reprojected pixel (px) of every point of the used views.
+    pub residuals: Vec<(f64, f64)>,
 }
 
 fn criteria() -> Result<TermCriteria, OpenCvError> {
@@ -180,6 +182,7 @@ pub fn calibrate(
         message: format!("returned an invalid camera: {e}"),
     })?;
     let mut sum = (0.0, 0usize);
+    let mut residuals = Vec::new();
     for (n, &i) in used.iter().enumerate() {
         let rvec = vec3(call, &cv(call, rvecs.get(n))?)?;
         let tvec = vec3(call, &cv(call, tvecs.get(n))?)?;
@@ -192,6 +195,7 @@ pub fn calibrate(
             {
                 sum.0 += (px - c.pixel).norm_squared();
                 sum.1 += 1;
+                residuals.push((c.pixel.x - px.x, c.pixel.y - px.y));
             }
         }
     }
@@ -199,6 +203,7 @@ pub fn calibrate(
         params,
         used,
         rms_px: (sum.0 / sum.1.max(1) as f64).sqrt(),
+        residuals,
     })
 }
 

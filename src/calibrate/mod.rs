@@ -127,6 +127,25 @@ pub struct Calibration {
 }
 
 impl Calibration {
+    /// Detected minus reprojected pixel (px) of every point of the used
+    /// views among `views` (matched by name).
+    pub fn residuals(&self, views: &[View]) -> Vec<(f64, f64)> {
+        use crate::camera::CentralCamera;
+        let mut out = Vec::new();
+        for (report, pose) in self.views.iter().zip(self.poses()) {
+            let Some(view) = views.iter().find(|v| v.name == report.name) else {
+                continue;
+            };
+            for c in &view.points {
+                let p = pose * nalgebra::Point3::new(c.board.x, c.board.y, 0.0);
+                if let Ok(px) = self.camera.project(&p.coords) {
+                    out.push((c.pixel.x - px.x, c.pixel.y - px.y));
+                }
+            }
+        }
+        out
+    }
+
     /// Each used view's camera_from_board pose.
     pub fn poses(&self) -> Vec<Pose> {
         self.views

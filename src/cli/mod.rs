@@ -1,0 +1,3 @@
+//! Subcommands of the `vsphere` binary that have their own file.
+
+pub mod calibration;

@@ -1,0 +1,440 @@
+//! Calibration shots: board views detected in images, calibrated with
+//! [`crate::calibrate`], and the calibration-to-control check (render views
+//! with the true camera, calibrate from them, servo with the result).
+//!
+//! Detection runs once per image. With the great-circle refinement
+//! ([`crate::detect::CornerRefinement::GreatCircle`]), which lifts through a
+//! camera, the first calibration uses the raw AprilTag corners; the corners
+//! are then refined through that calibration and the camera is calibrated
+//! again from them.
+
+use crate::baseline::opencv_calibration::{self, OpenCvCalibration};
+use crate::board::{Board, PointName};
+use crate::calibrate::{
+    calibrate, calibration_poses, Calibration, CalibrationError, CalibrationOptions, CameraModel,
+    Correspondence, View,
+};
+use crate::camera::{ImageSize, UnifiedCamera, UnifiedParams};
+use crate::config::Scenario;
+use crate::detect::{observe_tags, CornerRefinement, DetectorConfig, DetectorError, TagDetection};
+use crate::observe::ObserverConfig;
+use crate::render::{RaycastConfig, RaycastRenderer, Renderer, RendererConfig};
+use crate::sim::{write_run, RunError, RunOptions, RunSummary};
+use image::GrayImage;
+use nalgebra::Point2;
+use serde::Serialize;
+use std::path::Path;
+
+/// A named grey image.
+pub struct Shot {
+    /// Its name (file name, or `view-07` for a rendered one).
+    pub name: String,
+    /// The pixels.
+    pub image: GrayImage,
+}
+
+/// Why a calibration from images failed.
+#[derive(Debug, thiserror::Error)]
+pub enum ShotError {
+    /// The detector could not be built.
+    #[error(transparent)]
+    Detector(#[from] DetectorError),
+    /// The calibration failed.
+    #[error(transparent)]
+    Calibration(#[from] CalibrationError),
+    /// No image was given.
+    #[error("no calibration image was given")]
+    NoImages,
+    /// The servo run failed to start or write.
+    #[error("servo run: {0}")]
+    Run(#[from] RunError),
+    /// A rendered view could not be written.
+    #[error("cannot write {path}: {message}")]
+    Write {
+        /// The file.
+        path: std::path::PathBuf,
+        /// Why.
+        message: String,
+    },
+}
+
+/// A calibration from images, with the views it was computed from.
+#[derive(Debug, Clone)]
+pub struct ImageCalibration {
+    /// The result.
+    pub calibration: Calibration,
+    /// The views of the final calibration (refined corners when refining).
+    pub views: Vec<View>,
+    /// Whether the corners were refined through a first calibration.
+    pub refined: bool,
+}
+
+fn view_from(board: &Board, name: &str, points: &[crate::observe::ImagePoint]) -> View {
+    View {
+        name: name.to_string(),
+        points: points
+            .iter()
+            .filter_map(|p| {
+                let b = board.point(p.name)?;
+                // Tag centres come from AprilTag's homography, which is the
+                // true centre only for ξ = 0: calibrate from corners.
+                matches!(p.name, PointName::Corner(..)).then(|| Correspondence {
+                    board: Point2::new(b.p_board.x, b.p_board.y),
+                    pixel: p.pixel,
+                })
+            })
+            .collect(),
+    }
+}
+
+/// Detect the board in every shot and calibrate. `shots` must all have
+/// `size`; skipped views (too few tags, no pose) are reported in the result.
+pub fn calibrate_shots(
+    shots: &[Shot],
+    board: &Board,
+    detector: &DetectorConfig,
+    model: CameraModel,
+    size: ImageSize,
+) -> Result<ImageCalibration, ShotError> {
+    if shots.is_empty() {
+        return Err(ShotError::NoImages);
+    }
+    let mut tag_detector = detector.build()?;
+    let detections: Vec<Vec<TagDetection>> = shots
+        .iter()
+        .map(|s| tag_detector.detect(&s.image))
+        .collect();
+    let options = CalibrationOptions { model, size };
+    // observe_tags needs a camera only to refine; none is refined here.
+    let placeholder = UnifiedCamera::new(UnifiedParams {
+        fu: 1.0,
+        fv: 1.0,
+        skew: 0.0,
+        u0: 0.0,
+        v0: 0.0,
+        xi: 0.0,
+        width: size.width,
+        height: size.height,
+    })
+    .map_err(CalibrationError::from)?;
+    let views_with = |refinement: CornerRefinement, camera: &UnifiedCamera| -> Vec<View> {
+        shots
+            .iter()
+            .zip(&detections)
+            .map(|(shot, found)| {
+                let observation = observe_tags(board, found, refinement, &shot.image, camera);
+                view_from(board, &shot.name, &observation.points)
+            })
+            .collect()
+    };
+    let raw = views_with(CornerRefinement::None, &placeholder);
+    let first = calibrate(&raw, &options)?;
+    if detector.refinement() != CornerRefinement::GreatCircle {
+        return Ok(ImageCalibration {
+            calibration: first,
+            views: raw,
+            refined: false,
+        });
+    }
+    let refined = views_with(CornerRefinement::GreatCircle, &first.camera);
+    Ok(ImageCalibration {
+        calibration: calibrate(&refined, &options)?,
+        views: refined,
+        refined: true,
+    })
+}
+
+/// Options of [`check_calibration`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CheckOptions {
+    /// Views rendered.
+    pub views: usize,
+    /// σ (grey levels) of their image noise.
+    pub noise_sigma: f64,
+    /// Seed of the poses and the noise.
+    pub seed: u64,
+    /// Also write the rendered views as `views/view-NN.png` in the output folder.
+    pub save_views: bool,
+}
+
+/// One intrinsic: truth, estimates and errors.
+#[derive(Debug, Clone, Serialize)]
+pub struct ParameterRow {
+    /// fu, fv, u0, v0 or xi.
+    pub name: &'static str,
+    /// The true value.
+    pub truth: f64,
+    /// vsphere's estimate.
+    pub vsphere: f64,
+    /// Its standard deviation.
+    pub std_dev: f64,
+    /// OpenCV's estimate, when it ran.
+    pub opencv: Option<f64>,
+    /// The target, as a bound on the error (relative for focal lengths).
+    pub target: f64,
+    /// Whether the error is relative (focal lengths) or absolute.
+    pub relative: bool,
+}
+
+impl ParameterRow {
+    fn error(&self, value: f64) -> f64 {
+        let e = (value - self.truth).abs();
+        if self.relative {
+            e / self.truth.abs()
+        } else {
+            e
+        }
+    }
+
+    /// vsphere's error (relative or absolute, as the target).
+    pub fn vsphere_error(&self) -> f64 {
+        self.error(self.vsphere)
+    }
+
+    /// OpenCV's error, when it ran.
+    pub fn opencv_error(&self) -> Option<f64> {
+        self.opencv.map(|v| self.error(v))
+    }
+
+    /// Whether vsphere meets the target.
+    pub fn met(&self) -> bool {
+        self.vsphere_error() < self.target
+    }
+}
+
+/// What [`check_calibration`] found.
+#[derive(Debug, Clone)]
+pub struct CheckReport {
+    /// The camera the views were rendered with.
+    pub truth: UnifiedCamera,
+    /// vsphere's calibration.
+    pub calibration: ImageCalibration,
+    /// OpenCV's, on the same corners, or why it failed.
+    pub opencv: Result<OpenCvCalibration, String>,
+    /// One row per intrinsic.
+    pub rows: Vec<ParameterRow>,
+    /// The servo run with the calibrated model controlling.
+    pub servo: RunSummary,
+}
+
+impl CheckReport {
+    /// Whether every parameter target is met and the servo converged.
+    pub fn passed(&self) -> bool {
+        self.rows.iter().all(ParameterRow::met) && self.servo.converged
+    }
+
+    /// The report as Markdown.
+    pub fn markdown(&self) -> String {
+        let c = &self.calibration.calibration;
+        let mut s = String::new();
+        s += &format!(
+            "# check-calibration: {}\n\n{} views used, {} skipped; corners {}; RMS {:.4} px (vsphere)",
+            self.servo.scenario,
+            c.views.len(),
+            c.skipped.len(),
+            if self.calibration.refined { "refined on the sphere" } else { "as detected" },
+            c.rms_px,
+        );
+        match &self.opencv {
+            Ok(o) => {
+                s += &format!(
+                    ", {:.4} px (OpenCV, {} of {} views used)\n\n",
+                    o.rms_px,
+                    o.used.len(),
+                    self.calibration.views.len()
+                )
+            }
+            Err(e) => s += &format!("; OpenCV failed: {e}\n\n"),
+        }
+        s += "| parameter | truth | vsphere | σ | error | OpenCV | error | target | met |\n";
+        s += "|---|---|---|---|---|---|---|---|---|\n";
+        for r in &self.rows {
+            let show = |e: f64| {
+                if r.relative {
+                    format!("{:.3}%", 100.0 * e)
+                } else {
+                    format!("{e:.4}")
+                }
+            };
+            s += &format!(
+                "| {} | {} | {:.4} | {:.2e} | {} | {} | {} | {} | {} |\n",
+                r.name,
+                r.truth,
+                r.vsphere,
+                r.std_dev,
+                show(r.vsphere_error()),
+                r.opencv.map_or("—".into(), |v| format!("{v:.4}")),
+                r.opencv_error().map_or("—".into(), show),
+                if r.relative {
+                    format!("< {}%", 100.0 * r.target)
+                } else {
+                    format!("< {}", r.target)
+                },
+                if r.met() { "yes" } else { "**no**" },
+            );
+        }
+        let v = &self.servo;
+        s += &format!(
+            "\nServo with the calibrated model: {} after {} iterations, ‖e‖ = {}, final pose error {} m, {}°\n",
+            if v.converged { "converged" } else { "did not converge" },
+            v.iterations,
+            v.final_e_norm.map_or("—".into(), |e| format!("{e:.3e}")),
+            v.final_t_err_m.map_or("—".into(), |e| format!("{e:.3e}")),
+            v.final_r_err_deg.map_or("—".into(), |e| format!("{e:.3e}")),
+        );
+        if !c.skipped.is_empty() {
+            s += "\nSkipped views:\n";
+            for k in &c.skipped {
+                s += &format!("- {}: {}\n", k.name, k.reason);
+            }
+        }
+        s
+    }
+}
+
+/// Targets of issue #4: relative focal error, and absolute u0/v0 (px) and ξ.
+fn targets(xi: f64) -> (f64, f64, f64) {
+    if xi == 0.0 {
+        (0.002, 1.0, 0.01)
+    } else {
+        (0.003, 1.0, 0.01)
+    }
+}
+
+/// Render `options.views` views of the scenario's board with its true
+/// camera (with its renderer settings and `options.noise_sigma`), calibrate
+/// (the model is pinhole when the true ξ is 0, unified otherwise), cross-check
+/// with OpenCV on the same corners, then run the scenario into `dir` with the
+/// calibrated model controlling and the true camera observing.
+pub fn check_calibration(
+    scenario: &Scenario,
+    options: &CheckOptions,
+    dir: &Path,
+    progress: &indicatif::ProgressBar,
+) -> Result<CheckReport, ShotError> {
+    let truth = scenario.true_camera;
+    let raycast = match &scenario.observer {
+        ObserverConfig::Images {
+            renderer: RendererConfig::Raycast(config),
+        } => *config,
+        ObserverConfig::Projection { .. } => RaycastConfig::default(),
+    };
+    let mut renderer = RaycastRenderer::new(
+        truth,
+        &scenario.board,
+        RaycastConfig {
+            noise_sigma: options.noise_sigma,
+            seed: options.seed,
+            ..raycast
+        },
+    );
+    let poses = calibration_poses(&truth, &scenario.board, options.views, options.seed);
+    let shots: Vec<Shot> = poses
+        .iter()
+        .enumerate()
+        .map(|(i, pose)| Shot {
+            name: format!("view-{i:02}"),
+            image: renderer.render(pose),
+        })
+        .collect();
+    if options.save_views {
+        let views = dir.join("views");
+        std::fs::create_dir_all(&views).map_err(|e| ShotError::Write {
+            path: views.clone(),
+            message: e.to_string(),
+        })?;
+        for shot in &shots {
+            let path = views.join(format!("{}.png", shot.name));
+            shot.image.save(&path).map_err(|e| ShotError::Write {
+                path: path.clone(),
+                message: e.to_string(),
+            })?;
+        }
+    }
+    let model = if truth.xi() == 0.0 {
+        CameraModel::Pinhole
+    } else {
+        CameraModel::Unified
+    };
+    let size = crate::camera::CentralCamera::size(&truth);
+    let calibration = calibrate_shots(
+        &shots,
+        &scenario.board,
+        &scenario.stages.detector,
+        model,
+        size,
+    )?;
+    let opencv =
+        opencv_calibration::calibrate(&calibration.views, model, size).map_err(|e| e.to_string());
+    let (focal, centre, xi_target) = targets(truth.xi());
+    let (t, c, sd) = (
+        truth.params(),
+        calibration.calibration.camera.params(),
+        calibration.calibration.std_dev,
+    );
+    let theirs = opencv.as_ref().ok().map(|o| o.params);
+    let mut rows = vec![
+        ParameterRow {
+            name: "fu",
+            truth: t.fu,
+            vsphere: c.fu,
+            std_dev: sd.fu,
+            opencv: theirs.map(|p| p.fu),
+            target: focal,
+            relative: true,
+        },
+        ParameterRow {
+            name: "fv",
+            truth: t.fv,
+            vsphere: c.fv,
+            std_dev: sd.fv,
+            opencv: theirs.map(|p| p.fv),
+            target: focal,
+            relative: true,
+        },
+        ParameterRow {
+            name: "u0",
+            truth: t.u0,
+            vsphere: c.u0,
+            std_dev: sd.u0,
+            opencv: theirs.map(|p| p.u0),
+            target: centre,
+            relative: false,
+        },
+        ParameterRow {
+            name: "v0",
+            truth: t.v0,
+            vsphere: c.v0,
+            std_dev: sd.v0,
+            opencv: theirs.map(|p| p.v0),
+            target: centre,
+            relative: false,
+        },
+    ];
+    if model == CameraModel::Unified {
+        rows.push(ParameterRow {
+            name: "xi",
+            truth: t.xi,
+            vsphere: c.xi,
+            std_dev: sd.xi,
+            opencv: theirs.map(|p| p.xi),
+            target: xi_target,
+            relative: false,
+        });
+    }
+    let mut servo_scenario = scenario.clone();
+    servo_scenario.controller_camera = calibration.calibration.camera;
+    let servo = write_run(
+        &servo_scenario,
+        &dir.join("servo"),
+        progress,
+        RunOptions::default(),
+    )?;
+    Ok(CheckReport {
+        truth,
+        calibration,
+        opencv,
+        rows,
+        servo,
+    })
+}
