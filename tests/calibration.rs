@@ -1,0 +1,272 @@
+//! `vsphere calibrate` and `vsphere check-calibration`, driven as a user
+//! would, on the committed calibration shots and scenarios.
+
+mod common;
+
+use common::{root, vsphere};
+use std::path::Path;
+use vsphere::config::load_calibration;
+
+fn text(bytes: &[u8]) -> String {
+    String::from_utf8_lossy(bytes).into_owned()
+}
+
+/// Copy the committed shots of `camera` into `dir`, with one corrupt frame.
+fn shots_with_a_corrupt_frame(camera: &str, dir: &Path) {
+    let source = root().join("datasets/calibration").join(camera);
+    for entry in std::fs::read_dir(source).unwrap() {
+        let path = entry.unwrap().path();
+        std::fs::copy(&path, dir.join(path.file_name().unwrap())).unwrap();
+    }
+    std::fs::write(dir.join("view-05b.png"), b"not a PNG at all").unwrap();
+}
+
+fn calibrate(
+    images: &Path,
+    model: &str,
+    scenario: &str,
+    out: &Path,
+    extra: &[&str],
+) -> std::process::Output {
+    let config = root().join("datasets/scenarios").join(scenario);
+    let board = root().join("datasets/boards/paper-3x3.toml");
+    let mut args = vec![
+        "calibrate",
+        "--images",
+        images.to_str().unwrap(),
+        "--board",
+        board.to_str().unwrap(),
+        "--model",
+        model,
+        "--out",
+        out.to_str().unwrap(),
+        "--config",
+        config.to_str().unwrap(),
+    ];
+    args.extend_from_slice(extra);
+    vsphere(&args, &root())
+}
+
+#[test]
+fn committed_shots_calibrate_within_the_targets_despite_a_corrupt_frame() {
+    for (camera, model, scenario, truth, focal, xi_bound) in [
+        (
+            "perspective",
+            "pinhole",
+            "exp1-images-ideal.toml",
+            "calib/paper-perspective.toml",
+            0.002,
+            0.0,
+        ),
+        (
+            "catadioptric",
+            "unified",
+            "exp2-images-ideal.toml",
+            "calib/paper-catadioptric.toml",
+            0.003,
+            0.01,
+        ),
+    ] {
+        let dir = tempfile::tempdir().unwrap();
+        let images = dir.path().join("shots");
+        std::fs::create_dir(&images).unwrap();
+        shots_with_a_corrupt_frame(camera, &images);
+        let out = dir.path().join("cal.yaml");
+        let report = dir.path().join("report.json");
+        let run = calibrate(
+            &images,
+            model,
+            scenario,
+            &out,
+            &["--format", "kalibr", "--report", report.to_str().unwrap()],
+        );
+        let stdout = text(&run.stdout);
+        assert!(
+            run.status.success(),
+            "{camera}: {stdout}{}",
+            text(&run.stderr)
+        );
+        assert!(stdout.contains("12 of 13 views used"), "{stdout}");
+        assert!(
+            stdout.contains("view-05b.png") && stdout.contains("skipped: cannot decode"),
+            "{stdout}"
+        );
+        // The Kalibr file is found by content and loads as the calibration.
+        let got = *load_calibration(&out).unwrap().params();
+        let want = *load_calibration(&root().join(truth)).unwrap().params();
+        assert!(
+            (got.fu - want.fu).abs() / want.fu < focal,
+            "{camera}: {got:?}"
+        );
+        assert!(
+            (got.fv - want.fv).abs() / want.fv < focal,
+            "{camera}: {got:?}"
+        );
+        assert!(
+            (got.u0 - want.u0).abs() < 1.0 && (got.v0 - want.v0).abs() < 1.0,
+            "{got:?}"
+        );
+        assert!(
+            (got.xi - want.xi).abs() <= xi_bound,
+            "{camera}: {got:?}"
+        );
+        let json: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
+        assert_eq!(json["vsphere"]["views"].as_array().unwrap().len(), 12);
+        assert_eq!(json["skipped"][0]["name"], "view-05b.png");
+        let sd = json["vsphere"]["std_dev"]["fu"].as_f64().unwrap();
+        assert!(sd > 0.0 && sd < 1.0, "σ(fu) = {sd}");
+        // OpenCV ran on the same corners and agrees.
+        let theirs = json["opencv"]["camera"]["fu"].as_f64().unwrap();
+        assert!(
+            (theirs - got.fu).abs() < 0.05,
+            "OpenCV fu {theirs} vs {}",
+            got.fu
+        );
+    }
+}
+
+#[test]
+fn the_opencv_solver_writes_opencvs_result() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("cal.toml");
+    let images = root().join("datasets/calibration/catadioptric");
+    let run = calibrate(
+        &images,
+        "unified",
+        "exp2-images-ideal.toml",
+        &out,
+        &["--solver", "opencv"],
+    );
+    assert!(run.status.success(), "{}", text(&run.stderr));
+    let got = *load_calibration(&out).unwrap().params();
+    assert!(
+        (got.xi - 1.0).abs() < 0.01 && (got.fu - 303.0).abs() < 1.0,
+        "{got:?}"
+    );
+}
+
+#[test]
+fn unusable_calibration_inputs_are_clear_errors() {
+    let dir = tempfile::tempdir().unwrap();
+    let empty = dir.path().join("empty");
+    std::fs::create_dir(&empty).unwrap();
+    let out = dir.path().join("cal.toml");
+    let run = calibrate(&empty, "unified", "exp1-images-ideal.toml", &out, &[]);
+    assert_eq!(run.status.code(), Some(2), "{}", text(&run.stderr));
+    assert!(
+        text(&run.stderr).contains("no frames found"),
+        "{}",
+        text(&run.stderr)
+    );
+
+    let broken = dir.path().join("broken");
+    std::fs::create_dir(&broken).unwrap();
+    std::fs::write(broken.join("a.png"), b"").unwrap();
+    std::fs::write(broken.join("b.png"), b"text").unwrap();
+    let run = calibrate(&broken, "unified", "exp1-images-ideal.toml", &out, &[]);
+    assert_eq!(run.status.code(), Some(1));
+    let stderr = text(&run.stderr);
+    assert!(
+        stderr.contains("none of the 2 image(s) could be read"),
+        "{stderr}"
+    );
+
+    // Two good views are too few: the error says how many and why.
+    let two = dir.path().join("two");
+    std::fs::create_dir(&two).unwrap();
+    for name in ["view-00.png", "view-01.png"] {
+        std::fs::copy(
+            root().join("datasets/calibration/perspective").join(name),
+            two.join(name),
+        )
+        .unwrap();
+    }
+    let run = calibrate(&two, "pinhole", "exp1-images-ideal.toml", &out, &[]);
+    assert_eq!(run.status.code(), Some(1));
+    let stderr = text(&run.stderr);
+    assert!(
+        stderr.contains("2 usable view(s), but a calibration needs at least 3"),
+        "{stderr}"
+    );
+    assert!(!stderr.contains("panicked") && !out.exists());
+}
+
+#[test]
+fn check_calibration_meets_its_targets_and_servos_with_the_result() {
+    for scenario in ["exp1-images-ideal.toml", "exp2-images-ideal.toml"] {
+        let dir = tempfile::tempdir().unwrap();
+        let path = root().join("datasets/scenarios").join(scenario);
+        let run = vsphere(
+            &[
+                "check-calibration",
+                path.to_str().unwrap(),
+                "--views",
+                "10",
+                "--out",
+                dir.path().to_str().unwrap(),
+            ],
+            &root(),
+        );
+        let stdout = text(&run.stdout);
+        assert!(
+            run.status.success(),
+            "{scenario}: {stdout}{}",
+            text(&run.stderr)
+        );
+        let report: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(dir.path().join("report.json")).unwrap())
+                .unwrap();
+        assert_eq!(report["passed"], true, "{stdout}");
+        assert_eq!(report["servo"]["converged"], true);
+        for p in report["parameters"].as_array().unwrap() {
+            assert_eq!(p["met"], true, "{p}");
+            // No worse than OpenCV on the same corners (to 1e-6 of the value).
+            let (ours, theirs) = (
+                p["vsphere_error"].as_f64().unwrap(),
+                p["opencv_error"].as_f64().unwrap(),
+            );
+            assert!(
+                ours <= theirs + 1e-6 * p["truth"].as_f64().unwrap().abs().max(1.0),
+                "{p}"
+            );
+        }
+        let calibrated = load_calibration(&dir.path().join("calibration.toml")).unwrap();
+        assert_eq!(
+            calibrated.params().fu,
+            report["vsphere"]["camera"]["fu"].as_f64().unwrap()
+        );
+        for file in [
+            "report.md",
+            "reprojection_residuals.png",
+            "reprojection_residuals.svg",
+            "servo/errors.png",
+            "servo/log.csv",
+        ] {
+            assert!(
+                dir.path().join(file).is_file(),
+                "{scenario}: {file} missing"
+            );
+        }
+    }
+}
+
+#[test]
+fn check_calibration_rejects_bad_options() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = root().join("datasets/scenarios/exp1-images-ideal.toml");
+    for (option, expect) in [("--views=2", "at least 3 views"), ("--noise=-1", "σ ≥ 0")] {
+        let run = vsphere(
+            &[
+                "check-calibration",
+                path.to_str().unwrap(),
+                option,
+                "--out",
+                dir.path().to_str().unwrap(),
+            ],
+            &root(),
+        );
+        assert_eq!(run.status.code(), Some(2));
+        assert!(text(&run.stderr).contains(expect), "{}", text(&run.stderr));
+    }
+}
