@@ -106,10 +106,7 @@ fn committed_shots_calibrate_within_the_targets_despite_a_corrupt_frame() {
             (got.u0 - want.u0).abs() < 1.0 && (got.v0 - want.v0).abs() < 1.0,
             "{got:?}"
         );
-        assert!(
-            (got.xi - want.xi).abs() <= xi_bound,
-            "{camera}: {got:?}"
-        );
+        assert!((got.xi - want.xi).abs() <= xi_bound, "{camera}: {got:?}");
         let json: serde_json::Value =
             serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
         assert_eq!(json["vsphere"]["views"].as_array().unwrap().len(), 12);

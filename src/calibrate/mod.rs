@@ -1,9 +1,9 @@
 //! Calibration of the unified model (K, ξ) from views of a planar board.
 //!
 //! The solver is pure Rust: an initial guess from homographies estimated on
-//! the sphere ([`init`]), then Levenberg–Marquardt (the `levenberg-marquardt`
+//! the sphere (`init.rs`), then Levenberg–Marquardt (the `levenberg-marquardt`
 //! crate) on the reprojection error of every view, intrinsics and poses
-//! together ([`bundle`]). OpenCV's `cv::omnidir::calibrate` and
+//! together (`bundle.rs`). OpenCV's `cv::omnidir::calibrate` and
 //! `cv::calibrateCamera` are the cross-checks (`crate::baseline::opencv`).
 //!
 //! Each view's pose is `camera_from_board`
