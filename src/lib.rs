@@ -42,6 +42,7 @@ pub mod observe;
 pub mod pipeline;
 pub mod plot;
 pub mod render;
+pub mod rows;
 pub mod sequence;
 pub mod shots;
 pub mod sim;

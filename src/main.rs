@@ -628,7 +628,6 @@ fn bench_loop(args: BenchLoopArgs) -> Result<ExitCode, Failure> {
 }
 
 fn process(args: ProcessArgs) -> Result<ExitCode, Failure> {
-    use std::io::Write;
     use vsphere::sequence::{self, FrameStatus};
     let camera = vsphere::config::load_calibration(&args.calib)?;
     let board = vsphere::config::load_board(&args.board)?;
@@ -662,16 +661,18 @@ fn process(args: ProcessArgs) -> Result<ExitCode, Failure> {
             .with_context(|| format!("cannot create {}", parent.display()))
             .map_err(Failure::runtime)?;
     }
-    let file = std::fs::File::create(&args.out)
-        .with_context(|| format!("cannot write {}", args.out.display()))
-        .map_err(Failure::runtime)?;
-    let mut out = std::io::BufWriter::new(file);
     let write_error = |e: std::io::Error| {
-        Failure::runtime(anyhow::anyhow!("cannot write {}: {e}", args.out.display()))
+        Failure::runtime(anyhow::anyhow!(
+            "cannot write {}: {e}; the rows before it are complete",
+            args.out.display()
+        ))
     };
-    if !args.jsonl {
-        writeln!(out, "{}", sequence::csv_header()).map_err(write_error)?;
-    }
+    let header = if args.jsonl {
+        String::new()
+    } else {
+        sequence::csv_header()
+    };
+    let mut out = vsphere::rows::RowFile::create(&args.out, &header).map_err(write_error)?;
     let bar = progress_bar(frames.len() as u64, "frames");
     let mut counts = std::collections::BTreeMap::<&str, usize>::new();
     let interrupt = interrupt_flag();
@@ -694,9 +695,8 @@ fn process(args: ProcessArgs) -> Result<ExitCode, Failure> {
         } else {
             sequence::csv_row(&result)
         };
-        // A whole row at a time, flushed, so an interrupted run leaves valid rows.
-        out.write_all(format!("{line}\n").as_bytes())
-            .and_then(|_| out.flush())
+        // A whole row at a time, so an interrupted or failed run leaves valid rows.
+        out.append(format!("{line}\n").as_bytes())
             .map_err(write_error)?;
         *counts.entry(result.status.as_str()).or_default() += 1;
         bar.inc(1);

@@ -466,3 +466,73 @@ fn unwritable_outputs_are_runtime_errors() {
         assert_clean_failure(&o, 1, &["/dev/full", "No space left"]);
     }
 }
+
+/// Run `script` with `sh` in a private mount namespace (as root, or as a
+/// user where user namespaces are allowed). None where neither works.
+fn in_mount_namespace(script: &str) -> Option<Output> {
+    for flags in [["-m"].as_slice(), ["-r", "-m"].as_slice()] {
+        let probe = Command::new("unshare")
+            .args(flags)
+            .args(["sh", "-c", "mount -t tmpfs -o size=4k tmpfs /mnt"])
+            .output();
+        if probe.is_ok_and(|o| o.status.success()) {
+            return Command::new("unshare")
+                .args(flags)
+                .args(["sh", "-c", script])
+                .output()
+                .ok();
+        }
+    }
+    None
+}
+
+#[test]
+fn a_disk_full_mid_run_keeps_whole_rows_and_exits_1() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
+    std::fs::create_dir(dir.join("tiny")).unwrap();
+    // A 64 KiB tmpfs fills up after a few dozen iterations of exp1; what
+    // was written is copied out before the namespace goes.
+    let script = format!(
+        "mount -t tmpfs -o size=64k tmpfs {d}/tiny && \
+         {bin} simulate {scenario} --out {d}/tiny/run 2> {d}/stderr; \
+         echo $? > {d}/rc; cp -r {d}/tiny/run {d}/copy",
+        d = dir.display(),
+        bin = env!("CARGO_BIN_EXE_vsphere"),
+        scenario = scenario("exp1-ideal"),
+    );
+    let Some(o) = in_mount_namespace(&script) else {
+        eprintln!("skipped: this machine cannot mount a tmpfs in a namespace");
+        return;
+    };
+    assert!(o.status.success(), "{}", stderr(&o));
+    let rc = std::fs::read_to_string(dir.join("rc")).unwrap();
+    let err = std::fs::read_to_string(dir.join("stderr")).unwrap();
+    assert_eq!(rc.trim(), "1", "{err}");
+    assert!(err.contains("No space left on device"), "{err}");
+    assert!(!err.contains("panicked"), "{err}");
+    let copy = dir.join("copy");
+    let log = std::fs::read_to_string(copy.join("log.csv")).unwrap();
+    let points = std::fs::read_to_string(copy.join("points.csv")).unwrap();
+    for (name, text) in [("log.csv", &log), ("points.csv", &points)] {
+        assert!(text.ends_with('\n'), "{name} ends mid-row");
+        let fields = text.lines().next().unwrap().split(',').count();
+        assert!(
+            text.lines().all(|l| l.split(',').count() == fields),
+            "{name} has a partial row"
+        );
+        assert!(!text.contains("NaN") && !text.contains("inf"), "{name}");
+    }
+    let last_iteration = |text: &str| {
+        text.lines()
+            .last()
+            .and_then(|l| l.split(',').next())
+            .unwrap()
+            .to_string()
+    };
+    let rows = log.lines().count() - 1;
+    assert!(rows >= 5, "only {rows} rows before the disk filled");
+    // Both files end at the same iteration.
+    assert_eq!(last_iteration(&log), last_iteration(&points));
+    assert!(!copy.join("summary.json.partial").exists());
+}

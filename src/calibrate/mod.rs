@@ -4,7 +4,7 @@
 //! the sphere (`init.rs`), then Levenberg–Marquardt (the `levenberg-marquardt`
 //! crate) on the reprojection error of every view, intrinsics and poses
 //! together (`bundle.rs`). OpenCV's `cv::omnidir::calibrate` and
-//! `cv::calibrateCamera` are the cross-checks (`crate::baseline::opencv`).
+//! `cv::calibrateCamera` are the cross-checks (`crate::baseline::opencv_calibration`).
 //!
 //! Each view's pose is `camera_from_board`
 //! ([`crate::conventions::frames`]); pixels follow

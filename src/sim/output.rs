@@ -6,9 +6,8 @@ use super::{IterationRecord, Simulation, StartError, Stop};
 use crate::config::Scenario;
 use crate::frames::{write_frame, FrameTruth};
 use crate::plot;
+use crate::rows::RowFile;
 use serde::Serialize;
-use std::fs::File;
-use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 
 /// The exact start of `log.csv`'s header; more columns follow.
@@ -91,9 +90,8 @@ impl RunSummary {
 
 /// Open files of a run.
 pub struct RunFiles {
-    dir: PathBuf,
-    log: BufWriter<File>,
-    points: BufWriter<File>,
+    log: RowFile,
+    points: RowFile,
 }
 
 impl RunFiles {
@@ -103,29 +101,20 @@ impl RunFiles {
             path: dir.to_path_buf(),
             source,
         })?;
-        let open = |name: &str, header: &str| -> Result<BufWriter<File>, RunError> {
+        let create = |name: &str, header: String| {
             let path = dir.join(name);
-            let output = |source| RunError::Output {
-                path: path.clone(),
-                source,
-            };
-            let mut w = BufWriter::new(File::create(&path).map_err(output)?);
-            writeln!(w, "{header}")
-                .and_then(|_| w.flush())
-                .map_err(output)?;
-            Ok(w)
+            RowFile::create(&path, &header).map_err(|source| RunError::Output { path, source })
         };
         Ok(Self {
-            dir: dir.to_path_buf(),
-            log: open(
+            log: create(
                 "log.csv",
-                &format!("{LOG_HEADER},e_norm,cond,margin_rad,points_seen"),
+                format!("{LOG_HEADER},e_norm,cond,margin_rad,points_seen"),
             )?,
-            points: open("points.csv", "iter,point,u,v")?,
+            points: create("points.csv", "iter,point,u,v".into())?,
         })
     }
 
-    /// Append one iteration, whole rows at a time, and flush.
+    /// Append one iteration: its points and its log row, whole or not at all.
     pub fn append(&mut self, record: &IterationRecord) -> Result<(), RunError> {
         let law = &record.report.law;
         let mut row = record.iteration.to_string();
@@ -155,20 +144,37 @@ impl RunFiles {
                 record.iteration, p.name, p.pixel.x, p.pixel.y
             ));
         }
-        let dir = &self.dir;
-        let output = |name: &str| {
-            let path = dir.join(name);
+        // Points first, then the log row that completes the iteration; if
+        // the row fails, the iteration's points go too, so both files end
+        // at the same iteration.
+        let failed = |file: &RowFile| {
+            let path = file.path().to_path_buf();
             move |source| RunError::Output { path, source }
         };
-        self.log
-            .write_all(row.as_bytes())
-            .and_then(|_| self.log.flush())
-            .map_err(output("log.csv"))?;
         self.points
-            .write_all(points.as_bytes())
-            .and_then(|_| self.points.flush())
-            .map_err(output("points.csv"))
+            .append(points.as_bytes())
+            .map_err(failed(&self.points))?;
+        if let Err(source) = self.log.append(row.as_bytes()) {
+            self.points.forget_last();
+            return Err(failed(&self.log)(source));
+        }
+        Ok(())
     }
+}
+
+/// Write `bytes` to `path` through a temporary file and a rename, so that
+/// `path` is either whole or absent.
+fn write_whole(path: &Path, bytes: &[u8]) -> Result<(), RunError> {
+    let partial = path.with_extension("json.partial");
+    std::fs::write(&partial, bytes)
+        .and_then(|_| std::fs::rename(&partial, path))
+        .map_err(|source| {
+            let _ = std::fs::remove_file(&partial);
+            RunError::Output {
+                path: path.to_path_buf(),
+                source,
+            }
+        })
 }
 
 /// Options of [`write_run`].
@@ -306,6 +312,6 @@ pub fn write_run(
         path: path.clone(),
         source: e.into(),
     })?;
-    std::fs::write(&path, json + "\n").map_err(|source| RunError::Output { path, source })?;
+    write_whole(&path, (json + "\n").as_bytes())?;
     Ok(summary)
 }
