@@ -9,7 +9,7 @@ CARGO ?= cargo
 DEB_PACKAGES := libopencv-dev libopencv-contrib-dev clang libclang-dev pkg-config
 DEMO_OUT := runs/exp1-paper
 
-.PHONY: deps build demo demo-all test bench clean
+.PHONY: deps build demo demo-all test bench fuzz-smoke fuzz clean
 
 deps:
 	@if pkg-config --exists opencv4 2>/dev/null && command -v clang >/dev/null; then \
@@ -38,6 +38,15 @@ test: deps
 
 bench: deps
 	$(CARGO) bench --locked
+
+# cargo-fuzz targets (fuzz/): 30 s each here, FUZZ_SECONDS each with `make fuzz`.
+# Not part of `make test`.
+FUZZ_SECONDS ?= 600
+fuzz-smoke: deps
+	scripts/fuzz.sh 30
+
+fuzz: deps
+	scripts/fuzz.sh $(FUZZ_SECONDS)
 
 clean:
 	$(CARGO) clean

@@ -3,8 +3,8 @@
 use super::{ApriltagConfig, DetectorError, TagDetection, TagDetector};
 use crate::camera::Pixel;
 use crate::render::GrayImage;
-use apriltag::families::Tag36h11;
-use apriltag::{Detector, DetectorBuilder, Image};
+use apriltag::{Detector, Image};
+use std::ptr::NonNull;
 
 /// The one conversion from AprilTag's pixel coordinates to vsphere's
 /// ([`crate::conventions::pixel_centre`]). AprilTag puts the centre of
@@ -14,23 +14,61 @@ pub fn pixel_from_apriltag(p: [f64; 2]) -> Pixel {
     Pixel::new(p[0] - 0.5, p[1] - 0.5)
 }
 
+/// A tag family owned by vsphere. The `apriltag` crate (0.4) hands the
+/// family to the detector and never frees it (`apriltag_detector_destroy`
+/// does not own its families), which the fuzzer's leak checker reported on
+/// every detector built; so the family is created here and destroyed after
+/// the detector.
+struct OwnedTag36h11(NonNull<apriltag_sys::apriltag_family_t>);
+
+// The family is read-only once created; the C library shares it between
+// its worker threads too.
+unsafe impl Send for OwnedTag36h11 {}
+
+impl Drop for OwnedTag36h11 {
+    fn drop(&mut self) {
+        // SAFETY: created by tag36h11_create and destroyed once, after the
+        // detector that used it (field order of ApriltagDetector).
+        unsafe { apriltag_sys::tag36h11_destroy(self.0.as_ptr()) }
+    }
+}
+
 /// The AprilTag detector for tag36h11.
 pub struct ApriltagDetector {
+    // Declared first: dropped before the family it points to.
     detector: Detector,
+    _family: OwnedTag36h11,
 }
 
 impl ApriltagDetector {
     /// A detector with `config`'s options.
     pub fn new(config: &ApriltagConfig) -> Result<Self, DetectorError> {
-        let mut detector = DetectorBuilder::new()
-            .add_family_bits(Tag36h11::default(), 1)
-            .build()
-            .map_err(|e| DetectorError::Create(e.to_string()))?;
+        let failed = |what: &str| DetectorError::Create(format!("{what} returned null"));
+        // SAFETY: plain constructors of the C library; null is checked.
+        let family = NonNull::new(unsafe { apriltag_sys::tag36h11_create() })
+            .map(OwnedTag36h11)
+            .ok_or_else(|| failed("tag36h11_create"))?;
+        let raw = NonNull::new(unsafe { apriltag_sys::apriltag_detector_create() })
+            .ok_or_else(|| failed("apriltag_detector_create"))?;
+        // SAFETY: both pointers are valid; the detector keeps the family
+        // pointer, which outlives it. Detector::from_raw takes ownership of
+        // the detector and destroys it on drop. The cast is between the
+        // bindings of apriltag-sys 0.4 (ours, AprilTag 3.4.5) and 0.3 (the
+        // `apriltag` crate's, 3.2.0): the same C struct, whose only change,
+        // `int` to `bool` for refine_edges and debug, keeps every offset, and
+        // one C library (3.4.5) is linked.
+        let mut detector = unsafe {
+            apriltag_sys::apriltag_detector_add_family_bits(raw.as_ptr(), family.0.as_ptr(), 1);
+            Detector::from_raw(raw.as_ptr().cast())
+        };
         detector.set_decimation(config.decimate);
         detector.set_sigma(config.quad_sigma);
         detector.set_thread_number(config.threads);
         detector.set_refine_edges(config.refine_edges);
-        Ok(Self { detector })
+        Ok(Self {
+            detector,
+            _family: family,
+        })
     }
 }
 
