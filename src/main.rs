@@ -677,6 +677,7 @@ fn process(args: ProcessArgs) -> Result<ExitCode, Failure> {
     let mut counts = std::collections::BTreeMap::<&str, usize>::new();
     let interrupt = interrupt_flag();
     let mut processed = 0;
+    let mut dropped = (0, 0);
     for path in &frames {
         if interrupt.load(std::sync::atomic::Ordering::SeqCst) {
             break;
@@ -699,6 +700,8 @@ fn process(args: ProcessArgs) -> Result<ExitCode, Failure> {
         out.append(format!("{line}\n").as_bytes())
             .map_err(write_error)?;
         *counts.entry(result.status.as_str()).or_default() += 1;
+        dropped.0 += result.dropped.duplicates;
+        dropped.1 += result.dropped.unknown;
         bar.inc(1);
     }
     bar.finish_and_clear();
@@ -724,6 +727,12 @@ fn process(args: ProcessArgs) -> Result<ExitCode, Failure> {
         summary.join(", "),
         args.out.display()
     );
+    if dropped.0 + dropped.1 > 0 {
+        eprintln!(
+            "warning: {} detections were dropped for duplicated ids and {} for ids not on the board (columns dropped_duplicates, dropped_unknown)",
+            dropped.0, dropped.1
+        );
+    }
     if processed < frames.len() {
         return Err(Failure::runtime(anyhow::anyhow!(
             "interrupted after {processed} of {} frames; the rows written are complete",

@@ -4,7 +4,7 @@
 
 use crate::board::Board;
 use crate::camera::{CentralCamera, UnifiedCamera};
-use crate::detect::{observe_tags, CornerRefinement, TagDetector};
+use crate::detect::{observe_tags, CornerRefinement, DropCounts, TagDetector};
 use crate::features::FeatureError;
 use crate::geometry::so3;
 use crate::observe::Observation;
@@ -210,6 +210,8 @@ pub struct FrameResult {
     pub report: Option<StepReport>,
     /// The error, when there is one.
     pub message: Option<String>,
+    /// Detections dropped (duplicated ids, ids not on the board).
+    pub dropped: DropCounts,
 }
 
 /// Detect the board in `image` and map it to named points.
@@ -233,23 +235,33 @@ pub fn process_frame(
     board: &Board,
     camera: &UnifiedCamera,
 ) -> FrameResult {
-    let result = |status, tags, report, message| FrameResult {
+    let result = |status, tags, report, message, dropped| FrameResult {
         path: path.to_path_buf(),
         status,
         tags,
         report,
         message,
+        dropped,
     };
     let image = match read_frame(path, camera) {
         Ok(image) => image,
-        Err(e) => return result(FrameStatus::Unreadable, 0, None, Some(e.to_string())),
+        Err(e) => {
+            return result(
+                FrameStatus::Unreadable,
+                0,
+                None,
+                Some(e.to_string()),
+                DropCounts::default(),
+            )
+        }
     };
     let observation = observe_image(&image, detector, refinement, board, camera);
+    let dropped = observation.dropped;
     let mut tags: Vec<u32> = observation.points.iter().map(|p| p.name.tag()).collect();
     tags.dedup();
     let tags = tags.len();
     match pipeline.step(&observation) {
-        Ok(report) => result(FrameStatus::Ok, tags, Some(report), None),
+        Ok(report) => result(FrameStatus::Ok, tags, Some(report), None, dropped),
         Err(e) => {
             let status = match &e {
                 PipelineError::Lost { .. } => FrameStatus::Lost,
@@ -261,7 +273,7 @@ pub fn process_frame(
                 )) => FrameStatus::Lost,
                 _ => FrameStatus::Failed,
             };
-            result(status, tags, None, Some(e.to_string()))
+            result(status, tags, None, Some(e.to_string()), dropped)
         }
     }
 }
@@ -270,9 +282,10 @@ pub fn process_frame(
 pub const PROCESS_HEADER: &str = "frame,status,tags,e0,e1,e2,e3,e4,e5,vx,vy,vz,wx,wy,wz";
 
 /// The CSV header: [`PROCESS_HEADER`], the features, the chosen motion and
-/// its margin, the condition number, and the error message.
+/// its margin, the condition number, the detections dropped for a duplicated
+/// id or an id not on the board, and the error message.
 pub fn csv_header() -> String {
-    format!("{PROCESS_HEADER},s0,s1,s2,s3,s4,s5,tux,tuy,tuz,nx,ny,nz,margin_rad,cond,message")
+    format!("{PROCESS_HEADER},s0,s1,s2,s3,s4,s5,tux,tuy,tuz,nx,ny,nz,margin_rad,cond,dropped_duplicates,dropped_unknown,message")
 }
 
 fn quote(s: &str) -> String {
@@ -308,14 +321,16 @@ pub fn csv_row(r: &FrameResult) -> String {
                 .margin_rad
                 .map(|m| m.to_string())
                 .unwrap_or_default();
-            row.push_str(&format!(",{margin},{},", law.condition_number()));
+            row.push_str(&format!(",{margin},{}", law.condition_number()));
         }
-        None => {
-            row.push_str(&",".repeat(6 + 6 + 6 + 3 + 3 + 2));
-            row.push(',');
-            row.push_str(&quote(r.message.as_deref().unwrap_or("")));
-        }
+        None => row.push_str(&",".repeat(6 + 6 + 6 + 3 + 3 + 2)),
     }
+    row.push_str(&format!(
+        ",{},{},{}",
+        r.dropped.duplicates,
+        r.dropped.unknown,
+        quote(r.message.as_deref().unwrap_or(""))
+    ));
     row
 }
 
@@ -326,7 +341,13 @@ pub fn json_row(r: &FrameResult) -> serde_json::Value {
         .file_name()
         .map(|n| n.to_string_lossy().into_owned())
         .unwrap_or_default();
-    let mut v = serde_json::json!({ "frame": name, "status": r.status.as_str(), "tags": r.tags });
+    let mut v = serde_json::json!({
+        "frame": name,
+        "status": r.status.as_str(),
+        "tags": r.tags,
+        "dropped_duplicates": r.dropped.duplicates,
+        "dropped_unknown": r.dropped.unknown,
+    });
     if let Some(report) = &r.report {
         let law = &report.law;
         let motion = report.decomposition.motion();

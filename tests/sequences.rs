@@ -286,3 +286,126 @@ fn committed_sequences_give_back_their_simulated_velocities() {
         }
     }
 }
+
+/// A copy of `frame` with the region around tag `id` pasted again where the
+/// board is not, so that the tag is seen twice.
+fn with_tag_twice(frame: &Path, id: u32, out: &Path) {
+    let truth: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(frame.with_extension("json")).unwrap())
+            .unwrap();
+    let pixels: Vec<(f64, f64)> = truth["truth"]
+        .as_object()
+        .unwrap()
+        .values()
+        .map(|p| (p[0].as_f64().unwrap(), p[1].as_f64().unwrap()))
+        .collect();
+    let corners: Vec<(f64, f64)> = (0..4)
+        .map(|k| {
+            let p = &truth["truth"][format!("t{id}k{k}")];
+            (p[0].as_f64().unwrap(), p[1].as_f64().unwrap())
+        })
+        .collect();
+    let bbox = |ps: &[(f64, f64)], margin: f64| {
+        let (mut x0, mut y0, mut x1, mut y1) = (f64::MAX, f64::MAX, f64::MIN, f64::MIN);
+        for &(x, y) in ps {
+            (x0, y0, x1, y1) = (x0.min(x), y0.min(y), x1.max(x), y1.max(y));
+        }
+        (x0 - margin, y0 - margin, x1 + margin, y1 + margin)
+    };
+    let (tx0, ty0, tx1, ty1) = bbox(&corners, 12.0);
+    let (bx0, by0, bx1, by1) = bbox(&pixels, 20.0);
+    let mut image = image::open(frame).unwrap().to_luma8();
+    let (w, h) = ((tx1 - tx0) as u32, (ty1 - ty0) as u32);
+    let tag = image::imageops::crop_imm(&image, tx0 as u32, ty0 as u32, w, h).to_image();
+    // The first image corner whose w × h box misses the board.
+    let (iw, ih) = (image.width(), image.height());
+    let spot = [
+        (5, 5),
+        (iw - w - 5, 5),
+        (5, ih - h - 5),
+        (iw - w - 5, ih - h - 5),
+    ]
+    .into_iter()
+    .find(|&(x, y)| {
+        let (x, y) = (x as f64, y as f64);
+        x + w as f64 <= bx0 || x >= bx1 || y + h as f64 <= by0 || y >= by1
+    })
+    .expect("a free corner");
+    image::imageops::replace(&mut image, &tag, spot.0 as i64, spot.1 as i64);
+    image.save(out).unwrap();
+}
+
+#[test]
+fn duplicated_and_unknown_ids_are_dropped_counted_and_warned() {
+    let tmp = tempfile::tempdir().unwrap();
+    let seq = root().join("datasets/sequences/exp1-perspective");
+    let frames = tmp.path().join("frames");
+    std::fs::create_dir(&frames).unwrap();
+    with_tag_twice(&seq.join("000001.png"), 7, &frames.join("f1.png"));
+    // RGBA is converted like the other colour types.
+    image::open(seq.join("000002.png"))
+        .unwrap()
+        .to_rgba8()
+        .save(frames.join("f2.png"))
+        .unwrap();
+    let o = process(
+        tmp.path(),
+        &seq.join("desired.png"),
+        frames.to_str().unwrap(),
+        &["--out", "v.csv"],
+    );
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{stderr}");
+    assert!(
+        stderr.contains(
+            "2 detections were dropped for duplicated ids and 0 for ids not on the board"
+        ),
+        "{stderr}"
+    );
+    let csv = std::fs::read_to_string(tmp.path().join("v.csv")).unwrap();
+    let rows = columns(
+        &csv,
+        &["status", "tags", "dropped_duplicates", "dropped_unknown"],
+    );
+    // Both copies of tag 7 go; the other 8 tags still give velocities.
+    assert_eq!(rows[0], ["ok", "8", "2", "0"]);
+    assert_eq!(rows[1], ["ok", "9", "0", "0"]);
+
+    // A board whose ids start at 1: tag 0 of the images is not on it.
+    let board = std::fs::read_to_string(root().join("datasets/boards/paper-3x3.toml"))
+        .unwrap()
+        .replace("first_id = 0", "first_id = 1");
+    assert!(board.contains("first_id = 1"), "{board}");
+    let board_path = tmp.path().join("board.toml");
+    std::fs::write(&board_path, board).unwrap();
+    let calib = root().join("calib/paper-perspective.toml");
+    let o = vsphere(
+        &[
+            "process",
+            "--calib",
+            calib.to_str().unwrap(),
+            "--board",
+            board_path.to_str().unwrap(),
+            "--desired",
+            seq.join("desired.png").to_str().unwrap(),
+            "--frames",
+            seq.join("00000[12].png").to_str().unwrap(),
+            "--out",
+            "u.csv",
+        ],
+        tmp.path(),
+    );
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{stderr}");
+    assert!(
+        stderr.contains(
+            "0 detections were dropped for duplicated ids and 2 for ids not on the board"
+        ),
+        "{stderr}"
+    );
+    let csv = std::fs::read_to_string(tmp.path().join("u.csv")).unwrap();
+    assert!(!csv.contains("NaN") && !csv.contains("inf"), "{csv}");
+    for row in columns(&csv, &["tags", "dropped_unknown"]) {
+        assert_eq!(row, ["8", "1"]);
+    }
+}
