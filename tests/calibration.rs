@@ -3,7 +3,7 @@
 
 mod common;
 
-use common::{root, vsphere};
+use common::{assert_no_non_finite, root, vsphere};
 use std::path::Path;
 use vsphere::config::load_calibration;
 
@@ -228,6 +228,7 @@ fn check_calibration_meets_its_targets_and_servos_with_the_result() {
                 "{p}"
             );
         }
+        assert_no_non_finite(dir.path());
         let calibrated = load_calibration(&dir.path().join("calibration.toml")).unwrap();
         assert_eq!(
             calibrated.params().fu,

@@ -6,7 +6,7 @@ use std::process::{Command, Output};
 
 mod common;
 
-use common::{root, vsphere};
+use common::{assert_no_non_finite, root, vsphere};
 
 fn stderr(o: &Output) -> String {
     String::from_utf8_lossy(&o.stderr).into_owned()
@@ -97,6 +97,7 @@ fn simulate_writes_logs_summary_and_figures() {
             "{stem}.svg"
         );
     }
+    assert_no_non_finite(&dir);
 }
 
 #[test]
@@ -315,6 +316,7 @@ fn losing_the_target_mid_run_keeps_the_logs_and_exits_1() {
     assert_eq!(summary["status"], "target-lost");
     assert_eq!(summary["converged"], false);
     assert!(summary["iteration"].as_u64().unwrap() >= 1);
+    assert_no_non_finite(&tmp.path().join("lost"));
 }
 
 #[test]
@@ -413,6 +415,7 @@ fn sigint_stops_a_run_with_whole_rows_and_an_interrupted_summary() {
     )
     .unwrap();
     assert_eq!(summary["status"], "interrupted");
+    assert_no_non_finite(&tmp.path().join("run"));
     let text = std::fs::read_to_string(&log).unwrap();
     let rows: Vec<&str> = text.lines().collect();
     assert!(rows.len() >= 4 && rows.len() < 2001);
@@ -535,4 +538,5 @@ fn a_disk_full_mid_run_keeps_whole_rows_and_exits_1() {
     // Both files end at the same iteration.
     assert_eq!(last_iteration(&log), last_iteration(&points));
     assert!(!copy.join("summary.json.partial").exists());
+    assert_no_non_finite(&copy);
 }
