@@ -390,6 +390,7 @@ mod tests {
             tags: 0,
             report: None,
             message: Some("bad, \"file\"".into()),
+            dropped: DropCounts::default(),
         };
         let row = csv_row(&r);
         // Count fields outside quotes.

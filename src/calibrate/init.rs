@@ -1,24 +1,14 @@
 //! The initial guess: a search over (ξ, f) with the principal point at the
 //! image centre, scoring each candidate by the reprojection error of poses
-//! recovered from homographies estimated on the sphere.
-//!
-//! For a candidate camera, each pixel is lifted to S on the unit sphere
-//! (eqs. 2–3). The board plane z = 0 maps to the sphere by
-//!
-//! ```text
-//! S ∝ R (X, Y, 0)ᵀ + t = [r1 r2 t] (X, Y, 1)ᵀ = H b,   b = (X, Y, 1)
-//! ```
-//!
-//! so the sphere DLT from b to S gives H ∝ [r1 r2 t] for any ξ. With
-//! λ = (|h1| + |h2|)/2, R is the rotation nearest [h1 h2 h1×h2/λ]/λ and
-//! t = h3/λ; the sign is the one that puts the board in front (Sᵀ H b > 0,
-//! which the estimator already ensures).
+//! recovered from homographies estimated on the sphere: for a candidate
+//! camera, each pixel is lifted to S on the unit sphere (eqs. 2–3) and the
+//! view's pose comes from [`crate::homography::plane_pose`], valid for any ξ.
 
 use super::{CalibrationOptions, CameraModel, View};
 use crate::camera::{CentralCamera, UnifiedCamera, UnifiedParams};
 use crate::geometry::Pose;
-use crate::homography::{HomographyEstimator, SphereDlt};
-use nalgebra::{Matrix3, Point3, Rotation3, Translation3, UnitQuaternion, Vector3};
+use crate::homography::plane_pose;
+use nalgebra::Point3;
 
 /// ξ tried for the unified model.
 const XI_CANDIDATES: [f64; 9] = [0.0, 0.2, 0.4, 0.6, 0.8, 1.0, 1.2, 1.5, 2.0];
@@ -37,41 +27,18 @@ pub(super) struct InitialGuess {
     pub poses: Vec<Result<Pose, String>>,
 }
 
-/// Pose of one view under `camera`, from the sphere homography.
+/// Pose of one view under `camera`, from the sphere homography
+/// ([`crate::homography::plane_pose`]).
 pub(super) fn pose_from_view(camera: &UnifiedCamera, view: &View) -> Result<Pose, String> {
-    let mut board_rays = Vec::with_capacity(view.points.len());
+    let mut plane = Vec::with_capacity(view.points.len());
     let mut sphere = Vec::with_capacity(view.points.len());
     for c in &view.points {
         if let Ok(s) = camera.lift(&c.pixel) {
-            board_rays.push(Vector3::new(c.board.x, c.board.y, 1.0));
+            plane.push(c.board);
             sphere.push(s);
         }
     }
-    let h = SphereDlt
-        .estimate(&board_rays, &sphere)
-        .map_err(|e| format!("no homography from the board to the image: {e}"))?;
-    let (h1, h2, h3) = (h.column(0), h.column(1), h.column(2));
-    let scale = 0.5 * (h1.norm() + h2.norm());
-    if !(scale.is_finite() && scale > 0.0) {
-        return Err("the homography has a null rotation part".into());
-    }
-    let (r1, r2) = (h1 / scale, h2 / scale);
-    let approx = Matrix3::from_columns(&[r1, r2, r1.cross(&r2)]);
-    let svd = approx.svd(true, true);
-    let (Some(u), Some(v_t)) = (svd.u, svd.v_t) else {
-        return Err("no rotation near the homography".into());
-    };
-    let mut rotation = u * v_t;
-    if rotation.determinant() < 0.0 {
-        let mut u = u;
-        u.column_mut(2).neg_mut();
-        rotation = u * v_t;
-    }
-    let rotation = Rotation3::from_matrix_unchecked(rotation);
-    Ok(Pose::from_parts(
-        Translation3::from(h3 / scale),
-        UnitQuaternion::from_rotation_matrix(&rotation),
-    ))
+    plane_pose(&plane, &sphere).map_err(|e| format!("no pose from the board's homography: {e}"))
 }
 
 /// Mean squared reprojection error of `view` at `pose`, misses at [`MISS_PX`].

@@ -99,6 +99,48 @@ pub fn normalise(
     }
 }
 
+/// The pose camera_from_plane of a plane z = 0 from points on it, given by
+/// their plane coordinates (X, Y) and their bearings S on the unit sphere:
+///
+/// ```text
+/// S ∝ R (X, Y, 0)ᵀ + t = [r1 r2 t] (X, Y, 1)ᵀ
+/// ```
+///
+/// so the sphere DLT from b = (X, Y, 1) to S gives H ∝ [r1 r2 t] for any
+/// central camera. With λ = (|h1| + |h2|)/2, R is the rotation nearest
+/// [h1 h2 h1×h2/λ]/λ and t = h3/λ; H's sign already puts the plane in
+/// front (Sᵀ H b > 0).
+pub fn plane_pose(
+    plane: &[nalgebra::Point2<f64>],
+    sphere: &[Vector3<f64>],
+) -> Result<crate::geometry::Pose, HomographyError> {
+    use nalgebra::{Rotation3, Translation3, UnitQuaternion};
+    let rays: Vec<Vector3<f64>> = plane.iter().map(|p| Vector3::new(p.x, p.y, 1.0)).collect();
+    let h = SphereDlt.estimate(&rays, sphere)?;
+    let (h1, h2, h3) = (h.column(0), h.column(1), h.column(2));
+    let scale = 0.5 * (h1.norm() + h2.norm());
+    let degenerate = HomographyError::Degenerate {
+        ratio: 0.0,
+        threshold: 0.0,
+    };
+    if !(scale.is_finite() && scale > 0.0) {
+        return Err(degenerate);
+    }
+    let (r1, r2) = (h1 / scale, h2 / scale);
+    let svd = Matrix3::from_columns(&[r1, r2, r1.cross(&r2)]).svd(true, true);
+    let (Some(mut u), Some(v_t)) = (svd.u, svd.v_t) else {
+        return Err(degenerate);
+    };
+    if (u * v_t).determinant() < 0.0 {
+        u.column_mut(2).neg_mut();
+    }
+    let rotation = Rotation3::from_matrix_unchecked(u * v_t);
+    Ok(crate::geometry::Pose::from_parts(
+        Translation3::from(h3 / scale),
+        UnitQuaternion::from_rotation_matrix(&rotation),
+    ))
+}
+
 #[cfg(test)]
 pub(crate) mod test_scenes {
     //! Synthetic planar scenes shared by the homography and decomposition tests.
