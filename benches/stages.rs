@@ -69,12 +69,7 @@ fn geometry(c: &mut Criterion) {
     let h = SphereDlt.estimate(&d, &s).unwrap();
     let decomposer = SvdDecomposer::new(Vector3::z());
     let law = VirtualSphereLaw::new(&VirtualSphereConfig::default(), &board(), &desired).unwrap();
-    let rotation = decomposer
-        .decompose(&h, &d, &s)
-        .unwrap()
-        .motion()
-        .current_from_desired_rotation
-        .transpose();
+    let motion = *decomposer.decompose(&h, &d, &s).unwrap().motion();
 
     c.bench_function("lift/45 points", |b| {
         b.iter(|| {
@@ -100,7 +95,7 @@ fn geometry(c: &mut Criterion) {
     });
     c.bench_function("control/law", |b| {
         b.iter(|| {
-            law.compute(black_box(&current), black_box(&rotation))
+            law.compute(black_box(&current), black_box(&motion))
                 .unwrap()
         })
     });
@@ -115,8 +110,7 @@ fn geometry(c: &mut Criterion) {
             let s: Vec<Vector3<f64>> = view.values().copied().collect();
             let h = SphereDlt.estimate(&d, &s).unwrap();
             let dec = decomposer.decompose(&h, &d, &s).unwrap();
-            let r = dec.motion().current_from_desired_rotation.transpose();
-            law.compute(&view, &r).unwrap()
+            law.compute(&view, &dec.motion()).unwrap()
         })
     });
 }

@@ -342,8 +342,14 @@ fn simulate_all(
         bar.inc(1);
     }
     bar.finish_and_clear();
+    let width = rows
+        .iter()
+        .map(|s| s.scenario.len())
+        .max()
+        .unwrap_or(0)
+        .max(26);
     println!(
-        "{:<26} {:<15} {:>6} {:>10} {:>10} {:>10} {:>10} {:>7}",
+        "{:<width$} {:<15} {:>6} {:>10} {:>10} {:>10} {:>10} {:>7}",
         "scenario", "status", "iters", "‖e‖", "t_err m", "r_err deg", "max|ω|", "in view"
     );
     let fmt = |x: Option<f64>| x.map(|v| format!("{v:.2e}")).unwrap_or_else(|| "-".into());
@@ -356,7 +362,7 @@ fn simulate_all(
             vsphere::sim::Stop::Interrupted { .. } => "interrupted",
         };
         println!(
-            "{:<26} {:<15} {:>6} {:>10} {:>10} {:>10} {:>10.2e} {:>7}",
+            "{:<width$} {:<15} {:>6} {:>10} {:>10} {:>10} {:>10.2e} {:>7}",
             s.scenario,
             status,
             s.iterations,

@@ -175,11 +175,7 @@ impl Pipeline {
             self.decomposer
                 .decompose(&homography, &desired_points, &current_points)?;
         let after_decompose = clock.elapsed();
-        let desired_from_current = decomposition
-            .motion()
-            .current_from_desired_rotation
-            .transpose();
-        let law = self.law.compute(&current, &desired_from_current)?;
+        let law = self.law.compute(&current, &decomposition.motion())?;
         let timings = StepTimings {
             lift,
             homography: after_homography - lift,

@@ -7,7 +7,7 @@ use proptest::prelude::*;
 use vsphere::board::Board;
 use vsphere::camera::{CentralCamera, Pixel, UnifiedCamera, UnifiedParams};
 use vsphere::control::{ControlLaw, VirtualSphereConfig, VirtualSphereLaw};
-use vsphere::decompose::{Decomposer, SvdDecomposer};
+use vsphere::decompose::{Decomposer, PlanarMotion, SvdDecomposer};
 use vsphere::geometry::{so3, Pose};
 use vsphere::homography::{HomographyEstimator, SphereDlt};
 use vsphere::lift::SphereView;
@@ -115,7 +115,7 @@ proptest! {
         let desired = Pose::translation(0.0, 0.0, 2.0);
         let law = VirtualSphereLaw::new(&VirtualSphereConfig::default(), &board(), &view(&desired)).unwrap();
         let current = Pose::translation(t[0], t[1], t[2]) * desired;
-        let out = law.compute(&view(&current), &Rotation3::identity()).unwrap();
+        let out = law.compute(&view(&current), &PlanarMotion::rotation_only(&Rotation3::identity())).unwrap();
         for i in 3..6 {
             prop_assert_eq!(out.velocity[i], 0.0);
         }

@@ -95,6 +95,20 @@ impl fmt::Display for PointName {
     }
 }
 
+/// Written and read as its string form (`c4`, `t4k0`).
+impl serde::Serialize for PointName {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.collect_str(self)
+    }
+}
+
+impl<'de> serde::Deserialize<'de> for PointName {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        let s = String::deserialize(d)?;
+        s.parse().map_err(serde::de::Error::custom)
+    }
+}
+
 /// A point name that does not parse.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[error("`{0}` is not a point name: expected `c<id>` (tag centre) or `t<id>k<0..3>` (tag corner), e.g. `c4` or `t4k0`")]

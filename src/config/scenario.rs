@@ -380,8 +380,7 @@ pub(super) fn validate_stages(
             expected,
         ));
     }
-    let ControlConfig::VirtualSphere(control) = &stages.control;
-    match control.validate() {
+    match stages.control.validate() {
         Ok(()) => {}
         Err(crate::control::ControlError::InvalidParameter {
             field,
@@ -415,23 +414,30 @@ pub(super) fn validate_stages(
     Ok(())
 }
 
-/// Check that the virtual-sphere pair names points of `board`.
+/// Check that the points a law names (the virtual-sphere pair, the
+/// classic-2.5d reference point) are points of `board`.
 pub fn check_pair_on_board(
     path: &Path,
     stages: &StagesConfig,
     board: &Board,
     prefix: &str,
 ) -> Result<(), ConfigError> {
-    let ControlConfig::VirtualSphere(control) = &stages.control;
-    let mut pair_points = vec![("p1", control.pair.p1)];
-    if let crate::features::PairRule::Named(p2) = control.pair.p2 {
-        pair_points.push(("p2", p2));
+    let mut named = Vec::new();
+    match &stages.control {
+        ControlConfig::VirtualSphere(control) => {
+            named.push(("pair.p1", control.pair.p1));
+            if let crate::features::PairRule::Named(p2) = control.pair.p2 {
+                named.push(("pair.p2", p2));
+            }
+        }
+        ControlConfig::Classic25d(control) => named.push(("point", control.point)),
+        ControlConfig::Pbvs(_) => {}
     }
-    for (key, name) in pair_points {
+    for (key, name) in named {
         if board.point(name).is_none() {
             return Err(invalid_at(
                 path,
-                format!("{prefix}control.pair.{key}"),
+                format!("{prefix}control.{key}"),
                 name.to_string(),
                 "a point of the board: c<id> or t<id>k<0..3> with the board's tag ids",
             ));

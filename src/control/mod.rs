@@ -1,14 +1,17 @@
 //! Stage `control`: from features to the velocity screw τ = (v, ω)
 //! ([`crate::conventions::frames`]).
 
+mod baselines;
 mod virtual_sphere;
 
+pub use baselines::{Classic25dConfig, Classic25dLaw, PbvsConfig, PbvsLaw};
 pub use virtual_sphere::{LOmegaInverse, VirtualSphereConfig, VirtualSphereLaw};
 
 use crate::board::Board;
+use crate::decompose::PlanarMotion;
 use crate::features::FeatureError;
 use crate::lift::SphereView;
-use nalgebra::{Matrix6, Rotation3, Vector6};
+use nalgebra::{Matrix6, Vector6};
 use serde::{Deserialize, Serialize};
 
 /// Everything a law computed in one step.
@@ -24,8 +27,9 @@ pub struct LawOutput {
     pub velocity: Vector6<f64>,
     /// The approximated interaction matrix L̂ whose inverse the law applied.
     pub interaction: Matrix6<f64>,
-    /// The radius r of the virtual sphere's image, eq. (6).
-    pub radius: f64,
+    /// The radius r of the virtual sphere's image, eq. (6), for the laws
+    /// that use one.
+    pub radius: Option<f64>,
 }
 
 impl LawOutput {
@@ -48,6 +52,21 @@ pub enum ControlError {
         /// The point named twice.
         name: String,
     },
+    /// The desired view does not give what the law needs from it.
+    #[error("desired view: {message}")]
+    DesiredView {
+        /// What is missing.
+        message: String,
+    },
+    /// A point's perspective coordinates are needed but it is behind the
+    /// image plane (S_z of its bearing below 10⁻³, or a depth ratio ≤ 0).
+    #[error("point `{name}` is behind the perspective image plane (z = {z:.3e}); the classic-2.5d law needs its reference point in front of the camera")]
+    BehindImagePlane {
+        /// The point.
+        name: String,
+        /// The offending S_z or depth ratio.
+        z: f64,
+    },
     /// A parameter is out of range.
     #[error("control parameter `{field}` = {value} is invalid: expected {expected}")]
     InvalidParameter {
@@ -62,12 +81,13 @@ pub enum ControlError {
 
 /// A visual servoing control law.
 pub trait ControlLaw {
-    /// The screw for the current view, given the rotation c*Rc estimated
-    /// from the homography.
+    /// The screw for the current view, given the motion chosen from the
+    /// homography's decomposition (cRc*, ctc*/d*, n*); laws take what they
+    /// need of it (the 2½D laws the rotation, position-based laws all).
     fn compute(
         &self,
         current: &SphereView,
-        desired_from_current: &Rotation3<f64>,
+        motion: &PlanarMotion,
     ) -> Result<LawOutput, ControlError>;
 
     /// The pair of points (P1, P2) defining the virtual sphere, if the law
@@ -81,6 +101,11 @@ pub trait ControlLaw {
 pub enum ControlConfig {
     /// The paper's 2½D law on virtual-sphere features, eq. (16).
     VirtualSphere(VirtualSphereConfig),
+    /// Position-based servoing on (c*tc, θu) from the homography ([`PbvsLaw`]).
+    Pbvs(PbvsConfig),
+    /// Malis et al.'s 2½D law on (x, y, log Z/Z*, θu) ([`Classic25dLaw`]).
+    #[serde(rename = "classic-2.5d")]
+    Classic25d(Classic25dConfig),
 }
 
 impl Default for ControlConfig {
@@ -101,6 +126,19 @@ impl ControlConfig {
             ControlConfig::VirtualSphere(config) => {
                 Ok(Box::new(VirtualSphereLaw::new(config, board, desired)?))
             }
+            ControlConfig::Pbvs(config) => Ok(Box::new(PbvsLaw::new(config, board, desired)?)),
+            ControlConfig::Classic25d(config) => {
+                Ok(Box::new(Classic25dLaw::new(config, board, desired)?))
+            }
+        }
+    }
+
+    /// Check the parameters without building the law.
+    pub fn validate(&self) -> Result<(), ControlError> {
+        match self {
+            ControlConfig::VirtualSphere(config) => config.validate(),
+            ControlConfig::Pbvs(config) => config.validate(),
+            ControlConfig::Classic25d(config) => config.validate(),
         }
     }
 }

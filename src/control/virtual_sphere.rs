@@ -2,9 +2,10 @@
 
 use super::{ControlError, ControlLaw, LawOutput};
 use crate::board::{Board, PointName};
+use crate::decompose::PlanarMotion;
 use crate::features::{resolve_pair, FeatureError, PairSpec, ThetaU, VirtualSphere};
 use crate::lift::SphereView;
-use nalgebra::{Matrix3, Matrix6, Rotation3, Vector3, Vector6};
+use nalgebra::{Matrix3, Matrix6, Vector3, Vector6};
 use serde::{Deserialize, Serialize};
 
 /// What the law uses for L̂_ω⁻¹ in eq. (16).
@@ -151,10 +152,10 @@ impl ControlLaw for VirtualSphereLaw {
     fn compute(
         &self,
         current: &SphereView,
-        desired_from_current: &Rotation3<f64>,
+        motion: &PlanarMotion,
     ) -> Result<LawOutput, ControlError> {
         let sphere = Self::sphere(self.p1, self.p2, current, self.config.min_radius)?;
-        let theta_u = ThetaU::from_rotation(desired_from_current);
+        let theta_u = ThetaU::from_rotation(&motion.current_from_desired_rotation.inverse());
         let s1 = sphere.value();
         let e1 = s1 - self.desired_s1;
         let e2 = theta_u.value();
@@ -184,7 +185,7 @@ impl ControlLaw for VirtualSphereLaw {
             error: stack(e1, e2),
             velocity: stack(v, omega),
             interaction,
-            radius: sphere.r(),
+            radius: Some(sphere.r()),
         })
     }
 
@@ -198,6 +199,7 @@ mod tests {
     use super::*;
 
     use crate::geometry::so3;
+    use nalgebra::Rotation3;
 
     fn view(current_from_board: &crate::geometry::Pose) -> SphereView {
         crate::testing::paper_board()
@@ -236,7 +238,9 @@ mod tests {
                 &view(&desired_pose()),
             )
             .unwrap();
-            let out = law.compute(&view(&current), &rotation).unwrap();
+            let out = law
+                .compute(&view(&current), &PlanarMotion::rotation_only(&rotation))
+                .unwrap();
             let expected = -0.3 * out.interaction.try_inverse().unwrap() * out.error;
             assert!(
                 (out.velocity - expected).norm() < 1e-12,
@@ -258,7 +262,9 @@ mod tests {
             };
             let law =
                 VirtualSphereLaw::new(&config, &crate::testing::paper_board(), &current).unwrap();
-            law.compute(&current, &rotation).unwrap().velocity
+            law.compute(&current, &PlanarMotion::rotation_only(&rotation))
+                .unwrap()
+                .velocity
         };
         let (a, b) = (w(LOmegaInverse::Identity), w(LOmegaInverse::Full));
         assert!((a - b).norm() < 1e-12);
@@ -277,7 +283,10 @@ mod tests {
         .unwrap();
         let current = crate::geometry::Pose::translation(0.4, -0.3, 0.5) * desired_pose();
         let out = law
-            .compute(&view(&current), &Rotation3::identity())
+            .compute(
+                &view(&current),
+                &PlanarMotion::rotation_only(&Rotation3::identity()),
+            )
             .unwrap();
         assert_eq!(
             out.velocity.fixed_rows::<3>(3).into_owned(),
@@ -300,7 +309,12 @@ mod tests {
             &desired,
         )
         .unwrap();
-        let out = law.compute(&desired, &Rotation3::identity()).unwrap();
+        let out = law
+            .compute(
+                &desired,
+                &PlanarMotion::rotation_only(&Rotation3::identity()),
+            )
+            .unwrap();
         assert_eq!(out.error, Vector6::zeros());
         assert_eq!(out.velocity, Vector6::zeros());
     }

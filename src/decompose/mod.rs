@@ -24,6 +24,16 @@ pub struct PlanarMotion {
 }
 
 impl PlanarMotion {
+    /// A pure rotation, given as c*Rc: t = 0 and n* = z. For laws that use
+    /// only the rotation, and their tests.
+    pub fn rotation_only(desired_from_current: &Rotation3<f64>) -> Self {
+        Self {
+            current_from_desired_rotation: desired_from_current.inverse(),
+            translation_over_depth: Vector3::zeros(),
+            normal_desired: Vector3::z(),
+        }
+    }
+
     /// The motion as a pose cMc* with the translation in units of d*.
     pub fn current_from_desired(&self) -> Pose {
         Pose::from_parts(

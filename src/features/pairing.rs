@@ -62,7 +62,7 @@ impl<'de> Deserialize<'de> for PairRule {
 #[serde(deny_unknown_fields)]
 pub struct PairSpec {
     /// The sphere centre P1 (default `c4`).
-    #[serde(default = "default_p1", with = "point_name_string")]
+    #[serde(default = "default_p1")]
     pub p1: PointName,
     /// The point P2 or the rule that picks it (default `c5`).
     #[serde(default = "default_p2")]
@@ -83,21 +83,6 @@ impl Default for PairSpec {
             p1: default_p1(),
             p2: default_p2(),
         }
-    }
-}
-
-mod point_name_string {
-    use crate::board::PointName;
-    use serde::{Deserialize, Deserializer, Serializer};
-
-    pub fn serialize<S: Serializer>(name: &PointName, s: S) -> Result<S::Ok, S::Error> {
-        s.collect_str(name)
-    }
-
-    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<PointName, D::Error> {
-        String::deserialize(d)?
-            .parse()
-            .map_err(serde::de::Error::custom)
     }
 }
 

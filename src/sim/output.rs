@@ -131,7 +131,7 @@ impl RunFiles {
             ",{},{},{},{},{},{},{}\n",
             record.t_err_m,
             record.r_err_deg,
-            law.radius,
+            law.radius.map(|r| r.to_string()).unwrap_or_default(),
             law.error.norm(),
             law.condition_number(),
             margin,
