@@ -37,7 +37,7 @@ pub enum HomographyError {
     },
     /// The points do not determine a homography (e.g. three are collinear
     /// and the rest coincide), or are not finite.
-    #[error("the points do not determine a homography: the second-smallest singular value of the DLT system is {ratio:.2e} of the largest (needs > {threshold:.0e})")]
+    #[error("the points do not determine a homography: the second-smallest singular value of the DLT system is about {ratio:.2e} of the largest (needs > {threshold:.0e})")]
     Degenerate {
         /// σ₈ / σ₁ of the DLT system.
         ratio: f64,

@@ -5,7 +5,10 @@ use crate::geometry::so3;
 use nalgebra::{Matrix3, Rotation3, SMatrix, SVector, Vector3};
 
 /// σ₈/σ₁ of the normalised DLT system below which the points are degenerate.
-const DEGENERACY_RATIO: f64 = 1e-10;
+/// The estimate of [`null_vector`] bottoms out near √ε_machine ≈ 1e-8 on
+/// exactly degenerate sets (5 collinear points give 2e-9), so the threshold
+/// sits a factor 50 above; board views give 1e-2 to 1e-1.
+const DEGENERACY_RATIO: f64 = 1e-7;
 
 /// Direct linear transform from bearing vectors.
 ///
@@ -41,9 +44,11 @@ fn normalising_transform(points: &[Vector3<f64>]) -> Matrix3<f64> {
     Matrix3::from_diagonal(&scale) * rotation.matrix()
 }
 
-/// The rows of A h = 0, three per pair: [s]× (H b) with s = T_c S and
+/// The rows of A h = 0 (for the tests: the estimator uses their normal
+/// matrix, [`normal_matrix`]), three per pair: [s]× (H b) with s = T_c S and
 /// b = T_d S* renormalised, h = vec(H) row-major. Row 0 is
 /// s_y (H b)_z − s_z (H b)_y, and cyclically.
+#[cfg(test)]
 fn dlt_rows(
     desired: &[Vector3<f64>],
     current: &[Vector3<f64>],
@@ -67,23 +72,99 @@ fn dlt_rows(
     rows
 }
 
-/// h minimising |A h| with |h| = 1, from the eigenvector of AᵀA (9 × 9) with
-/// the smallest eigenvalue, and σ₈/σ₁ of A. Squaring the condition number
-/// costs digits only where A is ill-conditioned; the normalisation keeps it
-/// small, and `normal_equations_agree_with_the_svd_of_a` bounds the
-/// difference with the SVD of A itself.
-fn null_vector_normal_equations(rows: &[[f64; 9]]) -> (Matrix3<f64>, f64) {
-    let mut ata = SMatrix::<f64, 9, 9>::zeros();
-    for row in rows {
-        let r = SVector::<f64, 9>::from_column_slice(row);
-        ata.syger(1.0, &r, &r, 1.0);
+/// AᵀA of the DLT system, accumulated without forming A: each pair's three
+/// rows are [s]× ⊗ bᵀ (row-major h), so its share of AᵀA is
+///
+/// ```text
+/// ([s]×ᵀ[s]×) ⊗ (b bᵀ) = (I − s sᵀ) ⊗ (b bᵀ)      (|s| = 1)
+/// ```
+///
+/// whose 3 × 3 block (p, q) is (δ_pq − s_p s_q) b bᵀ. Summing Σ b bᵀ and
+/// Σ s_p s_q b bᵀ (p ≤ q) costs about a fifth of the rank-one updates of
+/// the rows; `kronecker_normal_equations_equal_the_rows` checks the two.
+fn normal_matrix(
+    desired: &[Vector3<f64>],
+    current: &[Vector3<f64>],
+    t_desired: &Matrix3<f64>,
+    t_current: &Matrix3<f64>,
+) -> SMatrix<f64, 9, 9> {
+    let mut outer_sum = Matrix3::<f64>::zeros();
+    // Σ s_p s_q b bᵀ for (p, q) in (0,0) (0,1) (0,2) (1,1) (1,2) (2,2).
+    let mut weighted = [Matrix3::<f64>::zeros(); 6];
+    const PAIRS: [(usize, usize); 6] = [(0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2)];
+    for (d, c) in desired.iter().zip(current) {
+        let b = (t_desired * d).normalize();
+        let s = (t_current * c).normalize();
+        let outer = b * b.transpose();
+        outer_sum += outer;
+        for (k, &(p, q)) in PAIRS.iter().enumerate() {
+            weighted[k] += outer * (s[p] * s[q]);
+        }
     }
-    ata.fill_upper_triangle_with_lower_triangle();
-    let eigen = ata.symmetric_eigen();
-    let mut order: [usize; 9] = std::array::from_fn(|i| i);
-    order.sort_by(|&i, &j| eigen.eigenvalues[j].total_cmp(&eigen.eigenvalues[i]));
-    let ratio = (eigen.eigenvalues[order[7]].max(0.0) / eigen.eigenvalues[order[0]]).sqrt();
-    let h = eigen.eigenvectors.column(order[8]);
+    let mut ata = SMatrix::<f64, 9, 9>::zeros();
+    for (k, &(p, q)) in PAIRS.iter().enumerate() {
+        let mut block = -weighted[k];
+        if p == q {
+            block += outer_sum;
+        }
+        ata.fixed_view_mut::<3, 3>(3 * p, 3 * q).copy_from(&block);
+        if p != q {
+            ata.fixed_view_mut::<3, 3>(3 * q, 3 * p)
+                .copy_from(&block.transpose());
+        }
+    }
+    ata
+}
+
+/// Inverse iterations for the null vector and for the degeneracy estimate.
+const INVERSE_ITERATIONS: usize = 6;
+
+/// h minimising |A h| with |h| = 1: the eigenvector of AᵀA (9 × 9) with the
+/// smallest eigenvalue λ₉, by inverse iteration on AᵀA + εI (ε = 10⁻¹³
+/// tr AᵀA, one Cholesky factorisation). It converges as ((λ₉ + ε)/(λ₈ + ε))ᵏ,
+/// to machine precision in a few steps unless the points are nearly
+/// degenerate. Also returns an estimate of σ₈/σ₁ of A: √(ρ₈ / tr AᵀA), with
+/// ρ₈ the Rayleigh quotient of the same iteration kept orthogonal to h. As
+/// ρ₈ ≥ λ₈ and tr ≥ λ₁ ≥ tr/9, the estimate is within √9 = 3 of the exact
+/// ratio from above or below, and falls to λ₈'s scale in a few steps when
+/// λ₈ is small: enough to tell degenerate point sets. Squaring the
+/// condition number costs digits only where A is ill-conditioned; the
+/// normalisation keeps it small, and `normal_equations_agree_with_the_svd_of_a`
+/// bounds the difference with the SVD of A itself.
+fn null_vector(ata: SMatrix<f64, 9, 9>) -> (Matrix3<f64>, f64) {
+    let trace = ata.trace();
+    if !(trace.is_finite() && trace > 0.0) {
+        return (Matrix3::zeros(), 0.0);
+    }
+    let shifted = ata + SMatrix::<f64, 9, 9>::identity() * (1e-13 * trace);
+    let Some(cholesky) = shifted.cholesky() else {
+        return (Matrix3::zeros(), 0.0);
+    };
+    // Any start with a component along the null vector converges; the
+    // first solve amplifies that component by (λ₈ + ε)/(λ₉ + ε).
+    let mut h = SVector::<f64, 9>::from_element(1.0 / 3.0);
+    for _ in 0..INVERSE_ITERATIONS {
+        h = cholesky.solve(&h);
+        let norm = h.norm();
+        if !(norm.is_finite() && norm > 0.0) {
+            return (Matrix3::zeros(), 0.0);
+        }
+        h /= norm;
+    }
+    // The next eigenvalue, in the complement of h.
+    let mut x = SVector::<f64, 9>::from_fn(|i, _| if i % 2 == 0 { 1.0 } else { -0.5 });
+    let mut rayleigh = trace;
+    for _ in 0..INVERSE_ITERATIONS {
+        x -= h * h.dot(&x);
+        let norm = x.norm();
+        if !(norm.is_finite() && norm > 0.0) {
+            break;
+        }
+        x /= norm;
+        rayleigh = x.dot(&(ata * x));
+        x = cholesky.solve(&x);
+    }
+    let ratio = (rayleigh.max(0.0) / trace).sqrt();
     (Matrix3::from_row_slice(h.as_slice()), ratio)
 }
 
@@ -119,8 +200,8 @@ impl HomographyEstimator for SphereDlt {
         }
         let t_desired = normalising_transform(desired);
         let t_current = normalising_transform(current);
-        let rows = dlt_rows(desired, current, &t_desired, &t_current);
-        let (h_normalised, ratio) = null_vector_normal_equations(&rows);
+        let (h_normalised, ratio) =
+            null_vector(normal_matrix(desired, current, &t_desired, &t_current));
         if !(ratio > DEGENERACY_RATIO && h_normalised.iter().all(|x| x.is_finite())) {
             return Err(degenerate(ratio));
         }
@@ -218,17 +299,61 @@ mod tests {
                     *s = (*s + Vector3::from_fn(|_, _| rng.random_range(-1e-3..1e-3))).normalize();
                 }
             }
-            let rows = dlt_rows(
-                &d,
-                &c,
-                &normalising_transform(&d),
-                &normalising_transform(&c),
-            );
-            let (fast, _) = null_vector_normal_equations(&rows);
+            let (td, tc) = (normalising_transform(&d), normalising_transform(&c));
+            let rows = dlt_rows(&d, &c, &td, &tc);
+            let (fast, _) = null_vector(normal_matrix(&d, &c, &td, &tc));
             let plain = null_vector_svd(&rows);
             // Same vector up to sign.
             let diff = (fast - plain).norm().min((fast + plain).norm());
             assert!(diff < 1e-10, "case {case}: {diff:e}");
+        }
+    }
+
+    #[test]
+    fn the_degeneracy_estimate_is_within_three_of_the_svd() {
+        let mut rng = ChaCha8Rng::seed_from_u64(8);
+        for case in 0..100 {
+            let twist = Vector6::from_fn(|_, _| rng.random_range(-0.5..0.5));
+            let points = plane_points(rng.random_range(0.5..3.0), 0.31, 3 + case % 5);
+            let (d, mut c) = views(&se3::exp(&twist), &points);
+            for s in c.iter_mut() {
+                *s = (*s + Vector3::from_fn(|_, _| rng.random_range(-1e-3..1e-3))).normalize();
+            }
+            let (td, tc) = (normalising_transform(&d), normalising_transform(&c));
+            let rows = dlt_rows(&d, &c, &td, &tc);
+            let a = nalgebra::DMatrix::from_fn(rows.len(), 9, |i, j| rows[i][j]);
+            let mut sv: Vec<f64> = a.singular_values().iter().copied().collect();
+            sv.sort_by(|x, y| y.total_cmp(x));
+            let exact = sv[7] / sv[0];
+            let (_, estimate) = null_vector(normal_matrix(&d, &c, &td, &tc));
+            assert!(
+                estimate > exact / 3.0 && estimate < exact * 3.0,
+                "case {case}: estimate {estimate:e}, SVD {exact:e}"
+            );
+        }
+    }
+
+    #[test]
+    fn kronecker_normal_equations_equal_the_rows() {
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        for _ in 0..50 {
+            let n = rng.random_range(4..60);
+            let unit = |rng: &mut ChaCha8Rng| {
+                Vector3::from_fn(|_, _| rng.random_range(-1.0..1.0)).normalize()
+            };
+            let d: Vec<_> = (0..n).map(|_| unit(&mut rng)).collect();
+            let c: Vec<_> = (0..n).map(|_| unit(&mut rng)).collect();
+            let (td, tc) = (normalising_transform(&d), normalising_transform(&c));
+            let mut from_rows = SMatrix::<f64, 9, 9>::zeros();
+            for row in dlt_rows(&d, &c, &td, &tc) {
+                let r = SVector::<f64, 9>::from_column_slice(&row);
+                from_rows += r * r.transpose();
+            }
+            let ours = normal_matrix(&d, &c, &td, &tc);
+            assert!(
+                (ours - from_rows).norm() < 1e-12 * from_rows.norm(),
+                "{ours}\n{from_rows}"
+            );
         }
     }
 
