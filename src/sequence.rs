@@ -160,13 +160,21 @@ pub fn read_grey(path: &Path) -> Result<GrayImage, SequenceError> {
         path: path.to_path_buf(),
         message,
     };
-    Ok(image::ImageReader::open(path)
+    let image = image::ImageReader::open(path)
         .map_err(|e| unreadable(e.to_string()))?
         .with_guessed_format()
         .map_err(|e| unreadable(e.to_string()))?
         .decode()
         .map_err(|e| unreadable(e.to_string()))?
-        .to_luma8())
+        .to_luma8();
+    if image.width() == 0 || image.height() == 0 {
+        return Err(unreadable(format!(
+            "the image is empty ({}×{} px)",
+            image.width(),
+            image.height()
+        )));
+    }
+    Ok(image)
 }
 
 /// The status of one processed frame.

@@ -1,4 +1,4 @@
-//! Lift, sphere homography, decomposition and the virtual-sphere law on
+//! Lift, sphere homography, decomposition and each control law on
 //! arbitrary point sets: the bytes give ξ, f and, for each board point of
 //! the desired and the current view, whether it is seen and its pixel.
 //! Oracle: no panic, and every step that succeeds is finite throughout.
@@ -7,6 +7,7 @@
 
 use libfuzzer_sys::fuzz_target;
 use vsphere::camera::{UnifiedCamera, UnifiedParams};
+use vsphere::control::ControlConfig;
 use vsphere::observe::{ImagePoint, Observation};
 use vsphere::pipeline::{Pipeline, StagesConfig};
 

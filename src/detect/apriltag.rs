@@ -33,6 +33,11 @@ impl Drop for OwnedTag36h11 {
     }
 }
 
+/// The smallest image side (px) handed to AprilTag; no tag fits in less.
+pub const MIN_SIDE: usize = 16;
+/// The largest image side (px) AprilTag accepts.
+pub const MAX_SIDE: usize = 32767;
+
 /// The AprilTag detector for tag36h11.
 pub struct ApriltagDetector {
     // Declared first: dropped before the family it points to.
@@ -73,8 +78,14 @@ impl ApriltagDetector {
 }
 
 impl TagDetector for ApriltagDetector {
+    /// Images smaller than [`MIN_SIDE`] or larger than [`MAX_SIDE`] a side
+    /// give no detections: the C library divides by a zero stride on empty
+    /// images (found by the fuzzer) and asserts on sides of 32768 px.
     fn detect(&mut self, image: &GrayImage) -> Vec<TagDetection> {
         let (w, h) = (image.width() as usize, image.height() as usize);
+        if w.min(h) < MIN_SIDE || w.max(h) > MAX_SIDE {
+            return Vec::new();
+        }
         let Ok(mut buffer) = Image::zeros_with_stride(w, h, w) else {
             return Vec::new();
         };
@@ -93,5 +104,27 @@ impl TagDetector for ApriltagDetector {
                 }
             })
             .collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The fuzzer's crash: a 0 × 0 PGM reached the C library, which divided
+    /// by its zero stride. Tiny and empty images now give no detections.
+    #[test]
+    fn empty_and_tiny_images_give_no_detections() {
+        let decoded = image::load_from_memory(b"P2\x0b\x0b0\x0b\x0b0\x0b\x0b1\x0b\x0b").unwrap();
+        assert_eq!((decoded.width(), decoded.height()), (0, 0));
+        let mut detector = ApriltagDetector::new(&ApriltagConfig::default()).unwrap();
+        assert!(detector.detect(&decoded.to_luma8()).is_empty());
+        for (w, h) in [(1, 1), (1, 500), (15, 15)] {
+            assert!(detector.detect(&GrayImage::new(w, h)).is_empty());
+        }
+        // From the minimum up, the library runs (and finds nothing in grey).
+        assert!(detector
+            .detect(&GrayImage::from_pixel(16, 16, image::Luma([128])))
+            .is_empty());
     }
 }
