@@ -46,4 +46,5 @@ pub mod rows;
 pub mod sequence;
 pub mod shots;
 pub mod sim;
+pub mod sweep;
 pub mod testing;

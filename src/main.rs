@@ -35,6 +35,10 @@ enum Command {
     /// Render board views with a scenario's camera, calibrate from them, and
     /// servo with the calibrated model: parameter errors and convergence.
     CheckCalibration(cli::calibration::CheckCalibrationArgs),
+    /// Run seeded random start poses against laws and cameras: the convergence basin.
+    Sweep(cli::sweep::SweepArgs),
+    /// Merge the output folders of `sweep --shard` runs into one table.
+    SweepMerge(cli::sweep::SweepMergeArgs),
 }
 
 #[derive(Args)]
@@ -193,6 +197,8 @@ fn run(cli: Cli) -> Result<ExitCode, Failure> {
         Command::Process(args) => process(args),
         Command::Calibrate(args) => cli::calibration::calibrate(args),
         Command::CheckCalibration(args) => cli::calibration::check_calibration(args),
+        Command::Sweep(args) => cli::sweep::sweep(args),
+        Command::SweepMerge(args) => cli::sweep::merge(args),
     }
 }
 

@@ -231,6 +231,98 @@ impl Figure for ScatterSpec<'_> {
     }
 }
 
+/// Values per bin, one line per series through the bins that have a value,
+/// as `stem.{png,svg}` in `dir`.
+pub fn write_binned_figure(
+    dir: &Path,
+    stem: &str,
+    labels: (&str, &str, &str),
+    x: &[f64],
+    series: &[(String, Vec<Option<f64>>)],
+) -> Result<Vec<PathBuf>, FigureError> {
+    register_font();
+    let (title, x_label, y_label) = labels;
+    both_backends(
+        &dir.join(stem),
+        &BinnedSpec {
+            title,
+            x_label,
+            y_label,
+            x,
+            series,
+        },
+    )
+}
+
+/// Lines over bins with gaps.
+struct BinnedSpec<'a> {
+    title: &'a str,
+    x_label: &'a str,
+    y_label: &'a str,
+    x: &'a [f64],
+    series: &'a [(String, Vec<Option<f64>>)],
+}
+
+impl Figure for BinnedSpec<'_> {
+    fn draw_on<DB: DrawingBackend>(&self, area: &DrawingArea<DB, Shift>) -> Result<(), String> {
+        let err = |e: DrawingAreaErrorKind<DB::ErrorType>| e.to_string();
+        area.fill(&WHITE).map_err(err)?;
+        let values = || {
+            self.series
+                .iter()
+                .flat_map(|(_, v)| v.iter().flatten().copied())
+        };
+        let hi = values().filter(|v| v.is_finite()).fold(1.0f64, f64::max) * 1.05;
+        let lo = values().filter(|v| v.is_finite()).fold(0.0f64, f64::min);
+        let x_max = self.x.last().copied().unwrap_or(1.0) + self.x.first().copied().unwrap_or(0.0);
+        let mut chart = ChartBuilder::on(area)
+            .caption(self.title, (FONT, 22))
+            .margin(12)
+            .x_label_area_size(40)
+            .y_label_area_size(70)
+            .build_cartesian_2d(0.0..x_max.max(1e-9), lo..hi)
+            .map_err(err)?;
+        chart
+            .configure_mesh()
+            .x_desc(self.x_label)
+            .y_desc(self.y_label)
+            .label_style((FONT, 14))
+            .draw()
+            .map_err(err)?;
+        for (i, (name, ys)) in self.series.iter().enumerate() {
+            let color = palette(i);
+            let points: Vec<(f64, f64)> = self
+                .x
+                .iter()
+                .zip(ys)
+                .filter_map(|(x, y)| y.filter(|y| y.is_finite()).map(|y| (*x, y)))
+                .collect();
+            chart
+                .draw_series(LineSeries::new(points.clone(), color.stroke_width(2)))
+                .map_err(err)?
+                .label(name.as_str())
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
+                });
+            chart
+                .draw_series(
+                    points
+                        .into_iter()
+                        .map(|p| Circle::new(p, 3, color.filled())),
+                )
+                .map_err(err)?;
+        }
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .label_font((FONT, 14))
+            .draw()
+            .map_err(err)?;
+        Ok(())
+    }
+}
+
 /// One figure, drawable on any plotters backend.
 trait Figure {
     fn draw_on<DB: DrawingBackend>(&self, area: &DrawingArea<DB, Shift>) -> Result<(), String>;

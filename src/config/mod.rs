@@ -6,6 +6,7 @@
 mod calibration;
 pub mod formats;
 mod scenario;
+mod sweep;
 
 pub use calibration::{load_calibration, save_calibration};
 
@@ -52,6 +53,7 @@ pub fn load_stages(path: &Path) -> Result<crate::pipeline::StagesConfig, ConfigE
     Ok(stages)
 }
 pub use scenario::{check_pair_on_board, PoseSpec, Scenario, SimConfig};
+pub use sweep::{Sweep, SweepBase};
 
 use std::path::{Path, PathBuf};
 

@@ -133,6 +133,15 @@ impl ControlConfig {
         }
     }
 
+    /// The law's stage name, as written in the config (`kind`).
+    pub fn kind(&self) -> &'static str {
+        match self {
+            ControlConfig::VirtualSphere(_) => "virtual-sphere",
+            ControlConfig::Pbvs(_) => "pbvs",
+            ControlConfig::Classic25d(_) => "classic-2.5d",
+        }
+    }
+
     /// Check the parameters without building the law.
     pub fn validate(&self) -> Result<(), ControlError> {
         match self {

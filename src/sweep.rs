@@ -1,0 +1,751 @@
+//! Convergence-basin sweeps: seeded random start poses, each run against
+//! every law, camera, noise level and model error of a
+//! [`crate::config::Sweep`], geometry only, in parallel.
+//!
+//! Runs are numbered in the order start, law, camera, noise, model error
+//! (start outermost). Start `i` draws its pose from its own generator
+//! (seeded with the sweep seed and `i`), so a run's inputs do not depend on
+//! which shard or thread runs it: `--shard i/N` takes the runs whose number
+//! is i modulo N, and merging the shards' `runs.csv` gives the table of a
+//! single run, byte for byte.
+
+use crate::camera::{CentralCamera, UnifiedCamera, UnifiedParams};
+use crate::config::Sweep;
+use crate::geometry::{so3, Pose};
+use crate::observe::ObserverConfig;
+use crate::sim::{Simulation, Stop};
+use nalgebra::{Point3, Translation3, UnitQuaternion, Vector3};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
+use std::collections::BTreeMap;
+
+/// Iterations over which the early rotation speed is measured.
+const EARLY_ITERATIONS: usize = 10;
+/// Attempts at drawing a start pose that shows the whole board.
+const MAX_ATTEMPTS: usize = 100_000;
+
+/// Why a sweep could not run.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SweepError {
+    /// The shard is not of the form i/N with i < N.
+    #[error("shard `{0}`: expected i/N with 0 ≤ i < N, e.g. 0/4")]
+    BadShard(String),
+    /// No start pose in the range shows the whole board.
+    #[error("start {start}: no pose in the range shows the whole board to every camera after {attempts} draws; narrow rotation_deg or translation_m")]
+    NoStartPose {
+        /// The start index.
+        start: usize,
+        /// Draws made.
+        attempts: usize,
+    },
+    /// A runs.csv could not be read back.
+    #[error("{path}: {message}")]
+    BadRuns {
+        /// The file.
+        path: String,
+        /// What is wrong.
+        message: String,
+    },
+}
+
+/// A slice of the runs: those whose number is `index` modulo `count`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Shard {
+    /// i.
+    pub index: usize,
+    /// N.
+    pub count: usize,
+}
+
+impl std::str::FromStr for Shard {
+    type Err = SweepError;
+    fn from_str(s: &str) -> Result<Self, SweepError> {
+        let bad = || SweepError::BadShard(s.to_string());
+        let (i, n) = s.split_once('/').ok_or_else(bad)?;
+        let (index, count): (usize, usize) = (
+            i.trim().parse().map_err(|_| bad())?,
+            n.trim().parse().map_err(|_| bad())?,
+        );
+        if count == 0 || index >= count {
+            return Err(bad());
+        }
+        Ok(Self { index, count })
+    }
+}
+
+/// How a run ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
+pub enum Outcome {
+    /// ‖e‖ < tol, or (with noise) ended within the sweep's bounds.
+    Converged,
+    /// Board points or a pair point left the view.
+    TargetLost,
+    /// The features became degenerate or a stage failed.
+    Degenerate,
+    /// Not converged, and the commanded screw died out away from the goal.
+    LocalMinimum,
+    /// Not converged and still moving, or moving away.
+    Diverged,
+}
+
+impl Outcome {
+    /// The name written in the tables.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Outcome::Converged => "converged",
+            Outcome::TargetLost => "target-lost",
+            Outcome::Degenerate => "degenerate",
+            Outcome::LocalMinimum => "local-minimum",
+            Outcome::Diverged => "diverged",
+        }
+    }
+
+    const ALL: [Outcome; 5] = [
+        Outcome::Converged,
+        Outcome::TargetLost,
+        Outcome::Degenerate,
+        Outcome::LocalMinimum,
+        Outcome::Diverged,
+    ];
+
+    fn parse(s: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|o| o.as_str() == s)
+    }
+}
+
+/// One run's result: a row of `runs.csv`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunRow {
+    /// Run number.
+    pub run: usize,
+    /// Start pose index.
+    pub start: usize,
+    /// The law's stage name.
+    pub law: String,
+    /// The camera's name.
+    pub camera: String,
+    /// Noise variance (px²).
+    pub noise: f64,
+    /// Model error factor.
+    pub model_error: f64,
+    /// Start rotation angle (deg).
+    pub rotation_deg: f64,
+    /// Start distance to the goal (m).
+    pub translation_m: f64,
+    /// How it ended.
+    pub outcome: Outcome,
+    /// Iterations to the first pose within the sweep's convergence bounds
+    /// (all iterations run when it never gets there).
+    pub iterations: usize,
+    /// Length of the camera centre's path (m), up to the first pose within
+    /// the sweep's convergence bounds (or to the end).
+    pub path_m: f64,
+    /// That length over the straight distance between its ends; None when
+    /// the distance is below 1 µm.
+    pub straightness: Option<f64>,
+    /// Largest ‖ω‖ (rad/s) during the first 10 iterations.
+    pub max_w_early: f64,
+    /// Smallest distance (px) of a seen point to the image border.
+    pub min_border_px: Option<f64>,
+    /// Final distance to the goal (m).
+    pub final_t_m: f64,
+    /// Final rotation error (deg).
+    pub final_r_deg: f64,
+}
+
+/// The header of `runs.csv`.
+pub const RUNS_HEADER: &str = "run,start,law,camera,noise_px2,model_error,rotation_deg,translation_m,outcome,iterations,path_m,straightness,max_w_early,min_border_px,final_t_m,final_r_deg";
+
+impl RunRow {
+    /// The CSV row, without newline. Floats print in full (shortest
+    /// round-trip form), so reading the row back gives the same values.
+    pub fn csv(&self) -> String {
+        let opt = |v: Option<f64>| v.map(|v| v.to_string()).unwrap_or_default();
+        format!(
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+            self.run,
+            self.start,
+            self.law,
+            self.camera,
+            self.noise,
+            self.model_error,
+            self.rotation_deg,
+            self.translation_m,
+            self.outcome.as_str(),
+            self.iterations,
+            self.path_m,
+            opt(self.straightness),
+            self.max_w_early,
+            opt(self.min_border_px),
+            self.final_t_m,
+            self.final_r_deg
+        )
+    }
+
+    /// Parse a row written by [`RunRow::csv`].
+    pub fn parse(line: &str) -> Option<Self> {
+        let f: Vec<&str> = line.split(',').collect();
+        if f.len() != 16 {
+            return None;
+        }
+        let num = |s: &str| s.parse::<f64>().ok().filter(|v| v.is_finite());
+        let opt = |s: &str| {
+            if s.is_empty() {
+                Some(None)
+            } else {
+                num(s).map(Some)
+            }
+        };
+        Some(Self {
+            run: f[0].parse().ok()?,
+            start: f[1].parse().ok()?,
+            law: f[2].to_string(),
+            camera: f[3].to_string(),
+            noise: num(f[4])?,
+            model_error: num(f[5])?,
+            rotation_deg: num(f[6])?,
+            translation_m: num(f[7])?,
+            outcome: Outcome::parse(f[8])?,
+            iterations: f[9].parse().ok()?,
+            path_m: num(f[10])?,
+            straightness: opt(f[11])?,
+            max_w_early: num(f[12])?,
+            min_border_px: opt(f[13])?,
+            final_t_m: num(f[14])?,
+            final_r_deg: num(f[15])?,
+        })
+    }
+}
+
+/// desired_from_start of start `index`: rotation angle and translation
+/// length uniform in their ranges about uniform directions, redrawn until
+/// every camera sees the whole board.
+pub fn start_pose(sweep: &Sweep, index: usize) -> Result<Pose, SweepError> {
+    let mut rng =
+        ChaCha8Rng::seed_from_u64(sweep.seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ index as u64);
+    let unit = |rng: &mut ChaCha8Rng| -> Vector3<f64> {
+        loop {
+            let v = Vector3::from_fn(|_, _| rng.random_range(-1.0..1.0));
+            let n = v.norm();
+            if n > 1e-3 && n <= 1.0 {
+                return v / n;
+            }
+        }
+    };
+    let draw = |rng: &mut ChaCha8Rng, [lo, hi]: [f64; 2]| {
+        if hi > lo {
+            rng.random_range(lo..=hi)
+        } else {
+            lo
+        }
+    };
+    for _ in 0..MAX_ATTEMPTS {
+        let angle = draw(&mut rng, sweep.rotation_deg).to_radians();
+        let axis = unit(&mut rng);
+        let length = draw(&mut rng, sweep.translation_m);
+        let direction = unit(&mut rng);
+        let pose = Pose::from_parts(
+            Translation3::from(direction * length),
+            UnitQuaternion::from_rotation_matrix(&so3::exp(&(axis * angle))),
+        );
+        let visible = sweep.bases.iter().all(|b| {
+            let s = &b.scenario;
+            let start_from_board = pose.inverse() * s.desired_from_board();
+            let size = s.true_camera.size();
+            s.board.points().iter().all(|p| {
+                s.true_camera
+                    .project(&(start_from_board * Point3::from(p.p_board)).coords)
+                    .is_ok_and(|px| size.contains(&px))
+            })
+        });
+        if visible {
+            return Ok(pose);
+        }
+    }
+    Err(SweepError::NoStartPose {
+        start: index,
+        attempts: MAX_ATTEMPTS,
+    })
+}
+
+fn scaled(camera: &UnifiedCamera, factor: f64) -> Option<UnifiedCamera> {
+    let p = camera.params();
+    UnifiedCamera::new(UnifiedParams {
+        fu: p.fu * factor,
+        fv: p.fv * factor,
+        u0: p.u0 * factor,
+        v0: p.v0 * factor,
+        xi: p.xi * factor,
+        ..*p
+    })
+    .ok()
+}
+
+/// Run number `run` of `sweep` from its start pose.
+fn run_one(sweep: &Sweep, run: usize, desired_from_start: &Pose) -> RunRow {
+    let per_start = sweep.total_runs() / sweep.starts;
+    let (start, rest) = (run / per_start, run % per_start);
+    let n_error = sweep.model_error.len();
+    let n_noise = sweep.noise_variance_px2.len();
+    let n_base = sweep.bases.len();
+    let error = sweep.model_error[rest % n_error];
+    let noise = sweep.noise_variance_px2[(rest / n_error) % n_noise];
+    let base = &sweep.bases[(rest / (n_error * n_noise)) % n_base];
+    let law = &sweep.laws[rest / (n_error * n_noise * n_base)];
+
+    let mut scenario = base.scenario.clone();
+    scenario.name = format!("{}-run{run}", sweep.name);
+    scenario.desired_from_start = *desired_from_start;
+    scenario.controller_camera =
+        scaled(&scenario.true_camera, error).unwrap_or(scenario.true_camera);
+    scenario.observer = ObserverConfig::Projection {
+        noise_variance_px2: noise,
+        seed: sweep.seed.wrapping_add(run as u64),
+    };
+    scenario.stages.control = law.clone();
+
+    let start_t = desired_from_start.translation.vector;
+    let mut row = RunRow {
+        run,
+        start,
+        law: law.kind().to_string(),
+        camera: base.camera.clone(),
+        noise,
+        model_error: error,
+        rotation_deg: so3::log(&desired_from_start.rotation.to_rotation_matrix())
+            .norm()
+            .to_degrees(),
+        translation_m: start_t.norm(),
+        outcome: Outcome::Diverged,
+        iterations: 0,
+        path_m: 0.0,
+        straightness: None,
+        max_w_early: 0.0,
+        min_border_px: None,
+        final_t_m: start_t.norm(),
+        final_r_deg: 0.0,
+    };
+    let mut simulation = match Simulation::new(&scenario) {
+        Ok(s) => s,
+        Err(_) => {
+            row.outcome = Outcome::TargetLost;
+            return row;
+        }
+    };
+    let mut previous = start_t;
+    let mut last_position = start_t;
+    let mut arrived = false;
+    let mut max_speed = 0.0f64;
+    let mut last_speed = 0.0;
+    let mut first_error = None;
+    let mut last_error = 0.0;
+    let stop = simulation.run(|record| -> Result<(), ()> {
+        // The path is measured up to the first pose within the convergence
+        // bounds, so that noise-driven jitter at the goal does not count.
+        let position = record.desired_from_current.translation.vector;
+        if !arrived {
+            row.path_m += (position - previous).norm();
+            previous = position;
+            last_position = position;
+            arrived =
+                record.t_err_m < sweep.converged_t_m && record.r_err_deg < sweep.converged_r_deg;
+        }
+        let velocity = record.report.law.velocity;
+        let w = velocity.fixed_rows::<3>(3).norm();
+        if (record.iteration as usize) < EARLY_ITERATIONS {
+            row.max_w_early = row.max_w_early.max(w);
+        }
+        let speed = velocity.norm();
+        max_speed = max_speed.max(speed);
+        last_speed = speed;
+        let e = record.report.law.error.norm();
+        first_error.get_or_insert(e);
+        last_error = e;
+        if record.min_border_px.is_finite() {
+            row.min_border_px = Some(
+                row.min_border_px
+                    .map_or(record.min_border_px, |m| m.min(record.min_border_px)),
+            );
+        }
+        row.final_t_m = record.t_err_m;
+        row.final_r_deg = record.r_err_deg;
+        Ok(())
+    });
+    let straight = (last_position - start_t).norm();
+    row.straightness = (straight > 1e-6).then(|| row.path_m / straight);
+    let near = row.final_t_m < sweep.converged_t_m && row.final_r_deg < sweep.converged_r_deg;
+    row.outcome = match stop {
+        Ok(Stop::Converged) => Outcome::Converged,
+        Ok(Stop::MaxIterations) if near => Outcome::Converged,
+        Ok(Stop::TargetLost { .. }) => Outcome::TargetLost,
+        Ok(Stop::Failed { .. }) => Outcome::Degenerate,
+        _ if last_speed < 1e-3 * max_speed && first_error.is_some_and(|f| last_error < f) => {
+            Outcome::LocalMinimum
+        }
+        _ => Outcome::Diverged,
+    };
+    row
+}
+
+/// Run the sweep's runs in `shard` (all when None), in parallel; `progress`
+/// is called once per run. Rows come back in run order.
+pub fn run(
+    sweep: &Sweep,
+    shard: Option<Shard>,
+    progress: &(dyn Fn() + Sync),
+) -> Result<Vec<RunRow>, SweepError> {
+    let shard = shard.unwrap_or(Shard { index: 0, count: 1 });
+    let runs: Vec<usize> = (shard.index..sweep.total_runs())
+        .step_by(shard.count)
+        .collect();
+    let per_start = sweep.total_runs() / sweep.starts;
+    let mut starts: Vec<usize> = runs.iter().map(|r| r / per_start).collect();
+    starts.dedup();
+    let poses: BTreeMap<usize, Pose> = starts
+        .par_iter()
+        .map(|&s| start_pose(sweep, s).map(|p| (s, p)))
+        .collect::<Result<_, _>>()?;
+    let mut rows: Vec<RunRow> = runs
+        .par_iter()
+        .map(|&r| {
+            let row = run_one(sweep, r, &poses[&(r / per_start)]);
+            progress();
+            row
+        })
+        .collect();
+    rows.sort_by_key(|r| r.run);
+    Ok(rows)
+}
+
+/// The `runs.csv` text of `rows`.
+pub fn runs_csv(rows: &[RunRow]) -> String {
+    let mut s = format!("{RUNS_HEADER}\n");
+    for r in rows {
+        s.push_str(&r.csv());
+        s.push('\n');
+    }
+    s
+}
+
+/// Rows of a `runs.csv` text.
+pub fn parse_runs(path: &str, text: &str) -> Result<Vec<RunRow>, SweepError> {
+    let mut lines = text.lines();
+    if lines.next() != Some(RUNS_HEADER) {
+        return Err(SweepError::BadRuns {
+            path: path.into(),
+            message: format!("expected the header `{RUNS_HEADER}`"),
+        });
+    }
+    lines
+        .enumerate()
+        .map(|(i, l)| {
+            RunRow::parse(l).ok_or_else(|| SweepError::BadRuns {
+                path: path.into(),
+                message: format!("line {}: not a run row: `{l}`", i + 2),
+            })
+        })
+        .collect()
+}
+
+/// One row of `table.csv`: a law on a camera (over all noise levels and
+/// model errors of the sweep).
+#[derive(Debug, Clone, PartialEq)]
+pub struct TableRow {
+    /// The law's stage name.
+    pub law: String,
+    /// The camera.
+    pub camera: String,
+    /// Runs.
+    pub runs: usize,
+    /// Runs per outcome, in [`Outcome`] order.
+    pub outcomes: [usize; 5],
+    /// Median iterations to the goal's bounds, over the converged runs.
+    pub median_iterations: Option<f64>,
+    /// Median straightness of the converged runs.
+    pub median_straightness: Option<f64>,
+    /// Median of the early ‖ω‖ peak (rad/s), all runs.
+    pub median_max_w_early: Option<f64>,
+    /// Smallest border distance (px) over all runs.
+    pub min_border_px: Option<f64>,
+}
+
+fn median(mut v: Vec<f64>) -> Option<f64> {
+    v.sort_by(f64::total_cmp);
+    match v.len() {
+        0 => None,
+        n if n % 2 == 1 => Some(v[n / 2]),
+        n => Some(0.5 * (v[n / 2 - 1] + v[n / 2])),
+    }
+}
+
+/// The table of `rows`, one row per (law, camera) in order of first appearance.
+pub fn table(rows: &[RunRow]) -> Vec<TableRow> {
+    let mut keys: Vec<(String, String)> = Vec::new();
+    for r in rows {
+        let k = (r.law.clone(), r.camera.clone());
+        if !keys.contains(&k) {
+            keys.push(k);
+        }
+    }
+    keys.into_iter()
+        .map(|(law, camera)| {
+            let mine: Vec<&RunRow> = rows
+                .iter()
+                .filter(|r| r.law == law && r.camera == camera)
+                .collect();
+            let converged: Vec<&&RunRow> = mine
+                .iter()
+                .filter(|r| r.outcome == Outcome::Converged)
+                .collect();
+            let mut outcomes = [0; 5];
+            for r in &mine {
+                outcomes[Outcome::ALL
+                    .iter()
+                    .position(|o| *o == r.outcome)
+                    .unwrap_or(4)] += 1;
+            }
+            TableRow {
+                runs: mine.len(),
+                outcomes,
+                median_iterations: median(converged.iter().map(|r| r.iterations as f64).collect()),
+                median_straightness: median(
+                    converged.iter().filter_map(|r| r.straightness).collect(),
+                ),
+                median_max_w_early: median(mine.iter().map(|r| r.max_w_early).collect()),
+                min_border_px: mine.iter().filter_map(|r| r.min_border_px).reduce(f64::min),
+                law,
+                camera,
+            }
+        })
+        .collect()
+}
+
+/// The header of `table.csv`.
+pub const TABLE_HEADER: &str = "law,camera,runs,converged,target_lost,degenerate,local_minimum,diverged,success_rate,median_iterations,median_straightness,median_max_w_early,min_border_px";
+
+/// `table.csv` of `table`.
+pub fn table_csv(table: &[TableRow]) -> String {
+    let opt = |v: Option<f64>| v.map(|v| format!("{v:.6}")).unwrap_or_default();
+    let mut s = format!("{TABLE_HEADER}\n");
+    for t in table {
+        let o = t.outcomes;
+        s.push_str(&format!(
+            "{},{},{},{},{},{},{},{},{:.6},{},{},{},{}\n",
+            t.law,
+            t.camera,
+            t.runs,
+            o[0],
+            o[1],
+            o[2],
+            o[3],
+            o[4],
+            o[0] as f64 / t.runs.max(1) as f64,
+            opt(t.median_iterations),
+            opt(t.median_straightness),
+            opt(t.median_max_w_early),
+            opt(t.min_border_px)
+        ));
+    }
+    s
+}
+
+/// The same table in Markdown.
+pub fn table_markdown(table: &[TableRow]) -> String {
+    let opt =
+        |v: Option<f64>, p: usize| v.map(|v| format!("{v:.p$}")).unwrap_or_else(|| "—".into());
+    let mut s = String::from("| law | camera | runs | converged | target lost | degenerate | local minimum | diverged | median iterations to the bounds | median straightness | median early max ‖ω‖ (rad/s) | min border (px) |\n|---|---|---|---|---|---|---|---|---|---|---|---|\n");
+    for t in table {
+        let o = t.outcomes;
+        s.push_str(&format!(
+            "| {} | {} | {} | {} ({:.1}%) | {} | {} | {} | {} | {} | {} | {} | {} |\n",
+            t.law,
+            t.camera,
+            t.runs,
+            o[0],
+            100.0 * o[0] as f64 / t.runs.max(1) as f64,
+            o[1],
+            o[2],
+            o[3],
+            o[4],
+            opt(t.median_iterations, 0),
+            opt(t.median_straightness, 3),
+            opt(t.median_max_w_early, 3),
+            opt(t.min_border_px, 1)
+        ));
+    }
+    s
+}
+
+/// Success rate against the start rotation angle, in 15° bins: for each
+/// (law, camera) its rates per bin (None where a bin is empty).
+pub fn success_by_rotation(rows: &[RunRow]) -> (Vec<f64>, Vec<(String, Vec<Option<f64>>)>) {
+    const BIN: f64 = 15.0;
+    let bins = 12;
+    let centres = (0..bins).map(|i| (i as f64 + 0.5) * BIN).collect();
+    let series = table(rows)
+        .iter()
+        .map(|t| {
+            let rates = (0..bins)
+                .map(|b| {
+                    let lo = b as f64 * BIN;
+                    let in_bin: Vec<&RunRow> = rows
+                        .iter()
+                        .filter(|r| {
+                            r.law == t.law
+                                && r.camera == t.camera
+                                && r.rotation_deg >= lo
+                                && r.rotation_deg < lo + BIN
+                        })
+                        .collect();
+                    (!in_bin.is_empty()).then(|| {
+                        in_bin
+                            .iter()
+                            .filter(|r| r.outcome == Outcome::Converged)
+                            .count() as f64
+                            / in_bin.len() as f64
+                    })
+                })
+                .collect();
+            (format!("{} / {}", t.law, t.camera), rates)
+        })
+        .collect();
+    (centres, series)
+}
+
+/// Median straightness of the converged runs per 15° bin of start
+/// rotation, for each (law, camera).
+pub fn straightness_by_rotation(rows: &[RunRow]) -> (Vec<f64>, Vec<(String, Vec<Option<f64>>)>) {
+    const BIN: f64 = 15.0;
+    let bins = 12;
+    let centres = (0..bins).map(|i| (i as f64 + 0.5) * BIN).collect();
+    let series = table(rows)
+        .iter()
+        .map(|t| {
+            let values = (0..bins)
+                .map(|b| {
+                    let lo = b as f64 * BIN;
+                    median(
+                        rows.iter()
+                            .filter(|r| {
+                                r.law == t.law
+                                    && r.camera == t.camera
+                                    && r.outcome == Outcome::Converged
+                                    && r.rotation_deg >= lo
+                                    && r.rotation_deg < lo + BIN
+                            })
+                            .filter_map(|r| r.straightness)
+                            .collect(),
+                    )
+                })
+                .collect();
+            (format!("{} / {}", t.law, t.camera), values)
+        })
+        .collect();
+    (centres, series)
+}
+
+/// Write `runs.csv`, `table.csv`, `table.md` and the two figures of `rows`
+/// into `dir`; returns the files written.
+pub fn write_outputs(
+    dir: &std::path::Path,
+    name: &str,
+    rows: &[RunRow],
+) -> std::io::Result<Vec<std::path::PathBuf>> {
+    std::fs::create_dir_all(dir)?;
+    let t = table(rows);
+    let mut written = Vec::new();
+    for (file, text) in [
+        ("runs.csv", runs_csv(rows)),
+        ("table.csv", table_csv(&t)),
+        ("table.md", table_markdown(&t)),
+    ] {
+        let path = dir.join(file);
+        std::fs::write(&path, text)?;
+        written.push(path);
+    }
+    let figure_error = |(path, message): (std::path::PathBuf, String)| {
+        std::io::Error::other(format!("{}: {message}", path.display()))
+    };
+    let (x, series) = success_by_rotation(rows);
+    written.extend(
+        crate::plot::write_binned_figure(
+            dir,
+            "success_by_rotation",
+            (
+                &format!("{name}: success rate against the start rotation"),
+                "start rotation (deg)",
+                "success rate",
+            ),
+            &x,
+            &series,
+        )
+        .map_err(figure_error)?,
+    );
+    let (x, series) = straightness_by_rotation(rows);
+    written.extend(
+        crate::plot::write_binned_figure(
+            dir,
+            "straightness",
+            (
+                &format!("{name}: camera path length / straight distance (converged runs, median)"),
+                "start rotation (deg)",
+                "straightness",
+            ),
+            &x,
+            &series,
+        )
+        .map_err(figure_error)?,
+    );
+    Ok(written)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn shards_parse_and_reject_nonsense() {
+        assert_eq!(
+            "1/4".parse::<Shard>().unwrap(),
+            Shard { index: 1, count: 4 }
+        );
+        for bad in ["4/4", "1", "a/b", "0/0", "-1/3"] {
+            assert!(bad.parse::<Shard>().is_err(), "{bad}");
+        }
+    }
+
+    #[test]
+    fn rows_round_trip_through_csv() {
+        let row = RunRow {
+            run: 7,
+            start: 2,
+            law: "classic-2.5d".into(),
+            camera: "paper-perspective".into(),
+            noise: 2.0,
+            model_error: 1.1,
+            rotation_deg: 33.123456789012345,
+            translation_m: 0.1 + 0.2,
+            outcome: Outcome::LocalMinimum,
+            iterations: 300,
+            path_m: 1.0 / 3.0,
+            straightness: None,
+            max_w_early: 0.25,
+            min_border_px: Some(12.5),
+            final_t_m: 1e-17,
+            final_r_deg: 3.0,
+        };
+        assert_eq!(RunRow::parse(&row.csv()), Some(row.clone()));
+        let text = runs_csv(&[row.clone()]);
+        assert_eq!(parse_runs("x", &text).unwrap(), vec![row]);
+        assert!(parse_runs("x", "nope\n").is_err());
+        assert!(RunRow::parse("1,2,3").is_none());
+    }
+
+    #[test]
+    fn medians_and_tables_count_outcomes() {
+        assert_eq!(median(vec![3.0, 1.0, 2.0]), Some(2.0));
+        assert_eq!(median(vec![4.0, 1.0, 2.0, 3.0]), Some(2.5));
+        assert_eq!(median(vec![]), None);
+    }
+}

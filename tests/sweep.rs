@@ -1,0 +1,157 @@
+//! `vsphere sweep` and `sweep-merge` on `datasets/sweeps/smoke.toml`: the
+//! shards merge into exactly the single run's files, whatever the thread
+//! count, and bad shards or incomplete merges are clear errors.
+
+mod common;
+
+use common::{assert_no_non_finite, root, vsphere};
+use std::path::Path;
+use std::process::{Command, Output};
+
+fn sweep(out: &Path, extra: &[&str], threads: Option<&str>) -> Output {
+    let file = root().join("datasets/sweeps/smoke.toml");
+    let mut command = Command::new(env!("CARGO_BIN_EXE_vsphere"));
+    command
+        .args([
+            "sweep",
+            file.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ])
+        .args(extra);
+    if let Some(n) = threads {
+        command.env("RAYON_NUM_THREADS", n);
+    }
+    command.output().unwrap()
+}
+
+fn read(path: &Path) -> String {
+    std::fs::read_to_string(path).unwrap()
+}
+
+#[test]
+fn shards_merge_into_the_single_run_whatever_the_threads() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
+    let whole = sweep(&dir.join("whole"), &[], Some("2"));
+    assert!(
+        whole.status.success(),
+        "{}",
+        String::from_utf8_lossy(&whole.stderr)
+    );
+    let runs = read(&dir.join("whole/runs.csv"));
+    let rows = runs.lines().count() - 1;
+    assert!(rows > 0 && rows <= 60, "smoke has {rows} runs");
+    assert_no_non_finite(&dir.join("whole"));
+    for file in [
+        "table.csv",
+        "table.md",
+        "success_by_rotation.png",
+        "straightness.svg",
+        "sweep.json",
+    ] {
+        assert!(dir.join("whole").join(file).is_file(), "{file}");
+    }
+    // The table names the law first, one row per law and camera.
+    let table = read(&dir.join("whole/table.csv"));
+    assert!(table.starts_with("law,camera,runs,"));
+    assert_eq!(table.lines().count(), 1 + 3 * 2, "{table}");
+
+    let single_thread = sweep(&dir.join("one"), &[], Some("1"));
+    assert!(single_thread.status.success());
+    assert_eq!(
+        read(&dir.join("one/runs.csv")),
+        runs,
+        "thread count changed the runs"
+    );
+
+    for (i, threads) in [(0, "1"), (1, "2"), (2, "2")] {
+        let shard = format!("{i}/3");
+        let o = sweep(
+            &dir.join(format!("shard{i}")),
+            &["--shard", &shard],
+            Some(threads),
+        );
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    }
+    let shard_rows: usize = (0..3)
+        .map(|i| {
+            read(&dir.join(format!("shard{i}/runs.csv")))
+                .lines()
+                .count()
+                - 1
+        })
+        .sum();
+    assert_eq!(shard_rows, rows);
+    let merged = dir.join("merged");
+    let o = vsphere(
+        &[
+            "sweep-merge",
+            dir.join("shard2").to_str().unwrap(),
+            dir.join("shard0").to_str().unwrap(),
+            dir.join("shard1").to_str().unwrap(),
+            "--out",
+            merged.to_str().unwrap(),
+        ],
+        dir,
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    for file in ["runs.csv", "table.csv", "table.md"] {
+        assert_eq!(
+            read(&merged.join(file)),
+            read(&dir.join("whole").join(file)),
+            "{file}"
+        );
+    }
+
+    // A missing shard, or one given twice, is refused.
+    let o = vsphere(
+        &[
+            "sweep-merge",
+            dir.join("shard0").to_str().unwrap(),
+            dir.join("shard1").to_str().unwrap(),
+            "--out",
+            dir.join("bad").to_str().unwrap(),
+        ],
+        dir,
+    );
+    assert_eq!(o.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("a shard is missing"));
+    let o = vsphere(
+        &[
+            "sweep-merge",
+            dir.join("shard0").to_str().unwrap(),
+            dir.join("shard0").to_str().unwrap(),
+            "--out",
+            dir.join("bad").to_str().unwrap(),
+        ],
+        dir,
+    );
+    assert_eq!(o.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("more than one folder"));
+}
+
+#[test]
+fn bad_shards_and_sweep_files_are_usage_errors() {
+    let tmp = tempfile::tempdir().unwrap();
+    for shard in ["3/3", "x", "1/0"] {
+        let o = sweep(&tmp.path().join("x"), &["--shard", shard], None);
+        assert_eq!(o.status.code(), Some(2), "{shard}");
+        assert!(String::from_utf8_lossy(&o.stderr).contains("expected i/N"));
+    }
+    let text = read(&root().join("datasets/sweeps/smoke.toml"))
+        .replace(
+            "../scenarios/",
+            &format!("{}/datasets/scenarios/", root().display()),
+        )
+        .replace("rotation_deg = [0.0, 90.0]", "rotation_deg = [0.0, 190.0]");
+    let bad = tmp.path().join("bad.toml");
+    std::fs::write(&bad, text).unwrap();
+    let o = vsphere(&["sweep", bad.to_str().unwrap(), "--out", "x"], tmp.path());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("rotation_deg") && err.contains("hi ≤ 180"),
+        "{err}"
+    );
+}
