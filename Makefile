@@ -9,7 +9,7 @@ CARGO ?= cargo
 DEB_PACKAGES := libopencv-dev libopencv-contrib-dev clang libclang-dev pkg-config
 DEMO_OUT := runs/exp1-paper
 
-.PHONY: deps build demo demo-all test bench fuzz-smoke fuzz clean
+.PHONY: deps build demo demo-all test bench fuzz-smoke fuzz test-slurm clean
 
 deps:
 	@if pkg-config --exists opencv4 2>/dev/null && command -v clang >/dev/null; then \
@@ -47,6 +47,11 @@ fuzz-smoke: deps
 
 fuzz: deps
 	scripts/fuzz.sh $(FUZZ_SECONDS)
+
+# A one-node Slurm (Debian's slurm-wlm, as root) runs the smoke sweep as a
+# job array; the merged shards must equal a single run. Not part of `make test`.
+test-slurm: deps
+	scripts/test-slurm.sh
 
 clean:
 	$(CARGO) clean
