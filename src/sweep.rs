@@ -22,6 +22,9 @@ use std::collections::BTreeMap;
 
 /// Iterations over which the early rotation speed is measured.
 const EARLY_ITERATIONS: usize = 10;
+/// A run that ends outside the bounds with ‖e‖ below this share of its
+/// start value is at a local minimum of the law, not diverging.
+const LOCAL_MINIMUM_SHARE: f64 = 0.1;
 /// Attempts at drawing a start pose that shows the whole board.
 const MAX_ATTEMPTS: usize = 100_000;
 
@@ -83,9 +86,11 @@ pub enum Outcome {
     TargetLost,
     /// The features became degenerate or a stage failed.
     Degenerate,
-    /// Not converged, and the commanded screw died out away from the goal.
+    /// Ended outside the bounds, but with ‖e‖ below a tenth of its start
+    /// (or the commanded screw died out): a stationary point of the law away
+    /// from the goal pose.
     LocalMinimum,
-    /// Not converged and still moving, or moving away.
+    /// Ended outside the bounds with ‖e‖ still above a tenth of its start.
     Diverged,
 }
 
@@ -350,6 +355,7 @@ fn run_one(sweep: &Sweep, run: usize, desired_from_start: &Pose) -> RunRow {
             last_position = position;
             arrived =
                 record.t_err_m < sweep.converged_t_m && record.r_err_deg < sweep.converged_r_deg;
+            row.iterations = record.iteration as usize + 1;
         }
         let velocity = record.report.law.velocity;
         let w = velocity.fixed_rows::<3>(3).norm();
@@ -380,7 +386,11 @@ fn run_one(sweep: &Sweep, run: usize, desired_from_start: &Pose) -> RunRow {
         Ok(Stop::MaxIterations) if near => Outcome::Converged,
         Ok(Stop::TargetLost { .. }) => Outcome::TargetLost,
         Ok(Stop::Failed { .. }) => Outcome::Degenerate,
-        _ if last_speed < 1e-3 * max_speed && first_error.is_some_and(|f| last_error < f) => {
+        // ‖e‖ fell to a tenth of its start, or the screw died out, with the
+        // pose still away from the goal: a stationary point of the law.
+        _ if first_error.is_some_and(|f| last_error < LOCAL_MINIMUM_SHARE * f)
+            || last_speed < 1e-3 * max_speed =>
+        {
             Outcome::LocalMinimum
         }
         _ => Outcome::Diverged,

@@ -52,6 +52,16 @@ fn shards_merge_into_the_single_run_whatever_the_threads() {
     ] {
         assert!(dir.join("whole").join(file).is_file(), "{file}");
     }
+    // Every run moved the camera; converged runs took at least one step.
+    for line in runs.lines().skip(1) {
+        let f: Vec<&str> = line.split(',').collect();
+        let iterations: usize = f[9].parse().unwrap();
+        let path: f64 = f[10].parse().unwrap();
+        assert!(iterations >= 1 && path > 0.0, "{line}");
+        if f[8] == "converged" {
+            assert!(f[14].parse::<f64>().unwrap() < 0.15, "{line}");
+        }
+    }
     // The table names the law first, one row per law and camera.
     let table = read(&dir.join("whole/table.csv"));
     assert!(table.starts_with("law,camera,runs,"));

@@ -60,18 +60,28 @@ fuzz_target!(|data: &[u8]| {
     let board = vsphere::testing::paper_board();
     let desired = observation(&mut data, &board);
     let current = observation(&mut data, &board);
-    let Ok(pipeline) = Pipeline::new(&StagesConfig::default(), camera, &board, &desired) else {
-        return;
-    };
-    if let Ok(report) = pipeline.step(&current) {
-        let law = &report.law;
-        assert!(
-            report.homography.iter().all(|v| v.is_finite()),
-            "{report:?}"
-        );
-        for v in law.features.iter().chain(&law.error).chain(&law.velocity) {
-            assert!(v.is_finite(), "non-finite law output: {law:?}");
+    for control in [
+        ControlConfig::default(),
+        ControlConfig::Pbvs(Default::default()),
+        ControlConfig::Classic25d(Default::default()),
+    ] {
+        let stages = StagesConfig {
+            control,
+            ..StagesConfig::default()
+        };
+        let Ok(pipeline) = Pipeline::new(&stages, camera, &board, &desired) else {
+            continue;
+        };
+        if let Ok(report) = pipeline.step(&current) {
+            let law = &report.law;
+            assert!(
+                report.homography.iter().all(|v| v.is_finite()),
+                "{report:?}"
+            );
+            for v in law.features.iter().chain(&law.error).chain(&law.velocity) {
+                assert!(v.is_finite(), "non-finite law output: {law:?}");
+            }
+            assert!(law.radius.is_none_or(f64::is_finite), "{law:?}");
         }
-        assert!(law.radius.is_finite());
     }
 });
