@@ -44,17 +44,34 @@ pub fn write_figures(
     let column = |i: usize, of: fn(&IterationRecord) -> nalgebra::Vector6<f64>| -> Vec<f64> {
         trace.iter().map(|r| of(r)[i]).collect()
     };
-    let error: fn(&IterationRecord) -> nalgebra::Vector6<f64> = |r| r.report.law.error;
     let velocity: fn(&IterationRecord) -> nalgebra::Vector6<f64> = |r| r.report.law.velocity;
-    let error_names = ["s1x", "s1y", "s1z", "θux", "θuy", "θuz"];
+    let error_names = match &scenario.stages.control {
+        crate::control::ControlConfig::VirtualSphere(_) => {
+            ["s1x", "s1y", "s1z", "θux", "θuy", "θuz"]
+        }
+        crate::control::ControlConfig::Pbvs(_) => ["tx", "ty", "tz", "θux", "θuy", "θuz"],
+        crate::control::ControlConfig::Classic25d(_) => ["x", "y", "log ρ", "θux", "θuy", "θuz"],
+    };
+    // Six features: one line each; more (image-based laws): their norm.
+    let errors: Vec<(String, Vec<f64>)> = if trace.iter().all(|r| r.report.law.error.len() == 6) {
+        (0..6)
+            .map(|i| {
+                let values = trace.iter().map(|r| r.report.law.error[i]).collect();
+                (error_names[i].to_string(), values)
+            })
+            .collect()
+    } else {
+        vec![(
+            "‖s − s*‖".to_string(),
+            trace.iter().map(|r| r.report.law.error.norm()).collect(),
+        )]
+    };
     let charts: [(&str, String, &str, Vec<(String, Vec<f64>)>); 3] = [
         (
             "errors",
             format!("{}: (b) errors s − s*", scenario.name),
             "s − s*",
-            (0..6)
-                .map(|i| (error_names[i].to_string(), column(i, error)))
-                .collect(),
+            errors,
         ),
         (
             "translational_velocity",

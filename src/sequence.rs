@@ -314,15 +314,23 @@ pub fn csv_row(r: &FrameResult) -> String {
             let law = &report.law;
             let motion = report.decomposition.motion();
             let theta_u = so3::log(&motion.current_from_desired_rotation);
-            let values = law
-                .error
-                .iter()
-                .chain(law.velocity.iter())
-                .chain(law.features.iter())
-                .chain(theta_u.iter())
-                .chain(motion.normal_desired.iter());
-            for v in values {
-                row.push_str(&format!(",{v}"));
+            // e and s columns stay empty for laws without six features.
+            let six = |v: Option<nalgebra::Vector6<f64>>| -> Vec<Option<f64>> {
+                match v {
+                    Some(v) => v.iter().map(|x| Some(*x)).collect(),
+                    None => vec![None; 6],
+                }
+            };
+            let mut fields: Vec<Option<f64>> = six(law.error6());
+            fields.extend(law.velocity.iter().map(|x| Some(*x)));
+            fields.extend(six(law.features6()));
+            fields.extend(theta_u.iter().map(|x| Some(*x)));
+            fields.extend(motion.normal_desired.iter().map(|x| Some(*x)));
+            for v in fields {
+                row.push(',');
+                if let Some(v) = v {
+                    row.push_str(&v.to_string());
+                }
             }
             let margin = report
                 .decomposition

@@ -156,14 +156,13 @@ impl ControlLaw for PbvsLaw {
             -self.lambda * r.transpose() * translation,
             -self.lambda * theta_u.value(),
         );
-        Ok(LawOutput {
-            features: e,
-            desired_features: Vector6::zeros(),
-            error: e,
+        Ok(LawOutput::six(
+            e,
+            Vector6::zeros(),
             velocity,
-            interaction: Self::interaction(&r, &theta_u),
-            radius: None,
-        })
+            Self::interaction(&r, &theta_u),
+            None,
+        ))
     }
 
     fn pair(&self) -> Option<(PointName, PointName)> {
@@ -347,14 +346,13 @@ impl ControlLaw for Classic25dLaw {
                 name: self.point.to_string(),
                 z: rho * self.z_hat,
             })?;
-        Ok(LawOutput {
+        Ok(LawOutput::six(
             features,
             desired_features,
-            error: e,
-            velocity: stack(v, omega),
-            interaction: l,
-            radius: None,
-        })
+            stack(v, omega),
+            l,
+            None,
+        ))
     }
 
     fn pair(&self) -> Option<(PointName, PointName)> {
@@ -479,7 +477,8 @@ mod tests {
                 let out = law
                     .compute(&current, &motion(&current_from_desired))
                     .unwrap();
-                let expected = -0.3 * out.interaction.try_inverse().unwrap() * out.error;
+                let expected = -0.3 * out.interaction.clone().try_inverse().unwrap() * &out.error;
+                let expected = Vector6::from_column_slice(expected.as_slice());
                 assert!((out.velocity - expected).norm() < 1e-12, "{out:?}");
                 assert!(out.velocity.iter().all(|v| v.is_finite()));
             }

@@ -11,28 +11,60 @@ use crate::board::Board;
 use crate::decompose::PlanarMotion;
 use crate::features::FeatureError;
 use crate::lift::SphereView;
-use nalgebra::{Matrix6, Vector6};
+use nalgebra::{DMatrix, DVector, Matrix6, Vector6};
 use serde::{Deserialize, Serialize};
 
 /// Everything a law computed in one step.
 #[derive(Debug, Clone, PartialEq)]
 pub struct LawOutput {
-    /// The feature vector s = [s1, θu].
-    pub features: Vector6<f64>,
+    /// The feature vector s (six entries for the 2½D-family laws, [s1, θu]
+    /// for the paper's; 2N or 3N for the image-based ones).
+    pub features: DVector<f64>,
     /// Its desired value s*.
-    pub desired_features: Vector6<f64>,
+    pub desired_features: DVector<f64>,
     /// e = s − s*.
-    pub error: Vector6<f64>,
+    pub error: DVector<f64>,
     /// The commanded screw τ = (v, ω).
     pub velocity: Vector6<f64>,
-    /// The approximated interaction matrix L̂ whose inverse the law applied.
-    pub interaction: Matrix6<f64>,
+    /// The approximated interaction matrix L̂ (rows of s × 6) whose inverse
+    /// or pseudo-inverse the law applied.
+    pub interaction: DMatrix<f64>,
     /// The radius r of the virtual sphere's image, eq. (6), for the laws
     /// that use one.
     pub radius: Option<f64>,
 }
 
 impl LawOutput {
+    /// The output of a law with six features.
+    pub fn six(
+        features: Vector6<f64>,
+        desired_features: Vector6<f64>,
+        velocity: Vector6<f64>,
+        interaction: Matrix6<f64>,
+        radius: Option<f64>,
+    ) -> Self {
+        let dynamic = |v: Vector6<f64>| DVector::from_column_slice(v.as_slice());
+        Self {
+            features: dynamic(features),
+            desired_features: dynamic(desired_features),
+            error: dynamic(features - desired_features),
+            velocity,
+            interaction: DMatrix::from_column_slice(6, 6, interaction.as_slice()),
+            radius,
+        }
+    }
+
+    /// e as six numbers, for the laws that have six features (the columns
+    /// e0..e5 of the logs).
+    pub fn error6(&self) -> Option<Vector6<f64>> {
+        (self.error.len() == 6).then(|| Vector6::from_column_slice(self.error.as_slice()))
+    }
+
+    /// s as six numbers, for the laws that have six features.
+    pub fn features6(&self) -> Option<Vector6<f64>> {
+        (self.features.len() == 6).then(|| Vector6::from_column_slice(self.features.as_slice()))
+    }
+
     /// Condition number of L̂ (ratio of extreme singular values), computed on
     /// demand: the law itself does not need it.
     pub fn condition_number(&self) -> f64 {
@@ -152,8 +184,9 @@ impl ControlConfig {
     }
 }
 
-/// κ(m) = σ_max / σ_min, or `f64::MAX` for a singular matrix, so it stays finite.
-pub fn condition_number(m: &Matrix6<f64>) -> f64 {
+/// κ(m) = σ_max / σ_min over its min(rows, 6) singular values, or
+/// `f64::MAX` for a rank-deficient matrix, so it stays finite.
+pub fn condition_number(m: &DMatrix<f64>) -> f64 {
     let sv = m.singular_values();
     let max = sv.max();
     let min = sv.min();

@@ -179,14 +179,13 @@ impl ControlLaw for VirtualSphereLaw {
             .fixed_view_mut::<3, 3>(3, 3)
             .copy_from(&l_omega_hat);
         let stack = |a: Vector3<f64>, b: Vector3<f64>| Vector6::new(a.x, a.y, a.z, b.x, b.y, b.z);
-        Ok(LawOutput {
-            features: stack(s1, e2),
-            desired_features: stack(self.desired_s1, Vector3::zeros()),
-            error: stack(e1, e2),
-            velocity: stack(v, omega),
+        Ok(LawOutput::six(
+            stack(s1, e2),
+            stack(self.desired_s1, Vector3::zeros()),
+            stack(v, omega),
             interaction,
-            radius: Some(sphere.r()),
-        })
+            Some(sphere.r()),
+        ))
     }
 
     fn pair(&self) -> Option<(PointName, PointName)> {
@@ -241,7 +240,8 @@ mod tests {
             let out = law
                 .compute(&view(&current), &PlanarMotion::rotation_only(&rotation))
                 .unwrap();
-            let expected = -0.3 * out.interaction.try_inverse().unwrap() * out.error;
+            let expected = -0.3 * out.interaction.clone().try_inverse().unwrap() * &out.error;
+            let expected = Vector6::from_column_slice(expected.as_slice());
             assert!(
                 (out.velocity - expected).norm() < 1e-12,
                 "{l_omega_inverse:?}"
@@ -315,7 +315,7 @@ mod tests {
                 &PlanarMotion::rotation_only(&Rotation3::identity()),
             )
             .unwrap();
-        assert_eq!(out.error, Vector6::zeros());
+        assert_eq!(out.error6(), Some(Vector6::zeros()));
         assert_eq!(out.velocity, Vector6::zeros());
     }
 

@@ -118,7 +118,13 @@ impl RunFiles {
     pub fn append(&mut self, record: &IterationRecord) -> Result<(), RunError> {
         let law = &record.report.law;
         let mut row = record.iteration.to_string();
-        for x in law.error.iter().chain(law.velocity.iter()) {
+        // e0..e5 stay empty for laws with other than six features (‖e‖ is
+        // in e_norm).
+        match law.error6() {
+            Some(e) => e.iter().for_each(|x| row.push_str(&format!(",{x}"))),
+            None => row.push_str(",,,,,,"),
+        }
+        for x in law.velocity.iter() {
             row.push_str(&format!(",{x}"));
         }
         let margin = record
