@@ -379,7 +379,16 @@ fn simulate_all(
             s.board_always_in_view
         );
     }
-    println!("logs and figures in {}/<scenario>/", out.display());
+    let names: Vec<String> = rows.iter().map(|s| s.scenario.clone()).collect();
+    match vsphere::sim::write_distance_figure(out, &names) {
+        Ok(files) if !files.is_empty() => println!(
+            "logs and figures in {}/<scenario>/; distances to the goal per experiment in {}/distance_to_goal_*.png",
+            out.display(),
+            out.display()
+        ),
+        Ok(_) => println!("logs and figures in {}/<scenario>/", out.display()),
+        Err(e) => eprintln!("warning: no comparison figure: {e}"),
+    }
     if faults > 0 {
         return Err(Failure::runtime(anyhow::anyhow!(
             "{faults} of {} scenarios stopped on a fault (see their summary.json)",

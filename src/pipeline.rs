@@ -133,7 +133,7 @@ impl Pipeline {
                 stage: "decomposer",
                 message,
             })?;
-        let law = config.control.build(board, &desired)?;
+        let law = config.control.build(board, &desired, camera.xi())?;
         Ok(Self {
             lifter,
             homography: config.homography.build(),

@@ -51,6 +51,7 @@ pub fn write_figures(
         }
         crate::control::ControlConfig::Pbvs(_) => ["tx", "ty", "tz", "θux", "θuy", "θuz"],
         crate::control::ControlConfig::Classic25d(_) => ["x", "y", "log ρ", "θux", "θuy", "θuz"],
+        _ => ["e0", "e1", "e2", "e3", "e4", "e5"],
     };
     // Six features: one line each; more (image-based laws): their norm.
     let errors: Vec<(String, Vec<f64>)> = if trace.iter().all(|r| r.report.law.error.len() == 6) {
@@ -380,13 +381,17 @@ struct TrajectorySpec<'a> {
 }
 
 fn palette(i: usize) -> RGBColor {
-    const COLORS: [RGBColor; 6] = [
+    const COLORS: [RGBColor; 10] = [
         RGBColor(31, 119, 180),
         RGBColor(255, 127, 14),
         RGBColor(44, 160, 44),
         RGBColor(214, 39, 40),
         RGBColor(148, 103, 189),
         RGBColor(140, 86, 75),
+        RGBColor(227, 119, 194),
+        RGBColor(127, 127, 127),
+        RGBColor(188, 189, 34),
+        RGBColor(23, 190, 207),
     ];
     COLORS[i % COLORS.len()]
 }

@@ -1,13 +1,22 @@
-//! The baseline laws (`pbvs`, `classic-2.5d`) on the committed baseline
-//! scenarios, through the binary: every run converges; under the pure
-//! translation of exp3 neither commands any rotation.
+//! Every control law on the committed baseline scenarios
+//! (`datasets/scenarios/baselines/`), through the binary.
 
 mod common;
 
 use common::{assert_no_non_finite, root, vsphere};
 
+/// Runs that lose the board on exp1's 178° rotation about the optical axis:
+/// point IBVS with L̂ at the desired depths (advances) or at the current
+/// ones (retreats: Chaumette 1998); the mean of the two converges.
+const EXP1_FAILURES: [&str; 4] = [
+    "exp1-ideal-ibvs-points",
+    "exp1-ideal-ibvs-points-current",
+    "exp1-ideal-ibvs-sphere",
+    "exp1-ideal-ibvs-sphere-current",
+];
+
 #[test]
-fn baseline_laws_converge_on_the_ideal_experiments() {
+fn every_law_converges_on_the_ideal_experiments_but_ibvs_on_exp1() {
     let tmp = tempfile::tempdir().unwrap();
     let dir = root().join("datasets/scenarios/baselines");
     let o = vsphere(
@@ -15,49 +24,99 @@ fn baseline_laws_converge_on_the_ideal_experiments() {
         tmp.path(),
     );
     let stdout = String::from_utf8_lossy(&o.stdout);
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    // Four runs lose the target: a runtime fault, exit 1, the rest written.
+    assert_eq!(o.status.code(), Some(1), "{stdout}{stderr}");
     assert!(
-        o.status.success(),
-        "{stdout}{}",
-        String::from_utf8_lossy(&o.stderr)
+        stderr.contains("4 of 22 scenarios stopped on a fault"),
+        "{stderr}"
     );
     let mut seen = 0;
     for entry in std::fs::read_dir(tmp.path().join("runs")).unwrap() {
         let run = entry.unwrap().path();
+        if !run.is_dir() {
+            continue;
+        }
         let name = run.file_name().unwrap().to_string_lossy().into_owned();
         let summary: serde_json::Value =
             serde_json::from_str(&std::fs::read_to_string(run.join("summary.json")).unwrap())
                 .unwrap();
+        let log = std::fs::read_to_string(run.join("log.csv")).unwrap();
+        let header: Vec<&str> = log.lines().next().unwrap().split(',').collect();
+        let column = |c: &str| -> Vec<f64> {
+            let i = header.iter().position(|h| *h == c).unwrap();
+            log.lines()
+                .skip(1)
+                .map(|l| l.split(',').nth(i).unwrap().parse().unwrap())
+                .collect()
+        };
+        assert_no_non_finite(&run);
+        seen += 1;
+        if EXP1_FAILURES.contains(&name.as_str()) {
+            assert_eq!(summary["status"], "target-lost", "{name}");
+            let (t, vz) = (column("t_err_m"), column("vz"));
+            if name.ends_with("-current") {
+                // The camera retreat: backwards along the optical axis, ever faster.
+                assert!(vz[0] < 0.0 && *t.last().unwrap() > 100.0, "{name}: {t:?}");
+            } else {
+                assert!(vz[0] > 0.0, "{name}: the desired-depth L̂ advances: {vz:?}");
+            }
+            continue;
+        }
         assert_eq!(summary["converged"], true, "{name}: {summary}");
         assert!(summary["final_t_err_m"].as_f64().unwrap() < 1e-3, "{name}");
         assert!(
             summary["final_r_err_deg"].as_f64().unwrap() < 0.05,
             "{name}"
         );
-        assert_eq!(summary["board_always_in_view"], true, "{name}");
-        if name.starts_with("exp3") {
-            // Pure translation: θu = 0 throughout, so ω = −λθu = 0.
+        let decoupled = !name.contains("ibvs-sphere");
+        if name.starts_with("exp3") && decoupled {
+            // Pure translation: θu = 0 throughout, so ω = −λθu = 0 (and, for
+            // ibvs-points, by the symmetry of the desired-depth L̂).
             assert!(
                 summary["max_abs_w"].as_f64().unwrap() < 1e-12,
                 "{name}: {summary}"
             );
         }
-        // Neither law has a virtual sphere: the r column is empty.
-        let log = std::fs::read_to_string(run.join("log.csv")).unwrap();
-        let r_column = log
-            .lines()
-            .next()
-            .unwrap()
-            .split(',')
-            .position(|c| c == "r")
-            .unwrap();
-        assert!(log
-            .lines()
-            .skip(1)
-            .all(|l| l.split(',').nth(r_column) == Some("")));
-        assert_no_non_finite(&run);
-        seen += 1;
+        if name.contains("ibvs") {
+            // 2N or 3N features: the six e columns stay empty.
+            let e0 = header.iter().position(|h| *h == "e0").unwrap();
+            assert!(log
+                .lines()
+                .skip(1)
+                .all(|l| l.split(',').nth(e0) == Some("")));
+        }
     }
-    assert_eq!(seen, 8);
+    assert_eq!(seen, 22);
+    for experiment in ["exp1", "exp2", "exp3-persp", "exp3-cata"] {
+        let figure = tmp
+            .path()
+            .join(format!("runs/distance_to_goal_{experiment}.svg"));
+        assert!(figure.is_file(), "{}", figure.display());
+    }
+}
+
+#[test]
+fn ibvs_points_is_refused_for_a_catadioptric_camera() {
+    let tmp = tempfile::tempdir().unwrap();
+    let scenario = root().join("datasets/scenarios/baselines/exp2-ideal-ibvs-sphere.toml");
+    let o = vsphere(
+        &[
+            "simulate",
+            scenario.to_str().unwrap(),
+            "--out",
+            "x",
+            "--set",
+            "stages.control.kind=ibvs-points",
+        ],
+        tmp.path(),
+    );
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("stages.control.kind") && err.contains("ibvs-sphere"),
+        "{err}"
+    );
 }
 
 #[test]

@@ -330,6 +330,16 @@ impl Scenario {
             ));
         }
         validate_stages(path, &file.stages, "stages.")?;
+        if matches!(file.stages.control, ControlConfig::IbvsPoints(_)) && true_camera.xi() != 0.0 {
+            return Err(invalid(
+                "stages.control.kind",
+                "\"ibvs-points\"".into(),
+                &format!(
+                    "a law valid for the camera's ξ = {}: ibvs-points needs a perspective camera (ξ = 0); ibvs-sphere works for any ξ",
+                    true_camera.xi()
+                ),
+            ));
+        }
         check_pair_on_board(path, &file.stages, &board, "stages.")?;
         let name = file.name.unwrap_or_else(|| {
             path.file_stem()
@@ -431,7 +441,7 @@ pub fn check_pair_on_board(
             }
         }
         ControlConfig::Classic25d(control) => named.push(("point", control.point)),
-        ControlConfig::Pbvs(_) => {}
+        ControlConfig::Pbvs(_) | ControlConfig::IbvsPoints(_) | ControlConfig::IbvsSphere(_) => {}
     }
     for (key, name) in named {
         if board.point(name).is_none() {

@@ -43,7 +43,10 @@ fn check_depth(field: &'static str, depth: Option<f64>) -> Result<(), ControlErr
 
 /// desired_from_board, from the board points of the desired view
 /// ([`crate::homography::plane_pose`]).
-fn desired_from_board(board: &Board, desired: &SphereView) -> Result<Pose, ControlError> {
+pub(super) fn desired_from_board(
+    board: &Board,
+    desired: &SphereView,
+) -> Result<Pose, ControlError> {
     let (plane, sphere): (Vec<Point2<f64>>, Vec<Vector3<f64>>) = board
         .points()
         .iter()

@@ -2,9 +2,11 @@
 //! ([`crate::conventions::frames`]).
 
 mod baselines;
+mod ibvs;
 mod virtual_sphere;
 
 pub use baselines::{Classic25dConfig, Classic25dLaw, PbvsConfig, PbvsLaw};
+pub use ibvs::{DepthChoice, IbvsConfig, IbvsLaw, PointFeature};
 pub use virtual_sphere::{LOmegaInverse, VirtualSphereConfig, VirtualSphereLaw};
 
 use crate::board::Board;
@@ -138,6 +140,11 @@ pub enum ControlConfig {
     /// Malis et al.'s 2½D law on (x, y, log Z/Z*, θu) ([`Classic25dLaw`]).
     #[serde(rename = "classic-2.5d")]
     Classic25d(Classic25dConfig),
+    /// Classical point IBVS on (x, y) of every board point; perspective
+    /// cameras only ([`IbvsLaw`]).
+    IbvsPoints(IbvsConfig),
+    /// Point IBVS on the unit sphere, eq. (10) stacked; any ξ ([`IbvsLaw`]).
+    IbvsSphere(IbvsConfig),
 }
 
 impl Default for ControlConfig {
@@ -148,11 +155,12 @@ impl Default for ControlConfig {
 
 impl ControlConfig {
     /// Build the law against the desired view, which fixes s* and resolves
-    /// the pairing rule once.
+    /// the pairing rule once; `xi` is the controller model's ξ.
     pub fn build(
         &self,
         board: &Board,
         desired: &SphereView,
+        xi: f64,
     ) -> Result<Box<dyn ControlLaw>, ControlError> {
         match self {
             ControlConfig::VirtualSphere(config) => {
@@ -162,6 +170,20 @@ impl ControlConfig {
             ControlConfig::Classic25d(config) => {
                 Ok(Box::new(Classic25dLaw::new(config, board, desired)?))
             }
+            ControlConfig::IbvsPoints(config) => Ok(Box::new(IbvsLaw::new(
+                PointFeature::Perspective,
+                config,
+                board,
+                desired,
+                xi,
+            )?)),
+            ControlConfig::IbvsSphere(config) => Ok(Box::new(IbvsLaw::new(
+                PointFeature::Sphere,
+                config,
+                board,
+                desired,
+                xi,
+            )?)),
         }
     }
 
@@ -171,6 +193,8 @@ impl ControlConfig {
             ControlConfig::VirtualSphere(_) => "virtual-sphere",
             ControlConfig::Pbvs(_) => "pbvs",
             ControlConfig::Classic25d(_) => "classic-2.5d",
+            ControlConfig::IbvsPoints(_) => "ibvs-points",
+            ControlConfig::IbvsSphere(_) => "ibvs-sphere",
         }
     }
 
@@ -180,6 +204,9 @@ impl ControlConfig {
             ControlConfig::VirtualSphere(config) => config.validate(),
             ControlConfig::Pbvs(config) => config.validate(),
             ControlConfig::Classic25d(config) => config.validate(),
+            ControlConfig::IbvsPoints(config) | ControlConfig::IbvsSphere(config) => {
+                config.validate()
+            }
         }
     }
 }

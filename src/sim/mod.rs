@@ -5,7 +5,9 @@
 
 mod output;
 
-pub use output::{write_run, RunError, RunFiles, RunOptions, RunSummary, LOG_HEADER};
+pub use output::{
+    write_distance_figure, write_run, RunError, RunFiles, RunOptions, RunSummary, LOG_HEADER,
+};
 
 use crate::camera::CentralCamera;
 use crate::config::Scenario;

@@ -321,3 +321,75 @@ pub fn write_run(
     write_whole(&path, (json + "\n").as_bytes())?;
     Ok(summary)
 }
+
+/// `distance_to_goal_<experiment>.{png,svg}` in `out`: log₁₀ ‖c*tc‖ against
+/// the iteration for the run folders `out/<name>` (read back from their
+/// `log.csv`), one figure per experiment (the name up to `-ideal`, `-paper`
+/// or `-images`), so that several laws on one experiment compare on one
+/// figure (a camera retreat climbs).
+pub fn write_distance_figure(out: &Path, names: &[String]) -> Result<Vec<PathBuf>, RunError> {
+    let experiment = |name: &str| {
+        ["-ideal", "-paper", "-images"]
+            .iter()
+            .filter_map(|m| name.find(m))
+            .min()
+            .map_or(name.to_string(), |i| name[..i].to_string())
+    };
+    let mut groups: Vec<(String, Vec<String>)> = Vec::new();
+    for name in names {
+        let key = experiment(name);
+        match groups.iter_mut().find(|(k, _)| *k == key) {
+            Some((_, members)) => members.push(name.clone()),
+            None => groups.push((key, vec![name.clone()])),
+        }
+    }
+    let mut written = Vec::new();
+    for (key, members) in groups {
+        written.extend(distance_figure(out, &key, &members)?);
+    }
+    Ok(written)
+}
+
+fn distance_figure(out: &Path, key: &str, names: &[String]) -> Result<Vec<PathBuf>, RunError> {
+    let mut longest = 0;
+    let mut series = Vec::new();
+    for name in names {
+        let path = out.join(name).join("log.csv");
+        let text = std::fs::read_to_string(&path).map_err(|source| RunError::Output {
+            path: path.clone(),
+            source,
+        })?;
+        let mut lines = text.lines();
+        let column = lines
+            .next()
+            .and_then(|h| h.split(',').position(|c| c == "t_err_m"));
+        let Some(column) = column else { continue };
+        let values: Vec<Option<f64>> = lines
+            .map(|l| {
+                l.split(',')
+                    .nth(column)
+                    .and_then(|v| v.parse::<f64>().ok())
+                    .filter(|v| v.is_finite() && *v > 0.0)
+                    .map(f64::log10)
+            })
+            .collect();
+        longest = longest.max(values.len());
+        series.push((name.clone(), values));
+    }
+    for (_, values) in series.iter_mut() {
+        values.resize(longest, None);
+    }
+    let x: Vec<f64> = (0..longest).map(|i| i as f64).collect();
+    plot::write_binned_figure(
+        out,
+        &format!("distance_to_goal_{key}"),
+        (
+            &format!("{key}: distance of the camera to the goal"),
+            "iteration",
+            "log10 |c*tc| (m)",
+        ),
+        &x,
+        &series,
+    )
+    .map_err(|(path, message)| RunError::Figure { path, message })
+}
