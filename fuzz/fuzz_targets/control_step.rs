@@ -64,6 +64,8 @@ fuzz_target!(|data: &[u8]| {
         ControlConfig::default(),
         ControlConfig::Pbvs(Default::default()),
         ControlConfig::Classic25d(Default::default()),
+        ControlConfig::IbvsPoints(Default::default()),
+        ControlConfig::IbvsSphere(Default::default()),
     ] {
         let stages = StagesConfig {
             control,

@@ -159,6 +159,21 @@ impl Sweep {
                     &e.to_string(),
                 ));
             }
+            let perspective_only = matches!(law, crate::control::ControlConfig::IbvsPoints(_));
+            if let Some(b) = bases
+                .iter()
+                .find(|b| perspective_only && b.scenario.true_camera.xi() != 0.0)
+            {
+                return Err(invalid(
+                    &format!("laws[{i}]"),
+                    law.kind().into(),
+                    &format!(
+                        "a law valid for every base: ibvs-points needs ξ = 0, but {} has ξ = {} (use ibvs-sphere, or a sweep of perspective bases)",
+                        b.scenario.path.display(),
+                        b.scenario.true_camera.xi()
+                    ),
+                ));
+            }
         }
         if let Some(v) = file
             .noise_variance_px2
