@@ -126,7 +126,7 @@ pub struct RunRow {
     pub run: usize,
     /// Start pose index.
     pub start: usize,
-    /// The law's stage name.
+    /// The law's stage name ([`crate::control::ControlConfig::label`]).
     pub law: String,
     /// The camera's name.
     pub camera: String,
@@ -314,7 +314,7 @@ fn run_one(sweep: &Sweep, run: usize, desired_from_start: &Pose) -> RunRow {
     let mut row = RunRow {
         run,
         start,
-        law: law.kind().to_string(),
+        law: law.label(),
         camera: base.camera.clone(),
         noise,
         model_error: error,

@@ -77,7 +77,11 @@ pub enum PointFeature {
     ///     [ 0     −1/Z  y/Z   1 + y²  −xy        −x ]
     /// ```
     Perspective,
-    /// S = P/|P| on the unit sphere, eq. (10): L = [ (S Sᵀ − I)/ρ   [S]× ].
+    /// S = P/|P| on the unit sphere, eq. (10):
+    ///
+    /// ```text
+    /// L = [ (S Sᵀ − I)/ρ   [S]× ]
+    /// ```
     Sphere,
 }
 

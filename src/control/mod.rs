@@ -198,6 +198,22 @@ impl ControlConfig {
         }
     }
 
+    /// The stage name, with the option that tells two configurations of
+    /// the same law apart in tables (`ibvs-points/mean`).
+    pub fn label(&self) -> String {
+        let depth = |d: DepthChoice| match d {
+            DepthChoice::Current => "current",
+            DepthChoice::Desired => "desired",
+            DepthChoice::Mean => "mean",
+        };
+        match self {
+            ControlConfig::IbvsPoints(c) | ControlConfig::IbvsSphere(c) => {
+                format!("{}/{}", self.kind(), depth(c.depth))
+            }
+            _ => self.kind().to_string(),
+        }
+    }
+
     /// Check the parameters without building the law.
     pub fn validate(&self) -> Result<(), ControlError> {
         match self {

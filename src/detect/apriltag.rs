@@ -78,7 +78,7 @@ impl ApriltagDetector {
 }
 
 impl TagDetector for ApriltagDetector {
-    /// Images smaller than [`MIN_SIDE`] or larger than [`MAX_SIDE`] a side
+    /// Images smaller than `MIN_SIDE` (16 px) or larger than `MAX_SIDE` (32767 px) a side
     /// give no detections: the C library divides by a zero stride on empty
     /// images (found by the fuzzer) and asserts on sides of 32768 px.
     fn detect(&mut self, image: &GrayImage) -> Vec<TagDetection> {
