@@ -375,7 +375,16 @@ pub fn check_calibration(args: CheckCalibrationArgs) -> Result<ExitCode, Failure
             .iter()
             .filter(|r| !r.met())
             .map(|r| r.name.to_string())
-            .chain((!report.servo.converged).then(|| "servo convergence".to_string()))
+            .chain((!report.servo.converged).then(|| {
+                if report.servo.stop == vsphere::sim::Stop::MaxIterations {
+                    format!(
+                        "servo convergence (‖e‖ < sim.tol = {} not reached in {} iterations; the scenario's observation noise keeps ‖e‖ above a small tol: use an -ideal scenario or a larger --set sim.tol=…)",
+                        scenario.sim.tol, report.servo.iterations
+                    )
+                } else {
+                    format!("servo convergence ({})", serde_json::to_string(&report.servo.stop).unwrap_or_default())
+                }
+            }))
             .collect();
         return Err(Failure::runtime(anyhow::anyhow!(
             "targets missed: {}",
