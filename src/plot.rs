@@ -51,6 +51,9 @@ pub fn write_figures(
         }
         crate::control::ControlConfig::Pbvs(_) => ["tx", "ty", "tz", "θux", "θuy", "θuz"],
         crate::control::ControlConfig::Classic25d(_) => ["x", "y", "log ρ", "θux", "θuy", "θuz"],
+        crate::control::ControlConfig::VirtualSphere2d(_) => {
+            ["s1x", "s1y", "s1z", "θ̂ux", "θ̂uy", "θ̂uz"]
+        }
         _ => ["e0", "e1", "e2", "e3", "e4", "e5"],
     };
     // Six features: one line each; more (image-based laws): their norm.

@@ -7,7 +7,7 @@ use super::{
 };
 use crate::board::{Board, BoardSpec};
 use crate::camera::{UnifiedCamera, UnifiedParams};
-use crate::control::ControlConfig;
+use crate::control::{ControlConfig, VirtualSphere2dConfig, VirtualSphereConfig};
 use crate::geometry::{so3, Pose};
 use crate::observe::ObserverConfig;
 use crate::pipeline::StagesConfig;
@@ -434,10 +434,14 @@ pub fn check_pair_on_board(
 ) -> Result<(), ConfigError> {
     let mut named = Vec::new();
     match &stages.control {
-        ControlConfig::VirtualSphere(control) => {
-            named.push(("pair.p1", control.pair.p1));
-            if let crate::features::PairRule::Named(p2) = control.pair.p2 {
+        ControlConfig::VirtualSphere(VirtualSphereConfig { pair, .. })
+        | ControlConfig::VirtualSphere2d(VirtualSphere2dConfig { pair, .. }) => {
+            named.push(("pair.p1", pair.p1));
+            if let crate::features::PairRule::Named(p2) = pair.p2 {
                 named.push(("pair.p2", p2));
+            }
+            if let ControlConfig::VirtualSphere2d(c) = &stages.control {
+                named.push(("third", c.third));
             }
         }
         ControlConfig::Classic25d(control) => named.push(("point", control.point)),

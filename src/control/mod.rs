@@ -4,10 +4,12 @@
 mod baselines;
 mod ibvs;
 mod virtual_sphere;
+mod virtual_sphere_2d;
 
 pub use baselines::{Classic25dConfig, Classic25dLaw, PbvsConfig, PbvsLaw};
 pub use ibvs::{DepthChoice, IbvsConfig, IbvsLaw, PointFeature};
 pub use virtual_sphere::{LOmegaInverse, VirtualSphereConfig, VirtualSphereLaw};
+pub use virtual_sphere_2d::{VirtualSphere2dConfig, VirtualSphere2dLaw};
 
 use crate::board::Board;
 use crate::decompose::PlanarMotion;
@@ -145,6 +147,10 @@ pub enum ControlConfig {
     IbvsPoints(IbvsConfig),
     /// Point IBVS on the unit sphere, eq. (10) stacked; any ξ ([`IbvsLaw`]).
     IbvsSphere(IbvsConfig),
+    /// Research: s1 = S1/r with rotational features from the same two
+    /// image points, no homography ([`VirtualSphere2dLaw`]).
+    #[serde(rename = "virtual-sphere-2d")]
+    VirtualSphere2d(VirtualSphere2dConfig),
 }
 
 impl Default for ControlConfig {
@@ -184,6 +190,9 @@ impl ControlConfig {
                 desired,
                 xi,
             )?)),
+            ControlConfig::VirtualSphere2d(config) => {
+                Ok(Box::new(VirtualSphere2dLaw::new(config, board, desired)?))
+            }
         }
     }
 
@@ -195,6 +204,7 @@ impl ControlConfig {
             ControlConfig::Classic25d(_) => "classic-2.5d",
             ControlConfig::IbvsPoints(_) => "ibvs-points",
             ControlConfig::IbvsSphere(_) => "ibvs-sphere",
+            ControlConfig::VirtualSphere2d(_) => "virtual-sphere-2d",
         }
     }
 
@@ -223,6 +233,7 @@ impl ControlConfig {
             ControlConfig::IbvsPoints(config) | ControlConfig::IbvsSphere(config) => {
                 config.validate()
             }
+            ControlConfig::VirtualSphere2d(config) => config.validate(),
         }
     }
 }
