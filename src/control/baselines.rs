@@ -4,7 +4,7 @@
 //! homography decomposition as [`super::VirtualSphereLaw`] and differ only
 //! in the translational features.
 
-use super::{ControlError, ControlLaw, LawOutput};
+use super::{check_gain, default_lambda, ControlError, ControlLaw, LawOutput};
 use crate::board::{Board, PointName};
 use crate::decompose::PlanarMotion;
 use crate::features::{FeatureError, ThetaU};
@@ -13,22 +13,6 @@ use crate::homography::plane_pose;
 use crate::lift::SphereView;
 use nalgebra::{Matrix3, Matrix6, Point2, Vector3, Vector6};
 use serde::{Deserialize, Serialize};
-
-fn default_lambda() -> f64 {
-    0.1
-}
-
-fn check_gain(lambda: f64) -> Result<(), ControlError> {
-    if lambda.is_finite() && lambda > 0.0 {
-        Ok(())
-    } else {
-        Err(ControlError::InvalidParameter {
-            field: "lambda",
-            value: lambda,
-            expected: "a finite gain λ > 0 (the paper uses 0.1)",
-        })
-    }
-}
 
 fn check_depth(field: &'static str, depth: Option<f64>) -> Result<(), ControlError> {
     match depth {

@@ -5,7 +5,7 @@
 //! τ = −λ L̂⁺ (s − s*), with L̂ at the current depths, the desired depths, or
 //! the mean of the two interaction matrices (ViSP's CURRENT, DESIRED, MEAN).
 
-use super::{ControlError, ControlLaw, LawOutput};
+use super::{check_gain, default_lambda, ControlError, ControlLaw, LawOutput};
 use crate::board::{Board, PointName};
 use crate::decompose::PlanarMotion;
 use crate::geometry::Pose;
@@ -25,10 +25,6 @@ pub enum DepthChoice {
     Desired,
     /// ½ (L(s, Z) + L(s*, Z*)).
     Mean,
-}
-
-fn default_lambda() -> f64 {
-    0.1
 }
 
 /// Parameters of [`IbvsLaw`].
@@ -55,15 +51,7 @@ impl Default for IbvsConfig {
 impl IbvsConfig {
     /// Check λ.
     pub fn validate(&self) -> Result<(), ControlError> {
-        if self.lambda.is_finite() && self.lambda > 0.0 {
-            Ok(())
-        } else {
-            Err(ControlError::InvalidParameter {
-                field: "lambda",
-                value: self.lambda,
-                expected: "a finite gain λ > 0 (the paper uses 0.1)",
-            })
-        }
+        check_gain(self.lambda)
     }
 }
 

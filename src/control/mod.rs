@@ -18,6 +18,24 @@ use crate::lift::SphereView;
 use nalgebra::{DMatrix, DVector, Matrix6, Vector6};
 use serde::{Deserialize, Serialize};
 
+/// The paper's gain λ (§IV), every law's default (1/s).
+pub(crate) fn default_lambda() -> f64 {
+    0.1
+}
+
+/// Check a gain λ: finite and > 0; every law's `lambda`.
+pub(crate) fn check_gain(lambda: f64) -> Result<(), ControlError> {
+    if lambda.is_finite() && lambda > 0.0 {
+        Ok(())
+    } else {
+        Err(ControlError::InvalidParameter {
+            field: "lambda",
+            value: lambda,
+            expected: "a finite gain λ > 0 (the paper uses 0.1)",
+        })
+    }
+}
+
 /// Everything a law computed in one step.
 #[derive(Debug, Clone, PartialEq)]
 pub struct LawOutput {

@@ -1,6 +1,6 @@
 //! The paper's decoupled 2½D law, eqs. (7) and (15)–(16).
 
-use super::{ControlError, ControlLaw, LawOutput};
+use super::{check_gain, default_lambda, ControlError, ControlLaw, LawOutput};
 use crate::board::{Board, PointName};
 use crate::decompose::PlanarMotion;
 use crate::features::{resolve_pair, FeatureError, PairSpec, ThetaU, VirtualSphere};
@@ -40,13 +40,12 @@ pub struct VirtualSphereConfig {
     pub min_radius: f64,
 }
 
-fn default_lambda() -> f64 {
-    0.1
-}
-fn default_r_hat() -> f64 {
+/// The paper's R̂ (§IV), m.
+pub(super) fn default_r_hat() -> f64 {
     0.2
 }
-fn default_min_radius() -> f64 {
+/// The default threshold on r (eq. 6) below which a pair is degenerate.
+pub(super) fn default_min_radius() -> f64 {
     1e-3
 }
 
@@ -64,11 +63,7 @@ impl VirtualSphereConfig {
                 })
             }
         };
-        positive(
-            "lambda",
-            self.lambda,
-            "a finite gain λ > 0 (the paper uses 0.1)",
-        )?;
+        check_gain(self.lambda)?;
         positive(
             "r_hat",
             self.r_hat,

@@ -28,7 +28,8 @@
 //! and the law is τ = −λ L̂⁻¹ e with the full 6 × 6 inverse: unlike eq. (15),
 //! L̂ is not block triangular, because s_ω moves with v.
 
-use super::{ControlError, ControlLaw, LawOutput};
+use super::virtual_sphere::{default_min_radius, default_r_hat};
+use super::{default_lambda, ControlError, ControlLaw, LawOutput};
 use crate::board::{Board, PointName};
 use crate::decompose::PlanarMotion;
 use crate::features::{resolve_pair, FeatureError, PairSpec, ThetaU, VirtualSphere};
@@ -59,15 +60,6 @@ pub struct VirtualSphere2dConfig {
     pub min_radius: f64,
 }
 
-fn default_lambda() -> f64 {
-    0.1
-}
-fn default_r_hat() -> f64 {
-    0.2
-}
-fn default_min_radius() -> f64 {
-    1e-3
-}
 fn default_third() -> PointName {
     PointName::Centre(0)
 }
