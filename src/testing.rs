@@ -3,6 +3,8 @@
 
 use crate::board::{Board, BoardSpec, TagFamily};
 use crate::camera::{UnifiedCamera, UnifiedParams};
+use crate::geometry::Pose;
+use crate::lift::SphereView;
 
 /// The 3 × 3 tag36h11 board of the paper's scenarios.
 pub fn paper_board() -> Board {
@@ -30,4 +32,17 @@ pub fn camera(xi: f64, f: f64) -> UnifiedCamera {
         height: 1022,
     })
     .expect("the fixture camera is valid")
+}
+
+/// The exact bearings of every point of [`paper_board`] seen from
+/// `current_from_board` ([`crate::conventions::frames`]).
+pub fn paper_view(current_from_board: &Pose) -> SphereView {
+    paper_board()
+        .points()
+        .iter()
+        .map(|p| {
+            let point = current_from_board * nalgebra::Point3::from(p.p_board);
+            (p.name, point.coords.normalize())
+        })
+        .collect()
 }

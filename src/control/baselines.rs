@@ -359,20 +359,7 @@ mod tests {
         Pose::translation(0.0, 0.0, 2.0)
     }
 
-    fn view(current_from_board: &Pose) -> SphereView {
-        paper_board()
-            .points()
-            .iter()
-            .map(|p| {
-                (
-                    p.name,
-                    (current_from_board * Point3::from(p.p_board))
-                        .coords
-                        .normalize(),
-                )
-            })
-            .collect()
-    }
+    use crate::testing::paper_view as view;
 
     /// The exact planar motion of current_from_desired for the board plane.
     fn motion(current_from_desired: &Pose) -> PlanarMotion {

@@ -260,20 +260,7 @@ mod tests {
     use crate::geometry::se3;
     use crate::testing::paper_board;
 
-    fn view(current_from_board: &Pose) -> SphereView {
-        paper_board()
-            .points()
-            .iter()
-            .map(|p| {
-                (
-                    p.name,
-                    (current_from_board * Point3::from(p.p_board))
-                        .coords
-                        .normalize(),
-                )
-            })
-            .collect()
-    }
+    use crate::testing::paper_view as view;
 
     #[test]
     fn point_interactions_match_finite_differences() {

@@ -195,20 +195,7 @@ mod tests {
     use crate::geometry::so3;
     use nalgebra::Rotation3;
 
-    fn view(current_from_board: &crate::geometry::Pose) -> SphereView {
-        crate::testing::paper_board()
-            .points()
-            .iter()
-            .map(|p| {
-                (
-                    p.name,
-                    (current_from_board * nalgebra::Point3::from(p.p_board))
-                        .coords
-                        .normalize(),
-                )
-            })
-            .collect()
-    }
+    use crate::testing::paper_view as view;
 
     fn desired_pose() -> crate::geometry::Pose {
         crate::geometry::Pose::translation(0.0, 0.0, 2.0)

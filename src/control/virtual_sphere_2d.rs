@@ -273,20 +273,7 @@ mod tests {
     use crate::testing::paper_board;
     use nalgebra::{DMatrix, DVector, Point3};
 
-    fn view(current_from_board: &Pose) -> SphereView {
-        paper_board()
-            .points()
-            .iter()
-            .map(|p| {
-                (
-                    p.name,
-                    (current_from_board * Point3::from(p.p_board))
-                        .coords
-                        .normalize(),
-                )
-            })
-            .collect()
-    }
+    use crate::testing::paper_view as view;
 
     fn law() -> VirtualSphere2dLaw {
         VirtualSphere2dLaw::new(
