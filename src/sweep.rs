@@ -587,72 +587,69 @@ pub fn table_markdown(table: &[TableRow]) -> String {
     s
 }
 
-/// Success rate against the start rotation angle, in 15° bins: for each
-/// (law, camera) its rates per bin (None where a bin is empty).
-pub fn success_by_rotation(rows: &[RunRow]) -> (Vec<f64>, Vec<(String, Vec<Option<f64>>)>) {
-    const BIN: f64 = 15.0;
-    let bins = 12;
-    let centres = (0..bins).map(|i| (i as f64 + 0.5) * BIN).collect();
+/// Bins of start rotation: 12 of 15° from 0° to 180°.
+const ROTATION_BIN_DEG: f64 = 15.0;
+const ROTATION_BINS: usize = 12;
+
+/// For each (law, camera), `statistic` of its runs in each start-rotation
+/// bin (None where it gives none), with the bin centres.
+fn by_rotation(
+    rows: &[RunRow],
+    statistic: impl Fn(&[&RunRow]) -> Option<f64>,
+) -> (Vec<f64>, Vec<(String, Vec<Option<f64>>)>) {
+    let centres = (0..ROTATION_BINS)
+        .map(|i| (i as f64 + 0.5) * ROTATION_BIN_DEG)
+        .collect();
     let series = table(rows)
         .iter()
         .map(|t| {
-            let rates = (0..bins)
+            let values = (0..ROTATION_BINS)
                 .map(|b| {
-                    let lo = b as f64 * BIN;
+                    let lo = b as f64 * ROTATION_BIN_DEG;
                     let in_bin: Vec<&RunRow> = rows
                         .iter()
                         .filter(|r| {
                             r.law == t.law
                                 && r.camera == t.camera
                                 && r.rotation_deg >= lo
-                                && r.rotation_deg < lo + BIN
+                                && r.rotation_deg < lo + ROTATION_BIN_DEG
                         })
                         .collect();
-                    (!in_bin.is_empty()).then(|| {
-                        in_bin
-                            .iter()
-                            .filter(|r| r.outcome == Outcome::Converged)
-                            .count() as f64
-                            / in_bin.len() as f64
-                    })
-                })
-                .collect();
-            (format!("{} / {}", t.law, t.camera), rates)
-        })
-        .collect();
-    (centres, series)
-}
-
-/// Median straightness of the converged runs per 15° bin of start
-/// rotation, for each (law, camera).
-pub fn straightness_by_rotation(rows: &[RunRow]) -> (Vec<f64>, Vec<(String, Vec<Option<f64>>)>) {
-    const BIN: f64 = 15.0;
-    let bins = 12;
-    let centres = (0..bins).map(|i| (i as f64 + 0.5) * BIN).collect();
-    let series = table(rows)
-        .iter()
-        .map(|t| {
-            let values = (0..bins)
-                .map(|b| {
-                    let lo = b as f64 * BIN;
-                    median(
-                        rows.iter()
-                            .filter(|r| {
-                                r.law == t.law
-                                    && r.camera == t.camera
-                                    && r.outcome == Outcome::Converged
-                                    && r.rotation_deg >= lo
-                                    && r.rotation_deg < lo + BIN
-                            })
-                            .filter_map(|r| r.straightness)
-                            .collect(),
-                    )
+                    statistic(&in_bin)
                 })
                 .collect();
             (format!("{} / {}", t.law, t.camera), values)
         })
         .collect();
     (centres, series)
+}
+
+/// Success rate against the start rotation angle, in 15° bins: for each
+/// (law, camera) its rates per bin (None where a bin is empty).
+pub fn success_by_rotation(rows: &[RunRow]) -> (Vec<f64>, Vec<(String, Vec<Option<f64>>)>) {
+    by_rotation(rows, |in_bin| {
+        (!in_bin.is_empty()).then(|| {
+            in_bin
+                .iter()
+                .filter(|r| r.outcome == Outcome::Converged)
+                .count() as f64
+                / in_bin.len() as f64
+        })
+    })
+}
+
+/// Median straightness of the converged runs per 15° bin of start
+/// rotation, for each (law, camera).
+pub fn straightness_by_rotation(rows: &[RunRow]) -> (Vec<f64>, Vec<(String, Vec<Option<f64>>)>) {
+    by_rotation(rows, |in_bin| {
+        median(
+            in_bin
+                .iter()
+                .filter(|r| r.outcome == Outcome::Converged)
+                .filter_map(|r| r.straightness)
+                .collect(),
+        )
+    })
 }
 
 /// Write `runs.csv`, `table.csv`, `table.md` and the two figures of `rows`
