@@ -11,9 +11,9 @@
 
 use super::opencv::{cv, OpenCvError};
 use crate::calibrate::{CameraModel, View};
-use crate::camera::{CentralCamera, ImageSize, UnifiedCamera, UnifiedParams};
+use crate::camera::{ImageSize, UnifiedCamera, UnifiedParams};
 use crate::geometry::Pose;
-use nalgebra::{Point3, Translation3, UnitQuaternion, Vector3};
+use nalgebra::{Translation3, UnitQuaternion, Vector3};
 use opencv::core::{
     Mat, Point2f, Point3f, Size, TermCriteria, TermCriteria_Type, Vec2d, Vec3d, Vector,
 };
@@ -190,13 +190,10 @@ pub fn calibrate(
             Translation3::from(tvec),
             UnitQuaternion::from_scaled_axis(rvec),
         );
-        for c in &views[i].points {
-            if let Ok(px) = camera.project(&(pose * Point3::new(c.board.x, c.board.y, 0.0)).coords)
-            {
-                sum.0 += (px - c.pixel).norm_squared();
-                sum.1 += 1;
-                residuals.push((c.pixel.x - px.x, c.pixel.y - px.y));
-            }
+        for r in views[i].residuals(&camera, &pose).flatten() {
+            sum.0 += r.norm_squared();
+            sum.1 += 1;
+            residuals.push((r.x, r.y));
         }
     }
     Ok(OpenCvCalibration {
@@ -210,6 +207,7 @@ pub fn calibrate(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::camera::CentralCamera;
     use crate::calibrate::{calibrate as ours, CalibrationOptions};
     use crate::testing::camera;
 

@@ -15,10 +15,10 @@
 //! checked against finite differences by the tests below.
 
 use super::{std_devs, CalibrationError, CalibrationOptions, CameraModel, ParameterStdDev, View};
-use crate::camera::{CentralCamera, UnifiedCamera, UnifiedParams};
+use crate::camera::{UnifiedCamera, UnifiedParams};
 use crate::geometry::{so3, Pose};
 use levenberg_marquardt::{LeastSquaresProblem, LevenbergMarquardt};
-use nalgebra::{storage::Owned, DMatrix, DVector, Dyn, Matrix2x3, Point3, RowVector3, Vector3};
+use nalgebra::{storage::Owned, DMatrix, DVector, Dyn, Matrix2x3, RowVector3, Vector3};
 
 /// D is held above this share of ρ, so that a trial step that swings a point
 /// behind the mirror costs a large residual instead of a division by zero.
@@ -239,12 +239,9 @@ pub(super) fn reprojection_rms(
         .zip(poses)
         .map(|(view, pose)| {
             let mut sum = (0.0, 0usize);
-            for c in &view.points {
-                let p = pose * Point3::new(c.board.x, c.board.y, 0.0);
-                if let Ok(px) = camera.project(&p.coords) {
-                    sum.0 += (px - c.pixel).norm_squared();
-                    sum.1 += 1;
-                }
+            for r in view.residuals(camera, pose).flatten() {
+                sum.0 += r.norm_squared();
+                sum.1 += 1;
             }
             total.0 += sum.0;
             total.1 += sum.1;

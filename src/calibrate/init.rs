@@ -8,7 +8,6 @@ use super::{CalibrationOptions, CameraModel, View};
 use crate::camera::{CentralCamera, UnifiedCamera, UnifiedParams};
 use crate::geometry::Pose;
 use crate::homography::plane_pose;
-use nalgebra::Point3;
 
 /// ξ tried for the unified model.
 const XI_CANDIDATES: [f64; 9] = [0.0, 0.2, 0.4, 0.6, 0.8, 1.0, 1.2, 1.5, 2.0];
@@ -45,14 +44,8 @@ pub(super) fn pose_from_view(camera: &UnifiedCamera, view: &View) -> Result<Pose
 fn view_cost(camera: &UnifiedCamera, view: &View, pose: &Pose) -> f64 {
     let miss = MISS_PX * MISS_PX;
     let total: f64 = view
-        .points
-        .iter()
-        .map(|c| {
-            let p = pose * Point3::new(c.board.x, c.board.y, 0.0);
-            camera
-                .project(&p.coords)
-                .map_or(miss, |px| (px - c.pixel).norm_squared().min(miss))
-        })
+        .residuals(camera, pose)
+        .map(|r| r.map_or(miss, |r| r.norm_squared().min(miss)))
         .sum();
     total / view.points.len() as f64
 }

@@ -56,6 +56,23 @@ pub struct View {
     pub points: Vec<Correspondence>,
 }
 
+impl View {
+    /// Detected minus reprojected pixel (px) of each point, through
+    /// `camera` at `camera_from_board`; None for a point that does not
+    /// project. The one reprojection every report and cost uses.
+    pub fn residuals<'a>(
+        &'a self,
+        camera: &'a UnifiedCamera,
+        camera_from_board: &'a Pose,
+    ) -> impl Iterator<Item = Option<nalgebra::Vector2<f64>>> + 'a {
+        use crate::camera::CentralCamera;
+        self.points.iter().map(move |c| {
+            let p = camera_from_board * nalgebra::Point3::new(c.board.x, c.board.y, 0.0);
+            camera.project(&p.coords).ok().map(|px| c.pixel - px)
+        })
+    }
+}
+
 /// Options of [`calibrate`].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct CalibrationOptions {
@@ -130,18 +147,16 @@ impl Calibration {
     /// Detected minus reprojected pixel (px) of every point of the used
     /// views among `views` (matched by name).
     pub fn residuals(&self, views: &[View]) -> Vec<(f64, f64)> {
-        use crate::camera::CentralCamera;
         let mut out = Vec::new();
         for (report, pose) in self.views.iter().zip(self.poses()) {
             let Some(view) = views.iter().find(|v| v.name == report.name) else {
                 continue;
             };
-            for c in &view.points {
-                let p = pose * nalgebra::Point3::new(c.board.x, c.board.y, 0.0);
-                if let Ok(px) = self.camera.project(&p.coords) {
-                    out.push((c.pixel.x - px.x, c.pixel.y - px.y));
-                }
-            }
+            out.extend(
+                view.residuals(&self.camera, &pose)
+                    .flatten()
+                    .map(|r| (r.x, r.y)),
+            );
         }
         out
     }
