@@ -23,7 +23,7 @@ pub(super) fn cv<T>(call: &'static str, r: opencv::Result<T>) -> Result<T, OpenC
     })
 }
 
-fn matrix3(call: &'static str, m: &Mat) -> Result<Matrix3<f64>, OpenCvError> {
+pub(super) fn matrix3(call: &'static str, m: &Mat) -> Result<Matrix3<f64>, OpenCvError> {
     let mut out = Matrix3::zeros();
     for i in 0..3 {
         for j in 0..3 {
@@ -33,7 +33,7 @@ fn matrix3(call: &'static str, m: &Mat) -> Result<Matrix3<f64>, OpenCvError> {
     Ok(out)
 }
 
-fn vector3(call: &'static str, m: &Mat) -> Result<Vector3<f64>, OpenCvError> {
+pub(super) fn vector3(call: &'static str, m: &Mat) -> Result<Vector3<f64>, OpenCvError> {
     let mut out = Vector3::zeros();
     for i in 0..3 {
         out[i] = *cv(call, m.at::<f64>(i as i32))?;

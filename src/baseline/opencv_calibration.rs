@@ -9,11 +9,11 @@
 //! ([`crate::conventions::frames`]); its pixel centres are at integers
 //! ([`crate::conventions::pixel_centre`]).
 
-use super::opencv::{cv, OpenCvError};
+use super::opencv::{cv, matrix3, vector3, OpenCvError};
 use crate::calibrate::{CameraModel, View};
 use crate::camera::{ImageSize, UnifiedCamera, UnifiedParams};
 use crate::geometry::Pose;
-use nalgebra::{Translation3, UnitQuaternion, Vector3};
+use nalgebra::{Translation3, UnitQuaternion};
 use opencv::core::{
     Mat, Point2f, Point3f, Size, TermCriteria, TermCriteria_Type, Vec2d, Vec3d, Vector,
 };
@@ -43,14 +43,6 @@ fn criteria() -> Result<TermCriteria, OpenCvError> {
             1e-10,
         ),
     )
-}
-
-fn vec3(call: &'static str, m: &Mat) -> Result<Vector3<f64>, OpenCvError> {
-    let mut out = Vector3::zeros();
-    for i in 0..3 {
-        out[i] = *cv(call, m.at::<f64>(i as i32))?;
-    }
-    Ok(out)
 }
 
 /// Calibrate with OpenCV: `omnidir::calibrate` for [`CameraModel::Unified`],
@@ -166,13 +158,13 @@ pub fn calibrate(
             (call, 0.0, (0..views.len()).collect())
         }
     };
-    let at = |i: i32, j: i32| -> Result<f64, OpenCvError> { Ok(*cv(call, k.at_2d::<f64>(i, j))?) };
+    let k = matrix3(call, &k)?;
     let params = UnifiedParams {
-        fu: at(0, 0)?,
-        fv: at(1, 1)?,
-        skew: at(0, 1)?,
-        u0: at(0, 2)?,
-        v0: at(1, 2)?,
+        fu: k[(0, 0)],
+        fv: k[(1, 1)],
+        skew: k[(0, 1)],
+        u0: k[(0, 2)],
+        v0: k[(1, 2)],
         xi,
         width: size.width,
         height: size.height,
@@ -184,8 +176,8 @@ pub fn calibrate(
     let mut sum = (0.0, 0usize);
     let mut residuals = Vec::new();
     for (n, &i) in used.iter().enumerate() {
-        let rvec = vec3(call, &cv(call, rvecs.get(n))?)?;
-        let tvec = vec3(call, &cv(call, tvecs.get(n))?)?;
+        let rvec = vector3(call, &cv(call, rvecs.get(n))?)?;
+        let tvec = vector3(call, &cv(call, tvecs.get(n))?)?;
         let pose = Pose::from_parts(
             Translation3::from(tvec),
             UnitQuaternion::from_scaled_axis(rvec),
@@ -207,8 +199,8 @@ pub fn calibrate(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::camera::CentralCamera;
     use crate::calibrate::{calibrate as ours, CalibrationOptions};
+    use crate::camera::CentralCamera;
     use crate::testing::camera;
 
     /// Exact views: both OpenCV calibrations recover the camera, and agree
