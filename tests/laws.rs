@@ -152,3 +152,39 @@ fn a_law_rejects_the_keys_of_another() {
     assert_eq!(o.status.code(), Some(2), "{err}");
     assert!(err.contains("stages.control.desired_depth"), "{err}");
 }
+
+#[test]
+fn the_research_law_reaches_the_goal_on_the_ideal_experiments() {
+    // virtual-sphere-2d (docs/virtual-sphere-2d.md): image measurements
+    // only. Its first version settled where e = 0 away from the goal
+    // (1.4 m, 45° on exp1) and lost the target on exp3: the final pose
+    // error is what this test holds it to.
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = root().join("datasets/scenarios/research");
+    for experiment in ["exp1", "exp2", "exp3-persp", "exp3-cata"] {
+        let name = format!("{experiment}-ideal-virtual-sphere-2d");
+        let scenario = dir.join(format!("{name}.toml"));
+        let o = vsphere(
+            &["simulate", scenario.to_str().unwrap(), "--out", &name],
+            tmp.path(),
+        );
+        let stderr = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(0), "{name}: {stderr}");
+        let run = tmp.path().join(&name);
+        assert_no_non_finite(&run);
+        let summary: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(run.join("summary.json")).unwrap())
+                .unwrap();
+        assert_eq!(summary["converged"], true, "{name}: {summary}");
+        let t = summary["final_t_err_m"].as_f64().unwrap();
+        let r = summary["final_r_err_deg"].as_f64().unwrap();
+        assert!(t < 1e-3 && r < 0.05, "{name}: {t} m, {r}°");
+        if experiment.starts_with("exp3") {
+            // Pure translation: the rotational features move only through
+            // the differences of the spheres' radii, so ω stays small (the
+            // paper's law: ω = 0 exactly, above).
+            let w = summary["max_abs_w"].as_f64().unwrap();
+            assert!(w < 0.01, "{name}: max |ω| {w}");
+        }
+    }
+}

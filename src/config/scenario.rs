@@ -440,9 +440,6 @@ pub fn check_pair_on_board(
             if let crate::features::PairRule::Named(p2) = pair.p2 {
                 named.push(("pair.p2", p2));
             }
-            if let ControlConfig::VirtualSphere2d(c) = &stages.control {
-                named.push(("third", c.third));
-            }
         }
         ControlConfig::Classic25d(control) => named.push(("point", control.point)),
         ControlConfig::Pbvs(_) | ControlConfig::IbvsPoints(_) | ControlConfig::IbvsSphere(_) => {}

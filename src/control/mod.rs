@@ -121,6 +121,21 @@ pub enum ControlError {
         /// The offending S_z or depth ratio.
         z: f64,
     },
+    /// The virtual spheres seen in both views cannot fix a rotation
+    /// (`virtual-sphere-2d`): fewer than three, or centred on one line.
+    #[error("{spheres} virtual spheres seen in both views do not fix a rotation (spread {spread:.3e}); the virtual-sphere-2d law needs at least 3 whose centres are not on one line")]
+    DegenerateAlignment {
+        /// Virtual spheres seen in both views.
+        spheres: usize,
+        /// The smallest eigenvalue of tr P · I − P over tr P (0 if none).
+        spread: f64,
+    },
+    /// L̂ has no inverse, or its inverse gives no finite screw.
+    #[error("the interaction matrix of `{law}` is singular at this view")]
+    SingularInteraction {
+        /// The law's stage name.
+        law: &'static str,
+    },
     /// A parameter is out of range.
     #[error("control parameter `{field}` = {value} is invalid: expected {expected}")]
     InvalidParameter {
@@ -165,8 +180,8 @@ pub enum ControlConfig {
     IbvsPoints(IbvsConfig),
     /// Point IBVS on the unit sphere, eq. (10) stacked; any ξ ([`IbvsLaw`]).
     IbvsSphere(IbvsConfig),
-    /// Research: s1 = S1/r with rotational features from the same two
-    /// image points, no homography ([`VirtualSphere2dLaw`]).
+    /// Research: s1 = S1/r with rotational features from the alignment of
+    /// the image points, no homography ([`VirtualSphere2dLaw`]).
     #[serde(rename = "virtual-sphere-2d")]
     VirtualSphere2d(VirtualSphere2dConfig),
 }

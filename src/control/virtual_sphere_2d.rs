@@ -1,39 +1,56 @@
-//! `virtual-sphere-2d` (research): the paper's translational block s1 = S1/r
-//! with rotational features taken from the same two spherical image points
-//! instead of the homography, so the loop uses image measurements only (no
-//! homography, no decomposition). Derivation: `docs/virtual-sphere-2d.md`.
+//! `virtual-sphere-2d` (research): the paper's law with its θu, taken from
+//! the homography, replaced by rotational features computed from the
+//! spherical image alone (no homography, no decomposition).
+//! Derivation and measurements: `docs/virtual-sphere-2d.md`.
 //!
-//! Two image points cannot carry six independent features: s1 already holds
-//! the bearing of P1, so a frame built on it would repeat two of its
-//! numbers (L has rank 5; the first version of this law, built on P1 and
-//! P2 only, had a singular L̂ at the goal). The rotational features come from
-//! the bearings S_a = S2 and S_b = S3 of P2 and a third point P3 instead:
-//! the orthonormal frame F = [u v w], u = S_a, w = (S_a × S_b)/|S_a × S_b|,
-//! v = w × u. Under
-//! a pure camera rotation c*Rc every bearing turns by c*Rcᵀ, so F = c*Rcᵀ F*
-//! and R̂ = F* Fᵀ is c*Rc exactly; the rotational features are
-//! s_ω = θu(R̂) (s_ω* = 0, [`crate::conventions::theta_u_sign`]). Under a
-//! translation the bearings move apart and R̂ drifts: the price of not using
-//! the homography, and what the interaction matrix accounts for:
+//! **Many virtual spheres.** The pair (P1, P2) is translated across the
+//! board: every board point P_k whose translate P_k ± (P2 − P1) is also a
+//! board point (its partner) carries a virtual sphere of its own, with the
+//! feature s_k = S_k / r_k of eqs. (5)–(6), computed from the two bearings
+//! only. The paper's s1 is the sphere of P1. Since s_k = P_k / R_k (eq. 5),
+//! the s_k are the board's points in the camera frame, each scaled by its
+//! sphere's radius; all pairs have the same board offset, so the R_k are
+//! close to one another and R̂ estimates them all.
+//!
+//! **Rotational features.** The centred features d_k = s_k − s̄ (over the
+//! spheres seen in both views; d*_k likewise at the goal) are aligned by
+//! the rotation that best carries the current set onto the desired one
+//! (the orthogonal Procrustes problem):
 //!
 //! ```text
-//! Ṡ_i = L_i τ,   L_i = [ (S_i S_iᵀ − I)/ρ_i   [S_i]× ]                    (eq. 10)
-//! ψ = u × u̇ + (u · (w × ẇ)) u          (angular velocity of F: Ḟ = [ψ]× F)
-//! ẇ = (I − w wᵀ)(Ṡ_a × S_b + S_a × Ṡ_b) / |S_a × S_b|
-//! ṡ_ω = Lω(s_ω) (−ψ)                   (R̂ = F* Fᵀ turns by −ψ in its own frame)
+//! R̂ = argmin_R Σ |d*_k − R d_k|² = argmax_R tr(Rᵀ B),   B = Σ d*_k d_kᵀ
 //! ```
 //!
-//! so L = [ L_s1 ; −Lω Ψ ] with Ψ the 3 × 6 matrix of ψ in τ. The depths
-//! ρ_a = ρ_b are estimated from the image as ρ̂ = |s1| R̂ (s1 = P1/R, eq. 5),
-//! and the law is τ = −λ L̂⁻¹ e with the full 6 × 6 inverse: unlike eq. (15),
-//! L̂ is not block triangular, because s_ω moves with v.
+//! (R̂ = U diag(1, 1, det UVᵀ) Vᵀ from B = U Σ Vᵀ), and s_ω = θu(R̂),
+//! s_ω* = 0 ([`crate::conventions::theta_u_sign`]). Under a pure rotation
+//! every s_k turns by c*Rc, so R̂ = c*Rc and s_ω is the paper's θu exactly.
+//! Under a translation, with the radii held fixed as eqs. (11)–(12) hold
+//! R, every s_k moves by −v/R_k: equal radii leave the centred set, and so
+//! s_ω, unchanged. That is the decoupling of eq. (15), here without the
+//! homography.
+//!
+//! **Interaction.** Write dR̂/dt = R̂ [φ]×. R̂ stays optimal, so P = R̂ᵀB
+//! stays symmetric; differentiating and using [φ]×P + P[φ]× =
+//! [(tr P · I − P) φ]×:
+//!
+//! ```text
+//! (tr P · I − P) φ = Σ ḋ_k × a_k,   a_k = R̂ᵀ d*_k
+//! ṡ_k = L_k τ,   L_k = [ −I/R_k   [s_k]× ]                              (eq. 12)
+//! φ = Φ τ,   Φ = −(tr P · I − P)⁻¹ Σ [a_k]× (L_k − L̄)
+//! ṡ_ω = L_ω(s_ω) φ                                                      (eq. 14)
+//! ```
+//!
+//! L = [L_s1 ; L_ω Φ]. With every R_k replaced by R̂, as the law does, the
+//! v block of Φ is zero and L̂ is block triangular, as eq. (15); at a pure
+//! rotation (a_k = d_k) the ω block of Φ is the identity, as eq. (13).
+//! The law is τ = −λ L̂⁻¹ e.
 
 use super::virtual_sphere::{default_min_radius, default_r_hat};
 use super::{default_lambda, ControlError, ControlLaw, LawOutput};
 use crate::board::{Board, PointName};
 use crate::decompose::PlanarMotion;
 use crate::features::{resolve_pair, FeatureError, PairSpec, ThetaU, VirtualSphere};
-use crate::geometry::so3;
+use crate::geometry::so3::hat;
 use crate::lift::SphereView;
 use nalgebra::{Matrix3, Matrix3x6, Matrix6, Rotation3, Vector3, Vector6};
 use serde::{Deserialize, Serialize};
@@ -45,23 +62,16 @@ pub struct VirtualSphere2dConfig {
     /// Gain λ > 0 (1/s).
     #[serde(default = "default_lambda")]
     pub lambda: f64,
-    /// The constant estimate R̂ > 0 of the virtual sphere's radius (m).
+    /// The constant estimate R̂ > 0 of every virtual sphere's radius (m).
     #[serde(default = "default_r_hat")]
     pub r_hat: f64,
-    /// The points of the virtual sphere; P2 also carries the rotation.
+    /// The points of the paper's virtual sphere; their board offset
+    /// P2 − P1 pairs every other sphere.
     #[serde(default)]
     pub pair: PairSpec,
-    /// P3, the second point of the rotational frame (with P2); default
-    /// `c0`, a corner tag of the paper's board.
-    #[serde(default = "default_third")]
-    pub third: PointName,
-    /// Below this r (eq. 6) the pair is degenerate.
+    /// Below this r (eq. 6) a pair is degenerate.
     #[serde(default = "default_min_radius")]
     pub min_radius: f64,
-}
-
-fn default_third() -> PointName {
-    PointName::Centre(0)
 }
 
 impl Default for VirtualSphere2dConfig {
@@ -70,7 +80,6 @@ impl Default for VirtualSphere2dConfig {
             lambda: default_lambda(),
             r_hat: default_r_hat(),
             pair: PairSpec::default(),
-            third: default_third(),
             min_radius: default_min_radius(),
         }
     }
@@ -90,55 +99,81 @@ impl VirtualSphere2dConfig {
     }
 }
 
-/// The frame F = [u v w] of two bearings, and what its angular velocity
+/// Fewer spheres than this cannot fix a rotation.
+const MIN_SPHERES: usize = 3;
+
+/// The smallest eigenvalue of tr P · I − P over tr P below which the
+/// centred features are too close to one line to fix a rotation.
+const MIN_SPREAD: f64 = 1e-9;
+
+/// Two board points closer than this (m) are the same point.
+const SAME_POINT: f64 = 1e-9;
+
+/// The Procrustes alignment R̂ of the centred features and what its rate
 /// needs.
-struct PairFrame {
-    u: Vector3<f64>,
-    w: Vector3<f64>,
-    frame: Matrix3<f64>,
-    cross_norm: f64,
+struct Alignment {
+    /// R̂ (desired from current, for a pure rotation c*Rc).
+    rotation: Rotation3<f64>,
+    /// (tr P · I − P)⁻¹.
+    spread_inverse: Matrix3<f64>,
 }
 
-impl PairFrame {
-    fn new(a: &Vector3<f64>, b: &Vector3<f64>) -> Option<Self> {
-        let u = a.normalize();
-        let n = u.cross(&b.normalize());
-        let cross_norm = n.norm();
-        if !(cross_norm.is_finite() && cross_norm > 1e-12) {
-            return None;
+impl Alignment {
+    /// Align `pairs` = (d*_k, d_k), already centred.
+    fn new(pairs: &[(Vector3<f64>, Vector3<f64>)]) -> Result<Self, ControlError> {
+        let degenerate = |spread: f64| ControlError::DegenerateAlignment {
+            spheres: pairs.len(),
+            spread: if spread.is_finite() { spread } else { 0.0 },
+        };
+        if pairs.len() < MIN_SPHERES {
+            return Err(degenerate(0.0));
         }
-        let w = n / cross_norm;
-        let v = w.cross(&u);
-        Some(Self {
-            u,
-            w,
-            frame: Matrix3::from_columns(&[u, v, w]),
-            cross_norm,
+        let b: Matrix3<f64> = pairs
+            .iter()
+            .map(|(desired, current)| desired * current.transpose())
+            .sum();
+        let svd = b.svd(true, true);
+        let (u, v_t) = svd.u.zip(svd.v_t).ok_or_else(|| degenerate(0.0))?;
+        let flip = (u * v_t).determinant().signum();
+        let rotation = u * Matrix3::from_diagonal(&Vector3::new(1.0, 1.0, flip)) * v_t;
+        let p = rotation.transpose() * b;
+        // tr P · I − P has eigenvalues σ1 + σ2, σ1 + σ3', σ2 + σ3' (σ3' signed).
+        let sigma = svd.singular_values;
+        let spread = (sigma[1] + flip * sigma[2]) / p.trace();
+        if !(spread > MIN_SPREAD) {
+            return Err(degenerate(spread));
+        }
+        let spread_inverse = (Matrix3::identity() * p.trace() - p)
+            .try_inverse()
+            .ok_or_else(|| degenerate(spread))?;
+        Ok(Self {
+            rotation: Rotation3::from_matrix_unchecked(rotation),
+            spread_inverse,
         })
     }
 
-    /// Ψ with ψ = Ψ τ, from Ṡ_a = L_a τ and Ṡ_b = L_b τ (b normalised).
-    fn angular_velocity(
+    /// Φ with φ = Φ τ (dR̂/dt = R̂[φ]×), from the interactions
+    /// `centred_interactions` of the d_k (L_k − L̄).
+    fn rate(
         &self,
-        b: &Vector3<f64>,
-        l_a: &Matrix3x6<f64>,
-        l_b: &Matrix3x6<f64>,
+        pairs: &[(Vector3<f64>, Vector3<f64>)],
+        centred_interactions: &[Matrix3x6<f64>],
     ) -> Matrix3x6<f64> {
-        let b = b.normalize();
-        let n_dot = -so3::hat(&b) * l_a + so3::hat(&self.u) * l_b;
-        let w_dot = (Matrix3::identity() - self.w * self.w.transpose()) * n_dot / self.cross_norm;
-        let along_u = (self.u.transpose() * so3::hat(&self.w)) * w_dot; // 1 × 6
-        so3::hat(&self.u) * l_a + self.u * along_u
+        let sum: Matrix3x6<f64> = pairs
+            .iter()
+            .zip(centred_interactions)
+            .map(|((desired, _), l)| hat(&(self.rotation.transpose() * desired)) * l)
+            .sum();
+        -self.spread_inverse * sum
     }
 }
 
-/// Eq. (10) for one bearing at distance ρ.
-fn sphere_interaction(s: &Vector3<f64>, rho: f64) -> Matrix3x6<f64> {
-    let mut l = Matrix3x6::zeros();
-    l.fixed_view_mut::<3, 3>(0, 0)
-        .copy_from(&((s * s.transpose() - Matrix3::identity()) / rho));
-    l.fixed_view_mut::<3, 3>(0, 3).copy_from(&so3::hat(s));
-    l
+/// One virtual sphere: centre, partner, and s_k* at the goal.
+#[derive(Debug, Clone, Copy)]
+struct Sphere {
+    centre: PointName,
+    partner: PointName,
+    desired: Vector3<f64>,
 }
 
 /// The image-only variant of the paper's law.
@@ -147,13 +182,14 @@ pub struct VirtualSphere2dLaw {
     config: VirtualSphere2dConfig,
     p1: PointName,
     p2: PointName,
-    p3: PointName,
     desired_s1: Vector3<f64>,
-    desired_frame: Matrix3<f64>,
+    spheres: Vec<Sphere>,
 }
 
 impl VirtualSphere2dLaw {
-    /// Validate `config`, resolve the pair on the desired view and fix s* and F*.
+    /// Validate `config`, resolve the pair on the desired view, pair every
+    /// board point with its translate by P2 − P1 (or P1 − P2), and fix the
+    /// desired features.
     pub fn new(
         config: &VirtualSphere2dConfig,
         board: &Board,
@@ -161,80 +197,108 @@ impl VirtualSphere2dLaw {
     ) -> Result<Self, ControlError> {
         config.validate()?;
         let (p1, p2) = resolve_pair(&config.pair, board, desired)?;
-        let p3 = config.third;
-        if board.point(p3).is_none() {
-            return Err(FeatureError::MissingPoint {
-                name: p3.to_string(),
-                reason: "on the board",
-            }
-            .into());
-        }
-        if p3 == p1 || p3 == p2 {
-            return Err(ControlError::SamePoint {
-                name: p3.to_string(),
-            });
-        }
-        let [s1, s2, s3] = Self::bearings([p1, p2, p3], desired)?;
-        let sphere = VirtualSphere::from_pair(&s1, &s2, config.min_radius)?;
-        let frame = PairFrame::new(&s2, &s3).ok_or(FeatureError::DegeneratePair {
-            r: 0.0,
-            min_radius: config.min_radius,
+        let position = |name: PointName| board.point(name).map(|p| p.p_board);
+        let offset = position(p2).zip(position(p1)).map(|(b, a)| b - a);
+        let offset = offset.ok_or(FeatureError::MissingPoint {
+            name: p1.to_string(),
+            reason: "on the board",
         })?;
-        Ok(Self {
+        let at = |target: Vector3<f64>| {
+            board
+                .points()
+                .iter()
+                .find(|q| (q.p_board - target).norm() < SAME_POINT && desired.contains_key(&q.name))
+                .map(|q| q.name)
+        };
+        let mut spheres = Vec::new();
+        for q in board.points() {
+            if !desired.contains_key(&q.name) {
+                continue;
+            }
+            let partner = at(q.p_board + offset).or_else(|| at(q.p_board - offset));
+            if let Some(partner) = partner {
+                let value = sphere_feature(q.name, partner, desired, config.min_radius)?;
+                spheres.push(Sphere {
+                    centre: q.name,
+                    partner,
+                    desired: value,
+                });
+            }
+        }
+        let law = Self {
             config: *config,
             p1,
             p2,
-            p3,
-            desired_s1: sphere.value(),
-            desired_frame: frame.frame,
-        })
-    }
-
-    fn bearings(
-        names: [PointName; 3],
-        view: &SphereView,
-    ) -> Result<[Vector3<f64>; 3], FeatureError> {
-        let get = |name: PointName| {
-            view.get(&name).copied().ok_or(FeatureError::MissingPoint {
-                name: name.to_string(),
-                reason: "in the view",
-            })
+            desired_s1: sphere_feature(p1, p2, desired, config.min_radius)?,
+            spheres,
         };
-        Ok([get(names[0])?, get(names[1])?, get(names[2])?])
+        law.features_and_interaction(desired, |_, _| config.r_hat)?;
+        Ok(law)
     }
 
-    /// s = [s1, θu(F* Fᵀ)] and L for the bearings of P1, P2, P3, with the
-    /// distances of P2 and P3 in eq. (10) (ρ̂ = |s1| R̂ for both when None)
-    /// and R̂ in eq. (12).
+    /// s = [s1, θu(R̂)], L and r of the paper's sphere for the current
+    /// view, with `radius(centre, partner)` as each sphere's R in eq. (12)
+    /// (the law: R̂ for all).
     fn features_and_interaction(
         &self,
-        [s1_sphere, a, b]: [&Vector3<f64>; 3],
-        depths: Option<(f64, f64)>,
-    ) -> Result<(Vector6<f64>, Matrix6<f64>), ControlError> {
+        current: &SphereView,
+        radius: impl Fn(PointName, PointName) -> f64,
+    ) -> Result<(Vector6<f64>, Matrix6<f64>, f64), ControlError> {
         let min_radius = self.config.min_radius;
-        let sphere = VirtualSphere::from_pair(s1_sphere, a, min_radius)?;
-        let frame = PairFrame::new(a, b).ok_or(FeatureError::DegeneratePair {
-            r: sphere.r(),
-            min_radius,
-        })?;
-        let r_hat = self.config.r_hat;
-        let rotation =
-            Rotation3::from_matrix_unchecked(self.desired_frame * frame.frame.transpose());
-        let theta_u = ThetaU::from_rotation(&rotation);
-        let rho_hat = sphere.value().norm() * r_hat;
-        let (rho_a, rho_b) = depths.unwrap_or((rho_hat, rho_hat));
-        let l_a = sphere_interaction(&a.normalize(), rho_a);
-        let l_b = sphere_interaction(&b.normalize(), rho_b);
-        let psi = frame.angular_velocity(b, &l_a, &l_b);
+        let [s1, s2] = [self.p1, self.p2].map(|name| bearing(name, current));
+        let paper = VirtualSphere::from_pair(&s1?, &s2?, min_radius)?;
+        let seen: Vec<&Sphere> = self
+            .spheres
+            .iter()
+            .filter(|k| current.contains_key(&k.centre) && current.contains_key(&k.partner))
+            .collect();
+        let mut values = Vec::with_capacity(seen.len());
+        let mut interactions = Vec::with_capacity(seen.len());
+        for k in &seen {
+            let [s, partner] = [k.centre, k.partner].map(|name| bearing(name, current));
+            let sphere = VirtualSphere::from_pair(&s?, &partner?, min_radius)?;
+            values.push(sphere.value());
+            interactions.push(sphere.interaction(radius(k.centre, k.partner)));
+        }
+        let n = seen.len().max(1) as f64;
+        let mean = |v: &[Vector3<f64>]| v.iter().sum::<Vector3<f64>>() / n;
+        let desired: Vec<Vector3<f64>> = seen.iter().map(|k| k.desired).collect();
+        let (mean_desired, mean_current) = (mean(&desired), mean(&values));
+        let pairs: Vec<_> = desired
+            .iter()
+            .zip(&values)
+            .map(|(d, s)| (d - mean_desired, s - mean_current))
+            .collect();
+        let mean_interaction = interactions.iter().sum::<Matrix3x6<f64>>() / n;
+        let centred: Vec<_> = interactions.iter().map(|l| l - mean_interaction).collect();
+        let alignment = Alignment::new(&pairs)?;
+        let theta_u = ThetaU::from_rotation(&alignment.rotation);
         let mut l = Matrix6::zeros();
         l.fixed_view_mut::<3, 6>(0, 0)
-            .copy_from(&sphere.interaction(r_hat));
+            .copy_from(&paper.interaction(radius(self.p1, self.p2)));
         l.fixed_view_mut::<3, 6>(3, 0)
-            .copy_from(&(-theta_u.rotation_interaction() * psi));
-        let s1 = sphere.value();
-        let t = theta_u.value();
-        Ok((Vector6::new(s1.x, s1.y, s1.z, t.x, t.y, t.z), l))
+            .copy_from(&(theta_u.rotation_interaction() * alignment.rate(&pairs, &centred)));
+        let (s, t) = (paper.value(), theta_u.value());
+        Ok((Vector6::new(s.x, s.y, s.z, t.x, t.y, t.z), l, paper.r()))
     }
+}
+
+/// s_k = S_k / r_k of the sphere centred on `centre` through `partner`.
+fn sphere_feature(
+    centre: PointName,
+    partner: PointName,
+    view: &SphereView,
+    min_radius: f64,
+) -> Result<Vector3<f64>, FeatureError> {
+    let s = bearing(centre, view)?;
+    Ok(VirtualSphere::from_pair(&s, &bearing(partner, view)?, min_radius)?.value())
+}
+
+fn bearing(name: PointName, view: &SphereView) -> Result<Vector3<f64>, FeatureError> {
+    view.get(&name).copied().ok_or(FeatureError::MissingPoint {
+        name: name.to_string(),
+        reason: "in the view",
+    })
 }
 
 impl ControlLaw for VirtualSphere2dLaw {
@@ -243,8 +307,8 @@ impl ControlLaw for VirtualSphere2dLaw {
         current: &SphereView,
         _motion: &PlanarMotion,
     ) -> Result<LawOutput, ControlError> {
-        let [s1, s2, s3] = Self::bearings([self.p1, self.p2, self.p3], current)?;
-        let (features, l) = self.features_and_interaction([&s1, &s2, &s3], None)?;
+        let r_hat = self.config.r_hat;
+        let (features, l, radius) = self.features_and_interaction(current, |_, _| r_hat)?;
         let d = self.desired_s1;
         let desired = Vector6::new(d.x, d.y, d.z, 0.0, 0.0, 0.0);
         let e = features - desired;
@@ -252,11 +316,9 @@ impl ControlLaw for VirtualSphere2dLaw {
             .try_inverse()
             .map(|inverse| -self.config.lambda * inverse * e)
             .filter(|v| v.iter().all(|x| x.is_finite()))
-            .ok_or(FeatureError::DegeneratePair {
-                r: 0.0,
-                min_radius: self.config.min_radius,
+            .ok_or(ControlError::SingularInteraction {
+                law: "virtual-sphere-2d",
             })?;
-        let radius = VirtualSphere::from_pair(&s1, &s2, self.config.min_radius)?.r();
         Ok(LawOutput::six(features, desired, velocity, l, Some(radius)))
     }
 
@@ -270,65 +332,102 @@ mod tests {
     use super::*;
     use crate::features::finite_difference;
     use crate::geometry::{se3, Pose};
-    use crate::testing::paper_board;
+    use crate::testing::{paper_board, paper_view as view};
     use nalgebra::{DMatrix, DVector, Point3};
 
-    use crate::testing::paper_view as view;
+    fn desired_pose() -> Pose {
+        Pose::translation(0.0, 0.0, 2.0)
+    }
 
     fn law() -> VirtualSphere2dLaw {
         VirtualSphere2dLaw::new(
             &VirtualSphere2dConfig::default(),
             &paper_board(),
-            &view(&Pose::translation(0.0, 0.0, 2.0)),
+            &view(&desired_pose()),
         )
         .unwrap()
     }
 
-    /// P1, P2, P3 of the default configuration: c4, c5, c0.
-    fn law_points() -> [Vector3<f64>; 3] {
+    /// Current poses (camera from board) off the goal, rotated and not.
+    fn poses() -> Vec<Pose> {
+        [
+            Vector6::zeros(),
+            Vector6::new(0.2, -0.1, 0.3, 0.0, 0.0, 0.0),
+            Vector6::new(0.2, -0.1, 0.3, 0.2, 0.1, -0.4),
+            Vector6::new(-0.3, 0.2, -0.4, -0.1, 0.3, 1.2),
+            Vector6::new(0.0, 0.0, 0.5, 0.0, 0.0, 2.5),
+        ]
+        .iter()
+        .map(|twist| se3::exp(twist) * desired_pose())
+        .collect()
+    }
+
+    /// The true radius R of the sphere on `centre` through `partner`: the
+    /// distance from the centre to the partner's ray.
+    fn true_radius(pose: &Pose, centre: PointName, partner: PointName) -> f64 {
         let board = paper_board();
-        [4, 5, 0].map(|id| board.point(PointName::Centre(id)).unwrap().p_board)
+        let p = |name: PointName| (pose * Point3::from(board.point(name).unwrap().p_board)).coords;
+        p(centre).cross(&p(partner).normalize()).norm()
+    }
+
+    #[test]
+    fn every_board_point_with_a_translate_carries_a_sphere() {
+        // The paper's pair c4 → c5 is one tag to the right; every point of
+        // the 3 × 3 board has a neighbour one tag to the right or left.
+        let law = law();
+        assert_eq!(law.spheres.len(), paper_board().points().len());
+        assert!(law
+            .spheres
+            .iter()
+            .any(|k| k.centre == law.p1 && k.partner == law.p2));
+        let board = paper_board();
+        let offset = |k: &Sphere| {
+            board.point(k.partner).unwrap().p_board - board.point(k.centre).unwrap().p_board
+        };
+        let paper = board.point(law.p2).unwrap().p_board - board.point(law.p1).unwrap().p_board;
+        for k in &law.spheres {
+            let d = offset(k);
+            assert!(
+                (d - paper).norm() < 1e-12 || (d + paper).norm() < 1e-12,
+                "{k:?}"
+            );
+        }
     }
 
     #[test]
     fn interaction_matches_finite_differences_and_is_invertible() {
         let law = law();
-        let [p1_board, p2_board, p3_board] = law_points();
-        let at = |p: Vector3<f64>, pose: &Pose| (pose * Point3::from(p)).coords;
-        for twist in [
-            Vector6::zeros(),
-            Vector6::new(0.2, -0.1, 0.3, 0.2, 0.1, -0.4),
-            Vector6::new(-0.3, 0.2, -0.4, -0.1, 0.3, 1.2),
-            Vector6::new(0.0, 0.0, 0.5, 0.0, 0.0, 2.5),
-        ] {
-            let current_from_board = se3::exp(&twist) * Pose::translation(0.0, 0.0, 2.0);
-            let p1 = at(p1_board, &current_from_board);
-            let p2 = at(p2_board, &current_from_board);
-            let p3 = at(p3_board, &current_from_board);
-            // R̂ = R, the radius here, so that the s1 rows (eq. 12) are exact.
-            let radius = p1.cross(&p2.normalize()).norm();
-            let exact = VirtualSphere2dLaw {
-                config: VirtualSphere2dConfig {
-                    r_hat: radius,
-                    ..law.config
-                },
-                ..law.clone()
-            };
+        for current_from_board in poses() {
+            let current = view(&current_from_board);
+            // Each sphere's radius held at its value here, as eqs. (11)–(12)
+            // hold R: then L is exact.
+            let fixed = |centre, partner| true_radius(&current_from_board, centre, partner);
             let feature = |pose: &Pose| {
-                let [s1, s2, s3] = [p1_board, p2_board, p3_board].map(|p| at(p, pose).normalize());
-                let (s, _) = exact
-                    .features_and_interaction([&s1, &s2, &s3], Some((1.0, 1.0)))
-                    .unwrap();
-                // s1 = P1/R with R held at its value here, as eqs. (11)–(12) do.
-                let s1 = at(p1_board, pose) / radius;
-                DVector::from_column_slice(&[s1.x, s1.y, s1.z, s[3], s[4], s[5]])
+                // s_k = P_k / R_k with R_k held fixed.
+                let board = paper_board();
+                let scaled = |centre: PointName, partner: PointName| {
+                    let p = (pose * Point3::from(board.point(centre).unwrap().p_board)).coords;
+                    p / fixed(centre, partner)
+                };
+                let values: Vec<_> = law
+                    .spheres
+                    .iter()
+                    .map(|k| scaled(k.centre, k.partner))
+                    .collect();
+                let n = values.len() as f64;
+                let mean_current = values.iter().sum::<Vector3<f64>>() / n;
+                let mean_desired = law.spheres.iter().map(|k| k.desired).sum::<Vector3<f64>>() / n;
+                let pairs: Vec<_> = law
+                    .spheres
+                    .iter()
+                    .zip(&values)
+                    .map(|(k, s)| (k.desired - mean_desired, s - mean_current))
+                    .collect();
+                let s1 = scaled(law.p1, law.p2);
+                let t = ThetaU::from_rotation(&Alignment::new(&pairs).unwrap().rotation).value();
+                DVector::from_column_slice(&[s1.x, s1.y, s1.z, t.x, t.y, t.z])
             };
-            let (_, l) = exact
-                .features_and_interaction(
-                    [&p1.normalize(), &p2.normalize(), &p3.normalize()],
-                    Some((p2.norm(), p3.norm())),
-                )
-                .unwrap();
+            let (_, l, _) = law.features_and_interaction(&current, fixed).unwrap();
             assert!(l.determinant().abs() > 1e-6, "L is singular: {l}");
             let l = DMatrix::from_column_slice(6, 6, l.as_slice());
             finite_difference::check("virtual-sphere-2d", &current_from_board, feature, &l, 1e-6);
@@ -336,40 +435,60 @@ mod tests {
     }
 
     #[test]
-    fn pure_rotation_gives_the_true_theta_u_and_goal_gives_zero() {
+    fn with_one_radius_for_all_spheres_the_rotation_ignores_translation() {
+        // The law's L̂ (R̂ for every sphere) is block triangular, eq. (15):
+        // the v block of the rotational rows is zero.
         let law = law();
-        let desired = view(&Pose::translation(0.0, 0.0, 2.0));
-        let none = PlanarMotion::rotation_only(&Rotation3::identity());
-        let at_goal = law.compute(&desired, &none).unwrap();
-        assert!(at_goal.velocity.norm() < 1e-15 && at_goal.error.norm() < 1e-15);
-        let theta_u = Vector3::new(0.2, -0.3, 1.0);
-        let desired_from_current = se3::exp(&Vector6::new(
-            0.0, 0.0, 0.0, theta_u.x, theta_u.y, theta_u.z,
-        ));
-        let current = view(&(desired_from_current.inverse() * Pose::translation(0.0, 0.0, 2.0)));
-        let out = law.compute(&current, &none).unwrap();
-        let rotational = Vector3::new(out.features[3], out.features[4], out.features[5]);
-        assert!((rotational - theta_u).norm() < 1e-12, "{rotational}");
-        let expected = -0.1 * out.interaction.clone().try_inverse().unwrap() * &out.error;
-        assert!((out.velocity - Vector6::from_column_slice(expected.as_slice())).norm() < 1e-12);
+        for current_from_board in poses() {
+            let (_, l, _) = law
+                .features_and_interaction(&view(&current_from_board), |_, _| 0.2)
+                .unwrap();
+            let coupling = l.fixed_view::<3, 3>(3, 0).norm();
+            assert!(coupling < 1e-12, "{coupling}");
+        }
     }
 
     #[test]
-    fn a_third_point_on_the_pair_or_off_the_board_is_an_error() {
-        let desired = view(&Pose::translation(0.0, 0.0, 2.0));
-        for third in [
-            PointName::Centre(4),
-            PointName::Centre(5),
-            PointName::Centre(42),
-        ] {
-            let config = VirtualSphere2dConfig {
-                third,
-                ..Default::default()
-            };
+    fn pure_rotation_gives_the_true_theta_u_and_goal_gives_zero() {
+        let law = law();
+        let none = PlanarMotion::rotation_only(&Rotation3::identity());
+        let at_goal = law.compute(&view(&desired_pose()), &none).unwrap();
+        assert!(
+            at_goal.velocity.norm() < 1e-12 && at_goal.error.norm() < 1e-12,
+            "{} {}",
+            at_goal.velocity,
+            at_goal.error
+        );
+        for theta_u in [Vector3::new(0.2, -0.3, 1.0), Vector3::new(0.0, 0.0, 3.1)] {
+            let desired_from_current = se3::exp(&Vector6::new(
+                0.0, 0.0, 0.0, theta_u.x, theta_u.y, theta_u.z,
+            ));
+            let current = view(&(desired_from_current.inverse() * desired_pose()));
+            let out = law.compute(&current, &none).unwrap();
+            let rotational = Vector3::new(out.features[3], out.features[4], out.features[5]);
+            assert!((rotational - theta_u).norm() < 1e-12, "{rotational}");
+            let expected = -0.1 * out.interaction.clone().try_inverse().unwrap() * &out.error;
             assert!(
-                VirtualSphere2dLaw::new(&config, &paper_board(), &desired).is_err(),
-                "{third}"
+                (out.velocity - Vector6::from_column_slice(expected.as_slice())).norm() < 1e-12
             );
+            // At a pure rotation the ω block of the rotational rows is L_ω.
+            let omega = out.interaction.view((3, 3), (3, 3)).into_owned();
+            let l_omega = ThetaU::from_rotation(&Rotation3::new(theta_u)).rotation_interaction();
+            assert!((omega - DMatrix::from_column_slice(3, 3, l_omega.as_slice())).norm() < 1e-9);
         }
+    }
+
+    #[test]
+    fn fewer_than_three_spheres_or_one_line_is_degenerate() {
+        let s = Vector3::new(0.1, 0.2, 1.0);
+        let t = Vector3::new(-0.1, 0.3, 1.0);
+        assert!(matches!(
+            Alignment::new(&[(s, s), (t, t)]),
+            Err(ControlError::DegenerateAlignment { spheres: 2, .. })
+        ));
+        assert!(matches!(
+            Alignment::new(&[(s, s), (-s, -s), (2.0 * s, 2.0 * s)]),
+            Err(ControlError::DegenerateAlignment { spheres: 3, .. })
+        ));
     }
 }
