@@ -7,7 +7,10 @@
 //! (seeded with the sweep seed and `i`), so a run's inputs do not depend on
 //! which shard or thread runs it: `--shard i/N` takes the runs whose number
 //! is i modulo N, and merging the shards' `runs.csv` gives the table of a
-//! single run, byte for byte.
+//! single run, byte for byte. The observation noise of a run is seeded by
+//! its start, camera, noise level and model error, not by its law: every
+//! law sees the same noise (a paired comparison), and a law's rows do not
+//! change when other laws are added to the sweep.
 
 use crate::camera::{CentralCamera, UnifiedCamera, UnifiedParams};
 use crate::config::Sweep;
@@ -297,7 +300,9 @@ fn run_one(sweep: &Sweep, run: usize, desired_from_start: &Pose) -> RunRow {
     let error = sweep.model_error[rest % n_error];
     let noise = sweep.noise_variance_px2[(rest / n_error) % n_noise];
     let base = &sweep.bases[(rest / (n_error * n_noise)) % n_base];
-    let law = &sweep.laws[rest / (n_error * n_noise * n_base)];
+    let conditions = n_error * n_noise * n_base;
+    let law = &sweep.laws[rest / conditions];
+    let condition = start * conditions + rest % conditions;
 
     let mut scenario = base.scenario.clone();
     scenario.name = format!("{}-run{run}", sweep.name);
@@ -306,7 +311,7 @@ fn run_one(sweep: &Sweep, run: usize, desired_from_start: &Pose) -> RunRow {
         scaled(&scenario.true_camera, error).unwrap_or(scenario.true_camera);
     scenario.observer = ObserverConfig::Projection {
         noise_variance_px2: noise,
-        seed: sweep.seed.wrapping_add(run as u64),
+        seed: sweep.seed.wrapping_add(condition as u64),
     };
     scenario.stages.control = law.clone();
 
@@ -710,6 +715,30 @@ pub fn write_outputs(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_laws_runs_do_not_depend_on_the_other_laws() {
+        let path =
+            std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("datasets/sweeps/smoke.toml");
+        let mut sweep = Sweep::load(&path).unwrap();
+        sweep.starts = 2;
+        let all = run(&sweep, None, &|| ()).unwrap();
+        let first = sweep.laws[0].label();
+        sweep.laws.truncate(1);
+        let alone = run(&sweep, None, &|| ()).unwrap();
+        let strip = |rows: &[RunRow]| -> Vec<RunRow> {
+            rows.iter()
+                .filter(|r| r.law == first)
+                .map(|r| RunRow {
+                    run: 0,
+                    ..r.clone()
+                })
+                .collect()
+        };
+        assert_eq!(strip(&alone).len(), 4);
+        // Same starts, same noise: the same rows, to the last digit.
+        assert_eq!(strip(&all), strip(&alone));
+    }
 
     #[test]
     fn shards_parse_and_reject_nonsense() {
