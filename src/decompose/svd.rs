@@ -4,7 +4,7 @@
 //! Invitation to 3-D Vision", §5.3.3).
 
 use super::{choose, DecomposeError, Decomposer, Decomposition, PlanarMotion};
-use crate::homography::normalise;
+use crate::homography::agreement;
 use nalgebra::{Matrix3, Rotation3, SymmetricEigen, Vector3};
 
 /// Below this spread λ₁ − λ₃ of the eigenvalues of HᵀH, H is treated as a
@@ -39,13 +39,45 @@ fn nearest_rotation(m: &Matrix3<f64>) -> Rotation3<f64> {
     Rotation3::from_matrix_unchecked(u * correction * v_t)
 }
 
-/// The four motions of a normalised, signed H, or one for a pure rotation.
-fn motions(h: &Matrix3<f64>, prior_normal: &Vector3<f64>) -> Vec<PlanarMotion> {
-    let eigen = SymmetricEigen::new(h.transpose() * h);
-    let mut order = [0usize, 1, 2];
-    order.sort_by(|&i, &j| eigen.eigenvalues[j].total_cmp(&eigen.eigenvalues[i]));
-    let lambda = order.map(|i| eigen.eigenvalues[i]);
-    let v = order.map(|i| eigen.eigenvectors.column(i).into_owned());
+/// The eigen-decomposition of HᵀH, eigenvalues λ₁ ≥ λ₂ ≥ λ₃ (λ_i = σ_i²
+/// of H) with unit eigenvectors v_i: everything the decomposition needs of
+/// H's SVD, from one symmetric 3 × 3 eigensolver.
+struct Gram {
+    lambda: [f64; 3],
+    v: [Vector3<f64>; 3],
+}
+
+impl Gram {
+    fn new(h: &Matrix3<f64>) -> Self {
+        let eigen = SymmetricEigen::new(h.transpose() * h);
+        let mut order = [0usize, 1, 2];
+        order.sort_by(|&i, &j| eigen.eigenvalues[j].total_cmp(&eigen.eigenvalues[i]));
+        Self {
+            lambda: order.map(|i| eigen.eigenvalues[i]),
+            v: order.map(|i| eigen.eigenvectors.column(i).into_owned()),
+        }
+    }
+}
+
+/// Below this λ₃/λ₁ (σ₃/σ₁ < 10⁻⁷) H is singular: the plane passes through
+/// the camera centre, and HᵀH has lost λ₃ to rounding.
+const SINGULAR_RATIO: f64 = 1e-14;
+
+/// The rotation with columns (a, b, a × b) made orthonormal by Gram–Schmidt,
+/// for a, b orthonormal up to rounding. In [`motions`] this equals the
+/// polar decomposition [`nearest_rotation`] of [a b a×b] to rounding
+/// (`the_orthonormalised_rotation_equals_the_nearest_rotation`) at a
+/// fraction of its cost (no SVD).
+fn orthonormal_frame(a: &Vector3<f64>, b: &Vector3<f64>) -> Matrix3<f64> {
+    let e1 = a.normalize();
+    let e2 = (b - e1 * e1.dot(b)).normalize();
+    Matrix3::from_columns(&[e1, e2, e1.cross(&e2)])
+}
+
+/// The four motions of a normalised, signed H (σ₂ = 1) with the
+/// eigen-decomposition `gram` of its HᵀH, or one for a pure rotation.
+fn motions(h: &Matrix3<f64>, gram: &Gram, prior_normal: &Vector3<f64>) -> Vec<PlanarMotion> {
+    let (lambda, v) = (gram.lambda, gram.v);
     if lambda[0] - lambda[2] < PURE_ROTATION_SPREAD {
         return vec![PlanarMotion {
             current_from_desired_rotation: nearest_rotation(h),
@@ -63,9 +95,10 @@ fn motions(h: &Matrix3<f64>, prior_normal: &Vector3<f64>) -> Vec<PlanarMotion> {
         let u = (a * v[0] + sign * b * v[2]) / c;
         let normal = v[1].cross(&u);
         let basis = Matrix3::from_columns(&[v[1], u, normal]);
-        let (hv, hu) = (h * v[1], h * u);
-        let image = Matrix3::from_columns(&[hv, hu, hv.cross(&hu)]);
-        let rotation = nearest_rotation(&(image * basis.transpose()));
+        // H keeps the lengths of v₂ and u and their orthogonality
+        // ((Hv₂)ᵀ(Hu) = λ₂ v₂ᵀu = 0), so R = [Hv₂ Hu Hv₂×Hu] [v₂ u n]ᵀ.
+        let image = orthonormal_frame(&(h * v[1]), &(h * u));
+        let rotation = Rotation3::from_matrix_unchecked(image * basis.transpose());
         let translation = (h - rotation.matrix()) * normal;
         for flip in [1.0, -1.0] {
             out.push(PlanarMotion {
@@ -85,16 +118,29 @@ impl Decomposer for SvdDecomposer {
         desired: &[Vector3<f64>],
         current: &[Vector3<f64>],
     ) -> Result<Decomposition, DecomposeError> {
-        let mut sv = h.singular_values();
-        sv.as_mut_slice().sort_by(|a, b| b.total_cmp(a));
-        if !(sv.iter().all(|s| s.is_finite()) && sv[2] > 0.0) {
+        let mut gram = Gram::new(h);
+        let lambda = gram.lambda;
+        if !(lambda.iter().all(|l| l.is_finite()) && lambda[2] > SINGULAR_RATIO * lambda[0]) {
             return Err(DecomposeError::Singular {
-                singular_values: [sv[0], sv[1], sv[2]].map(|s| if s.is_finite() { s } else { 0.0 }),
+                singular_values: lambda.map(|l| {
+                    if l.is_finite() {
+                        l.max(0.0).sqrt()
+                    } else {
+                        0.0
+                    }
+                }),
             });
         }
-        let h = normalise(h, desired, current);
+        // The normalisation of [`normalise`], with σ₂ from the eigenvalues.
+        let scaled = h / lambda[1].sqrt();
+        let h = if agreement(&scaled, desired, current) < 0.0 {
+            -scaled
+        } else {
+            scaled
+        };
+        gram.lambda = lambda.map(|l| l / lambda[1]);
         Ok(choose(
-            motions(&h, &self.prior_normal),
+            motions(&h, &gram, &self.prior_normal),
             desired,
             &self.prior_normal,
         ))
@@ -244,6 +290,40 @@ mod tests {
         assert!(!dec.cheiral);
         assert!(dec.margin_rad.is_none());
         assert!(rotation_error(&dec.motion().current_from_desired_rotation, &r) < 1e-3);
+    }
+
+    #[test]
+    fn the_orthonormalised_rotation_equals_the_nearest_rotation() {
+        // The fast path (Gram–Schmidt) against the plain one (polar
+        // decomposition by SVD) on every candidate of noisy homographies.
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        for _ in 0..200 {
+            let twist = Vector6::from_fn(|_, _| rng.random_range(-1.0..1.0));
+            let pose = se3::exp(&twist);
+            let n = Vector3::from_fn(|_, _| rng.random_range(-0.3..0.3)) + Vector3::z();
+            let noise = Matrix3::from_fn(|_, _| rng.random_range(-1e-3..1e-3));
+            let h = pose.rotation.to_rotation_matrix().into_inner()
+                + pose.translation.vector * n.normalize().transpose() / 2.0
+                + noise;
+            let scale = h.singular_values();
+            let mut sorted = scale;
+            sorted.as_mut_slice().sort_by(|a, b| b.total_cmp(a));
+            let h = h / sorted[1];
+            let gram = Gram::new(&h);
+            for m in motions(&h, &gram, &Vector3::z()) {
+                let fast = m.current_from_desired_rotation.into_inner();
+                let plain = {
+                    let u = m.normal_desired.cross(&gram.v[1]);
+                    let basis = Matrix3::from_columns(&[gram.v[1], u, m.normal_desired]);
+                    let (hv, hu) = (h * basis.column(0), h * basis.column(1));
+                    let image = Matrix3::from_columns(&[hv, hu, hv.cross(&hu)]);
+                    nearest_rotation(&(image * basis.transpose())).into_inner()
+                };
+                assert!((fast - plain).norm() < 1e-12, "{fast} {plain}");
+                assert!((fast.transpose() * fast - Matrix3::identity()).norm() < 1e-14);
+            }
+        }
     }
 
     #[test]
