@@ -2,7 +2,7 @@
 
 use super::{normalise, HomographyError, HomographyEstimator, MIN_POINTS};
 use crate::geometry::so3;
-use nalgebra::{Matrix3, Rotation3, SMatrix, SVector, Vector3};
+use nalgebra::{Matrix3, Matrix6, Rotation3, SMatrix, SVector, Vector3, Vector6};
 
 /// σ₈/σ₁ of the normalised DLT system below which the points are degenerate.
 /// The estimate of [`null_vector`] bottoms out near √ε_machine ≈ 1e-8 on
@@ -25,21 +25,24 @@ const DEGENERACY_RATIO: f64 = 1e-7;
 #[derive(Debug, Clone, Copy, Default)]
 pub struct SphereDlt;
 
-/// The normalising transform of one set of bearings.
+/// The normalising transform of one set of bearings, from one pass over
+/// them: the sum gives the mean direction, and the second-moment matrix
+/// M = Σ p pᵀ gives the per-axis RMS after the rotation R as diag(R M Rᵀ).
 fn normalising_transform(points: &[Vector3<f64>]) -> Matrix3<f64> {
-    let mean: Vector3<f64> = points.iter().sum();
+    let mut mean = Vector3::zeros();
+    let mut moment = Matrix3::zeros();
+    for p in points {
+        mean += p;
+        moment += p * p.transpose();
+    }
     let rotation = match mean.try_normalize(1e-12) {
         // The rotation taking the mean direction to +z.
         Some(m) => Rotation3::rotation_between(&m, &Vector3::z())
             .unwrap_or_else(|| so3::exp(&(Vector3::x() * std::f64::consts::PI))),
         None => Rotation3::identity(),
     };
-    let mut second_moment = Vector3::zeros();
-    for p in points {
-        let q = rotation * p;
-        second_moment += q.component_mul(&q);
-    }
-    let rms = (second_moment / points.len() as f64).map(f64::sqrt);
+    let rotated = rotation.matrix() * moment * rotation.matrix().transpose();
+    let rms = (rotated.diagonal() / points.len() as f64).map(|m| m.max(0.0).sqrt());
     let scale = rms.map(|s| if s > 1e-12 { 1.0 / s } else { 1.0 });
     Matrix3::from_diagonal(&scale) * rotation.matrix()
 }
@@ -79,51 +82,67 @@ fn dlt_rows(
 /// ([s]×ᵀ[s]×) ⊗ (b bᵀ) = (I − s sᵀ) ⊗ (b bᵀ)      (|s| = 1)
 /// ```
 ///
-/// whose 3 × 3 block (p, q) is (δ_pq − s_p s_q) b bᵀ. Summing Σ b bᵀ and
-/// Σ s_p s_q b bᵀ (p ≤ q) costs about a fifth of the rank-one updates of
-/// the rows; `kronecker_normal_equations_equal_the_rows` checks the two.
+/// whose 3 × 3 block (p, q) is (δ_pq − s_p s_q) b bᵀ. With σ = (s_p s_q) and
+/// β = (b_i b_j) over the six index pairs of a symmetric 3 × 3, the sums
+/// needed are Σ β and the 6 × 6 matrix Σ σ βᵀ: 42 multiply-adds per pair
+/// instead of the 243 of the rank-one updates of the rows;
+/// `kronecker_normal_equations_equal_the_rows` checks the two.
 fn normal_matrix(
     desired: &[Vector3<f64>],
     current: &[Vector3<f64>],
     t_desired: &Matrix3<f64>,
     t_current: &Matrix3<f64>,
 ) -> SMatrix<f64, 9, 9> {
-    let mut outer_sum = Matrix3::<f64>::zeros();
-    // Σ s_p s_q b bᵀ for (p, q) in (0,0) (0,1) (0,2) (1,1) (1,2) (2,2).
-    let mut weighted = [Matrix3::<f64>::zeros(); 6];
-    const PAIRS: [(usize, usize); 6] = [(0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2)];
+    /// The index in σ, β of entry (p, q) of a symmetric 3 × 3, for the
+    /// order (0,0) (0,1) (0,2) (1,1) (1,2) (2,2).
+    const INDEX: [[usize; 3]; 3] = [[0, 1, 2], [1, 3, 4], [2, 4, 5]];
+    // (v_p v_q) in the order of INDEX.
+    let symmetric = |v: Vector3<f64>| {
+        Vector6::new(
+            v.x * v.x,
+            v.x * v.y,
+            v.x * v.z,
+            v.y * v.y,
+            v.y * v.z,
+            v.z * v.z,
+        )
+    };
+    let mut outer_sum = Vector6::<f64>::zeros();
+    let mut weighted = Matrix6::<f64>::zeros();
     for (d, c) in desired.iter().zip(current) {
-        let b = (t_desired * d).normalize();
-        let s = (t_current * c).normalize();
-        let outer = b * b.transpose();
-        outer_sum += outer;
-        for (k, &(p, q)) in PAIRS.iter().enumerate() {
-            weighted[k] += outer * (s[p] * s[q]);
-        }
+        let beta = symmetric((t_desired * d).normalize());
+        let sigma = symmetric((t_current * c).normalize());
+        outer_sum += beta;
+        weighted += sigma * beta.transpose();
     }
-    let mut ata = SMatrix::<f64, 9, 9>::zeros();
-    for (k, &(p, q)) in PAIRS.iter().enumerate() {
-        let mut block = -weighted[k];
+    SMatrix::<f64, 9, 9>::from_fn(|row, col| {
+        let (p, i, q, j) = (row / 3, row % 3, col / 3, col % 3);
+        let l = INDEX[i][j];
+        let block = -weighted[(INDEX[p][q], l)];
         if p == q {
-            block += outer_sum;
+            block + outer_sum[l]
+        } else {
+            block
         }
-        ata.fixed_view_mut::<3, 3>(3 * p, 3 * q).copy_from(&block);
-        if p != q {
-            ata.fixed_view_mut::<3, 3>(3 * q, 3 * p)
-                .copy_from(&block.transpose());
-        }
-    }
-    ata
+    })
 }
 
-/// Inverse iterations for the null vector and for the degeneracy estimate.
-const INVERSE_ITERATIONS: usize = 6;
+/// At most this many inverse iterations for the null vector, and as many
+/// for the degeneracy estimate.
+const INVERSE_ITERATIONS: usize = 8;
+
+/// The null vector has converged when an iteration moves it by less.
+const NULL_VECTOR_STEP: f64 = 1e-14;
+
+/// The degeneracy estimate has converged when an iteration changes ρ₈ by
+/// less than this share: it only has to be within a factor 3.
+const RAYLEIGH_STEP: f64 = 1e-2;
 
 /// h minimising |A h| with |h| = 1: the eigenvector of AᵀA (9 × 9) with the
 /// smallest eigenvalue λ₉, by inverse iteration on AᵀA + εI (ε = 10⁻¹³
 /// tr AᵀA, one Cholesky factorisation). It converges as ((λ₉ + ε)/(λ₈ + ε))ᵏ,
-/// to machine precision in a few steps unless the points are nearly
-/// degenerate. Also returns an estimate of σ₈/σ₁ of A: √(ρ₈ / tr AᵀA), with
+/// to machine precision in two or three steps unless the points are nearly
+/// degenerate (the loop stops when h moves by less than 10⁻¹⁴). Also returns an estimate of σ₈/σ₁ of A: √(ρ₈ / tr AᵀA), with
 /// ρ₈ the Rayleigh quotient of the same iteration kept orthogonal to h. As
 /// ρ₈ ≥ λ₈ and tr ≥ λ₁ ≥ tr/9, the estimate is within √9 = 3 of the exact
 /// ratio from above or below, and falls to λ₈'s scale in a few steps when
@@ -144,12 +163,18 @@ fn null_vector(ata: SMatrix<f64, 9, 9>) -> (Matrix3<f64>, f64) {
     // first solve amplifies that component by (λ₈ + ε)/(λ₉ + ε).
     let mut h = SVector::<f64, 9>::from_element(1.0 / 3.0);
     for _ in 0..INVERSE_ITERATIONS {
-        h = cholesky.solve(&h);
-        let norm = h.norm();
+        // A positive definite solve keeps the sign of h's null component.
+        let next = cholesky.solve(&h);
+        let norm = next.norm();
         if !(norm.is_finite() && norm > 0.0) {
             return (Matrix3::zeros(), 0.0);
         }
-        h /= norm;
+        let next = next / norm;
+        let step = (next - h).norm();
+        h = next;
+        if step < NULL_VECTOR_STEP {
+            break;
+        }
     }
     // The next eigenvalue, in the complement of h.
     let mut x = SVector::<f64, 9>::from_fn(|i, _| if i % 2 == 0 { 1.0 } else { -0.5 });
@@ -161,7 +186,11 @@ fn null_vector(ata: SMatrix<f64, 9, 9>) -> (Matrix3<f64>, f64) {
             break;
         }
         x /= norm;
+        let previous = rayleigh;
         rayleigh = x.dot(&(ata * x));
+        if (previous - rayleigh).abs() < RAYLEIGH_STEP * rayleigh {
+            break;
+        }
         x = cholesky.solve(&x);
     }
     let ratio = (rayleigh.max(0.0) / trace).sqrt();
