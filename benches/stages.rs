@@ -17,6 +17,8 @@ use vsphere::detect::{ApriltagConfig, ApriltagDetector, TagDetector};
 use vsphere::geometry::{se3, Pose};
 use vsphere::homography::{HomographyEstimator, SphereDlt};
 use vsphere::lift::{Lifter, SphereView, UnifiedLifter};
+use vsphere::observe::{ImagePoint, Observation};
+use vsphere::pipeline::{Pipeline, StagesConfig};
 use vsphere::render::{RaycastConfig, RaycastRenderer, Renderer};
 
 fn board() -> Board {
@@ -99,20 +101,51 @@ fn geometry(c: &mut Criterion) {
                 .unwrap()
         })
     });
+    // The pipeline's own step, as the closed loop calls it: lift into the
+    // view, pair with the desired view, DLT, decomposition, law.
+    let pipeline = Pipeline::new(
+        &StagesConfig::default(),
+        cam,
+        &board(),
+        &observation(&board(), &desired_pixels(&cam)),
+    )
+    .unwrap();
+    let current = observation(&board(), &pixels);
     c.bench_function("control/whole step", |b| {
-        b.iter(|| {
-            let view: SphereView = board()
-                .points()
-                .iter()
-                .zip(&pixels)
-                .map(|(p, px)| (p.name, lifter.lift(px).unwrap()))
-                .collect();
-            let s: Vec<Vector3<f64>> = view.values().copied().collect();
-            let h = SphereDlt.estimate(&d, &s).unwrap();
-            let dec = decomposer.decompose(&h, &d, &s).unwrap();
-            law.compute(&view, &dec.motion()).unwrap()
-        })
+        b.iter(|| pipeline.step(black_box(&current)).unwrap())
     });
+}
+
+/// The board's points at `pixels` (in board order), all seen.
+fn observation(board: &Board, pixels: &[Point2<f64>]) -> Observation {
+    Observation {
+        points: board
+            .points()
+            .iter()
+            .zip(pixels)
+            .map(|(p, px)| ImagePoint {
+                name: p.name,
+                pixel: *px,
+            })
+            .collect(),
+        hidden: 0,
+        dropped: Default::default(),
+        frame: None,
+        timings: None,
+    }
+}
+
+/// The desired view's pixels of exp1 (board at 2 m, facing the camera).
+fn desired_pixels(cam: &UnifiedCamera) -> Vec<Point2<f64>> {
+    let desired_pose = Pose::translation(0.0, 0.0, 2.0);
+    board()
+        .points()
+        .iter()
+        .map(|p| {
+            cam.project(&(desired_pose * Point3::from(p.p_board)).coords)
+                .unwrap()
+        })
+        .collect()
 }
 
 fn texture_mat() -> Mat {

@@ -157,10 +157,7 @@ impl Pipeline {
     pub fn step(&self, observation: &Observation) -> Result<StepReport, PipelineError> {
         let clock = Instant::now();
         let (current, unliftable) = lift_all(self.lifter.as_ref(), observation);
-        let (desired_points, current_points): (Vec<Vector3<f64>>, Vec<Vector3<f64>>) = current
-            .iter()
-            .filter_map(|(name, s)| self.desired.get(name).map(|d| (*d, *s)))
-            .unzip();
+        let (desired_points, current_points) = common_points(&self.desired, &current);
         if current_points.len() < MIN_POINTS {
             return Err(PipelineError::Lost {
                 seen: current_points.len(),
@@ -195,21 +192,87 @@ impl Pipeline {
 }
 
 fn lift_all(lifter: &dyn Lifter, observation: &Observation) -> (SphereView, usize) {
-    let mut view = SphereView::new();
     let mut failed = 0;
-    for point in &observation.points {
-        match lifter.lift(&point.pixel) {
-            Ok(s) => {
-                view.insert(point.name, s);
+    // Collected in one go: the map is bulk-built from the sorted points
+    // (a later duplicate wins, as with inserts).
+    let view = observation
+        .points
+        .iter()
+        .filter_map(|point| match lifter.lift(&point.pixel) {
+            Ok(s) => Some((point.name, s)),
+            Err(_) => {
+                failed += 1;
+                None
             }
-            Err(_) => failed += 1,
+        })
+        .collect();
+    (view, failed)
+}
+
+/// The (S*, S) of the points in both views, in name order: one merge of
+/// the two sorted maps.
+fn common_points(
+    desired: &SphereView,
+    current: &SphereView,
+) -> (Vec<Vector3<f64>>, Vec<Vector3<f64>>) {
+    let capacity = desired.len().min(current.len());
+    let (mut d, mut c) = (Vec::with_capacity(capacity), Vec::with_capacity(capacity));
+    let (mut desired, mut current) = (desired.iter().peekable(), current.iter().peekable());
+    while let (Some((dn, ds)), Some((cn, cs))) = (desired.peek(), current.peek()) {
+        match dn.cmp(cn) {
+            std::cmp::Ordering::Less => {
+                desired.next();
+            }
+            std::cmp::Ordering::Greater => {
+                current.next();
+            }
+            std::cmp::Ordering::Equal => {
+                d.push(**ds);
+                c.push(**cs);
+                desired.next();
+                current.next();
+            }
         }
     }
-    (view, failed)
+    (d, c)
 }
 
 fn tag_count(view: &SphereView) -> usize {
     let mut tags: Vec<u32> = view.keys().map(|n| n.tag()).collect();
     tags.dedup();
     tags.len()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::board::PointName;
+
+    #[test]
+    fn the_merge_of_two_views_equals_the_lookups() {
+        let point = |i: u32, z: f64| Vector3::new(i as f64, 1.0, z);
+        let names = |ids: &[u32], z: f64| -> SphereView {
+            ids.iter()
+                .flat_map(|&id| {
+                    [
+                        (PointName::Centre(id), point(id, z)),
+                        (PointName::Corner(id, (id % 4) as u8), point(100 + id, z)),
+                    ]
+                })
+                .collect()
+        };
+        let desired = names(&[0, 1, 2, 4, 7, 8], 0.5);
+        for current in [
+            names(&[1, 2, 3, 8, 9], -0.5),
+            names(&[], -0.5),
+            names(&[0, 1, 2, 4, 7, 8], -0.5),
+            names(&[5, 6], -0.5),
+        ] {
+            let plain: (Vec<_>, Vec<_>) = current
+                .iter()
+                .filter_map(|(name, s)| desired.get(name).map(|d| (*d, *s)))
+                .unzip();
+            assert_eq!(common_points(&desired, &current), plain);
+        }
+    }
 }
