@@ -66,6 +66,7 @@ fuzz_target!(|data: &[u8]| {
         ControlConfig::Classic25d(Default::default()),
         ControlConfig::IbvsPoints(Default::default()),
         ControlConfig::IbvsSphere(Default::default()),
+        ControlConfig::VirtualSphere2d(Default::default()),
     ] {
         let stages = StagesConfig {
             control,
