@@ -371,6 +371,16 @@ mod tests {
 
     use crate::render::{BLACK, WHITE};
 
+    #[test]
+    fn a_corner_ray_keeps_its_direction_to_single_precision_and_its_absence() {
+        assert!(CornerRay::new(None).get().is_none());
+        for v in [Vector3::new(0.3, -0.2, 0.93), Vector3::new(-0.7, 0.7, -0.1)] {
+            let v = v.normalize();
+            let back = CornerRay::new(Some(v)).get().unwrap();
+            assert!(back.normalize().cross(&v).norm() < 1e-7, "{back}");
+        }
+    }
+
     fn setup(xi: f64, f: f64, k: u32) -> RaycastRenderer {
         let camera = crate::testing::camera(xi, f);
         let board = crate::testing::paper_board();
