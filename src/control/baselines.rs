@@ -250,6 +250,16 @@ impl Classic25dLaw {
                 (pose * nalgebra::Point3::from(p)).z
             }
         };
+        if !(z_hat.is_finite() && z_hat > 0.0) {
+            // Found by the control_step fuzzer: a desired view whose board
+            // pose puts the point on or behind the camera plane.
+            return Err(ControlError::DesiredView {
+                message: format!(
+                    "the depth Ẑ* of `{}` estimated from the board's pose is {z_hat:.3e}; it must be > 0 (set stages.control.z_hat, or check the desired view)",
+                    config.point
+                ),
+            });
+        }
         Ok(Self {
             lambda: config.lambda,
             point: config.point,
@@ -329,6 +339,7 @@ impl ControlLaw for Classic25dLaw {
         let v = lv
             .try_inverse()
             .map(|inv| inv * (-self.lambda * e_v - lvw * omega))
+            .filter(|v| v.iter().all(|x| x.is_finite()))
             .ok_or(ControlError::BehindImagePlane {
                 name: self.point.to_string(),
                 z: rho * self.z_hat,
