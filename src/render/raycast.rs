@@ -34,28 +34,11 @@ pub struct RaycastRenderer {
     texture: BoardTexture,
     config: RaycastConfig,
     rng: ChaCha8Rng,
-    /// Rays through the pixel corners, (W + 1) × (H + 1), row-major.
-    corner_rays: Vec<CornerRay>,
+    /// Rays through the pixel corners, (W + 1) × (H + 1), row-major; `None`
+    /// where the corner cannot be lifted.
+    corner_rays: Vec<Option<Vector3<f64>>>,
     /// The frame without the board, cast once.
     blank: Vec<f32>,
-}
-
-/// A unit ray kept in single precision (12 bytes instead of the 32 of an
-/// `Option<Vector3<f64>>`: 16 MB instead of 43 MB for 1304 × 1022 pixels),
-/// NaN where the corner cannot be lifted. Its rounding, 6·10⁻⁸ rad, moves a
-/// corner sample by 5·10⁻⁵ px at f = 900.
-#[derive(Debug, Clone, Copy)]
-struct CornerRay([f32; 3]);
-
-impl CornerRay {
-    fn new(ray: Option<Vector3<f64>>) -> Self {
-        Self(ray.map_or([f32::NAN; 3], |r| [r.x as f32, r.y as f32, r.z as f32]))
-    }
-
-    fn get(self) -> Option<Vector3<f64>> {
-        let [x, y, z] = self.0;
-        (!x.is_nan()).then(|| Vector3::new(x as f64, y as f64, z as f64))
-    }
 }
 
 /// splitmix64: a fixed pseudo-random 64-bit value of `x`.
@@ -125,14 +108,14 @@ impl RaycastRenderer {
     pub fn new(camera: UnifiedCamera, board: &Board, config: RaycastConfig) -> Self {
         let size = camera.size();
         let (w, h) = (size.width as usize + 1, size.height as usize + 1);
-        let mut corner_rays = vec![CornerRay::new(None); w * h];
+        let mut corner_rays = vec![None; w * h];
         corner_rays
             .par_chunks_mut(w)
             .enumerate()
             .for_each(|(row, line)| {
                 for (col, ray) in line.iter_mut().enumerate() {
                     let corner = Pixel::new(col as f64 - 0.5, row as f64 - 0.5);
-                    *ray = CornerRay::new(camera.lift(&corner).ok());
+                    *ray = camera.lift(&corner).ok();
                 }
             });
         let mut renderer = Self {
@@ -277,7 +260,7 @@ impl RaycastRenderer {
             .for_each(|(r, line)| {
                 let rays = &self.corner_rays[(gy0 + r) * (w + 1) + gx0..][..corner_w];
                 for (value, ray) in line.iter_mut().zip(rays) {
-                    *value = shade(ray.get().as_ref());
+                    *value = shade(ray.as_ref());
                 }
             });
         let corner = |row: usize, col: usize| corners[(row - gy0) * corner_w + (col - gx0)];
@@ -370,16 +353,6 @@ mod tests {
     use super::*;
 
     use crate::render::{BLACK, WHITE};
-
-    #[test]
-    fn a_corner_ray_keeps_its_direction_to_single_precision_and_its_absence() {
-        assert!(CornerRay::new(None).get().is_none());
-        for v in [Vector3::new(0.3, -0.2, 0.93), Vector3::new(-0.7, 0.7, -0.1)] {
-            let v = v.normalize();
-            let back = CornerRay::new(Some(v)).get().unwrap();
-            assert!(back.normalize().cross(&v).norm() < 1e-7, "{back}");
-        }
-    }
 
     fn setup(xi: f64, f: f64, k: u32) -> RaycastRenderer {
         let camera = crate::testing::camera(xi, f);
