@@ -118,7 +118,7 @@ impl VirtualSphereLaw {
     ) -> Result<Self, ControlError> {
         config.validate()?;
         let (p1, p2) = resolve_pair(&config.pair, board, desired)?;
-        let desired_sphere = Self::sphere(p1, p2, desired, config.min_radius)?;
+        let desired_sphere = sphere(p1, p2, desired, config.min_radius)?;
         Ok(Self {
             config: *config,
             p1,
@@ -126,21 +126,23 @@ impl VirtualSphereLaw {
             desired_s1: desired_sphere.value(),
         })
     }
+}
 
-    fn sphere(
-        p1: PointName,
-        p2: PointName,
-        view: &SphereView,
-        min_radius: f64,
-    ) -> Result<VirtualSphere, FeatureError> {
-        let get = |name: PointName| {
-            view.get(&name).ok_or(FeatureError::MissingPoint {
-                name: name.to_string(),
-                reason: "in the view",
-            })
-        };
-        VirtualSphere::from_pair(get(p1)?, get(p2)?, min_radius)
-    }
+/// The virtual sphere of P1 through P2 in `view`, eq. (6); a missing point
+/// is [`FeatureError::MissingPoint`].
+pub(super) fn sphere(
+    p1: PointName,
+    p2: PointName,
+    view: &SphereView,
+    min_radius: f64,
+) -> Result<VirtualSphere, FeatureError> {
+    let get = |name: PointName| {
+        view.get(&name).ok_or(FeatureError::MissingPoint {
+            name: name.to_string(),
+            reason: "in the view",
+        })
+    };
+    VirtualSphere::from_pair(get(p1)?, get(p2)?, min_radius)
 }
 
 impl ControlLaw for VirtualSphereLaw {
@@ -149,7 +151,7 @@ impl ControlLaw for VirtualSphereLaw {
         current: &SphereView,
         motion: &PlanarMotion,
     ) -> Result<LawOutput, ControlError> {
-        let sphere = Self::sphere(self.p1, self.p2, current, self.config.min_radius)?;
+        let sphere = sphere(self.p1, self.p2, current, self.config.min_radius)?;
         let theta_u = ThetaU::from_rotation(&motion.current_from_desired_rotation.inverse());
         let s1 = sphere.value();
         let e1 = s1 - self.desired_s1;

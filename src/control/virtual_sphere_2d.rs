@@ -45,11 +45,11 @@
 //! rotation (a_k = d_k) the ω block of Φ is the identity, as eq. (13).
 //! The law is τ = −λ L̂⁻¹ e.
 
-use super::virtual_sphere::{default_min_radius, default_r_hat};
+use super::virtual_sphere::{default_min_radius, default_r_hat, sphere};
 use super::{default_lambda, ControlError, ControlLaw, LawOutput};
 use crate::board::{Board, PointName};
 use crate::decompose::PlanarMotion;
-use crate::features::{resolve_pair, FeatureError, PairSpec, ThetaU, VirtualSphere};
+use crate::features::{resolve_pair, FeatureError, PairSpec, ThetaU};
 use crate::geometry::so3::hat;
 use crate::lift::SphereView;
 use nalgebra::{Matrix3, Matrix3x6, Matrix6, Rotation3, Vector3, Vector6};
@@ -217,7 +217,7 @@ impl VirtualSphere2dLaw {
             }
             let partner = at(q.p_board + offset).or_else(|| at(q.p_board - offset));
             if let Some(partner) = partner {
-                let value = sphere_feature(q.name, partner, desired, config.min_radius)?;
+                let value = sphere(q.name, partner, desired, config.min_radius)?.value();
                 spheres.push(Sphere {
                     centre: q.name,
                     partner,
@@ -229,7 +229,7 @@ impl VirtualSphere2dLaw {
             config: *config,
             p1,
             p2,
-            desired_s1: sphere_feature(p1, p2, desired, config.min_radius)?,
+            desired_s1: sphere(p1, p2, desired, config.min_radius)?.value(),
             spheres,
         };
         law.features_and_interaction(desired, |_, _| config.r_hat)?;
@@ -245,8 +245,7 @@ impl VirtualSphere2dLaw {
         radius: impl Fn(PointName, PointName) -> f64,
     ) -> Result<(Vector6<f64>, Matrix6<f64>, f64), ControlError> {
         let min_radius = self.config.min_radius;
-        let [s1, s2] = [self.p1, self.p2].map(|name| bearing(name, current));
-        let paper = VirtualSphere::from_pair(&s1?, &s2?, min_radius)?;
+        let paper = sphere(self.p1, self.p2, current, min_radius)?;
         let seen: Vec<&Sphere> = self
             .spheres
             .iter()
@@ -255,10 +254,9 @@ impl VirtualSphere2dLaw {
         let mut values = Vec::with_capacity(seen.len());
         let mut interactions = Vec::with_capacity(seen.len());
         for k in &seen {
-            let [s, partner] = [k.centre, k.partner].map(|name| bearing(name, current));
-            let sphere = VirtualSphere::from_pair(&s?, &partner?, min_radius)?;
-            values.push(sphere.value());
-            interactions.push(sphere.interaction(radius(k.centre, k.partner)));
+            let own = sphere(k.centre, k.partner, current, min_radius)?;
+            values.push(own.value());
+            interactions.push(own.interaction(radius(k.centre, k.partner)));
         }
         let n = seen.len().max(1) as f64;
         let mean = |v: &[Vector3<f64>]| v.iter().sum::<Vector3<f64>>() / n;
@@ -281,24 +279,6 @@ impl VirtualSphere2dLaw {
         let (s, t) = (paper.value(), theta_u.value());
         Ok((Vector6::new(s.x, s.y, s.z, t.x, t.y, t.z), l, paper.r()))
     }
-}
-
-/// s_k = S_k / r_k of the sphere centred on `centre` through `partner`.
-fn sphere_feature(
-    centre: PointName,
-    partner: PointName,
-    view: &SphereView,
-    min_radius: f64,
-) -> Result<Vector3<f64>, FeatureError> {
-    let s = bearing(centre, view)?;
-    Ok(VirtualSphere::from_pair(&s, &bearing(partner, view)?, min_radius)?.value())
-}
-
-fn bearing(name: PointName, view: &SphereView) -> Result<Vector3<f64>, FeatureError> {
-    view.get(&name).copied().ok_or(FeatureError::MissingPoint {
-        name: name.to_string(),
-        reason: "in the view",
-    })
 }
 
 impl ControlLaw for VirtualSphere2dLaw {
