@@ -21,6 +21,11 @@ pub fn paper_board() -> Board {
 
 /// A 1304 × 1022 camera with principal point (652, 511), focal `f`, mirror `xi`.
 pub fn camera(xi: f64, f: f64) -> UnifiedCamera {
+    try_camera(xi, f).expect("the fixture camera is valid")
+}
+
+/// [`camera`], or `None` when `xi` or `f` is out of range.
+pub fn try_camera(xi: f64, f: f64) -> Option<UnifiedCamera> {
     UnifiedCamera::new(UnifiedParams {
         fu: f,
         fv: f,
@@ -31,7 +36,7 @@ pub fn camera(xi: f64, f: f64) -> UnifiedCamera {
         width: 1304,
         height: 1022,
     })
-    .expect("the fixture camera is valid")
+    .ok()
 }
 
 /// The exact bearings of every point of [`paper_board`] seen from
@@ -86,20 +91,55 @@ pub fn control_step_input(
             ..Default::default()
         }
     }
-    let (xi, f) = (take(&mut data)?, take(&mut data)?);
-    let camera = UnifiedCamera::new(UnifiedParams {
-        fu: f,
-        fv: f,
-        skew: 0.0,
-        u0: 652.0,
-        v0: 511.0,
-        xi,
-        width: 1304,
-        height: 1022,
-    })
-    .ok()?;
+    let camera = try_camera(take(&mut data)?, take(&mut data)?)?;
     let board = paper_board();
     let desired = observation(&mut data, &board);
     let current = observation(&mut data, &board);
     Some((camera, desired, current))
+}
+
+/// The oracle of the `control_step` fuzz target, for the target and for
+/// the tests that replay its seeds: build every law's default pipeline on
+/// the decoded desired view and step it on the current one. `Err` names
+/// the first law whose step succeeded with a non-finite homography, feature,
+/// error, screw or radius; building or stepping may fail, cleanly.
+pub fn check_control_step(data: &[u8]) -> Result<(), String> {
+    use crate::control::ControlConfig;
+    use crate::pipeline::{Pipeline, StagesConfig};
+    let Some((camera, desired, current)) = control_step_input(data) else {
+        return Ok(());
+    };
+    let board = paper_board();
+    for control in [
+        ControlConfig::default(),
+        ControlConfig::Pbvs(Default::default()),
+        ControlConfig::Classic25d(Default::default()),
+        ControlConfig::IbvsPoints(Default::default()),
+        ControlConfig::IbvsSphere(Default::default()),
+        ControlConfig::VirtualSphere2d(Default::default()),
+    ] {
+        let kind = control.kind();
+        let stages = StagesConfig {
+            control,
+            ..StagesConfig::default()
+        };
+        let Ok(pipeline) = Pipeline::new(&stages, camera, &board, &desired) else {
+            continue;
+        };
+        if let Ok(report) = pipeline.step(&current) {
+            let law = &report.law;
+            let finite = report
+                .homography
+                .iter()
+                .chain(&law.features)
+                .chain(&law.error)
+                .chain(&law.velocity)
+                .all(|v| v.is_finite())
+                && law.radius.is_none_or(f64::is_finite);
+            if !finite {
+                return Err(format!("{kind}: non-finite step output: {report:?}"));
+            }
+        }
+    }
+    Ok(())
 }

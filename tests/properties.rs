@@ -154,45 +154,16 @@ proptest! {
 /// finite.
 #[test]
 fn the_control_step_fuzz_seeds_give_errors_or_finite_steps() {
-    use vsphere::control::ControlConfig;
-    use vsphere::pipeline::{Pipeline, StagesConfig};
     let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("fuzz/seeds/control_step");
     let mut seeds = 0;
     for entry in std::fs::read_dir(&dir).unwrap() {
         let path = entry.unwrap().path();
         let bytes = std::fs::read(&path).unwrap();
-        let Some((camera, desired, current)) = vsphere::testing::control_step_input(&bytes) else {
-            continue;
-        };
-        seeds += 1;
-        let board = vsphere::testing::paper_board();
-        for control in [
-            ControlConfig::default(),
-            ControlConfig::Pbvs(Default::default()),
-            ControlConfig::Classic25d(Default::default()),
-            ControlConfig::IbvsPoints(Default::default()),
-            ControlConfig::IbvsSphere(Default::default()),
-            ControlConfig::VirtualSphere2d(Default::default()),
-        ] {
-            let kind = control.kind();
-            let stages = StagesConfig {
-                control,
-                ..StagesConfig::default()
-            };
-            let Ok(pipeline) = Pipeline::new(&stages, camera, &board, &desired) else {
-                continue;
-            };
-            if let Ok(report) = pipeline.step(&current) {
-                let law = &report.law;
-                let finite = law
-                    .features
-                    .iter()
-                    .chain(&law.error)
-                    .chain(&law.velocity)
-                    .chain(&report.homography)
-                    .all(|v| v.is_finite());
-                assert!(finite, "{}: {kind}: {law:?}", path.display());
-            }
+        if vsphere::testing::control_step_input(&bytes).is_some() {
+            seeds += 1;
+        }
+        if let Err(failure) = vsphere::testing::check_control_step(&bytes) {
+            panic!("{}: {failure}", path.display());
         }
     }
     assert!(seeds >= 8, "{seeds} seeds decoded");
