@@ -4,7 +4,7 @@
 //! Invitation to 3-D Vision", §5.3.3).
 
 use super::{choose, DecomposeError, Decomposer, Decomposition, PlanarMotion};
-use crate::homography::agreement;
+use crate::homography::scale_and_sign;
 use nalgebra::{Matrix3, Rotation3, SymmetricEigen, Vector3};
 
 /// Below this spread λ₁ − λ₃ of the eigenvalues of HᵀH, H is treated as a
@@ -131,13 +131,9 @@ impl Decomposer for SvdDecomposer {
                 }),
             });
         }
-        // The normalisation of [`normalise`], with σ₂ from the eigenvalues.
-        let scaled = h / lambda[1].sqrt();
-        let h = if agreement(&scaled, desired, current) < 0.0 {
-            -scaled
-        } else {
-            scaled
-        };
+        // The normalisation of `homography::normalise`, with σ₂ from the
+        // eigenvalues already at hand.
+        let h = scale_and_sign(h, lambda[1].sqrt(), desired, current);
         gram.lambda = lambda.map(|l| l / lambda[1]);
         Ok(choose(
             motions(&h, &gram, &self.prior_normal),

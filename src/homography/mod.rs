@@ -87,26 +87,29 @@ pub fn normalise(
     // σ₂² is the middle eigenvalue of HᵀH (cheaper than an SVD).
     let mut lambda = (h.transpose() * h).symmetric_eigenvalues();
     lambda.as_mut_slice().sort_by(|a, b| b.total_cmp(a));
-    let scaled = h / lambda[1].sqrt();
-    if agreement(&scaled, desired, current) < 0.0 {
+    scale_and_sign(h, lambda[1].sqrt(), desired, current)
+}
+
+/// [`normalise`] for a caller that already has σ₂: H/σ₂, signed so that
+/// Σ S_iᵀ H S*_i > 0 (H maps the desired bearings onto the current ones
+/// with their sign).
+pub(crate) fn scale_and_sign(
+    h: &Matrix3<f64>,
+    middle_singular_value: f64,
+    desired: &[Vector3<f64>],
+    current: &[Vector3<f64>],
+) -> Matrix3<f64> {
+    let scaled = h / middle_singular_value;
+    let agreement: f64 = desired
+        .iter()
+        .zip(current)
+        .map(|(d, c)| c.dot(&(scaled * d)))
+        .sum();
+    if agreement < 0.0 {
         -scaled
     } else {
         scaled
     }
-}
-
-/// Σ S_iᵀ H S*_i: positive when H maps the desired bearings onto the
-/// current ones with their sign, negative for −H.
-pub(crate) fn agreement(
-    h: &Matrix3<f64>,
-    desired: &[Vector3<f64>],
-    current: &[Vector3<f64>],
-) -> f64 {
-    desired
-        .iter()
-        .zip(current)
-        .map(|(d, c)| c.dot(&(h * d)))
-        .sum()
 }
 
 /// The pose camera_from_plane of a plane z = 0 from points on it, given by
