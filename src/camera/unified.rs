@@ -99,11 +99,32 @@ impl UnifiedCamera {
     }
 
     /// The point x = K⁻¹ x_i on the normalised plane, eq. (2).
-    fn normalised_from_pixel(&self, pixel: &Pixel) -> (f64, f64) {
+    pub fn normalised_from_pixel(&self, pixel: &Pixel) -> (f64, f64) {
         let p = &self.params;
         let y = (pixel.y - p.v0) / p.fv;
         let x = (pixel.x - p.u0 - p.skew * y) / p.fu;
         (x, y)
+    }
+
+    /// The third coordinate of the ray through the normalised point (x, y)
+    /// when its first two are x and y: eq. (3) lifts it to
+    /// X_m = λ (x, y, 1 − ξ/λ) with λ > 0 (ξ ≥ 0), so (x, y, 1 − ξ/λ) is the
+    /// same ray, unnormalised; 1 for a perspective camera. `None` where
+    /// [`CentralCamera::lift`] fails. The renderer stores this one number
+    /// per pixel corner instead of the whole ray.
+    pub fn ray_z(&self, x: f64, y: f64) -> Option<f64> {
+        let lambda = self.lambda(x * x + y * y)?;
+        Some(1.0 - self.params.xi / lambda)
+    }
+
+    /// λ of eq. (3) at r² = x² + y², `None` where 1 + (1 − ξ²) r² < 0.
+    fn lambda(&self, r2: f64) -> Option<f64> {
+        let xi = self.params.xi;
+        let discriminant = 1.0 + (1.0 - xi * xi) * r2;
+        if !(discriminant >= 0.0) || !r2.is_finite() {
+            return None;
+        }
+        Some((xi + discriminant.sqrt()) / (r2 + 1.0))
     }
 }
 
@@ -166,16 +187,12 @@ impl CentralCamera for UnifiedCamera {
         let xi = self.params.xi;
         let (x, y) = self.normalised_from_pixel(pixel);
         let r2 = x * x + y * y;
-        let discriminant = 1.0 + (1.0 - xi * xi) * r2;
-        if !(discriminant >= 0.0) || !r2.is_finite() {
-            return Err(LiftError::Unliftable {
-                u: pixel.x,
-                v: pixel.y,
-                r2,
-                xi,
-            });
-        }
-        let lambda = (xi + discriminant.sqrt()) / (r2 + 1.0);
+        let lambda = self.lambda(r2).ok_or(LiftError::Unliftable {
+            u: pixel.x,
+            v: pixel.y,
+            r2,
+            xi,
+        })?;
         Ok(Vector3::new(lambda * x, lambda * y, lambda - xi))
     }
 
@@ -210,6 +227,29 @@ mod tests {
     fn round_trips_for_paper_mirror_parameters() {
         for xi in [0.0, 0.5, 1.0, 1.5] {
             conformance::check_round_trips(&camera(xi, 300.0));
+        }
+    }
+
+    #[test]
+    fn the_ray_from_ray_z_is_the_lifted_ray() {
+        for xi in [0.0, 0.5, 1.0, 1.5] {
+            let cam = camera(xi, 300.0);
+            for (u, v) in [(652.0, 511.0), (0.0, 0.0), (1303.5, 200.25), (40.0, 1000.0)] {
+                let pixel = Pixel::new(u, v);
+                let (x, y) = cam.normalised_from_pixel(&pixel);
+                match (cam.lift(&pixel), cam.ray_z(x, y)) {
+                    (Ok(lifted), Some(z)) => {
+                        let ray = Vector3::new(x, y, z);
+                        // Same direction, same sense.
+                        assert!(
+                            (ray.normalize() - lifted).norm() < 1e-12,
+                            "ξ = {xi}, ({u}, {v})"
+                        );
+                    }
+                    (Err(_), None) => assert!(xi > 1.0),
+                    (l, z) => panic!("ξ = {xi}, ({u}, {v}): lift {l:?}, ray_z {z:?}"),
+                }
+            }
         }
     }
 

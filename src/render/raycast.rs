@@ -22,7 +22,7 @@ use rayon::prelude::*;
 /// `GaussianBlur`), then the seeded Gaussian noise, then rounding to 8 bits.
 ///
 /// Only pixels that need it are supersampled: the texture is first sampled
-/// at the four corners of every pixel (rays lifted once, when the renderer
+/// at the four corners of every pixel (their rays lifted once, when the renderer
 /// is built); a pixel whose four corners see one grey level, and that holds
 /// no corner of a texture cell (projected every frame), takes that level. This equals full supersampling
 /// wherever texture cells span more than about two pixels
@@ -34,9 +34,13 @@ pub struct RaycastRenderer {
     texture: BoardTexture,
     config: RaycastConfig,
     rng: ChaCha8Rng,
-    /// Rays through the pixel corners, (W + 1) × (H + 1), row-major; `None`
-    /// where the corner cannot be lifted.
-    corner_rays: Vec<Option<Vector3<f64>>>,
+    /// The rays through the pixel corners, (W + 1) × (H + 1), row-major, as
+    /// the one coordinate of each that is not affine in the corner's column
+    /// and row: the ray through corner (col − ½, row − ½) is (x, y, z) with
+    /// (x, y) its normalised coordinates (eq. 2) and z this table's entry
+    /// ([`UnifiedCamera::ray_z`]), NaN where the corner cannot be lifted.
+    /// 8 bytes a corner instead of a whole ray's 32.
+    corner_ray_z: Vec<f64>,
     /// The frame without the board, cast once.
     blank: Vec<f32>,
 }
@@ -68,22 +72,52 @@ fn sample_offsets(col: usize, row: usize, k: usize) -> impl Iterator<Item = (f64
     })
 }
 
-/// A ray's grey level: the board seen along `ray` (camera frame).
-#[inline]
-fn shade(
-    texture: &BoardTexture,
-    rotation: &Matrix3<f64>,
-    origin: &Vector3<f64>,
-    ray: Option<&Vector3<f64>>,
-) -> f32 {
-    let Some(ray) = ray else { return NO_RAY };
-    let d = rotation * ray;
-    // origin.z + λ d.z = 0 with λ > 0.
-    let lambda = -origin.z / d.z;
-    if lambda > 0.0 && lambda.is_finite() {
-        texture.sample(origin.x + lambda * d.x, origin.y + lambda * d.y)
-    } else {
-        BACKGROUND
+/// What the ray (x, y, z) sees (camera frame, any positive scale), z NaN for
+/// a point that has no ray. A trait of three scalars rather than a closure
+/// of a `Vector3`: a closure's argument goes through memory, where the
+/// corner loop had just written it (a stalled load that cost a fifth of the
+/// perspective render); scalars stay in registers.
+trait Shade: Sync {
+    fn shade(&self, x: f64, y: f64, z: f64) -> f32;
+}
+
+/// The frame without the board: background, black where no ray.
+struct Blank;
+
+impl Shade for Blank {
+    #[inline(always)]
+    fn shade(&self, _: f64, _: f64, z: f64) -> f32 {
+        if z.is_nan() {
+            NO_RAY
+        } else {
+            BACKGROUND
+        }
+    }
+}
+
+/// The board seen from the camera at `origin` (board frame), the rays
+/// turned into the board frame by `rotation` (bRc).
+struct BoardView<'a> {
+    texture: &'a BoardTexture,
+    rotation: Matrix3<f64>,
+    origin: Vector3<f64>,
+}
+
+impl Shade for BoardView<'_> {
+    #[inline(always)]
+    fn shade(&self, x: f64, y: f64, z: f64) -> f32 {
+        if z.is_nan() {
+            return NO_RAY;
+        }
+        let (origin, d) = (&self.origin, self.rotation * Vector3::new(x, y, z));
+        // origin.z + λ d.z = 0 with λ > 0.
+        let lambda = -origin.z / d.z;
+        if lambda > 0.0 && lambda.is_finite() {
+            self.texture
+                .sample(origin.x + lambda * d.x, origin.y + lambda * d.y)
+        } else {
+            BACKGROUND
+        }
     }
 }
 
@@ -108,14 +142,15 @@ impl RaycastRenderer {
     pub fn new(camera: UnifiedCamera, board: &Board, config: RaycastConfig) -> Self {
         let size = camera.size();
         let (w, h) = (size.width as usize + 1, size.height as usize + 1);
-        let mut corner_rays = vec![None; w * h];
-        corner_rays
+        let mut corner_ray_z = vec![f64::NAN; w * h];
+        corner_ray_z
             .par_chunks_mut(w)
             .enumerate()
             .for_each(|(row, line)| {
-                for (col, ray) in line.iter_mut().enumerate() {
+                for (col, z) in line.iter_mut().enumerate() {
                     let corner = Pixel::new(col as f64 - 0.5, row as f64 - 0.5);
-                    *ray = camera.lift(&corner).ok();
+                    let (x, y) = camera.normalised_from_pixel(&corner);
+                    *z = camera.ray_z(x, y).unwrap_or(f64::NAN);
                 }
             });
         let mut renderer = Self {
@@ -123,19 +158,12 @@ impl RaycastRenderer {
             texture: BoardTexture::new(board),
             config,
             rng: ChaCha8Rng::seed_from_u64(config.seed),
-            corner_rays,
+            corner_ray_z,
             blank: Vec::new(),
         };
-        // The frame without the board: background, black where no ray.
         let full = renderer.full_window();
         let mut blank = vec![0f32; size.width as usize * size.height as usize];
-        renderer.cast_into(&mut blank, full, true, &[], |ray| {
-            if ray.is_some() {
-                BACKGROUND
-            } else {
-                NO_RAY
-            }
-        });
+        renderer.cast_into(&mut blank, full, true, &[], &Blank);
         renderer.blank = blank;
         renderer
     }
@@ -209,11 +237,14 @@ impl RaycastRenderer {
         adaptive: bool,
     ) {
         let board_from_current = current_from_board.inverse();
-        let rotation = board_from_current
-            .rotation
-            .to_rotation_matrix()
-            .into_inner();
-        let origin = board_from_current.translation.vector;
+        let view = BoardView {
+            texture: &self.texture,
+            rotation: board_from_current
+                .rotation
+                .to_rotation_matrix()
+                .into_inner(),
+            origin: board_from_current.translation.vector,
+        };
         let texture = &self.texture;
         // The pixels (row, col) that contain a corner of a texture cell.
         let poked: Vec<(usize, usize)> = texture
@@ -226,9 +257,7 @@ impl RaycastRenderer {
                 (col >= 0.0 && row >= 0.0).then_some((row as usize, col as usize))
             })
             .collect();
-        self.cast_into(out, window, adaptive, &poked, |ray| {
-            shade(texture, &rotation, &origin, ray)
-        });
+        self.cast_into(out, window, adaptive, &poked, &view);
     }
 
     /// Fill `window` of `out` with `shade` of the rays: pixels whose corners
@@ -240,7 +269,7 @@ impl RaycastRenderer {
         window: Window,
         adaptive: bool,
         poked: &[(usize, usize)],
-        shade: impl Fn(Option<&Vector3<f64>>) -> f32 + Sync,
+        view: &impl Shade,
     ) {
         if window.x0 >= window.x1 || window.y0 >= window.y1 {
             return;
@@ -253,14 +282,18 @@ impl RaycastRenderer {
         let (gx1, gy1) = ((window.x1 + 1).min(w), (window.y1 + 1).min(h));
         let gw = gx1 - gx0;
         let corner_w = gw + 1;
+        let column_step = 1.0 / self.camera.params().fu;
         let mut corners = vec![0f32; corner_w * (gy1 - gy0 + 1)];
         corners
             .par_chunks_mut(corner_w)
             .enumerate()
             .for_each(|(r, line)| {
-                let rays = &self.corner_rays[(gy0 + r) * (w + 1) + gx0..][..corner_w];
-                for (value, ray) in line.iter_mut().zip(rays) {
-                    *value = shade(ray.as_ref());
+                let row = gy0 + r;
+                let first = Pixel::new(gx0 as f64 - 0.5, row as f64 - 0.5);
+                let (x0, y) = self.camera.normalised_from_pixel(&first);
+                let zs = &self.corner_ray_z[row * (w + 1) + gx0..][..corner_w];
+                for (i, (value, &z)) in line.iter_mut().zip(zs).enumerate() {
+                    *value = view.shade(x0 + i as f64 * column_step, y, z);
                 }
             });
         let corner = |row: usize, col: usize| corners[(row - gy0) * corner_w + (col - gx0)];
@@ -299,7 +332,10 @@ impl RaycastRenderer {
                     let mut sum = 0f32;
                     for (dx, dy) in sample_offsets(col, row, k) {
                         let pixel = Pixel::new(col as f64 + dx, row as f64 + dy);
-                        sum += shade(self.camera.lift(&pixel).ok().as_ref());
+                        sum += match self.camera.lift(&pixel) {
+                            Ok(ray) => view.shade(ray.x, ray.y, ray.z),
+                            Err(_) => view.shade(0.0, 0.0, f64::NAN),
+                        };
                     }
                     line[col] = sum * weight;
                 }

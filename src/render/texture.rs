@@ -26,7 +26,10 @@ pub struct BoardTexture {
     rows: u32,
     cols: u32,
     pitch: f64,
-    cell: f64,
+    /// 1 / pitch (1/m).
+    per_pitch: f64,
+    /// pitch / cell size.
+    cells_per_pitch: f64,
     bitmaps: Vec<Bitmap>,
     corners: Vec<(f64, f64)>,
 }
@@ -101,7 +104,8 @@ impl BoardTexture {
             rows: spec.rows,
             cols: spec.cols,
             pitch: spec.pitch,
-            cell,
+            per_pitch: 1.0 / spec.pitch,
+            cells_per_pitch: spec.pitch / cell,
             bitmaps,
             corners,
         }
@@ -125,15 +129,16 @@ impl BoardTexture {
     /// Grey level at board point (x, y) (m).
     #[inline]
     pub fn sample(&self, x: f64, y: f64) -> f32 {
-        let gx = x / self.pitch + 0.5 * self.cols as f64;
-        let gy = y / self.pitch + 0.5 * self.rows as f64;
+        // Multiplications by reciprocals: this runs once a ray.
+        let gx = x * self.per_pitch + 0.5 * self.cols as f64;
+        let gy = y * self.per_pitch + 0.5 * self.rows as f64;
         if !(gx >= 0.0 && gy >= 0.0 && gx < self.cols as f64 && gy < self.rows as f64) {
             return BACKGROUND;
         }
         let (col, row) = (gx as usize, gy as usize);
         // Offset from the tag centre, in cells.
-        let dx = (gx - col as f64 - 0.5) * self.pitch / self.cell;
-        let dy = (gy - row as f64 - 0.5) * self.pitch / self.cell;
+        let dx = (gx - col as f64 - 0.5) * self.cells_per_pitch;
+        let dy = (gy - row as f64 - 0.5) * self.cells_per_pitch;
         let bitmap = &self.bitmaps[row * self.cols as usize + col];
         let half = 0.5 * bitmap.size as f64;
         let (i, j) = (dx + half, dy + half);
