@@ -2,6 +2,7 @@
 //! trajectories in the image, (b) the error vector s − s*, (c) translational
 //! and (d) rotational velocities. Each is written as PNG and SVG.
 
+use crate::board::PointName;
 use crate::camera::CentralCamera;
 use crate::config::Scenario;
 use crate::observe::Observation;
@@ -31,20 +32,54 @@ fn register_font() {
 
 type FigureError = (PathBuf, String);
 
+/// What the run figures draw, gathered one iteration at a time: the plotted
+/// series and nothing else (13 numbers and one pixel a seen point per
+/// iteration, ≈ 0.8 kB for 45 points), so that a long run does not hold its
+/// iterations' observations, reports and matrices.
+#[derive(Debug, Clone, Default)]
+pub struct FigureTrace {
+    iterations: Vec<f64>,
+    /// The six features' errors, while every iteration has six.
+    errors: Option<Vec<[f64; 6]>>,
+    error_norms: Vec<f64>,
+    velocities: Vec<[f64; 6]>,
+    trajectories: BTreeMap<PointName, Vec<(f64, f64)>>,
+}
+
+impl FigureTrace {
+    /// Add one iteration.
+    pub fn push(&mut self, record: &IterationRecord) {
+        let law = &record.report.law;
+        if self.iterations.is_empty() {
+            self.errors = Some(Vec::new());
+        }
+        self.iterations.push(record.iteration as f64);
+        match (&mut self.errors, law.error6()) {
+            (Some(errors), Some(e)) => errors.push(e.into()),
+            (errors, _) => *errors = None,
+        }
+        self.error_norms.push(law.error.norm());
+        self.velocities.push(law.velocity.into());
+        for p in &record.observation.points {
+            self.trajectories
+                .entry(p.name)
+                .or_default()
+                .push((p.pixel.x, p.pixel.y));
+        }
+    }
+}
+
 /// Write the four figures into `dir`; returns the files written.
 pub fn write_figures(
     dir: &Path,
     scenario: &Scenario,
     desired: &Observation,
-    trace: &[IterationRecord],
+    trace: &FigureTrace,
 ) -> Result<Vec<PathBuf>, FigureError> {
     register_font();
     let mut written = Vec::new();
-    let iterations: Vec<f64> = trace.iter().map(|r| r.iteration as f64).collect();
-    let column = |i: usize, of: fn(&IterationRecord) -> nalgebra::Vector6<f64>| -> Vec<f64> {
-        trace.iter().map(|r| of(r)[i]).collect()
-    };
-    let velocity: fn(&IterationRecord) -> nalgebra::Vector6<f64> = |r| r.report.law.velocity;
+    let iterations = &trace.iterations;
+    let velocity = |i: usize| -> Vec<f64> { trace.velocities.iter().map(|v| v[i]).collect() };
     let error_names = match &scenario.stages.control {
         crate::control::ControlConfig::VirtualSphere(_) => {
             ["s1x", "s1y", "s1z", "θux", "θuy", "θuz"]
@@ -57,18 +92,16 @@ pub fn write_figures(
         _ => ["e0", "e1", "e2", "e3", "e4", "e5"],
     };
     // Six features: one line each; more (image-based laws): their norm.
-    let errors: Vec<(String, Vec<f64>)> = if trace.iter().all(|r| r.report.law.error.len() == 6) {
-        (0..6)
+    let errors: Vec<(String, Vec<f64>)> = match &trace.errors {
+        Some(errors) => (0..6)
             .map(|i| {
-                let values = trace.iter().map(|r| r.report.law.error[i]).collect();
-                (error_names[i].to_string(), values)
+                (
+                    error_names[i].to_string(),
+                    errors.iter().map(|e| e[i]).collect(),
+                )
             })
-            .collect()
-    } else {
-        vec![(
-            "‖s − s*‖".to_string(),
-            trace.iter().map(|r| r.report.law.error.norm()).collect(),
-        )]
+            .collect(),
+        None => vec![("‖s − s*‖".to_string(), trace.error_norms.clone())],
     };
     let charts: [(&str, String, &str, Vec<(String, Vec<f64>)>); 3] = [
         (
@@ -84,7 +117,7 @@ pub fn write_figures(
             ["vx", "vy", "vz"]
                 .iter()
                 .enumerate()
-                .map(|(i, n)| (n.to_string(), column(i, velocity)))
+                .map(|(i, n)| (n.to_string(), velocity(i)))
                 .collect(),
         ),
         (
@@ -94,27 +127,18 @@ pub fn write_figures(
             ["ωx", "ωy", "ωz"]
                 .iter()
                 .enumerate()
-                .map(|(i, n)| (n.to_string(), column(i + 3, velocity)))
+                .map(|(i, n)| (n.to_string(), velocity(i + 3)))
                 .collect(),
         ),
     ];
 
-    let mut trajectories: BTreeMap<String, Vec<(f64, f64)>> = BTreeMap::new();
-    for record in trace {
-        for p in &record.observation.points {
-            trajectories
-                .entry(p.name.to_string())
-                .or_default()
-                .push((p.pixel.x, p.pixel.y));
-        }
-    }
     let size = scenario.true_camera.size();
     let title = format!("{}: (a) image trajectories", scenario.name);
     let stem = dir.join("image_trajectories");
     let figure = TrajectorySpec {
         title: &title,
         size: (size.width, size.height),
-        paths: &trajectories,
+        paths: &trace.trajectories,
         desired,
     };
     written.extend(both_backends(&stem, &figure)?);
@@ -123,7 +147,7 @@ pub fn write_figures(
             title,
             x_label: "iteration",
             y_label,
-            x: &iterations,
+            x: iterations,
             series,
         };
         written.extend(both_backends(&dir.join(name), &figure)?);
@@ -365,7 +389,7 @@ struct LineSpec<'a> {
 struct TrajectorySpec<'a> {
     title: &'a str,
     size: (u32, u32),
-    paths: &'a BTreeMap<String, Vec<(f64, f64)>>,
+    paths: &'a BTreeMap<PointName, Vec<(f64, f64)>>,
     desired: &'a Observation,
 }
 

@@ -82,6 +82,33 @@ fn simulate_writes_logs_summary_and_figures() {
     // The paper's 178° rotation: |ω| starts at λ·178° in rad.
     let max_w = summary["max_abs_w"].as_f64().unwrap();
     assert!((max_w - 0.1 * 178f64.to_radians()).abs() < 0.02, "{max_w}");
+    // The summary's running figures agree with the log, row by row.
+    let header: Vec<&str> = log.lines().next().unwrap().split(',').collect();
+    let column = |name: &str| -> Vec<f64> {
+        let i = header.iter().position(|c| *c == name).unwrap();
+        rows.iter()
+            .map(|r| r.split(',').nth(i).unwrap().parse().unwrap())
+            .collect()
+    };
+    let max_abs = |names: &[&str]| {
+        names
+            .iter()
+            .flat_map(|n| column(n))
+            .fold(0f64, |m, x| m.max(x.abs()))
+    };
+    // (serde_json reads floats to within an ulp, not exactly.)
+    let same = |a: f64, b: f64| (a - b).abs() <= 1e-14 * b.abs();
+    assert!(same(max_w, max_abs(&["wx", "wy", "wz"])));
+    let max_v = summary["max_abs_v"].as_f64().unwrap();
+    assert!(same(max_v, max_abs(&["vx", "vy", "vz"])));
+    for (key, name) in [
+        ("final_t_err_m", "t_err_m"),
+        ("final_r_err_deg", "r_err_deg"),
+        ("final_e_norm", "e_norm"),
+    ] {
+        let last = *column(name).last().unwrap();
+        assert!(same(summary[key].as_f64().unwrap(), last), "{key}");
+    }
 
     for stem in [
         "image_trajectories",

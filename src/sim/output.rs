@@ -168,6 +168,64 @@ impl RunFiles {
     }
 }
 
+/// The summary's running figures, one iteration at a time.
+struct Tally {
+    iterations: u32,
+    last: Option<LastErrors>,
+    max_abs_w: f64,
+    max_abs_v: f64,
+    min_border_px: f64,
+    board_always_in_view: bool,
+    dropped_duplicate_ids: usize,
+    dropped_unknown_ids: usize,
+    unrefined_tags: usize,
+}
+
+#[derive(Clone, Copy)]
+struct LastErrors {
+    e_norm: f64,
+    t_err_m: f64,
+    r_err_deg: f64,
+}
+
+impl Default for Tally {
+    fn default() -> Self {
+        Self {
+            iterations: 0,
+            last: None,
+            max_abs_w: 0.0,
+            max_abs_v: 0.0,
+            min_border_px: f64::INFINITY,
+            board_always_in_view: true,
+            dropped_duplicate_ids: 0,
+            dropped_unknown_ids: 0,
+            unrefined_tags: 0,
+        }
+    }
+}
+
+impl Tally {
+    fn push(&mut self, record: &IterationRecord) {
+        let velocity = &record.report.law.velocity;
+        let max_abs =
+            |range: std::ops::Range<usize>| range.map(|i| velocity[i].abs()).fold(0.0, f64::max);
+        let dropped = &record.observation.dropped;
+        self.iterations += 1;
+        self.last = Some(LastErrors {
+            e_norm: record.report.law.error.norm(),
+            t_err_m: record.t_err_m,
+            r_err_deg: record.r_err_deg,
+        });
+        self.max_abs_v = self.max_abs_v.max(max_abs(0..3));
+        self.max_abs_w = self.max_abs_w.max(max_abs(3..6));
+        self.min_border_px = self.min_border_px.min(record.min_border_px);
+        self.board_always_in_view &= record.observation.hidden == 0;
+        self.dropped_duplicate_ids += dropped.duplicates;
+        self.dropped_unknown_ids += dropped.unknown;
+        self.unrefined_tags += dropped.unrefined;
+    }
+}
+
 /// Write `bytes` to `path` through a temporary file and a rename, so that
 /// `path` is either whole or absent.
 fn write_whole(path: &Path, bytes: &[u8]) -> Result<(), RunError> {
@@ -249,7 +307,8 @@ pub fn write_run(
         .map(|(a, b)| [a.to_string(), b.to_string()]);
     let mut desired = simulation.desired().clone();
     desired.frame = None;
-    let mut trace: Vec<IterationRecord> = Vec::new();
+    let mut trace = plot::FigureTrace::default();
+    let mut tally = Tally::default();
     let result = simulation.run(|record| {
         files.append(record)?;
         if options.save_frames {
@@ -263,9 +322,8 @@ pub fn write_run(
                 &record.observation,
             )?;
         }
-        let mut kept = record.clone();
-        kept.observation.frame = None; // the figures need points, not pixels
-        trace.push(kept);
+        trace.push(record);
+        tally.push(record);
         progress.inc(1);
         match options.interrupt {
             Some(flag) if flag.load(std::sync::atomic::Ordering::SeqCst) => {
@@ -281,32 +339,21 @@ pub fn write_run(
 
     let figures = plot::write_figures(dir, scenario, &desired, &trace)
         .map_err(|(path, message)| RunError::Figure { path, message })?;
-    let last = trace.last();
-    let max_abs = |range: std::ops::Range<usize>| {
-        trace
-            .iter()
-            .flat_map(|r| range.clone().map(move |i| r.report.law.velocity[i].abs()))
-            .fold(0.0, f64::max)
-    };
     let summary = RunSummary {
         scenario: scenario.name.clone(),
         converged: stop == Stop::Converged,
         stop,
-        iterations: trace.len() as u32,
-        final_e_norm: last.map(|r| r.report.law.error.norm()),
-        final_t_err_m: last.map(|r| r.t_err_m),
-        final_r_err_deg: last.map(|r| r.r_err_deg),
-        max_abs_w: max_abs(3..6),
-        max_abs_v: max_abs(0..3),
-        min_border_px: trace
-            .iter()
-            .map(|r| r.min_border_px)
-            .reduce(f64::min)
-            .filter(|d| d.is_finite()),
-        board_always_in_view: trace.iter().all(|r| r.observation.hidden == 0),
-        dropped_duplicate_ids: trace.iter().map(|r| r.observation.dropped.duplicates).sum(),
-        dropped_unknown_ids: trace.iter().map(|r| r.observation.dropped.unknown).sum(),
-        unrefined_tags: trace.iter().map(|r| r.observation.dropped.unrefined).sum(),
+        iterations: tally.iterations,
+        final_e_norm: tally.last.map(|l| l.e_norm),
+        final_t_err_m: tally.last.map(|l| l.t_err_m),
+        final_r_err_deg: tally.last.map(|l| l.r_err_deg),
+        max_abs_w: tally.max_abs_w,
+        max_abs_v: tally.max_abs_v,
+        min_border_px: Some(tally.min_border_px).filter(|d| d.is_finite()),
+        board_always_in_view: tally.board_always_in_view,
+        dropped_duplicate_ids: tally.dropped_duplicate_ids,
+        dropped_unknown_ids: tally.dropped_unknown_ids,
+        unrefined_tags: tally.unrefined_tags,
         pair,
         figures: figures
             .iter()
