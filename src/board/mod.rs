@@ -67,14 +67,34 @@ pub enum BoardError {
     },
 }
 
-/// The name of a board point: a tag centre or one of its corners.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+/// The name of a board point: a tag centre or one of its corners. Names
+/// order tag by tag, the centre before corners 0..3: the board's own order
+/// ([`Board::points`]), so that a view collected from an observation is
+/// already sorted.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum PointName {
     /// The centre of tag `id`, written `c{id}`.
     Centre(u32),
     /// Corner `k` ∈ 0..4 of tag `id`, written `t{id}k{k}`
     /// ([`crate::conventions::tag_corner_order`]).
     Corner(u32, u8),
+}
+
+impl Ord for PointName {
+    fn cmp(&self, other: &Self) -> std::cmp::Ordering {
+        // (tag, 0) for the centre, (tag, 1 + k) for corner k.
+        let key = |n: &PointName| match *n {
+            PointName::Centre(id) => (id, 0u16),
+            PointName::Corner(id, k) => (id, 1 + k as u16),
+        };
+        key(self).cmp(&key(other))
+    }
+}
+
+impl PartialOrd for PointName {
+    fn partial_cmp(&self, other: &Self) -> Option<std::cmp::Ordering> {
+        Some(self.cmp(other))
+    }
 }
 
 impl PointName {
@@ -256,6 +276,15 @@ mod tests {
         assert_eq!(c5, Vector3::new(0.25, 0.0, 0.0));
         let c4 = b.point(PointName::Centre(4)).unwrap().p_board;
         assert_eq!(c4, Vector3::zeros());
+    }
+
+    #[test]
+    fn names_order_as_the_board_lists_its_points() {
+        let b = paper_board();
+        assert!(b.points().windows(2).all(|w| w[0].name < w[1].name));
+        assert!(PointName::Corner(0, 3) < PointName::Centre(1));
+        assert!(PointName::Centre(9) < PointName::Corner(9, 0));
+        assert!(PointName::Corner(2, 255) > PointName::Corner(2, 3));
     }
 
     #[test]

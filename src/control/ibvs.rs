@@ -194,10 +194,10 @@ impl ControlLaw for IbvsLaw {
         motion: &PlanarMotion,
     ) -> Result<LawOutput, ControlError> {
         let rows = self.feature.rows();
-        let seen: Vec<&(PointName, Vector3<f64>, Vector3<f64>)> = self
+        let seen: Vec<(&(PointName, Vector3<f64>, Vector3<f64>), Vector3<f64>)> = self
             .desired
             .iter()
-            .filter(|(name, _, _)| current.contains_key(name))
+            .filter_map(|entry| current.get(&entry.0).map(|bearing| (entry, *bearing)))
             .collect();
         let n = seen.len();
         let mut s = DVector::zeros(rows * n);
@@ -205,8 +205,7 @@ impl ControlLaw for IbvsLaw {
         let mut l = DMatrix::zeros(rows * n, 6);
         let rotation = motion.current_from_desired_rotation;
         let translation = motion.translation_over_depth * self.depth;
-        for (i, (name, bearing_desired, point_desired)) in seen.iter().enumerate() {
-            let bearing = current[name];
+        for (i, ((name, bearing_desired, point_desired), bearing)) in seen.iter().enumerate() {
             s.rows_mut(rows * i, rows)
                 .copy_from_slice(&self.feature.value(*name, &bearing)?);
             s_desired
