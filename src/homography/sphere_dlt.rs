@@ -110,8 +110,11 @@ fn normal_matrix(
     let mut outer_sum = Vector6::<f64>::zeros();
     let mut weighted = Matrix6::<f64>::zeros();
     for (d, c) in desired.iter().zip(current) {
-        let beta = symmetric((t_desired * d).normalize());
-        let sigma = symmetric((t_current * c).normalize());
+        // (v/|v|)_p (v/|v|)_q = v_p v_q / |v|²: the renormalised bearings'
+        // products without the square root.
+        let (b, s) = (t_desired * d, t_current * c);
+        let beta = symmetric(b) / b.norm_squared();
+        let sigma = symmetric(s) / s.norm_squared();
         outer_sum += beta;
         weighted += sigma * beta.transpose();
     }
@@ -126,6 +129,15 @@ fn normal_matrix(
         }
     })
 }
+
+/// A degeneracy estimate still above this after two inverse iterations
+/// stops there. Were λ₈ below the threshold (λ₈ < 10⁻¹⁴ tr), every solve
+/// would damp each eigenvector that holds the Rayleigh quotient above this
+/// (λⱼ > 10⁻⁸ tr) by λ₈/λⱼ < 10⁻⁶ relative to λ₈'s, and two solves would
+/// have brought the quotient down to that scale; so the points are not
+/// degenerate. Well-spread boards, whose λ₈ lies close to λ₇, otherwise
+/// run all [`INVERSE_ITERATIONS`] without converging to 1%.
+const CLEARLY_NOT_DEGENERATE: f64 = 1e3 * DEGENERACY_RATIO;
 
 /// At most this many inverse iterations for the null vector, and as many
 /// for the degeneracy estimate.
@@ -142,11 +154,14 @@ const RAYLEIGH_STEP: f64 = 1e-2;
 /// smallest eigenvalue λ₉, by inverse iteration on AᵀA + εI (ε = 10⁻¹³
 /// tr AᵀA, one Cholesky factorisation). It converges as ((λ₉ + ε)/(λ₈ + ε))ᵏ,
 /// to machine precision in two or three steps unless the points are nearly
-/// degenerate (the loop stops when h moves by less than 10⁻¹⁴). Also returns an estimate of σ₈/σ₁ of A: √(ρ₈ / tr AᵀA), with
-/// ρ₈ the Rayleigh quotient of the same iteration kept orthogonal to h. As
-/// ρ₈ ≥ λ₈ and tr ≥ λ₁ ≥ tr/9, the estimate is within √9 = 3 of the exact
-/// ratio from above or below, and falls to λ₈'s scale in a few steps when
-/// λ₈ is small: enough to tell degenerate point sets. Squaring the
+/// degenerate (the loop stops when h moves, or would next move, by less
+/// than 10⁻¹⁴). Also returns an estimate of σ₈/σ₁ of A: √(ρ₈ / tr AᵀA),
+/// with ρ₈ the Rayleigh quotient of the same iteration kept orthogonal to
+/// h. As ρ₈ ≥ λ₈ and tr ≥ λ₁ ≥ tr/9, the estimate is within √9 = 3 of the
+/// exact ratio from above or below once ρ₈ is within 9 of λ₈, and falls to
+/// λ₈'s scale in a few steps when λ₈ is small; it stops early, above the
+/// exact ratio, when it is 1000 times the threshold
+/// ([`CLEARLY_NOT_DEGENERATE`]): enough to tell degenerate point sets. Squaring the
 /// condition number costs digits only where A is ill-conditioned; the
 /// normalisation keeps it small, and `normal_equations_agree_with_the_svd_of_a`
 /// bounds the difference with the SVD of A itself.
@@ -162,6 +177,7 @@ fn null_vector(ata: SMatrix<f64, 9, 9>) -> (Matrix3<f64>, f64) {
     // Any start with a component along the null vector converges; the
     // first solve amplifies that component by (λ₈ + ε)/(λ₉ + ε).
     let mut h = SVector::<f64, 9>::from_element(1.0 / 3.0);
+    let mut previous_step = None;
     for _ in 0..INVERSE_ITERATIONS {
         // A positive definite solve keeps the sign of h's null component.
         let next = cholesky.solve(&h);
@@ -172,13 +188,18 @@ fn null_vector(ata: SMatrix<f64, 9, 9>) -> (Matrix3<f64>, f64) {
         let next = next / norm;
         let step = (next - h).norm();
         h = next;
-        if step < NULL_VECTOR_STEP {
+        // The steps shrink geometrically, by step / previous a solve: the
+        // next one would move h by about step² / previous.
+        let next_step = previous_step.map_or(step, |previous: f64| step * step / previous);
+        if step < NULL_VECTOR_STEP || next_step < NULL_VECTOR_STEP {
             break;
         }
+        previous_step = Some(step);
     }
     // The next eigenvalue, in the complement of h.
     let mut x = SVector::<f64, 9>::from_fn(|i, _| if i % 2 == 0 { 1.0 } else { -0.5 });
     let mut rayleigh = trace;
+    let mut solves = 0;
     for _ in 0..INVERSE_ITERATIONS {
         x -= h * h.dot(&x);
         let norm = x.norm();
@@ -188,10 +209,12 @@ fn null_vector(ata: SMatrix<f64, 9, 9>) -> (Matrix3<f64>, f64) {
         x /= norm;
         let previous = rayleigh;
         rayleigh = x.dot(&(ata * x));
-        if (previous - rayleigh).abs() < RAYLEIGH_STEP * rayleigh {
+        let converged = (previous - rayleigh).abs() < RAYLEIGH_STEP * rayleigh;
+        if converged || (solves >= 2 && rayleigh > CLEARLY_NOT_DEGENERATE.powi(2) * trace) {
             break;
         }
         x = cholesky.solve(&x);
+        solves += 1;
     }
     let ratio = (rayleigh.max(0.0) / trace).sqrt();
     (Matrix3::from_row_slice(h.as_slice()), ratio)
@@ -358,6 +381,42 @@ mod tests {
             assert!(
                 estimate > exact / 3.0 && estimate < exact * 3.0,
                 "case {case}: estimate {estimate:e}, SVD {exact:e}"
+            );
+        }
+    }
+
+    #[test]
+    fn nearly_collinear_points_are_told_apart_from_good_ones() {
+        // Six points on a line on the plane, one lifted off it by δ: σ₈/σ₁
+        // falls with δ through the threshold; the estimate (early stop
+        // included) must be within 3 of the SVD's or, above
+        // CLEARLY_NOT_DEGENERATE, no smaller than it.
+        let pose = se3::exp(&Vector6::new(0.2, -0.1, 0.3, 0.2, -0.1, 0.3));
+        for delta in [0.0, 1e-12, 1e-10, 1e-8, 1e-6, 1e-4, 1e-2, 1e-1] {
+            let board: Vec<nalgebra::Point3<f64>> = (0..6)
+                .map(|i| {
+                    let off = if i == 3 { delta } else { 0.0 };
+                    nalgebra::Point3::new(0.1 * i as f64 - 0.25, 0.05 * i as f64 + off, 2.0)
+                })
+                .collect();
+            let (d, c) = views(&pose, &board);
+            let (td, tc) = (normalising_transform(&d), normalising_transform(&c));
+            let rows = dlt_rows(&d, &c, &td, &tc);
+            let a = nalgebra::DMatrix::from_fn(rows.len(), 9, |i, j| rows[i][j]);
+            let mut sv: Vec<f64> = a.singular_values().iter().copied().collect();
+            sv.sort_by(|x, y| y.total_cmp(x));
+            let exact = sv[7] / sv[0];
+            let (_, estimate) = null_vector(normal_matrix(&d, &c, &td, &tc));
+            let close = estimate > exact / 3.0 && estimate < exact * 3.0;
+            let clearly_good = estimate >= CLEARLY_NOT_DEGENERATE && estimate >= exact / 3.0;
+            assert!(
+                close || clearly_good || (exact < 1e-9 && estimate < DEGENERACY_RATIO),
+                "δ = {delta:e}: estimate {estimate:e}, SVD {exact:e}"
+            );
+            assert_eq!(
+                SphereDlt.estimate(&d, &c).is_err(),
+                estimate <= DEGENERACY_RATIO,
+                "δ = {delta:e}"
             );
         }
     }
