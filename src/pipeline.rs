@@ -10,7 +10,7 @@ use crate::detect::DetectorConfig;
 use crate::homography::{HomographyConfig, HomographyError, HomographyEstimator, MIN_POINTS};
 use crate::lift::{Lifter, LifterConfig, SphereView};
 use crate::observe::Observation;
-use nalgebra::{Matrix3, Vector3};
+use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 use std::time::{Duration, Instant};
 
@@ -76,9 +76,8 @@ pub struct StepReport {
     pub unliftable: usize,
     /// Number of correspondences with the desired view.
     pub correspondences: usize,
-    /// The estimated homography (normalised, signed).
-    pub homography: Matrix3<f64>,
-    /// All its motions and the chosen one.
+    /// The estimated homography, normalised and signed, all its motions and
+    /// the chosen one.
     pub decomposition: Decomposition,
     /// Features, error, interaction and velocity.
     pub law: LawOutput,
@@ -166,7 +165,10 @@ impl Pipeline {
             });
         }
         let lift = clock.elapsed();
-        let homography = self.homography.estimate(&desired_points, &current_points)?;
+        // Normalised by the decomposer, which has HᵀH's eigenvalues at hand.
+        let homography = self
+            .homography
+            .estimate_up_to_scale(&desired_points, &current_points)?;
         let after_homography = clock.elapsed();
         let decomposition =
             self.decomposer
@@ -184,7 +186,6 @@ impl Pipeline {
             correspondences: current_points.len(),
             current,
             unliftable,
-            homography,
             decomposition,
             law,
         })

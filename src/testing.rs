@@ -129,6 +129,7 @@ pub fn check_control_step(data: &[u8]) -> Result<(), String> {
         if let Ok(report) = pipeline.step(&current) {
             let law = &report.law;
             let finite = report
+                .decomposition
                 .homography
                 .iter()
                 .chain(&law.features)

@@ -62,6 +62,9 @@ impl PlanarMotion {
 /// All motions of a homography and the one chosen.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Decomposition {
+    /// The H decomposed, normalised and signed as by
+    /// [`crate::homography::normalise`].
+    pub homography: Matrix3<f64>,
     /// Every solution: four in general, one for a pure rotation.
     pub candidates: Vec<PlanarMotion>,
     /// Index of the chosen one in `candidates`.
@@ -155,8 +158,10 @@ impl DecomposerConfig {
 /// n*ᵀS* > 0 for every desired point; among them take the one whose n* is
 /// nearest `prior_normal`; report its margin over the runner-up. When none
 /// passes, take the one with the largest min n*ᵀS* and mark the result not
-/// cheiral. `candidates` must not be empty.
+/// cheiral. `candidates` (the motions of the normalised `homography`) must
+/// not be empty.
 pub fn choose(
+    homography: Matrix3<f64>,
     candidates: Vec<PlanarMotion>,
     desired: &[Vector3<f64>],
     prior_normal: &Vector3<f64>,
@@ -181,6 +186,7 @@ pub fn choose(
             })
             .unwrap_or(0);
         return Decomposition {
+            homography,
             candidates,
             chosen,
             margin_rad: None,
@@ -189,6 +195,7 @@ pub fn choose(
     };
     let margin_rad = passing.get(1).map(|&(a, _)| a - best_angle);
     Decomposition {
+        homography,
         candidates,
         chosen,
         margin_rad,

@@ -136,6 +136,7 @@ impl Decomposer for SvdDecomposer {
         let h = scale_and_sign(h, lambda[1].sqrt(), desired, current);
         gram.lambda = lambda.map(|l| l / lambda[1]);
         Ok(choose(
+            h,
             motions(&h, &gram, &self.prior_normal),
             desired,
             &self.prior_normal,
@@ -165,6 +166,32 @@ mod tests {
 
     fn rotation_error(a: &Rotation3<f64>, b: &Rotation3<f64>) -> f64 {
         so3::log(&(a.transpose() * b)).norm()
+    }
+
+    #[test]
+    fn any_scale_and_sign_of_h_decompose_alike_and_report_the_normalised_h() {
+        let pose = se3::exp(&Vector6::new(0.3, -0.2, 0.5, 0.1, -0.2, 0.3));
+        let (d, c) = views(&pose, &plane_points(2.0, 0.3, 5));
+        let projective = SphereDlt.estimate_up_to_scale(&d, &c).unwrap();
+        let normalised = SphereDlt.estimate(&d, &c).unwrap();
+        // H = R + t nᵀ/d* (σ₂ = 1 for it).
+        let r = pose.rotation.to_rotation_matrix().into_inner();
+        let truth = r + pose.translation.vector * Vector3::z().transpose() / 2.0;
+        assert!((normalised - truth).norm() < 1e-12, "{normalised}");
+        let decomposer = SvdDecomposer::new(Vector3::z());
+        let reference = decomposer.decompose(&normalised, &d, &c).unwrap();
+        for scale in [1.0, -1.0, 0.01, -250.0] {
+            let out = decomposer.decompose(&(projective * scale), &d, &c).unwrap();
+            assert!((out.homography - truth).norm() < 1e-12, "scale {scale}");
+            let (a, b) = (out.motion(), reference.motion());
+            assert!(
+                rotation_error(
+                    &a.current_from_desired_rotation,
+                    &b.current_from_desired_rotation
+                ) < 1e-12
+            );
+            assert!((a.translation_over_depth - b.translation_over_depth).norm() < 1e-12);
+        }
     }
 
     #[test]

@@ -48,14 +48,26 @@ pub enum HomographyError {
 
 /// Estimates H from matched unit vectors.
 pub trait HomographyEstimator {
-    /// H with S ∝ H S* for each pair (`desired[i]`, `current[i]`), scaled so
-    /// that its middle singular value is 1 and signed so that S ᵀ H S* > 0
-    /// (both views in front of the plane).
-    fn estimate(
+    /// H with S ∝ H S* for each pair (`desired[i]`, `current[i]`), up to
+    /// scale and sign. The decomposer normalises it (as [`normalise`]), so
+    /// the pipeline asks for this.
+    fn estimate_up_to_scale(
         &self,
         desired: &[Vector3<f64>],
         current: &[Vector3<f64>],
     ) -> Result<Matrix3<f64>, HomographyError>;
+
+    /// H of [`HomographyEstimator::estimate_up_to_scale`] scaled so that its
+    /// middle singular value is 1 and signed so that Sᵀ H S* > 0 (both views
+    /// in front of the plane): [`normalise`].
+    fn estimate(
+        &self,
+        desired: &[Vector3<f64>],
+        current: &[Vector3<f64>],
+    ) -> Result<Matrix3<f64>, HomographyError> {
+        let h = self.estimate_up_to_scale(desired, current)?;
+        Ok(normalise(&h, desired, current))
+    }
 }
 
 /// The homography estimator of a scenario, by name.

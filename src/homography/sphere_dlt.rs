@@ -1,6 +1,6 @@
 //! Normalised direct linear transform on the unit sphere.
 
-use super::{normalise, HomographyError, HomographyEstimator, MIN_POINTS};
+use super::{HomographyError, HomographyEstimator, MIN_POINTS};
 use crate::geometry::so3;
 use nalgebra::{Matrix3, Matrix6, Rotation3, SMatrix, SVector, Vector3, Vector6};
 
@@ -221,7 +221,7 @@ fn null_vector(ata: SMatrix<f64, 9, 9>) -> (Matrix3<f64>, f64) {
 }
 
 impl HomographyEstimator for SphereDlt {
-    fn estimate(
+    fn estimate_up_to_scale(
         &self,
         desired: &[Vector3<f64>],
         current: &[Vector3<f64>],
@@ -258,8 +258,7 @@ impl HomographyEstimator for SphereDlt {
             return Err(degenerate(ratio));
         }
         let t_current_inverse = t_current.try_inverse().ok_or_else(|| degenerate(0.0))?;
-        let h = t_current_inverse * h_normalised * t_desired;
-        Ok(normalise(&h, desired, current))
+        Ok(t_current_inverse * h_normalised * t_desired)
     }
 }
 
