@@ -2,7 +2,7 @@
 
 use super::{HomographyError, HomographyEstimator, MIN_POINTS};
 use crate::geometry::so3;
-use nalgebra::{Matrix3, Matrix6, Rotation3, SMatrix, SVector, Vector3, Vector6};
+use nalgebra::{Matrix3, Matrix6, SMatrix, SVector, Vector3, Vector6};
 
 /// σ₈/σ₁ of the normalised DLT system below which the points are degenerate.
 /// The estimate of [`null_vector`] bottoms out near √ε_machine ≈ 1e-8 on
@@ -36,15 +36,29 @@ fn normalising_transform(points: &[Vector3<f64>]) -> Matrix3<f64> {
         moment += p * p.transpose();
     }
     let rotation = match mean.try_normalize(1e-12) {
-        // The rotation taking the mean direction to +z.
-        Some(m) => Rotation3::rotation_between(&m, &Vector3::z())
-            .unwrap_or_else(|| so3::exp(&(Vector3::x() * std::f64::consts::PI))),
-        None => Rotation3::identity(),
+        Some(m) => rotation_to_z(&m),
+        None => Matrix3::identity(),
     };
-    let rotated = rotation.matrix() * moment * rotation.matrix().transpose();
+    let rotated = rotation * moment * rotation.transpose();
     let rms = (rotated.diagonal() / points.len() as f64).map(|m| m.max(0.0).sqrt());
     let scale = rms.map(|s| if s > 1e-12 { 1.0 / s } else { 1.0 });
-    Matrix3::from_diagonal(&scale) * rotation.matrix()
+    Matrix3::from_diagonal(&scale) * rotation
+}
+
+/// The rotation of least angle taking the unit vector `m` to +z, without
+/// trigonometry: with v = m × z and c = m · z, R = I + [v]× + [v]×² / (1 + c)
+/// (Rodrigues' formula, sin θ = |v|, cos θ = c); for c < −1 + 10⁻⁶, where
+/// 1/(1 + c) amplifies rounding, a half turn about x, which takes m to
+/// within 0.0015 of +z: near enough for a normalisation, which only needs
+/// an orthonormal T.
+fn rotation_to_z(m: &Vector3<f64>) -> Matrix3<f64> {
+    let c = m.z;
+    if c < -1.0 + 1e-6 {
+        return so3::exp(&(Vector3::x() * std::f64::consts::PI)).into_inner();
+    }
+    let v = m.cross(&Vector3::z());
+    let v_hat = so3::hat(&v);
+    Matrix3::identity() + v_hat + v_hat * v_hat / (1.0 + c)
 }
 
 /// The rows of A h = 0 (for the tests: the estimator uses their normal
@@ -417,6 +431,36 @@ mod tests {
                 estimate <= DEGENERACY_RATIO,
                 "δ = {delta:e}"
             );
+        }
+    }
+
+    #[test]
+    fn the_rotation_to_z_equals_nalgebras_rotation_between() {
+        let mut rng = ChaCha8Rng::seed_from_u64(9);
+        let mut directions: Vec<Vector3<f64>> = (0..200)
+            .map(|_| Vector3::from_fn(|_, _| rng.random_range(-1.0..1.0)).normalize())
+            .collect();
+        directions.extend([
+            Vector3::z(),
+            -Vector3::z(),
+            Vector3::new(1e-7, 0.0, -1.0).normalize(),
+            Vector3::new(0.0, 1.5e-3, -1.0).normalize(),
+            Vector3::new(-1e-3, 0.0, -1.0).normalize(),
+        ]);
+        for m in directions {
+            let ours = rotation_to_z(&m);
+            assert!(
+                (ours.transpose() * ours - Matrix3::identity()).norm() < 1e-9,
+                "{m}"
+            );
+            assert!((ours.determinant() - 1.0).abs() < 1e-9, "{m}");
+            if m.z > -1.0 + 1e-6 {
+                assert!((ours * m - Vector3::z()).norm() < 1e-9, "{m}");
+                let theirs = nalgebra::Rotation3::rotation_between(&m, &Vector3::z()).unwrap();
+                assert!((ours - theirs.matrix()).norm() < 1e-9, "{m}");
+            } else {
+                assert!((ours * m - Vector3::z()).norm() < 2e-3, "{m}");
+            }
         }
     }
 

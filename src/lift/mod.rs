@@ -80,7 +80,11 @@ impl SphereView {
 /// [`SphereView::insert`].
 impl FromIterator<(PointName, Vector3<f64>)> for SphereView {
     fn from_iter<I: IntoIterator<Item = (PointName, Vector3<f64>)>>(iter: I) -> Self {
-        let mut points: Vec<_> = iter.into_iter().collect();
+        // Sized by the upper bound (a filtered observation's length): no
+        // regrowth.
+        let iter = iter.into_iter();
+        let mut points = Vec::with_capacity(iter.size_hint().1.unwrap_or(0).min(1 << 16));
+        points.extend(iter);
         // Stable, and one pass for points in board order (already sorted,
         // `PointName`'s order).
         points.sort_by_key(|(n, _)| *n);
