@@ -85,9 +85,11 @@ impl FromIterator<(PointName, Vector3<f64>)> for SphereView {
         let iter = iter.into_iter();
         let mut points = Vec::with_capacity(iter.size_hint().1.unwrap_or(0).min(1 << 16));
         points.extend(iter);
-        // Stable, and one pass for points in board order (already sorted,
-        // `PointName`'s order).
-        points.sort_by_key(|(n, _)| *n);
+        // Points in board order are already sorted (`PointName`'s order):
+        // one pass and no sort's scratch buffer. Otherwise a stable sort.
+        if !points.is_sorted_by_key(|(n, _)| *n) {
+            points.sort_by_key(|(n, _)| *n);
+        }
         // Of equal names the later value stays, in the earlier's slot.
         points.dedup_by(|later, kept| {
             let same = later.0 == kept.0;
