@@ -170,20 +170,24 @@ pub fn choose(
         let n = m.normal_desired;
         n.cross(prior_normal).norm().atan2(n.dot(prior_normal))
     };
+    // Every candidate's PlanarMotion::cheirality, in one pass over the
+    // points (independent minima, not one pass per candidate).
+    let mut cheirality = vec![f64::INFINITY; candidates.len()];
+    for s in desired {
+        for (c, m) in cheirality.iter_mut().zip(&candidates) {
+            *c = c.min(m.normal_desired.dot(s));
+        }
+    }
     let mut passing: Vec<(f64, usize)> = candidates
         .iter()
         .enumerate()
-        .filter(|(_, m)| m.cheirality(desired) > 0.0)
+        .filter(|&(i, _)| cheirality[i] > 0.0)
         .map(|(i, m)| (angle(m), i))
         .collect();
     passing.sort_by(|a, b| a.0.total_cmp(&b.0));
     let Some(&(best_angle, chosen)) = passing.first() else {
         let chosen = (0..candidates.len())
-            .max_by(|&a, &b| {
-                candidates[a]
-                    .cheirality(desired)
-                    .total_cmp(&candidates[b].cheirality(desired))
-            })
+            .max_by(|&a, &b| cheirality[a].total_cmp(&cheirality[b]))
             .unwrap_or(0);
         return Decomposition {
             homography,
