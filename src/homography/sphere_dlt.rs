@@ -164,6 +164,41 @@ const NULL_VECTOR_STEP: f64 = 1e-14;
 /// less than this share: it only has to be within a factor 3.
 const RAYLEIGH_STEP: f64 = 1e-2;
 
+/// Solves with the Cholesky factor L of a 9 × 9 matrix: L y = b, then
+/// Lᵀ x = y, by substitution over fixed-size arrays. nalgebra's
+/// `Cholesky::solve` gives the same x (`the_substitution_equals_nalgebras_cholesky_solve`)
+/// but its generic triangular solves took 130 ns each here, a tenth of the
+/// control step.
+struct CholeskySolver {
+    /// L by rows.
+    l: [[f64; 9]; 9],
+    inverse_diagonal: [f64; 9],
+}
+
+impl CholeskySolver {
+    fn new(l: SMatrix<f64, 9, 9>) -> Self {
+        Self {
+            l: std::array::from_fn(|i| std::array::from_fn(|j| l[(i, j)])),
+            inverse_diagonal: std::array::from_fn(|i| 1.0 / l[(i, i)]),
+        }
+    }
+
+    fn solve(&self, b: &SVector<f64, 9>) -> SVector<f64, 9> {
+        let (l, d) = (&self.l, &self.inverse_diagonal);
+        let mut y = [0.0; 9];
+        for i in 0..9 {
+            let sum: f64 = (0..i).map(|j| l[i][j] * y[j]).sum();
+            y[i] = (b[i] - sum) * d[i];
+        }
+        let mut x = [0.0; 9];
+        for i in (0..9).rev() {
+            let sum: f64 = (i + 1..9).map(|j| l[j][i] * x[j]).sum();
+            x[i] = (y[i] - sum) * d[i];
+        }
+        SVector::from(x)
+    }
+}
+
 /// h minimising |A h| with |h| = 1: the eigenvector of AᵀA (9 × 9) with the
 /// smallest eigenvalue λ₉, by inverse iteration on AᵀA + εI (ε = 10⁻¹³
 /// tr AᵀA, one Cholesky factorisation). It converges as ((λ₉ + ε)/(λ₈ + ε))ᵏ,
@@ -185,7 +220,7 @@ fn null_vector(ata: SMatrix<f64, 9, 9>) -> (Matrix3<f64>, f64) {
         return (Matrix3::zeros(), 0.0);
     }
     let shifted = ata + SMatrix::<f64, 9, 9>::identity() * (1e-13 * trace);
-    let Some(cholesky) = shifted.cholesky() else {
+    let Some(cholesky) = shifted.cholesky().map(|c| CholeskySolver::new(c.l())) else {
         return (Matrix3::zeros(), 0.0);
     };
     // Any start with a component along the null vector converges; the
@@ -461,6 +496,24 @@ mod tests {
             } else {
                 assert!((ours * m - Vector3::z()).norm() < 2e-3, "{m}");
             }
+        }
+    }
+
+    #[test]
+    fn the_substitution_equals_nalgebras_cholesky_solve() {
+        let mut rng = ChaCha8Rng::seed_from_u64(4);
+        for _ in 0..100 {
+            let m = SMatrix::<f64, 9, 9>::from_fn(|_, _| rng.random_range(-1.0..1.0));
+            let spd = m * m.transpose() + SMatrix::<f64, 9, 9>::identity() * 1e-3;
+            let b = SVector::<f64, 9>::from_fn(|_, _| rng.random_range(-1.0..1.0));
+            let cholesky = spd.cholesky().unwrap();
+            let theirs = cholesky.solve(&b);
+            let ours = CholeskySolver::new(cholesky.l()).solve(&b);
+            assert!(
+                (ours - theirs).norm() < 1e-9 * theirs.norm(),
+                "{ours} {theirs}"
+            );
+            assert!((spd * ours - b).norm() < 1e-8 * theirs.norm());
         }
     }
 
