@@ -85,11 +85,12 @@ impl FromIterator<(PointName, Vector3<f64>)> for SphereView {
         let iter = iter.into_iter();
         let mut points = Vec::with_capacity(iter.size_hint().1.unwrap_or(0).min(1 << 16));
         points.extend(iter);
-        // Points in board order are already sorted (`PointName`'s order):
-        // one pass and no sort's scratch buffer. Otherwise a stable sort.
-        if !points.is_sorted_by_key(|(n, _)| *n) {
-            points.sort_by_key(|(n, _)| *n);
+        // Points in board order are already sorted, each name once
+        // (`PointName`'s order): one pass, no sort and no dedup.
+        if points.is_sorted_by(|a, b| a.0 < b.0) {
+            return Self { points };
         }
+        points.sort_by_key(|(n, _)| *n);
         // Of equal names the later value stays, in the earlier's slot.
         points.dedup_by(|later, kept| {
             let same = later.0 == kept.0;
