@@ -28,12 +28,18 @@ pub struct SphereDlt;
 /// The normalising transform of one set of bearings, from one pass over
 /// them: the sum gives the mean direction, and the second-moment matrix
 /// M = Σ p pᵀ gives the per-axis RMS after the rotation R as diag(R M Rᵀ).
-fn normalising_transform(points: &[Vector3<f64>]) -> Matrix3<f64> {
+/// `None` when a coordinate is not finite: a NaN or an infinity makes the
+/// sums non-finite (and finite bearings cannot overflow them), so this pass
+/// is also the input check.
+fn normalising_transform(points: &[Vector3<f64>]) -> Option<Matrix3<f64>> {
     let mut mean = Vector3::zeros();
     let mut moment = Matrix3::zeros();
     for p in points {
         mean += p;
         moment += p * p.transpose();
+    }
+    if !(mean.iter().chain(moment.iter()).all(|x| x.is_finite())) {
+        return None;
     }
     let rotation = match mean.try_normalize(1e-12) {
         Some(m) => rotation_to_z(&m),
@@ -42,7 +48,7 @@ fn normalising_transform(points: &[Vector3<f64>]) -> Matrix3<f64> {
     let rotated = rotation * moment * rotation.transpose();
     let rms = (rotated.diagonal() / points.len() as f64).map(|m| m.max(0.0).sqrt());
     let scale = rms.map(|s| if s > 1e-12 { 1.0 / s } else { 1.0 });
-    Matrix3::from_diagonal(&scale) * rotation
+    Some(Matrix3::from_diagonal(&scale) * rotation)
 }
 
 /// The rotation of least angle taking the unit vector `m` to +z, without
@@ -292,15 +298,13 @@ impl HomographyEstimator for SphereDlt {
             ratio: if ratio.is_finite() { ratio } else { 0.0 },
             threshold: DEGENERACY_RATIO,
         };
-        if desired
-            .iter()
-            .chain(current)
-            .any(|p| !p.iter().all(|x| x.is_finite()))
-        {
+        let (Some(t_desired), Some(t_current)) = (
+            normalising_transform(desired),
+            normalising_transform(current),
+        ) else {
+            // A non-finite coordinate.
             return Err(degenerate(0.0));
-        }
-        let t_desired = normalising_transform(desired);
-        let t_current = normalising_transform(current);
+        };
         let (h_normalised, ratio) =
             null_vector(normal_matrix(desired, current, &t_desired, &t_current));
         if !(ratio > DEGENERACY_RATIO && h_normalised.iter().all(|x| x.is_finite())) {
@@ -399,7 +403,10 @@ mod tests {
                     *s = (*s + Vector3::from_fn(|_, _| rng.random_range(-1e-3..1e-3))).normalize();
                 }
             }
-            let (td, tc) = (normalising_transform(&d), normalising_transform(&c));
+            let (td, tc) = (
+                normalising_transform(&d).unwrap(),
+                normalising_transform(&c).unwrap(),
+            );
             let rows = dlt_rows(&d, &c, &td, &tc);
             let (fast, _) = null_vector(normal_matrix(&d, &c, &td, &tc));
             let plain = null_vector_svd(&rows);
@@ -419,7 +426,10 @@ mod tests {
             for s in c.iter_mut() {
                 *s = (*s + Vector3::from_fn(|_, _| rng.random_range(-1e-3..1e-3))).normalize();
             }
-            let (td, tc) = (normalising_transform(&d), normalising_transform(&c));
+            let (td, tc) = (
+                normalising_transform(&d).unwrap(),
+                normalising_transform(&c).unwrap(),
+            );
             let rows = dlt_rows(&d, &c, &td, &tc);
             let a = nalgebra::DMatrix::from_fn(rows.len(), 9, |i, j| rows[i][j]);
             let mut sv: Vec<f64> = a.singular_values().iter().copied().collect();
@@ -448,7 +458,10 @@ mod tests {
                 })
                 .collect();
             let (d, c) = views(&pose, &board);
-            let (td, tc) = (normalising_transform(&d), normalising_transform(&c));
+            let (td, tc) = (
+                normalising_transform(&d).unwrap(),
+                normalising_transform(&c).unwrap(),
+            );
             let rows = dlt_rows(&d, &c, &td, &tc);
             let a = nalgebra::DMatrix::from_fn(rows.len(), 9, |i, j| rows[i][j]);
             let mut sv: Vec<f64> = a.singular_values().iter().copied().collect();
@@ -527,7 +540,10 @@ mod tests {
             };
             let d: Vec<_> = (0..n).map(|_| unit(&mut rng)).collect();
             let c: Vec<_> = (0..n).map(|_| unit(&mut rng)).collect();
-            let (td, tc) = (normalising_transform(&d), normalising_transform(&c));
+            let (td, tc) = (
+                normalising_transform(&d).unwrap(),
+                normalising_transform(&c).unwrap(),
+            );
             let mut from_rows = SMatrix::<f64, 9, 9>::zeros();
             for row in dlt_rows(&d, &c, &td, &tc) {
                 let r = SVector::<f64, 9>::from_column_slice(&row);
@@ -558,5 +574,10 @@ mod tests {
         let mut nan = d.clone();
         nan[0].x = f64::NAN;
         assert!(SphereDlt.estimate(&nan, &c).is_err());
+        let mut infinite = c.clone();
+        infinite[2].z = f64::INFINITY;
+        assert!(SphereDlt.estimate(&d, &infinite).is_err());
+        infinite[1].y = f64::NEG_INFINITY;
+        assert!(SphereDlt.estimate(&d, &infinite).is_err());
     }
 }
