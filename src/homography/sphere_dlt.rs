@@ -25,6 +25,25 @@ const DEGENERACY_RATIO: f64 = 1e-7;
 #[derive(Debug, Clone, Copy, Default)]
 pub struct SphereDlt;
 
+/// The products (v_p v_q) of a vector's coordinates, the entries of v vᵀ on
+/// and above the diagonal in the order (0,0) (0,1) (0,2) (1,1) (1,2) (2,2).
+fn symmetric_products(v: &Vector3<f64>) -> Vector6<f64> {
+    Vector6::new(
+        v.x * v.x,
+        v.x * v.y,
+        v.x * v.z,
+        v.y * v.y,
+        v.y * v.z,
+        v.z * v.z,
+    )
+}
+
+/// The symmetric 3 × 3 whose entries on and above the diagonal are `p`, in
+/// the order of [`symmetric_products`].
+fn symmetric_from_products(p: &Vector6<f64>) -> Matrix3<f64> {
+    Matrix3::new(p[0], p[1], p[2], p[1], p[3], p[4], p[2], p[4], p[5])
+}
+
 /// The normalising transform of one set of bearings, from one pass over
 /// them: the sum gives the mean direction, and the second-moment matrix
 /// M = Σ p pᵀ gives the per-axis RMS after the rotation R as diag(R M Rᵀ).
@@ -33,14 +52,15 @@ pub struct SphereDlt;
 /// is also the input check.
 fn normalising_transform(points: &[Vector3<f64>]) -> Option<Matrix3<f64>> {
     let mut mean = Vector3::zeros();
-    let mut moment = Matrix3::zeros();
+    let mut products = Vector6::zeros();
     for p in points {
         mean += p;
-        moment += p * p.transpose();
+        products += symmetric_products(p);
     }
-    if !(mean.iter().chain(moment.iter()).all(|x| x.is_finite())) {
+    if !(mean.iter().chain(products.iter()).all(|x| x.is_finite())) {
         return None;
     }
+    let moment = symmetric_from_products(&products);
     let rotation = match mean.try_normalize(1e-12) {
         Some(m) => rotation_to_z(&m),
         None => Matrix3::identity(),
@@ -116,25 +136,14 @@ fn normal_matrix(
     /// The index in σ, β of entry (p, q) of a symmetric 3 × 3, for the
     /// order (0,0) (0,1) (0,2) (1,1) (1,2) (2,2).
     const INDEX: [[usize; 3]; 3] = [[0, 1, 2], [1, 3, 4], [2, 4, 5]];
-    // (v_p v_q) in the order of INDEX.
-    let symmetric = |v: Vector3<f64>| {
-        Vector6::new(
-            v.x * v.x,
-            v.x * v.y,
-            v.x * v.z,
-            v.y * v.y,
-            v.y * v.z,
-            v.z * v.z,
-        )
-    };
     let mut outer_sum = Vector6::<f64>::zeros();
     let mut weighted = Matrix6::<f64>::zeros();
     for (d, c) in desired.iter().zip(current) {
         // (v/|v|)_p (v/|v|)_q = v_p v_q / |v|²: the renormalised bearings'
         // products without the square root.
         let (b, s) = (t_desired * d, t_current * c);
-        let beta = symmetric(b) / b.norm_squared();
-        let sigma = symmetric(s) / s.norm_squared();
+        let beta = symmetric_products(&b) / b.norm_squared();
+        let sigma = symmetric_products(&s) / s.norm_squared();
         outer_sum += beta;
         weighted += sigma * beta.transpose();
     }
