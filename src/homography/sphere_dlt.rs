@@ -425,6 +425,20 @@ mod tests {
         }
     }
 
+    /// σ₈/σ₁ of the normalised A from its SVD, and null_vector's estimate.
+    fn degeneracy_ratios(d: &[Vector3<f64>], c: &[Vector3<f64>]) -> (f64, f64) {
+        let (td, tc) = (
+            normalising_transform(d).unwrap(),
+            normalising_transform(c).unwrap(),
+        );
+        let rows = dlt_rows(d, c, &td, &tc);
+        let a = nalgebra::DMatrix::from_fn(rows.len(), 9, |i, j| rows[i][j]);
+        let mut sv: Vec<f64> = a.singular_values().iter().copied().collect();
+        sv.sort_by(|x, y| y.total_cmp(x));
+        let (_, estimate) = null_vector(normal_matrix(d, c, &td, &tc));
+        (sv[7] / sv[0], estimate)
+    }
+
     #[test]
     fn the_degeneracy_estimate_is_within_three_of_the_svd() {
         let mut rng = ChaCha8Rng::seed_from_u64(8);
@@ -435,16 +449,7 @@ mod tests {
             for s in c.iter_mut() {
                 *s = (*s + Vector3::from_fn(|_, _| rng.random_range(-1e-3..1e-3))).normalize();
             }
-            let (td, tc) = (
-                normalising_transform(&d).unwrap(),
-                normalising_transform(&c).unwrap(),
-            );
-            let rows = dlt_rows(&d, &c, &td, &tc);
-            let a = nalgebra::DMatrix::from_fn(rows.len(), 9, |i, j| rows[i][j]);
-            let mut sv: Vec<f64> = a.singular_values().iter().copied().collect();
-            sv.sort_by(|x, y| y.total_cmp(x));
-            let exact = sv[7] / sv[0];
-            let (_, estimate) = null_vector(normal_matrix(&d, &c, &td, &tc));
+            let (exact, estimate) = degeneracy_ratios(&d, &c);
             assert!(
                 estimate > exact / 3.0 && estimate < exact * 3.0,
                 "case {case}: estimate {estimate:e}, SVD {exact:e}"
@@ -467,16 +472,7 @@ mod tests {
                 })
                 .collect();
             let (d, c) = views(&pose, &board);
-            let (td, tc) = (
-                normalising_transform(&d).unwrap(),
-                normalising_transform(&c).unwrap(),
-            );
-            let rows = dlt_rows(&d, &c, &td, &tc);
-            let a = nalgebra::DMatrix::from_fn(rows.len(), 9, |i, j| rows[i][j]);
-            let mut sv: Vec<f64> = a.singular_values().iter().copied().collect();
-            sv.sort_by(|x, y| y.total_cmp(x));
-            let exact = sv[7] / sv[0];
-            let (_, estimate) = null_vector(normal_matrix(&d, &c, &td, &tc));
+            let (exact, estimate) = degeneracy_ratios(&d, &c);
             let close = estimate > exact / 3.0 && estimate < exact * 3.0;
             let clearly_good = estimate >= CLEARLY_NOT_DEGENERATE && estimate >= exact / 3.0;
             assert!(
