@@ -43,6 +43,18 @@ pub struct RaycastRenderer {
     corner_ray_z: Vec<f64>,
     /// The frame without the board, cast once.
     blank: Vec<f32>,
+    /// `blank` rounded to bytes.
+    blank_bytes: Vec<u8>,
+    /// A full-size frame that clean renders cast their window into (only
+    /// the window is ever read back, so what lies outside it is stale).
+    scratch: Vec<f32>,
+}
+
+/// A grey level to a byte: round half up after clamping (non-negative, so
+/// `as` truncation is floor); unlike f32::round this vectorises.
+#[inline]
+fn to_byte(v: f32) -> u8 {
+    (v.clamp(0.0, 255.0) + 0.5) as u8
 }
 
 /// splitmix64: a fixed pseudo-random 64-bit value of `x`.
@@ -130,6 +142,21 @@ struct Window {
     y1: usize,
 }
 
+impl Window {
+    const EMPTY: Window = Window {
+        x0: 0,
+        y0: 0,
+        x1: 0,
+        y1: 0,
+    };
+
+    /// The index ranges of the window's rows in a row-major image `width`
+    /// pixels wide.
+    fn rows(&self, width: usize) -> impl Iterator<Item = std::ops::Range<usize>> + '_ {
+        (self.y0..self.y1).map(move |row| row * width + self.x0..row * width + self.x1)
+    }
+}
+
 /// Pixels beyond the projected board outline by more than this keep the
 /// blank frame: one pixel of corner sampling, one for the straight chords
 /// between outline samples, and slack.
@@ -160,10 +187,14 @@ impl RaycastRenderer {
             rng: ChaCha8Rng::seed_from_u64(config.seed),
             corner_ray_z,
             blank: Vec::new(),
+            blank_bytes: Vec::new(),
+            scratch: Vec::new(),
         };
         let full = renderer.full_window();
         let mut blank = vec![0f32; size.width as usize * size.height as usize];
         renderer.cast_into(&mut blank, full, true, &[], &Blank);
+        renderer.blank_bytes = blank.iter().map(|&v| to_byte(v)).collect();
+        renderer.scratch = blank.clone();
         renderer.blank = blank;
         renderer
     }
@@ -209,12 +240,7 @@ impl RaycastRenderer {
         };
         if window.x0 >= window.x1 || window.y0 >= window.y1 {
             // The board is entirely outside the image.
-            return Window {
-                x0: 0,
-                y0: 0,
-                x1: 0,
-                y1: 0,
-            };
+            return Window::EMPTY;
         }
         window
     }
@@ -226,6 +252,26 @@ impl RaycastRenderer {
         let window = self.board_window(current_from_board);
         self.cast_board(&mut out, current_from_board, window, true);
         out
+    }
+
+    /// A frame without noise or blur, as bytes: only the board's window
+    /// differs from the blank frame, so only it is cast (into the reused
+    /// scratch frame, every window pixel written) and rounded, into a copy
+    /// of the blank frame's bytes. No full-frame copy or rounding of floats
+    /// (`clean_frames_equal_the_full_frame_path`).
+    fn render_clean(&mut self, current_from_board: &Pose) -> Vec<u8> {
+        let width = self.camera.size().width as usize;
+        let window = self.board_window(current_from_board);
+        let mut scratch = std::mem::take(&mut self.scratch);
+        self.cast_board(&mut scratch, current_from_board, window, true);
+        let mut bytes = self.blank_bytes.clone();
+        for range in window.rows(width) {
+            for (byte, &v) in bytes[range.clone()].iter_mut().zip(&scratch[range]) {
+                *byte = to_byte(v);
+            }
+        }
+        self.scratch = scratch;
+        bytes
     }
 
     /// Cast the board over `window` of `out`.
@@ -361,6 +407,11 @@ fn blur(data: &mut [f32], width: usize, sigma: f64) -> opencv::Result<()> {
 impl Renderer for RaycastRenderer {
     fn render(&mut self, current_from_board: &Pose) -> GrayImage {
         let size = self.camera.size();
+        if self.config.blur_sigma <= 0.0 && self.config.noise_sigma <= 0.0 {
+            let bytes = self.render_clean(current_from_board);
+            return GrayImage::from_raw(size.width, size.height, bytes)
+                .unwrap_or_else(|| GrayImage::new(size.width, size.height));
+        }
         let mut data = self.cast(current_from_board);
         if self.config.blur_sigma > 0.0 {
             // Only fails on allocation; the unblurred image is kept then.
@@ -373,12 +424,7 @@ impl Renderer for RaycastRenderer {
                 }
             }
         }
-        // Round half up after clamping (non-negative, so `as` truncation is
-        // floor); unlike f32::round this vectorises.
-        let bytes = data
-            .iter()
-            .map(|v| (v.clamp(0.0, 255.0) + 0.5) as u8)
-            .collect();
+        let bytes = data.iter().map(|&v| to_byte(v)).collect();
         GrayImage::from_raw(size.width, size.height, bytes)
             .unwrap_or_else(|| GrayImage::new(size.width, size.height))
     }
@@ -474,6 +520,22 @@ mod tests {
                     "ξ = {xi}: no window for {pose}"
                 );
                 assert_eq!(r.cast(&pose), full_render(&r, &pose, true), "ξ = {xi}");
+            }
+        }
+    }
+
+    #[test]
+    fn clean_frames_equal_the_full_frame_path() {
+        // A sequence, so that each frame reuses the last one's scratch
+        // frame: board in view, moved, partly out, wholly out, back.
+        for (xi, f, depth) in [(0.0, 900.0, 2.0), (1.0, 303.0, 0.8), (1.5, 300.0, 0.8)] {
+            let mut r = setup(xi, f, 2);
+            let mut poses = test_poses(depth);
+            poses.push(Pose::translation(50.0 * depth, 0.0, depth));
+            poses.extend(test_poses(depth));
+            for pose in poses {
+                let full: Vec<u8> = r.cast(&pose).iter().map(|&v| to_byte(v)).collect();
+                assert_eq!(r.render(&pose).into_raw(), full, "ξ = {xi}, {pose}");
             }
         }
     }
