@@ -113,6 +113,10 @@ impl UnifiedCamera {
     /// [`CentralCamera::lift`] fails. The renderer stores this one number
     /// per pixel corner instead of the whole ray.
     pub fn ray_z(&self, x: f64, y: f64) -> Option<f64> {
+        if self.params.xi == 0.0 {
+            // 1 − 0/λ with λ = 1/√(1 + r²) > 0: exactly 1, no root needed.
+            return (x * x + y * y).is_finite().then_some(1.0);
+        }
         let lambda = self.lambda(x * x + y * y)?;
         Some(1.0 - self.params.xi / lambda)
     }

@@ -378,10 +378,10 @@ impl RaycastRenderer {
                     let mut sum = 0f32;
                     for (dx, dy) in sample_offsets(col, row, k) {
                         let pixel = Pixel::new(col as f64 + dx, row as f64 + dy);
-                        sum += match self.camera.lift(&pixel) {
-                            Ok(ray) => view.shade(ray.x, ray.y, ray.z),
-                            Err(_) => view.shade(0.0, 0.0, f64::NAN),
-                        };
+                        // The sample's ray as the corners' (x, y, ray_z).
+                        let (x, y) = self.camera.normalised_from_pixel(&pixel);
+                        let z = self.camera.ray_z(x, y).unwrap_or(f64::NAN);
+                        sum += view.shade(x, y, z);
                     }
                     line[col] = sum * weight;
                 }
