@@ -43,7 +43,7 @@ pub struct RaycastRenderer {
     corner_ray_z: Vec<f64>,
     /// The frame without the board, cast once.
     blank: Vec<f32>,
-    /// `blank` rounded to bytes.
+    /// `blank` rounded to bytes (made with `scratch`).
     blank_bytes: Vec<u8>,
     /// A full-size frame that clean renders cast their window into (only
     /// the window is ever read back, so what lies outside it is stale).
@@ -193,8 +193,6 @@ impl RaycastRenderer {
         let full = renderer.full_window();
         let mut blank = vec![0f32; size.width as usize * size.height as usize];
         renderer.cast_into(&mut blank, full, true, &[], &Blank);
-        renderer.blank_bytes = blank.iter().map(|&v| to_byte(v)).collect();
-        renderer.scratch = blank.clone();
         renderer.blank = blank;
         renderer
     }
@@ -262,6 +260,12 @@ impl RaycastRenderer {
     fn render_clean(&mut self, current_from_board: &Pose) -> Vec<u8> {
         let width = self.camera.size().width as usize;
         let window = self.board_window(current_from_board);
+        if self.scratch.is_empty() {
+            // Made on the first clean frame, so that noisy renderers do
+            // not carry them.
+            self.blank_bytes = self.blank.iter().map(|&v| to_byte(v)).collect();
+            self.scratch = vec![0f32; self.blank.len()];
+        }
         let mut scratch = std::mem::take(&mut self.scratch);
         self.cast_board(&mut scratch, current_from_board, window, true);
         let mut bytes = self.blank_bytes.clone();
