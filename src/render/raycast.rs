@@ -133,6 +133,14 @@ impl Shade for BoardView<'_> {
     }
 }
 
+/// The ray through `pixel` as [`Shade::shade`] takes it: its normalised
+/// coordinates (x, y) (eq. 2) and z = [`UnifiedCamera::ray_z`], NaN where
+/// the pixel cannot be lifted.
+fn pixel_ray(camera: &UnifiedCamera, pixel: &Pixel) -> (f64, f64, f64) {
+    let (x, y) = camera.normalised_from_pixel(pixel);
+    (x, y, camera.ray_z(x, y).unwrap_or(f64::NAN))
+}
+
 /// A rectangle of pixels, [x0, x1) × [y0, y1).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 struct Window {
@@ -176,8 +184,7 @@ impl RaycastRenderer {
             .for_each(|(row, line)| {
                 for (col, z) in line.iter_mut().enumerate() {
                     let corner = Pixel::new(col as f64 - 0.5, row as f64 - 0.5);
-                    let (x, y) = camera.normalised_from_pixel(&corner);
-                    *z = camera.ray_z(x, y).unwrap_or(f64::NAN);
+                    *z = pixel_ray(&camera, &corner).2;
                 }
             });
         let mut renderer = Self {
@@ -276,6 +283,25 @@ impl RaycastRenderer {
         }
         self.scratch = scratch;
         bytes
+    }
+
+    /// A frame with blur or noise, as bytes: the whole frame cast, blurred,
+    /// noised and rounded.
+    fn render_blurred_or_noisy(&mut self, current_from_board: &Pose) -> Vec<u8> {
+        let width = self.camera.size().width as usize;
+        let mut data = self.cast(current_from_board);
+        if self.config.blur_sigma > 0.0 {
+            // Only fails on allocation; the unblurred image is kept then.
+            let _ = blur(&mut data, width, self.config.blur_sigma);
+        }
+        if self.config.noise_sigma > 0.0 {
+            if let Ok(normal) = Normal::new(0.0f32, self.config.noise_sigma as f32) {
+                for v in data.iter_mut() {
+                    *v += normal.sample(&mut self.rng);
+                }
+            }
+        }
+        data.iter().map(|&v| to_byte(v)).collect()
     }
 
     /// Cast the board over `window` of `out`.
@@ -382,9 +408,7 @@ impl RaycastRenderer {
                     let mut sum = 0f32;
                     for (dx, dy) in sample_offsets(col, row, k) {
                         let pixel = Pixel::new(col as f64 + dx, row as f64 + dy);
-                        // The sample's ray as the corners' (x, y, ray_z).
-                        let (x, y) = self.camera.normalised_from_pixel(&pixel);
-                        let z = self.camera.ray_z(x, y).unwrap_or(f64::NAN);
+                        let (x, y, z) = pixel_ray(&self.camera, &pixel);
                         sum += view.shade(x, y, z);
                     }
                     line[col] = sum * weight;
@@ -411,24 +435,11 @@ fn blur(data: &mut [f32], width: usize, sigma: f64) -> opencv::Result<()> {
 impl Renderer for RaycastRenderer {
     fn render(&mut self, current_from_board: &Pose) -> GrayImage {
         let size = self.camera.size();
-        if self.config.blur_sigma <= 0.0 && self.config.noise_sigma <= 0.0 {
-            let bytes = self.render_clean(current_from_board);
-            return GrayImage::from_raw(size.width, size.height, bytes)
-                .unwrap_or_else(|| GrayImage::new(size.width, size.height));
-        }
-        let mut data = self.cast(current_from_board);
-        if self.config.blur_sigma > 0.0 {
-            // Only fails on allocation; the unblurred image is kept then.
-            let _ = blur(&mut data, size.width as usize, self.config.blur_sigma);
-        }
-        if self.config.noise_sigma > 0.0 {
-            if let Ok(normal) = Normal::new(0.0f32, self.config.noise_sigma as f32) {
-                for v in data.iter_mut() {
-                    *v += normal.sample(&mut self.rng);
-                }
-            }
-        }
-        let bytes = data.iter().map(|&v| to_byte(v)).collect();
+        let bytes = if self.config.blur_sigma <= 0.0 && self.config.noise_sigma <= 0.0 {
+            self.render_clean(current_from_board)
+        } else {
+            self.render_blurred_or_noisy(current_from_board)
+        };
         GrayImage::from_raw(size.width, size.height, bytes)
             .unwrap_or_else(|| GrayImage::new(size.width, size.height))
     }
