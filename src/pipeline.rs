@@ -194,8 +194,9 @@ impl Pipeline {
 
 fn lift_all(lifter: &dyn Lifter, observation: &Observation) -> (SphereView, usize) {
     let mut failed = 0;
-    // Collected in one go: the map is bulk-built from the sorted points
-    // (a later duplicate wins, as with inserts).
+    // Collected in one go: points in board order are already in name
+    // order, so the view is taken as it comes (a later duplicate wins, as
+    // with inserts).
     let view = observation
         .points
         .iter()
@@ -211,7 +212,7 @@ fn lift_all(lifter: &dyn Lifter, observation: &Observation) -> (SphereView, usiz
 }
 
 /// The (S*, S) of the points in both views, in name order: one merge of
-/// the two sorted maps.
+/// the two sorted views.
 fn common_points(
     desired: &SphereView,
     current: &SphereView,
