@@ -38,17 +38,12 @@ fn current_from_board(depth: f64) -> Pose {
 fn views(cam: &UnifiedCamera) -> (SphereView, SphereView, Vec<nalgebra::Point2<f64>>) {
     let b = board();
     let lifter = UnifiedLifter::new(*cam);
-    let desired_pose = Pose::translation(0.0, 0.0, 2.0);
     let mut desired = SphereView::new();
     let mut current = SphereView::new();
     let mut pixels = Vec::new();
-    for p in b.points() {
-        let pd = desired_pose * Point3::from(p.p_board);
+    for (p, desired_pixel) in b.points().iter().zip(desired_pixels(cam)) {
         let pc = current_from_board(2.0) * Point3::from(p.p_board);
-        desired.insert(
-            p.name,
-            lifter.lift(&cam.project(&pd.coords).unwrap()).unwrap(),
-        );
+        desired.insert(p.name, lifter.lift(&desired_pixel).unwrap());
         let px = cam.project(&pc.coords).unwrap();
         pixels.push(px);
         current.insert(p.name, lifter.lift(&px).unwrap());
