@@ -26,11 +26,12 @@ pub struct BoardTexture {
     rows: u32,
     cols: u32,
     pitch: f64,
-    /// 1 / pitch (1/m).
-    per_pitch: f64,
-    /// pitch / cell size.
-    cells_per_pitch: f64,
-    bitmaps: Vec<Bitmap>,
+    /// Where the grey level can change along the board's x and y axes.
+    x_axis: Axis,
+    y_axis: Axis,
+    /// The grey level of every (y interval, x interval) pair, row-major:
+    /// the texture is constant on each such rectangle.
+    levels: Vec<f32>,
     corners: Vec<(f64, f64)>,
 }
 
@@ -100,13 +101,39 @@ impl BoardTexture {
             0.5 * spec.rows as f64 * spec.pitch,
         );
         corners.extend([(-hx, -hy), (hx, -hy), (hx, hy), (-hx, hy)]);
+        let size = bitmaps.first().map_or(0, |b| b.size);
+        let axis = |tags: u32| AxisSpec {
+            tags,
+            pitch: spec.pitch,
+            cell,
+            size,
+        };
+        let (x_spec, y_spec) = (axis(spec.cols), axis(spec.rows));
+        let (x_roles, y_roles) = (x_spec.roles(), y_spec.roles());
+        let mut levels = Vec::with_capacity(x_roles.len() * y_roles.len());
+        for y_role in &y_roles {
+            for x_role in &x_roles {
+                levels.push(match (y_role, x_role) {
+                    (Role::Beyond, _) | (_, Role::Beyond) => BACKGROUND,
+                    (Role::Tag(row, Some(j)), Role::Tag(col, Some(i))) => {
+                        let bitmap = &bitmaps[*row * spec.cols as usize + *col];
+                        if bitmap.cells[j * bitmap.size + i] {
+                            BLACK
+                        } else {
+                            WHITE
+                        }
+                    }
+                    _ => WHITE,
+                });
+            }
+        }
         Self {
             rows: spec.rows,
             cols: spec.cols,
             pitch: spec.pitch,
-            per_pitch: 1.0 / spec.pitch,
-            cells_per_pitch: spec.pitch / cell,
-            bitmaps,
+            x_axis: Axis::new(&x_spec.breaks()),
+            y_axis: Axis::new(&y_spec.breaks()),
+            levels,
             corners,
         }
     }
@@ -126,31 +153,163 @@ impl BoardTexture {
         )
     }
 
-    /// Grey level at board point (x, y) (m).
+    /// Grey level at board point (x, y) (m): the level of the rectangle of
+    /// x and y intervals that holds it. Without a branch on the point:
+    /// samples that straddle cell edges (the supersampled ones) would
+    /// mispredict one branch in two.
     #[inline]
     pub fn sample(&self, x: f64, y: f64) -> f32 {
-        // Multiplications by reciprocals: this runs once a ray.
-        let gx = x * self.per_pitch + 0.5 * self.cols as f64;
-        let gy = y * self.per_pitch + 0.5 * self.rows as f64;
-        if !(gx >= 0.0 && gy >= 0.0 && gx < self.cols as f64 && gy < self.rows as f64) {
-            return BACKGROUND;
+        let (i, j) = (self.x_axis.interval(x), self.y_axis.interval(y));
+        self.levels[j * self.x_axis.intervals() + i]
+    }
+}
+
+/// One axis of the board: `tags` pitch squares of side `pitch` centred on 0,
+/// each holding a bitmap of `size` cells of side `cell`, centred.
+struct AxisSpec {
+    tags: u32,
+    pitch: f64,
+    cell: f64,
+    size: usize,
+}
+
+/// What an interval of an axis is.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Role {
+    /// Beyond the board.
+    Beyond,
+    /// In pitch square `.0`, in bitmap cell `.1` (`None`: the margin
+    /// around the bitmap).
+    Tag(usize, Option<usize>),
+}
+
+impl AxisSpec {
+    /// The sorted positions where the role can change: the pitch squares'
+    /// edges and the bitmap cells' edges inside them, breaks closer than a
+    /// millionth of the board merged (a narrower interval is not drawn).
+    fn breaks(&self) -> Vec<f64> {
+        let half_board = 0.5 * self.tags as f64 * self.pitch;
+        let mut breaks = Vec::new();
+        for t in 0..=self.tags {
+            breaks.push(-half_board + t as f64 * self.pitch);
         }
-        let (col, row) = (gx as usize, gy as usize);
-        // Offset from the tag centre, in cells.
-        let dx = (gx - col as f64 - 0.5) * self.cells_per_pitch;
-        let dy = (gy - row as f64 - 0.5) * self.cells_per_pitch;
-        let bitmap = &self.bitmaps[row * self.cols as usize + col];
-        let half = 0.5 * bitmap.size as f64;
-        let (i, j) = (dx + half, dy + half);
-        if i < 0.0 || j < 0.0 || i >= bitmap.size as f64 || j >= bitmap.size as f64 {
-            return WHITE;
+        for t in 0..self.tags {
+            let lo = -half_board + t as f64 * self.pitch;
+            let first = lo + 0.5 * self.pitch - 0.5 * self.size as f64 * self.cell;
+            for k in 0..=self.size {
+                let edge = first + k as f64 * self.cell;
+                if edge > lo && edge < lo + self.pitch {
+                    breaks.push(edge);
+                }
+            }
         }
-        if bitmap.cells[j as usize * bitmap.size + i as usize] {
-            BLACK
+        breaks.sort_by(f64::total_cmp);
+        let merge = 1e-6 * 2.0 * half_board;
+        breaks.dedup_by(|b, a| *b - *a < merge);
+        breaks
+    }
+
+    /// The role of each interval of [`AxisSpec::breaks`], the two unbounded
+    /// ones included, from its midpoint by the texture's definition.
+    fn roles(&self) -> Vec<Role> {
+        let breaks = self.breaks();
+        let mut roles = vec![Role::Beyond];
+        for pair in breaks.windows(2) {
+            roles.push(self.role(0.5 * (pair[0] + pair[1])));
+        }
+        roles.push(Role::Beyond);
+        roles
+    }
+
+    /// The role of position `v` (m) on the axis.
+    fn role(&self, v: f64) -> Role {
+        let g = v / self.pitch + 0.5 * self.tags as f64;
+        if !(g >= 0.0 && g < self.tags as f64) {
+            return Role::Beyond;
+        }
+        let t = g.floor();
+        let i = (g - t - 0.5) * (self.pitch / self.cell) + 0.5 * self.size as f64;
+        let cell = (i >= 0.0 && i < self.size as f64).then(|| i as usize);
+        Role::Tag(t as usize, cell)
+    }
+}
+
+/// The intervals of an axis cut at sorted breaks b₀ < … < bₙ₋₁: interval 0
+/// is (−∞, b₀), interval k is [bₖ₋₁, bₖ), interval n is [bₙ₋₁, ∞). Found
+/// without search: the axis is cut into buckets no wider than half the
+/// narrowest interval, so a bucket holds at most one break; each bucket
+/// knows the interval of its start and its break (∞ if none).
+#[derive(Debug, Clone)]
+struct Axis {
+    origin: f64,
+    per_bucket: f64,
+    /// The interval at the start of each bucket.
+    first: Vec<u32>,
+    /// The break inside each bucket, or ∞.
+    split: Vec<f64>,
+    breaks: usize,
+}
+
+impl Axis {
+    fn new(breaks: &[f64]) -> Self {
+        let (lo, hi) = (breaks[0], breaks[breaks.len() - 1]);
+        let narrowest = breaks
+            .windows(2)
+            .map(|w| w[1] - w[0])
+            .fold(f64::INFINITY, f64::min);
+        let per_bucket = if narrowest.is_finite() {
+            2.0 / narrowest
         } else {
-            WHITE
+            1.0
+        };
+        // Buckets 0..=last; the same bucket() as lookups use, so a break
+        // and the values beside it land in the same bucket whatever the
+        // rounding.
+        let last = ((hi - lo) * per_bucket).floor() as usize;
+        let bucket = |v: f64| clamped_floor((v - lo) * per_bucket, last as f64);
+        let mut first = vec![0; last + 1];
+        let mut split = vec![f64::INFINITY; last + 1];
+        for (k, &b) in breaks.iter().enumerate() {
+            split[bucket(b)] = b;
+            for f in &mut first[bucket(b) + 1..] {
+                *f = k as u32 + 1;
+            }
+        }
+        Self {
+            origin: lo,
+            per_bucket,
+            first,
+            split,
+            breaks: breaks.len(),
         }
     }
+
+    /// How many intervals: one more than breaks.
+    #[inline(always)]
+    fn intervals(&self) -> usize {
+        self.breaks + 1
+    }
+
+    /// The interval holding `v` (NaN: interval 0, beyond the board).
+    #[inline(always)]
+    fn interval(&self, v: f64) -> usize {
+        let b = clamped_floor(
+            (v - self.origin) * self.per_bucket,
+            (self.first.len() - 1) as f64,
+        );
+        self.first[b] as usize + (v >= self.split[b]) as usize
+    }
+}
+
+/// ⌊v⌋ clamped into [0, max] (max a whole number), NaN to 0: `max` and
+/// `min` clamp first, so the conversion is one instruction instead of
+/// Rust's saturating `as` (a dozen, and this runs twice a ray).
+#[inline(always)]
+fn clamped_floor(v: f64, max: f64) -> usize {
+    let clamped = v.max(0.0).min(max);
+    // SAFETY: `clamped` is finite, in [0, max] and max < 2³¹ (a bucket
+    // count), so it is representable as i32.
+    unsafe { clamped.to_int_unchecked::<i32>() as usize }
 }
 
 #[cfg(test)]
@@ -161,11 +320,20 @@ mod tests {
         BoardTexture::new(&crate::testing::paper_board())
     }
 
+    /// The board's bitmaps, in board order.
+    fn bitmaps() -> Vec<Bitmap> {
+        let board = crate::testing::paper_board();
+        board
+            .tag_ids()
+            .map(|id| bitmap(board.spec().family, id))
+            .collect()
+    }
+
     #[test]
     fn tag36h11_bitmaps_have_a_white_border_around_a_black_ring() {
-        let t = texture();
-        assert_eq!(t.bitmaps.len(), 9);
-        for b in &t.bitmaps {
+        let bitmaps = bitmaps();
+        assert_eq!(bitmaps.len(), 9);
+        for b in &bitmaps {
             assert_eq!(b.size, 10);
             for k in 0..10 {
                 // Outer ring white, next ring black.
@@ -183,7 +351,94 @@ mod tests {
             }
         }
         // Different ids, different codes.
-        assert_ne!(t.bitmaps[0].cells, t.bitmaps[1].cells);
+        assert_ne!(bitmaps[0].cells, bitmaps[1].cells);
+    }
+
+    /// The texture by its definition, with a branch per case.
+    fn plain_sample(t: &BoardTexture, bitmaps: &[Bitmap], x: f64, y: f64) -> f32 {
+        let spec = crate::testing::paper_board().spec().clone();
+        let cells_per_pitch = spec.pitch / (spec.tag_size / width_at_border(spec.family) as f64);
+        let gx = x / t.pitch + 0.5 * t.cols as f64;
+        let gy = y / t.pitch + 0.5 * t.rows as f64;
+        if !(gx >= 0.0 && gy >= 0.0 && gx < t.cols as f64 && gy < t.rows as f64) {
+            return BACKGROUND;
+        }
+        let (col, row) = (gx.floor(), gy.floor());
+        let bitmap = &bitmaps[row as usize * t.cols as usize + col as usize];
+        let half = 0.5 * bitmap.size as f64;
+        let i = (gx - col - 0.5) * cells_per_pitch + half;
+        let j = (gy - row - 0.5) * cells_per_pitch + half;
+        if i < 0.0 || j < 0.0 || i >= bitmap.size as f64 || j >= bitmap.size as f64 {
+            WHITE
+        } else if bitmap.cells[j as usize * bitmap.size + i as usize] {
+            BLACK
+        } else {
+            WHITE
+        }
+    }
+
+    #[test]
+    fn axis_intervals_equal_a_search_of_the_breaks() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(4);
+        // Uneven breaks, one gap 1000 times narrower than another.
+        let breaks = [-0.3, -0.2999, -0.1, 0.0, 0.05, 0.2, 0.2005, 0.31];
+        let axis = Axis::new(&breaks);
+        assert_eq!(axis.intervals(), breaks.len() + 1);
+        let search = |v: f64| breaks.iter().filter(|&&b| v >= b).count();
+        for _ in 0..100_000 {
+            let v = rng.random_range(-0.4..0.4);
+            assert_eq!(axis.interval(v), search(v), "at {v}");
+        }
+        for &b in &breaks {
+            for v in [b, b.next_down(), b.next_up()] {
+                assert_eq!(axis.interval(v), search(v), "at {v}");
+            }
+        }
+        assert_eq!(axis.interval(f64::NAN), 0);
+        assert_eq!(axis.interval(f64::INFINITY), breaks.len());
+        assert_eq!(axis.interval(f64::NEG_INFINITY), 0);
+    }
+
+    #[test]
+    fn branchless_sample_equals_the_plain_definition() {
+        use rand::{Rng, SeedableRng};
+        let (t, bitmaps) = (texture(), bitmaps());
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        let mut seen = [0usize; 3];
+        for _ in 0..200_000 {
+            let (x, y) = (rng.random_range(-0.45..0.45), rng.random_range(-0.45..0.45));
+            let v = t.sample(x, y);
+            assert_eq!(v, plain_sample(&t, &bitmaps, x, y), "at ({x}, {y})");
+            seen[[BLACK, WHITE, BACKGROUND]
+                .iter()
+                .position(|&c| c == v)
+                .unwrap()] += 1;
+        }
+        // Every case is exercised, often.
+        assert!(seen.iter().all(|&n| n > 10_000), "{seen:?}");
+        for (x, y) in [(f64::NAN, 0.0), (0.0, f64::INFINITY), (-1e300, 1e300)] {
+            assert_eq!(t.sample(x, y), BACKGROUND);
+        }
+        // A lattice puts many points on edges, where the two may round
+        // either way: they differ only within 1e-12 m of an edge.
+        let mut on_edges = 0;
+        for r in 0..1000 {
+            for c in 0..1000 {
+                let (x, y) = (c as f64 * 8e-4 - 0.4, r as f64 * 8e-4 - 0.4);
+                if t.sample(x, y) != plain_sample(&t, &bitmaps, x, y) {
+                    on_edges += 1;
+                    let steps = [-1e-12, 0.0, 1e-12];
+                    let near = steps.iter().any(|dx| {
+                        steps
+                            .iter()
+                            .any(|dy| plain_sample(&t, &bitmaps, x + dx, y + dy) == t.sample(x, y))
+                    });
+                    assert!(near, "({x}, {y}) is no edge");
+                }
+            }
+        }
+        assert!(on_edges < 5_000, "{on_edges} of 10⁶ lattice points differ");
     }
 
     #[test]
