@@ -75,34 +75,59 @@ fn mix(mut x: u64) -> u64 {
 /// edges move in steps of 1/k px).
 fn sample_offsets(col: usize, row: usize, k: usize) -> impl Iterator<Item = (f64, f64)> {
     let seed = ((row as u64) << 32) ^ col as u64;
+    let per_cell = 1.0 / k as f64;
+    // A 53-bit integer to [0, 1): exact, through i64 (one instruction; u64
+    // to f64 takes several on x86-64).
+    let unit = |bits: u64| (bits >> 11) as i64 as f64 * (1.0 / (1u64 << 53) as f64);
     (0..k * k).map(move |i| {
         let h = mix(seed.wrapping_mul(31).wrapping_add(i as u64));
-        let jx = (h >> 11) as f64 / (1u64 << 53) as f64;
-        let jy = (mix(h) >> 11) as f64 / (1u64 << 53) as f64;
+        let (jx, jy) = (unit(h), unit(mix(h)));
         let (a, b) = ((i % k) as f64, (i / k) as f64);
-        ((a + jx) / k as f64 - 0.5, (b + jy) / k as f64 - 0.5)
+        ((a + jx) * per_cell - 0.5, (b + jy) * per_cell - 0.5)
     })
 }
 
-/// What the ray (x, y, z) sees (camera frame, any positive scale), z NaN for
-/// a point that has no ray. A trait of three scalars rather than a closure
-/// of a `Vector3`: a closure's argument goes through memory, where the
-/// corner loop had just written it (a stalled load that cost a fifth of the
-/// perspective render); scalars stay in registers.
+/// What rays see. A batch at a time: the arithmetic of a whole batch runs
+/// first (it vectorises), then the texture lookups.
 trait Shade: Sync {
-    fn shade(&self, x: f64, y: f64, z: f64) -> f32;
+    /// `out[i]` = what ray i of `rays` sees, for i < out.len() ≤ [`BATCH`].
+    fn shade(&self, rays: &mut RayBatch, out: &mut [f32]);
+}
+
+/// Rays per [`Shade::shade`] call.
+const BATCH: usize = 64;
+
+/// A batch of rays (x[i], y[i], z[i]) in the camera frame, any positive
+/// scale, z[i] NaN for a point that has no ray; and the shader's scratch.
+/// Made once per image row: zeroing one per call cost a quarter of the
+/// render.
+struct RayBatch {
+    x: [f64; BATCH],
+    y: [f64; BATCH],
+    z: [f64; BATCH],
+    board_x: [f64; BATCH],
+    board_y: [f64; BATCH],
+}
+
+impl RayBatch {
+    fn new() -> Self {
+        Self {
+            x: [0.0; BATCH],
+            y: [0.0; BATCH],
+            z: [0.0; BATCH],
+            board_x: [0.0; BATCH],
+            board_y: [0.0; BATCH],
+        }
+    }
 }
 
 /// The frame without the board: background, black where no ray.
 struct Blank;
 
 impl Shade for Blank {
-    #[inline(always)]
-    fn shade(&self, _: f64, _: f64, z: f64) -> f32 {
-        if z.is_nan() {
-            NO_RAY
-        } else {
-            BACKGROUND
+    fn shade(&self, rays: &mut RayBatch, out: &mut [f32]) {
+        for (value, z) in out.iter_mut().zip(&rays.z) {
+            *value = if z.is_nan() { NO_RAY } else { BACKGROUND };
         }
     }
 }
@@ -117,18 +142,25 @@ struct BoardView<'a> {
 
 impl Shade for BoardView<'_> {
     #[inline(always)]
-    fn shade(&self, x: f64, y: f64, z: f64) -> f32 {
-        if z.is_nan() {
-            return NO_RAY;
+    fn shade(&self, rays: &mut RayBatch, out: &mut [f32]) {
+        let n = out.len();
+        let (r, o) = (&self.rotation, &self.origin);
+        // Where each ray meets the board plane, NaN where it does not.
+        for i in 0..n {
+            let (x, y, z) = (rays.x[i], rays.y[i], rays.z[i]);
+            let dx = r[(0, 0)] * x + r[(0, 1)] * y + r[(0, 2)] * z;
+            let dy = r[(1, 0)] * x + r[(1, 1)] * y + r[(1, 2)] * z;
+            let dz = r[(2, 0)] * x + r[(2, 1)] * y + r[(2, 2)] * z;
+            // origin.z + λ dz = 0 with 0 < λ < ∞ (false for NaN).
+            let lambda = -o.z / dz;
+            let hit = lambda > 0.0 && lambda < f64::INFINITY;
+            rays.board_x[i] = if hit { o.x + lambda * dx } else { f64::NAN };
+            rays.board_y[i] = if hit { o.y + lambda * dy } else { f64::NAN };
         }
-        let (origin, d) = (&self.origin, self.rotation * Vector3::new(x, y, z));
-        // origin.z + λ d.z = 0 with λ > 0.
-        let lambda = -origin.z / d.z;
-        if lambda > 0.0 && lambda.is_finite() {
-            self.texture
-                .sample(origin.x + lambda * d.x, origin.y + lambda * d.y)
-        } else {
-            BACKGROUND
+        // NaN board points lie beyond the board: BACKGROUND.
+        for i in 0..n {
+            let seen = self.texture.sample(rays.board_x[i], rays.board_y[i]);
+            out[i] = if rays.z[i].is_nan() { NO_RAY } else { seen };
         }
     }
 }
@@ -356,64 +388,98 @@ impl RaycastRenderer {
         // pixels exactly as in a full-image pass.
         let (gx0, gy0) = (window.x0.saturating_sub(1), window.y0.saturating_sub(1));
         let (gx1, gy1) = ((window.x1 + 1).min(w), (window.y1 + 1).min(h));
-        let gw = gx1 - gx0;
+        let (gw, gh) = (gx1 - gx0, gy1 - gy0);
         let corner_w = gw + 1;
-        let column_step = 1.0 / self.camera.params().fu;
-        let mut corners = vec![0f32; corner_w * (gy1 - gy0 + 1)];
+        let mut corners = vec![0f32; corner_w * (gh + 1)];
         corners
             .par_chunks_mut(corner_w)
             .enumerate()
-            .for_each(|(r, line)| {
-                let row = gy0 + r;
-                let first = Pixel::new(gx0 as f64 - 0.5, row as f64 - 0.5);
-                let (x0, y) = self.camera.normalised_from_pixel(&first);
-                let zs = &self.corner_ray_z[row * (w + 1) + gx0..][..corner_w];
-                for (i, (value, &z)) in line.iter_mut().zip(zs).enumerate() {
-                    *value = view.shade(x0 + i as f64 * column_step, y, z);
-                }
-            });
-        let corner = |row: usize, col: usize| corners[(row - gy0) * corner_w + (col - gx0)];
-        let mixed: Vec<bool> = (0..gw * (gy1 - gy0))
-            .into_par_iter()
-            .map(|i| {
-                let (row, col) = (gy0 + i / gw, gx0 + i % gw);
-                let c = corner(row, col);
-                !adaptive
-                    || corner(row, col + 1) != c
-                    || corner(row + 1, col) != c
-                    || corner(row + 1, col + 1) != c
-            })
-            .collect();
+            .for_each(|(r, line)| self.shade_corner_row(view, gy0 + r, gx0, line));
+        // A pixel is mixed when its corners differ: row-slice comparisons
+        // (they vectorise).
+        let mut mixed = vec![!adaptive; gw * gh];
+        if adaptive {
+            mixed
+                .par_chunks_mut(gw)
+                .zip(corners.par_chunks(corner_w))
+                .zip(corners[corner_w..].par_chunks(corner_w))
+                .for_each(|((flags, top), bottom)| {
+                    for (c, flag) in flags.iter_mut().enumerate() {
+                        let v = top[c];
+                        *flag = (top[c + 1] != v) | (bottom[c] != v) | (bottom[c + 1] != v);
+                    }
+                });
+        }
         // A texture corner inside a pixel can cover part of it without
         // changing any of its corner samples: such pixels are mixed too.
-        let mut mixed = mixed;
         for &(row, col) in poked {
             if (gy0..gy1).contains(&row) && (gx0..gx1).contains(&col) {
                 mixed[(row - gy0) * gw + (col - gx0)] = true;
             }
         }
-        let near_mixed = |row: usize, col: usize| mixed[(row - gy0) * gw + (col - gx0)];
-        let k = self.config.supersampling as usize;
-        let weight = 1.0 / (k * k) as f32;
+        // Every pixel takes its top-left corner's value, then the mixed
+        // ones are supersampled over it.
+        let (x0, x1) = (window.x0 - gx0, window.x1 - gx0);
         out.par_chunks_mut(w)
             .enumerate()
             .skip(window.y0)
             .take(window.y1 - window.y0)
             .for_each(|(row, line)| {
-                for col in window.x0..window.x1 {
-                    if !near_mixed(row, col) {
-                        line[col] = corner(row, col);
-                        continue;
-                    }
-                    let mut sum = 0f32;
-                    for (dx, dy) in sample_offsets(col, row, k) {
-                        let pixel = Pixel::new(col as f64 + dx, row as f64 + dy);
-                        let (x, y, z) = pixel_ray(&self.camera, &pixel);
-                        sum += view.shade(x, y, z);
-                    }
-                    line[col] = sum * weight;
+                let r = row - gy0;
+                let line = &mut line[window.x0..window.x1];
+                line.copy_from_slice(&corners[r * corner_w..][x0..x1]);
+                let flags = &mixed[r * gw..][x0..x1];
+                let mut rays = RayBatch::new();
+                for (c, _) in flags.iter().enumerate().filter(|(_, &m)| m) {
+                    line[c] = self.supersample(view, window.x0 + c, row, &mut rays);
                 }
             });
+    }
+
+    /// Shade the pixel corners (col − ½, row − ½) for col = first_col, … into
+    /// `line`, a batch at a time.
+    fn shade_corner_row(&self, view: &impl Shade, row: usize, first_col: usize, line: &mut [f32]) {
+        let width = self.camera.size().width as usize;
+        let start = Pixel::new(first_col as f64 - 0.5, row as f64 - 0.5);
+        let (x0, y) = self.camera.normalised_from_pixel(&start);
+        let column_step = 1.0 / self.camera.params().fu;
+        let zs = &self.corner_ray_z[row * (width + 1) + first_col..][..line.len()];
+        let mut rays = RayBatch::new();
+        rays.y = [y; BATCH];
+        for (b, (values, zs)) in line.chunks_mut(BATCH).zip(zs.chunks(BATCH)).enumerate() {
+            for (i, &z) in zs.iter().enumerate() {
+                rays.x[i] = x0 + (b * BATCH + i) as f64 * column_step;
+                rays.z[i] = z;
+            }
+            view.shade(&mut rays, values);
+        }
+    }
+
+    /// The mean of pixel (col, row)'s k × k samples ([`sample_offsets`]).
+    /// Not inlined: it runs for a few percent of the pixels, and inlined it
+    /// crowded the registers of the loop over all of them.
+    #[inline(never)]
+    fn supersample(&self, view: &impl Shade, col: usize, row: usize, rays: &mut RayBatch) -> f32 {
+        let k = self.config.supersampling as usize;
+        let p = self.camera.params();
+        let (inverse_fu, inverse_fv) = (1.0 / p.fu, 1.0 / p.fv);
+        let mut shaded = [0f32; BATCH];
+        let mut sum = 0f32;
+        let mut offsets = sample_offsets(col, row, k).peekable();
+        while offsets.peek().is_some() {
+            let mut n = 0;
+            for (dx, dy) in offsets.by_ref().take(BATCH) {
+                let y = (row as f64 + dy - p.v0) * inverse_fv;
+                let x = (col as f64 + dx - p.u0 - p.skew * y) * inverse_fu;
+                rays.x[n] = x;
+                rays.y[n] = y;
+                rays.z[n] = self.camera.ray_z(x, y).unwrap_or(f64::NAN);
+                n += 1;
+            }
+            view.shade(rays, &mut shaded[..n]);
+            sum = shaded[..n].iter().fold(sum, |s, &v| s + v);
+        }
+        sum * (1.0 / (k * k) as f32)
     }
 }
 
