@@ -8,7 +8,7 @@
 mod apriltag;
 mod great_circle;
 
-pub use self::apriltag::{pixel_from_apriltag, ApriltagDetector};
+pub use self::apriltag::{pixel_from_apriltag, track_window, ApriltagDetector, TrackWindow};
 pub use great_circle::refine_tag;
 
 use crate::board::{Board, PointName};
@@ -73,6 +73,12 @@ pub struct ApriltagConfig {
     /// vsphere's corner refinement on the sphere.
     #[serde(default)]
     pub refine: CornerRefinement,
+    /// Search first around the tags of the previous image (a window made
+    /// by [`track_window`]), and the whole image only when that misses one
+    /// of them. For image sequences and closed loops, where consecutive
+    /// images are alike; off by default.
+    #[serde(default)]
+    pub track: bool,
 }
 
 fn default_decimate() -> f32 {
@@ -96,6 +102,7 @@ impl Default for ApriltagConfig {
             threads: default_threads(),
             refine_edges: true,
             refine: CornerRefinement::None,
+            track: false,
         }
     }
 }
