@@ -5,7 +5,7 @@ mod raycast;
 mod texture;
 
 pub use raycast::RaycastRenderer;
-pub use texture::{BoardTexture, BACKGROUND, BLACK, NO_RAY, WHITE};
+pub use texture::{BoardTexture, Region, BACKGROUND, BLACK, NO_RAY, WHITE};
 
 use crate::board::Board;
 use crate::camera::UnifiedCamera;

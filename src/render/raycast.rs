@@ -1,6 +1,6 @@
 //! Ray casting through the unified model.
 
-use super::texture::{BoardTexture, BACKGROUND, NO_RAY};
+use super::texture::{BoardTexture, Region, BACKGROUND, NO_RAY};
 use super::{GrayImage, RaycastConfig, Renderer};
 use crate::board::Board;
 use crate::camera::{CentralCamera, Pixel, UnifiedCamera};
@@ -48,6 +48,7 @@ pub struct RaycastRenderer {
     /// A full-size frame that clean renders cast their window into (only
     /// the window is ever read back, so what lies outside it is stale).
     scratch: Vec<f32>,
+    pixel_to_ray: PixelToRay,
 }
 
 /// A grey level to a byte: round half up after clamping (non-negative, so
@@ -79,12 +80,19 @@ fn sample_offsets(col: usize, row: usize, k: usize) -> impl Iterator<Item = (f64
     // A 53-bit integer to [0, 1): exact, through i64 (one instruction; u64
     // to f64 takes several on x86-64).
     let unit = |bits: u64| (bits >> 11) as i64 as f64 * (1.0 / (1u64 << 53) as f64);
-    (0..k * k).map(move |i| {
-        let h = mix(seed.wrapping_mul(31).wrapping_add(i as u64));
-        let (jx, jy) = (unit(h), unit(mix(h)));
-        let (a, b) = ((i % k) as f64, (i / k) as f64);
-        ((a + jx) * per_cell - 0.5, (b + jy) * per_cell - 0.5)
-    })
+    // Cell i = b k + a, row-major; nested ranges rather than i / k and i % k
+    // (an integer division a sample).
+    (0..k)
+        .flat_map(move |b| (0..k).map(move |a| (a, b)))
+        .enumerate()
+        .map(move |(i, (a, b))| {
+            let h = mix(seed.wrapping_mul(31).wrapping_add(i as u64));
+            let (jx, jy) = (unit(h), unit(mix(h)));
+            (
+                (a as f64 + jx) * per_cell - 0.5,
+                (b as f64 + jy) * per_cell - 0.5,
+            )
+        })
 }
 
 /// What rays see. A batch at a time: the arithmetic of a whole batch runs
@@ -92,10 +100,38 @@ fn sample_offsets(col: usize, row: usize, k: usize) -> impl Iterator<Item = (f64
 trait Shade: Sync {
     /// `out[i]` = what ray i of `rays` sees, for i < out.len() ≤ [`BATCH`].
     fn shade(&self, rays: &mut RayBatch, out: &mut [f32]);
+
+    /// Where ray (x, y, z) meets the scene, for [`Shade::common_value`].
+    fn locate(&self, _x: f64, _y: f64, _z: f64) -> Located {
+        Located::Unknown
+    }
+
+    /// What every ray of the convex cone spanned by four rays sees, when
+    /// where they meet the scene (`vertices`, [`Shade::locate`]) shows it
+    /// is one value; for a perspective camera (only there do the rays
+    /// through a block of pixels form that cone of its corner rays).
+    fn common_value(&self, _vertices: &[Located; 4]) -> Option<f32> {
+        None
+    }
+}
+
+/// Where a ray meets the scene ([`Shade::locate`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Located {
+    /// Not said.
+    Unknown,
+    /// The board plane, nowhere (at or behind the camera, or parallel).
+    Miss,
+    /// The board plane, in this region of the texture.
+    At(Region),
 }
 
 /// Rays per [`Shade::shade`] call.
 const BATCH: usize = 64;
+
+/// Pixel corners per side of the blocks whose value a perspective render
+/// takes from their vertices when it can ([`Shade::common_value`]).
+const CULL_BLOCK: usize = 8;
 
 /// A batch of rays (x[i], y[i], z[i]) in the camera frame, any positive
 /// scale, z[i] NaN for a point that has no ray; and the shader's scratch.
@@ -140,7 +176,45 @@ struct BoardView<'a> {
     origin: Vector3<f64>,
 }
 
+impl BoardView<'_> {
+    /// Where the ray (x, y, z) meets the board plane, `None` where it does
+    /// not (at or behind the camera, or parallel).
+    fn board_point(&self, x: f64, y: f64, z: f64) -> Option<(f64, f64)> {
+        let d = self.rotation * Vector3::new(x, y, z);
+        let lambda = -self.origin.z / d.z;
+        (lambda > 0.0 && lambda < f64::INFINITY)
+            .then(|| (self.origin.x + lambda * d.x, self.origin.y + lambda * d.y))
+    }
+}
+
 impl Shade for BoardView<'_> {
+    fn locate(&self, x: f64, y: f64, z: f64) -> Located {
+        match self.board_point(x, y, z) {
+            Some((x, y)) => Located::At(self.texture.region(x, y)),
+            None => Located::Miss,
+        }
+    }
+
+    /// The rays that miss the plane form a half-space, those that meet it
+    /// the other half, mapped to the plane by a homography that keeps
+    /// segments there: so when all four vertices miss, every ray misses
+    /// (BACKGROUND); when all meet it, the cone meets it in the convex
+    /// hull of their points, one level when
+    /// [`BoardTexture::common_level`] says so.
+    fn common_value(&self, vertices: &[Located; 4]) -> Option<f32> {
+        if vertices.iter().all(|v| *v == Located::Miss) {
+            return Some(BACKGROUND);
+        }
+        let mut regions = [self.texture.region(0.0, 0.0); 4];
+        for (region, vertex) in regions.iter_mut().zip(vertices) {
+            let Located::At(r) = vertex else {
+                return None;
+            };
+            *region = *r;
+        }
+        self.texture.common_level(&regions)
+    }
+
     #[inline(always)]
     fn shade(&self, rays: &mut RayBatch, out: &mut [f32]) {
         let n = out.len();
@@ -228,6 +302,7 @@ impl RaycastRenderer {
             blank: Vec::new(),
             blank_bytes: Vec::new(),
             scratch: Vec::new(),
+            pixel_to_ray: PixelToRay::new(&camera, config.supersampling),
         };
         let full = renderer.full_window();
         let mut blank = vec![0f32; size.width as usize * size.height as usize];
@@ -337,6 +412,19 @@ impl RaycastRenderer {
     }
 
     /// Cast the board over `window` of `out`.
+    /// The board seen from `current_from_board`.
+    fn board_view(&self, current_from_board: &Pose) -> BoardView<'_> {
+        let board_from_current = current_from_board.inverse();
+        BoardView {
+            texture: &self.texture,
+            rotation: board_from_current
+                .rotation
+                .to_rotation_matrix()
+                .into_inner(),
+            origin: board_from_current.translation.vector,
+        }
+    }
+
     fn cast_board(
         &self,
         out: &mut [f32],
@@ -344,15 +432,7 @@ impl RaycastRenderer {
         window: Window,
         adaptive: bool,
     ) {
-        let board_from_current = current_from_board.inverse();
-        let view = BoardView {
-            texture: &self.texture,
-            rotation: board_from_current
-                .rotation
-                .to_rotation_matrix()
-                .into_inner(),
-            origin: board_from_current.translation.vector,
-        };
+        let view = self.board_view(current_from_board);
         let texture = &self.texture;
         // The pixels (row, col) that contain a corner of a texture cell.
         let poked: Vec<(usize, usize)> = texture
@@ -390,11 +470,19 @@ impl RaycastRenderer {
         let (gx1, gy1) = ((window.x1 + 1).min(w), (window.y1 + 1).min(h));
         let (gw, gh) = (gx1 - gx0, gy1 - gy0);
         let corner_w = gw + 1;
+        let blocks = self.common_block_values(view, gx0, gy0, gw, gh);
+        let block_columns = gw.div_ceil(CULL_BLOCK);
         let mut corners = vec![0f32; corner_w * (gh + 1)];
         corners
             .par_chunks_mut(corner_w)
             .enumerate()
-            .for_each(|(r, line)| self.shade_corner_row(view, gy0 + r, gx0, line));
+            .for_each(|(r, line)| {
+                let block_row = (r / CULL_BLOCK).min(gh.div_ceil(CULL_BLOCK) - 1);
+                let known = blocks.as_ref().map_or(&[][..], |b| {
+                    &b[block_row * block_columns..][..block_columns]
+                });
+                self.shade_corner_row(view, gy0 + r, gx0, known, line)
+            });
         // A pixel is mixed when its corners differ: row-slice comparisons
         // (they vectorise).
         let mut mixed = vec![!adaptive; gw * gh];
@@ -429,16 +517,64 @@ impl RaycastRenderer {
                 let line = &mut line[window.x0..window.x1];
                 line.copy_from_slice(&corners[r * corner_w..][x0..x1]);
                 let flags = &mixed[r * gw..][x0..x1];
-                let mut rays = RayBatch::new();
+                let (mut rays, mut shaded) = (RayBatch::new(), [0f32; BATCH]);
                 for (c, _) in flags.iter().enumerate().filter(|(_, &m)| m) {
-                    line[c] = self.supersample(view, window.x0 + c, row, &mut rays);
+                    let pixel = (window.x0 + c, row);
+                    line[c] = self.supersample(view, pixel, &mut rays, &mut shaded);
                 }
             });
     }
 
+    /// For a perspective camera, the value of each block of
+    /// [`CULL_BLOCK`] × [`CULL_BLOCK`] pixel corners of the (w + 1) × (h + 1)
+    /// corners from (x0 − ½, y0 − ½) whose every corner sees one value, known
+    /// from the block's four vertices alone ([`Shade::common_value`]);
+    /// row-major, blocks at the right and bottom edges cut short. `None`
+    /// for other cameras.
+    fn common_block_values(
+        &self,
+        view: &impl Shade,
+        x0: usize,
+        y0: usize,
+        w: usize,
+        h: usize,
+    ) -> Option<Vec<Option<f32>>> {
+        if self.camera.params().xi != 0.0 || w == 0 || h == 0 {
+            return None;
+        }
+        let (rows, cols) = (h.div_ceil(CULL_BLOCK), w.div_ceil(CULL_BLOCK));
+        // The vertices: corner rows and columns 0, B, 2B, … and the last.
+        let vertices: Vec<Located> = (0..=rows)
+            .flat_map(|i| (0..=cols).map(move |j| (i, j)))
+            .map(|(i, j)| {
+                let (r, c) = ((i * CULL_BLOCK).min(h), (j * CULL_BLOCK).min(w));
+                let corner = Pixel::new((x0 + c) as f64 - 0.5, (y0 + r) as f64 - 0.5);
+                let (x, y, z) = pixel_ray(&self.camera, &corner);
+                view.locate(x, y, z)
+            })
+            .collect();
+        let at = |i: usize, j: usize| vertices[i * (cols + 1) + j];
+        Some(
+            (0..rows * cols)
+                .map(|b| {
+                    let (i, j) = (b / cols, b % cols);
+                    view.common_value(&[at(i, j), at(i, j + 1), at(i + 1, j + 1), at(i + 1, j)])
+                })
+                .collect(),
+        )
+    }
+
     /// Shade the pixel corners (col − ½, row − ½) for col = first_col, … into
-    /// `line`, a batch at a time.
-    fn shade_corner_row(&self, view: &impl Shade, row: usize, first_col: usize, line: &mut [f32]) {
+    /// `line`, a batch at a time; corners in a block with a `known` value
+    /// (per block of [`CULL_BLOCK`] columns, the last one longer) take it.
+    fn shade_corner_row(
+        &self,
+        view: &impl Shade,
+        row: usize,
+        first_col: usize,
+        known: &[Option<f32>],
+        line: &mut [f32],
+    ) {
         let width = self.camera.size().width as usize;
         let start = Pixel::new(first_col as f64 - 0.5, row as f64 - 0.5);
         let (x0, y) = self.camera.normalised_from_pixel(&start);
@@ -446,12 +582,43 @@ impl RaycastRenderer {
         let zs = &self.corner_ray_z[row * (width + 1) + first_col..][..line.len()];
         let mut rays = RayBatch::new();
         rays.y = [y; BATCH];
-        for (b, (values, zs)) in line.chunks_mut(BATCH).zip(zs.chunks(BATCH)).enumerate() {
-            for (i, &z) in zs.iter().enumerate() {
-                rays.x[i] = x0 + (b * BATCH + i) as f64 * column_step;
-                rays.z[i] = z;
+        let mut cast = |from: usize, to: usize, line: &mut [f32]| {
+            for start in (from..to).step_by(BATCH) {
+                let end = (start + BATCH).min(to);
+                for (i, col) in (start..end).enumerate() {
+                    rays.x[i] = x0 + col as f64 * column_step;
+                    rays.z[i] = zs[col];
+                }
+                view.shade(&mut rays, &mut line[start..end]);
             }
-            view.shade(&mut rays, values);
+        };
+        if known.is_empty() {
+            return cast(0, line.len(), line);
+        }
+        // Block j holds corners [jB, (j + 1)B), the last one up to the end;
+        // runs of unknown blocks are cast together.
+        let mut unknown_from = None;
+        for (j, value) in known.iter().enumerate() {
+            let from = j * CULL_BLOCK;
+            let to = if j + 1 == known.len() {
+                line.len()
+            } else {
+                from + CULL_BLOCK
+            };
+            match value {
+                Some(v) => {
+                    if let Some(start) = unknown_from.take() {
+                        cast(start, from, line);
+                    }
+                    line[from..to].fill(*v);
+                }
+                None => {
+                    unknown_from.get_or_insert(from);
+                }
+            }
+        }
+        if let Some(start) = unknown_from {
+            cast(start, line.len(), line);
         }
     }
 
@@ -459,27 +626,69 @@ impl RaycastRenderer {
     /// Not inlined: it runs for a few percent of the pixels, and inlined it
     /// crowded the registers of the loop over all of them.
     #[inline(never)]
-    fn supersample(&self, view: &impl Shade, col: usize, row: usize, rays: &mut RayBatch) -> f32 {
+    fn supersample(
+        &self,
+        view: &impl Shade,
+        (col, row): (usize, usize),
+        rays: &mut RayBatch,
+        shaded: &mut [f32; BATCH],
+    ) -> f32 {
         let k = self.config.supersampling as usize;
-        let p = self.camera.params();
-        let (inverse_fu, inverse_fv) = (1.0 / p.fu, 1.0 / p.fv);
-        let mut shaded = [0f32; BATCH];
+        let p = &self.pixel_to_ray;
         let mut sum = 0f32;
-        let mut offsets = sample_offsets(col, row, k).peekable();
-        while offsets.peek().is_some() {
-            let mut n = 0;
-            for (dx, dy) in offsets.by_ref().take(BATCH) {
-                let y = (row as f64 + dy - p.v0) * inverse_fv;
-                let x = (col as f64 + dx - p.u0 - p.skew * y) * inverse_fu;
-                rays.x[n] = x;
-                rays.y[n] = y;
-                rays.z[n] = self.camera.ray_z(x, y).unwrap_or(f64::NAN);
-                n += 1;
-            }
+        let mut n = 0;
+        let mut flush = |rays: &mut RayBatch, n: usize| {
             view.shade(rays, &mut shaded[..n]);
             sum = shaded[..n].iter().fold(sum, |s, &v| s + v);
+        };
+        for (dx, dy) in sample_offsets(col, row, k) {
+            let y = (row as f64 + dy - p.v0) * p.inverse_fv;
+            let x = (col as f64 + dx - p.u0 - p.skew * y) * p.inverse_fu;
+            rays.x[n] = x;
+            rays.y[n] = y;
+            // ray_z is 1 for a perspective camera (x and y are finite).
+            rays.z[n] = if p.perspective {
+                1.0
+            } else {
+                self.camera.ray_z(x, y).unwrap_or(f64::NAN)
+            };
+            n += 1;
+            if n == BATCH {
+                flush(rays, n);
+                n = 0;
+            }
         }
-        sum * (1.0 / (k * k) as f32)
+        if n > 0 {
+            flush(rays, n);
+        }
+        sum * p.per_sample
+    }
+}
+
+/// The constants of [`RaycastRenderer::supersample`], computed once.
+struct PixelToRay {
+    u0: f64,
+    v0: f64,
+    skew: f64,
+    inverse_fu: f64,
+    inverse_fv: f64,
+    perspective: bool,
+    /// 1 / k².
+    per_sample: f32,
+}
+
+impl PixelToRay {
+    fn new(camera: &UnifiedCamera, supersampling: u32) -> Self {
+        let p = camera.params();
+        Self {
+            u0: p.u0,
+            v0: p.v0,
+            skew: p.skew,
+            inverse_fu: 1.0 / p.fu,
+            inverse_fv: 1.0 / p.fv,
+            perspective: p.xi == 0.0,
+            per_sample: 1.0 / (supersampling * supersampling) as f32,
+        }
     }
 }
 
@@ -588,6 +797,43 @@ mod tests {
                 assert!(max < 1e-3, "ξ = {xi}: max difference {max}");
             }
         }
+    }
+
+    #[test]
+    fn blocks_known_from_their_vertices_equal_the_cast_pixels() {
+        // ξ = 1e-300 casts bit-identical rays (z = 1 − ξ/λ rounds to 1) but
+        // is no perspective camera, so it knows no block from its vertices.
+        let (exact, cast) = (setup(0.0, 900.0, 4), setup(1e-300, 900.0, 4));
+        let mut poses = test_poses(2.0);
+        // Views that cross the camera's horizon: the board plane seen
+        // edge-on, close, part of it behind the camera.
+        for (angle, depth) in [(80.0f64, 0.3), (89.0, 0.05), (95.0, 0.1), (60.0, 0.0)] {
+            poses.push(
+                Pose::translation(0.0, 0.0, depth)
+                    * crate::geometry::se3::exp(&nalgebra::Vector6::new(
+                        0.0,
+                        0.0,
+                        0.0,
+                        angle.to_radians(),
+                        0.0,
+                        0.0,
+                    )),
+            );
+        }
+        let mut known_blocks = 0;
+        for pose in &poses {
+            let window = exact.full_window();
+            let (w, h) = (window.x1, window.y1);
+            let blocks = exact
+                .common_block_values(&exact.board_view(pose), 0, 0, w, h)
+                .unwrap();
+            known_blocks += blocks.iter().flatten().count();
+            assert!(cast
+                .common_block_values(&cast.board_view(pose), 0, 0, w, h)
+                .is_none());
+            assert_eq!(exact.cast(pose), cast.cast(pose), "{pose}");
+        }
+        assert!(known_blocks > 100_000, "{known_blocks} blocks known");
     }
 
     #[test]

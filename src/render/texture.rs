@@ -159,9 +159,52 @@ impl BoardTexture {
     /// mispredict one branch in two.
     #[inline]
     pub fn sample(&self, x: f64, y: f64) -> f32 {
-        let (i, j) = (self.x_axis.interval(x), self.y_axis.interval(y));
-        self.levels[j * self.x_axis.intervals() + i]
+        self.level(self.region(x, y))
     }
+
+    /// The rectangle of x and y intervals that holds board point (x, y):
+    /// the texture is constant on it (NaN: a region beyond the board).
+    #[inline]
+    pub fn region(&self, x: f64, y: f64) -> Region {
+        Region {
+            x: self.x_axis.interval(x),
+            y: self.y_axis.interval(y),
+        }
+    }
+
+    /// The grey level of `region`.
+    #[inline]
+    pub fn level(&self, region: Region) -> f32 {
+        self.levels[region.y * self.x_axis.intervals() + region.x]
+    }
+
+    /// The one grey level of every point of a convex set whose vertices
+    /// lie in `regions`, if the regions show it has one: they are one
+    /// region (a rectangle, convex), or all lie beyond the same edge of
+    /// the board (a half-plane).
+    pub fn common_level(&self, regions: &[Region]) -> Option<f32> {
+        let first = *regions.first()?;
+        if regions.iter().all(|r| *r == first) {
+            return Some(self.level(first));
+        }
+        let (last_x, last_y) = (self.x_axis.intervals() - 1, self.y_axis.intervals() - 1);
+        let beyond_one_edge = [
+            regions.iter().all(|r| r.x == 0),
+            regions.iter().all(|r| r.x == last_x),
+            regions.iter().all(|r| r.y == 0),
+            regions.iter().all(|r| r.y == last_y),
+        ];
+        beyond_one_edge.contains(&true).then_some(BACKGROUND)
+    }
+}
+
+/// A rectangle of the board on which the texture is constant: an x
+/// interval by a y interval ([`BoardTexture::region`]). Intervals 0 and the
+/// last of each axis lie beyond the board.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Region {
+    x: usize,
+    y: usize,
 }
 
 /// One axis of the board: `tags` pitch squares of side `pitch` centred on 0,
@@ -398,6 +441,48 @@ mod tests {
         assert_eq!(axis.interval(f64::NAN), 0);
         assert_eq!(axis.interval(f64::INFINITY), breaks.len());
         assert_eq!(axis.interval(f64::NEG_INFINITY), 0);
+    }
+
+    #[test]
+    fn a_common_level_holds_on_the_whole_convex_set() {
+        use rand::{Rng, SeedableRng};
+        let t = texture();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        let (mut uniform, mut beyond) = (0, 0);
+        for _ in 0..20_000 {
+            // A random small quadrilateral (convex: a jittered square).
+            let (cx, cy) = (rng.random_range(-0.5..0.5), rng.random_range(-0.5..0.5));
+            let side = rng.random_range(0.001..0.2);
+            let vertices: Vec<(f64, f64)> = [(0.0, 0.0), (1.0, 0.0), (1.0, 1.0), (0.0, 1.0)]
+                .iter()
+                .map(|(a, b)| (cx + side * a, cy + side * b))
+                .collect();
+            let regions: Vec<Region> = vertices.iter().map(|&(x, y)| t.region(x, y)).collect();
+            let Some(level) = t.common_level(&regions) else {
+                continue;
+            };
+            uniform += 1;
+            if level == BACKGROUND && regions.iter().any(|r| *r != regions[0]) {
+                beyond += 1;
+            }
+            // Every point inside has it.
+            for _ in 0..20 {
+                let (a, b) = (rng.random_range(0.0..1.0), rng.random_range(0.0..1.0));
+                let (x, y) = (cx + side * a, cy + side * b);
+                assert_eq!(
+                    t.sample(x, y),
+                    level,
+                    "({x}, {y}) in the square at ({cx}, {cy})"
+                );
+            }
+        }
+        assert!(
+            uniform > 2_000 && beyond > 200,
+            "{uniform} uniform, {beyond} beyond"
+        );
+        // A square across a cell edge has none.
+        let regions = [t.region(0.055, 0.0), t.region(0.065, 0.0)];
+        assert_eq!(t.common_level(&regions), None);
     }
 
     #[test]
