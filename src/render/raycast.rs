@@ -126,8 +126,8 @@ enum Located {
     At(Region),
 }
 
-/// Rays per [`Shade::shade`] call.
-const BATCH: usize = 64;
+/// Rays per [`Shade::shade`] call: k² ≤ 256 samples of a pixel fit.
+const BATCH: usize = 256;
 
 /// Pixel corners per side of the blocks whose value a perspective render
 /// takes from their vertices when it can ([`Shade::common_value`]).
@@ -135,7 +135,7 @@ const CULL_BLOCK: usize = 8;
 
 /// A batch of rays (x[i], y[i], z[i]) in the camera frame, any positive
 /// scale, z[i] NaN for a point that has no ray; and the shader's scratch.
-/// Made once per image row: zeroing one per call cost a quarter of the
+/// Made once per rayon job: zeroing one per call cost a quarter of the
 /// render.
 struct RayBatch {
     x: [f64; BATCH],
@@ -473,16 +473,16 @@ impl RaycastRenderer {
         let blocks = self.common_block_values(view, gx0, gy0, gw, gh);
         let block_columns = gw.div_ceil(CULL_BLOCK);
         let mut corners = vec![0f32; corner_w * (gh + 1)];
-        corners
-            .par_chunks_mut(corner_w)
-            .enumerate()
-            .for_each(|(r, line)| {
+        corners.par_chunks_mut(corner_w).enumerate().for_each_init(
+            RayBatch::new,
+            |rays, (r, line)| {
                 let block_row = (r / CULL_BLOCK).min(gh.div_ceil(CULL_BLOCK) - 1);
                 let known = blocks.as_ref().map_or(&[][..], |b| {
                     &b[block_row * block_columns..][..block_columns]
                 });
-                self.shade_corner_row(view, gy0 + r, gx0, known, line)
-            });
+                self.shade_corner_row(view, gy0 + r, gx0, known, rays, line)
+            },
+        );
         // A pixel is mixed when its corners differ: row-slice comparisons
         // (they vectorise).
         let mut mixed = vec![!adaptive; gw * gh];
@@ -508,21 +508,43 @@ impl RaycastRenderer {
         // Every pixel takes its top-left corner's value, then the mixed
         // ones are supersampled over it.
         let (x0, x1) = (window.x0 - gx0, window.x1 - gx0);
+        let k = self.config.supersampling as usize;
+        // Whole pixels per batch of samples (k ≤ 16, so at least one).
+        let group = BATCH / (k * k);
         out.par_chunks_mut(w)
             .enumerate()
             .skip(window.y0)
             .take(window.y1 - window.y0)
-            .for_each(|(row, line)| {
-                let r = row - gy0;
-                let line = &mut line[window.x0..window.x1];
-                line.copy_from_slice(&corners[r * corner_w..][x0..x1]);
-                let flags = &mixed[r * gw..][x0..x1];
-                let (mut rays, mut shaded) = (RayBatch::new(), [0f32; BATCH]);
-                for (c, _) in flags.iter().enumerate().filter(|(_, &m)| m) {
-                    let pixel = (window.x0 + c, row);
-                    line[c] = self.supersample(view, pixel, &mut rays, &mut shaded);
-                }
-            });
+            .for_each_init(
+                || (RayBatch::new(), [0f32; BATCH]),
+                |(rays, shaded), (row, line)| {
+                    let r = row - gy0;
+                    let line = &mut line[window.x0..window.x1];
+                    line.copy_from_slice(&corners[r * corner_w..][x0..x1]);
+                    let flags = &mixed[r * gw..][x0..x1];
+                    let mut columns = [0usize; BATCH];
+                    let mut n = 0;
+                    for (c, _) in flags.iter().enumerate().filter(|(_, &m)| m) {
+                        columns[n] = c;
+                        n += 1;
+                        if n == group {
+                            self.supersample(
+                                view,
+                                row,
+                                window.x0,
+                                &columns[..n],
+                                rays,
+                                shaded,
+                                line,
+                            );
+                            n = 0;
+                        }
+                    }
+                    if n > 0 {
+                        self.supersample(view, row, window.x0, &columns[..n], rays, shaded, line);
+                    }
+                },
+            );
     }
 
     /// For a perspective camera, the value of each block of
@@ -573,6 +595,7 @@ impl RaycastRenderer {
         row: usize,
         first_col: usize,
         known: &[Option<f32>],
+        rays: &mut RayBatch,
         line: &mut [f32],
     ) {
         let width = self.camera.size().width as usize;
@@ -580,16 +603,15 @@ impl RaycastRenderer {
         let (x0, y) = self.camera.normalised_from_pixel(&start);
         let column_step = 1.0 / self.camera.params().fu;
         let zs = &self.corner_ray_z[row * (width + 1) + first_col..][..line.len()];
-        let mut rays = RayBatch::new();
-        rays.y = [y; BATCH];
         let mut cast = |from: usize, to: usize, line: &mut [f32]| {
             for start in (from..to).step_by(BATCH) {
                 let end = (start + BATCH).min(to);
                 for (i, col) in (start..end).enumerate() {
                     rays.x[i] = x0 + col as f64 * column_step;
+                    rays.y[i] = y;
                     rays.z[i] = zs[col];
                 }
-                view.shade(&mut rays, &mut line[start..end]);
+                view.shade(rays, &mut line[start..end]);
             }
         };
         if known.is_empty() {
@@ -622,46 +644,46 @@ impl RaycastRenderer {
         }
     }
 
-    /// The mean of pixel (col, row)'s k × k samples ([`sample_offsets`]).
-    /// Not inlined: it runs for a few percent of the pixels, and inlined it
+    /// `line[c]` = the mean of the k × k samples ([`sample_offsets`]) of
+    /// pixel (first_col + c, row) for each c of `columns`, at most
+    /// [`BATCH`] / k² of them: their samples are shaded as one batch. Not
+    /// inlined: it runs for a few percent of the pixels, and inlined it
     /// crowded the registers of the loop over all of them.
     #[inline(never)]
+    #[allow(clippy::too_many_arguments)]
     fn supersample(
         &self,
         view: &impl Shade,
-        (col, row): (usize, usize),
+        row: usize,
+        first_col: usize,
+        columns: &[usize],
         rays: &mut RayBatch,
         shaded: &mut [f32; BATCH],
-    ) -> f32 {
+        line: &mut [f32],
+    ) {
         let k = self.config.supersampling as usize;
         let p = &self.pixel_to_ray;
-        let mut sum = 0f32;
         let mut n = 0;
-        let mut flush = |rays: &mut RayBatch, n: usize| {
-            view.shade(rays, &mut shaded[..n]);
-            sum = shaded[..n].iter().fold(sum, |s, &v| s + v);
-        };
-        for (dx, dy) in sample_offsets(col, row, k) {
-            let y = (row as f64 + dy - p.v0) * p.inverse_fv;
-            let x = (col as f64 + dx - p.u0 - p.skew * y) * p.inverse_fu;
-            rays.x[n] = x;
-            rays.y[n] = y;
-            // ray_z is 1 for a perspective camera (x and y are finite).
-            rays.z[n] = if p.perspective {
-                1.0
-            } else {
-                self.camera.ray_z(x, y).unwrap_or(f64::NAN)
-            };
-            n += 1;
-            if n == BATCH {
-                flush(rays, n);
-                n = 0;
+        for &c in columns {
+            let col = first_col + c;
+            for (dx, dy) in sample_offsets(col, row, k) {
+                let y = (row as f64 + dy - p.v0) * p.inverse_fv;
+                let x = (col as f64 + dx - p.u0 - p.skew * y) * p.inverse_fu;
+                rays.x[n] = x;
+                rays.y[n] = y;
+                // ray_z is 1 for a perspective camera (x and y are finite).
+                rays.z[n] = if p.perspective {
+                    1.0
+                } else {
+                    self.camera.ray_z(x, y).unwrap_or(f64::NAN)
+                };
+                n += 1;
             }
         }
-        if n > 0 {
-            flush(rays, n);
+        view.shade(rays, &mut shaded[..n]);
+        for (&c, samples) in columns.iter().zip(shaded[..n].chunks_exact(k * k)) {
+            line[c] = samples.iter().fold(0f32, |s, &v| s + v) * p.per_sample;
         }
-        sum * p.per_sample
     }
 }
 
