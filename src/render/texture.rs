@@ -179,24 +179,33 @@ impl BoardTexture {
     }
 
     /// The one grey level of every point of a convex set whose vertices
-    /// lie in `regions`, if the regions show it has one: they are one
-    /// region (a rectangle, convex), or all lie beyond the same edge of
-    /// the board (a half-plane).
+    /// lie in `regions`, if the regions show it has one: the set lies in
+    /// the rectangle of intervals they span, which may be of one level
+    /// (checked up to [`MAX_SPAN`] intervals a side), or all vertices lie
+    /// beyond the same edge of the board (a half-plane).
     pub fn common_level(&self, regions: &[Region]) -> Option<f32> {
         let first = *regions.first()?;
-        if regions.iter().all(|r| *r == first) {
-            return Some(self.level(first));
+        let (mut lo, mut hi) = (first, first);
+        for r in regions {
+            (lo.x, lo.y) = (lo.x.min(r.x), lo.y.min(r.y));
+            (hi.x, hi.y) = (hi.x.max(r.x), hi.y.max(r.y));
         }
         let (last_x, last_y) = (self.x_axis.intervals() - 1, self.y_axis.intervals() - 1);
-        let beyond_one_edge = [
-            regions.iter().all(|r| r.x == 0),
-            regions.iter().all(|r| r.x == last_x),
-            regions.iter().all(|r| r.y == 0),
-            regions.iter().all(|r| r.y == last_y),
-        ];
-        beyond_one_edge.contains(&true).then_some(BACKGROUND)
+        if hi.x == 0 || lo.x == last_x || hi.y == 0 || lo.y == last_y {
+            return Some(BACKGROUND);
+        }
+        if hi.x - lo.x >= MAX_SPAN || hi.y - lo.y >= MAX_SPAN {
+            return None;
+        }
+        let level = self.level(lo);
+        let uniform =
+            (lo.y..=hi.y).all(|y| (lo.x..=hi.x).all(|x| self.level(Region { x, y }) == level));
+        uniform.then_some(level)
     }
 }
+
+/// The most intervals a side [`BoardTexture::common_level`] checks.
+const MAX_SPAN: usize = 8;
 
 /// A rectangle of the board on which the texture is constant: an x
 /// interval by a y interval ([`BoardTexture::region`]). Intervals 0 and the
@@ -448,7 +457,7 @@ mod tests {
         use rand::{Rng, SeedableRng};
         let t = texture();
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
-        let (mut uniform, mut beyond) = (0, 0);
+        let (mut uniform, mut beyond, mut merged) = (0, 0, 0);
         for _ in 0..20_000 {
             // A random small quadrilateral (convex: a jittered square).
             let (cx, cy) = (rng.random_range(-0.5..0.5), rng.random_range(-0.5..0.5));
@@ -462,8 +471,12 @@ mod tests {
                 continue;
             };
             uniform += 1;
-            if level == BACKGROUND && regions.iter().any(|r| *r != regions[0]) {
-                beyond += 1;
+            if regions.iter().any(|r| *r != regions[0]) {
+                if level == BACKGROUND {
+                    beyond += 1;
+                } else {
+                    merged += 1;
+                }
             }
             // Every point inside has it.
             for _ in 0..20 {
@@ -477,8 +490,8 @@ mod tests {
             }
         }
         assert!(
-            uniform > 2_000 && beyond > 200,
-            "{uniform} uniform, {beyond} beyond"
+            uniform > 2_000 && beyond > 200 && merged > 200,
+            "{uniform} uniform, {beyond} beyond, {merged} across regions of one level"
         );
         // A square across a cell edge has none.
         let regions = [t.region(0.055, 0.0), t.region(0.065, 0.0)];
