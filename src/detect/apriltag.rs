@@ -51,9 +51,11 @@ pub struct TrackWindow {
     pub y1: usize,
 }
 
-/// Pixels added around the tracked tags' bounding box, beyond a quarter
-/// of its larger side: room for the motion between two images. (Half the
-/// side found no more tags in exp1-images-fast and cost 0.4 ms more.)
+/// Pixels added around the tracked tags' bounding box, beyond an eighth
+/// of its larger side: room for the motion between two images. In
+/// exp1-images-fast (300 iterations) an eighth, a quarter and a half of the
+/// side all searched the whole image twice (the first image, and the
+/// first after the desired one) and took about 1.8, 2.1 and 2.4 ms.
 pub const TRACK_MARGIN: f64 = 32.0;
 /// The window's first row and column are multiples of this: then
 /// decimation by 1, 1.5, 2, 3, 4 or 6 and the 4-pixel threshold tiles of
@@ -63,7 +65,7 @@ pub const TRACK_MARGIN: f64 = 32.0;
 pub const TRACK_ALIGN: usize = 48;
 
 /// The window searched after `detections` in a `width` × `height` image:
-/// the bounding box of their corners grown by a quarter of its larger side plus
+/// the bounding box of their corners grown by an eighth of its larger side plus
 /// [`TRACK_MARGIN`], its origin moved down to multiples of [`TRACK_ALIGN`],
 /// clamped to the image. `None` without detections or when the window
 /// would cover most (¾) of the image anyway.
@@ -81,7 +83,7 @@ pub fn track_window(
     if !(lo[0] <= hi[0] && lo[1] <= hi[1]) {
         return None;
     }
-    let grow = 0.25 * (hi[0] - lo[0]).max(hi[1] - lo[1]) + TRACK_MARGIN;
+    let grow = 0.125 * (hi[0] - lo[0]).max(hi[1] - lo[1]) + TRACK_MARGIN;
     let clamp = |v: f64, max: usize| v.clamp(0.0, max as f64) as usize;
     let align = |v: usize| v - v % TRACK_ALIGN;
     let window = TrackWindow {
@@ -372,14 +374,14 @@ mod tests {
             decision_margin: 50.0,
             hamming: 0,
         };
-        // Box [500, 600] × [400, 440]: grown by 25 + 32 = 57 px.
+        // Box [500, 600] × [400, 440]: grown by 12.5 + 32 = 44.5 px.
         let w = track_window(
             &[tag(500.0, 400.0, 40.0), tag(560.0, 400.0, 40.0)],
             1304,
             1022,
         )
         .unwrap();
-        assert_eq!((w.x0, w.y0, w.x1, w.y1), (432, 336, 658, 498));
+        assert_eq!((w.x0, w.y0, w.x1, w.y1), (432, 336, 646, 486));
         assert_eq!((w.x0 % TRACK_ALIGN, w.y0 % TRACK_ALIGN), (0, 0));
         // Clamped to the image.
         let w = track_window(&[tag(1250.0, 980.0, 40.0)], 1304, 1022).unwrap();
