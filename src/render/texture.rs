@@ -295,11 +295,19 @@ impl AxisSpec {
 struct Axis {
     origin: f64,
     per_bucket: f64,
-    /// The interval at the start of each bucket.
-    first: Vec<u32>,
-    /// The break inside each bucket, or ∞.
-    split: Vec<f64>,
+    buckets: Vec<Bucket>,
+    /// The last bucket's index, as a float (the clamp of every lookup).
+    last: f64,
     breaks: usize,
+}
+
+/// One bucket of an [`Axis`]: one load finds both.
+#[derive(Debug, Clone, Copy)]
+struct Bucket {
+    /// The break inside the bucket, or ∞.
+    split: f64,
+    /// The interval at the bucket's start.
+    first: u32,
 }
 
 impl Axis {
@@ -319,19 +327,22 @@ impl Axis {
         // rounding.
         let last = ((hi - lo) * per_bucket).floor() as usize;
         let bucket = |v: f64| clamped_floor((v - lo) * per_bucket, last as f64);
-        let mut first = vec![0; last + 1];
-        let mut split = vec![f64::INFINITY; last + 1];
+        let empty = Bucket {
+            split: f64::INFINITY,
+            first: 0,
+        };
+        let mut buckets = vec![empty; last + 1];
         for (k, &b) in breaks.iter().enumerate() {
-            split[bucket(b)] = b;
-            for f in &mut first[bucket(b) + 1..] {
-                *f = k as u32 + 1;
+            buckets[bucket(b)].split = b;
+            for later in &mut buckets[bucket(b) + 1..] {
+                later.first = k as u32 + 1;
             }
         }
         Self {
             origin: lo,
             per_bucket,
-            first,
-            split,
+            buckets,
+            last: last as f64,
             breaks: breaks.len(),
         }
     }
@@ -345,11 +356,8 @@ impl Axis {
     /// The interval holding `v` (NaN: interval 0, beyond the board).
     #[inline(always)]
     fn interval(&self, v: f64) -> usize {
-        let b = clamped_floor(
-            (v - self.origin) * self.per_bucket,
-            (self.first.len() - 1) as f64,
-        );
-        self.first[b] as usize + (v >= self.split[b]) as usize
+        let bucket = self.buckets[clamped_floor((v - self.origin) * self.per_bucket, self.last)];
+        bucket.first as usize + (v >= bucket.split) as usize
     }
 }
 
