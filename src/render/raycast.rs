@@ -104,8 +104,9 @@ trait Shade: Sync {
     /// `out[i]` = what ray i of `rays` sees, for i < out.len() ≤ [`BATCH`].
     fn shade(&self, rays: &mut RayBatch, out: &mut [f32]);
 
-    /// Where ray (x, y, z) meets the scene, for [`Shade::common_value`].
-    fn locate(&self, _x: f64, _y: f64, _z: f64) -> Located {
+    /// Where the ray through (u, v) with third coordinate z ([`RayBatch`])
+    /// meets the scene, for [`Shade::common_value`].
+    fn locate(&self, _u: f64, _v: f64, _z: f64) -> Located {
         Located::Unknown
     }
 
@@ -136,13 +137,15 @@ const BATCH: usize = 256;
 /// takes from their vertices when it can ([`Shade::common_value`]).
 const CULL_BLOCK: usize = 8;
 
-/// A batch of rays (x[i], y[i], z[i]) in the camera frame, any positive
-/// scale, z[i] NaN for a point that has no ray; and the shader's scratch.
-/// Made once per rayon job: zeroing one per call cost a quarter of the
-/// render.
+/// A batch of rays through image points (u[i], v[i]) (px): the ray
+/// through (u, v) is (x, y, z[i]) in the camera frame, (x, y) the point's
+/// normalised coordinates (eq. 2, affine in u and v) and z[i] =
+/// [`UnifiedCamera::ray_z`] (1 for a perspective camera), NaN for a point
+/// that has no ray; and the shader's scratch. Made once per rayon job:
+/// zeroing one per call cost a quarter of the render.
 struct RayBatch {
-    x: [f64; BATCH],
-    y: [f64; BATCH],
+    u: [f64; BATCH],
+    v: [f64; BATCH],
     z: [f64; BATCH],
     board_x: [f64; BATCH],
     board_y: [f64; BATCH],
@@ -151,8 +154,8 @@ struct RayBatch {
 impl RayBatch {
     fn new() -> Self {
         Self {
-            x: [0.0; BATCH],
-            y: [0.0; BATCH],
+            u: [0.0; BATCH],
+            v: [0.0; BATCH],
             z: [0.0; BATCH],
             board_x: [0.0; BATCH],
             board_y: [0.0; BATCH],
@@ -173,26 +176,46 @@ impl Shade for Blank {
 
 /// The board seen from the camera at `origin` (board frame), the rays
 /// turned into the board frame by `rotation` (bRc).
+///
+/// The ray through (u, v) with third coordinate z ([`RayBatch`]), turned
+/// into the board frame, is bRc (x, y, z) = M (u, v, 1) + (z − 1) bRc e₃
+/// with M = bRc K⁻¹ (K⁻¹ takes (u, v, 1) to (x, y, 1)): six products and
+/// sums a ray, and none of the normalisation.
 struct BoardView<'a> {
     texture: &'a BoardTexture,
-    rotation: Matrix3<f64>,
+    /// M = bRc K⁻¹.
+    board_from_pixel: Matrix3<f64>,
+    /// bRc e₃, the term of z − 1.
+    board_z: Vector3<f64>,
     origin: Vector3<f64>,
 }
 
 impl BoardView<'_> {
-    /// Where the ray (x, y, z) meets the board plane, `None` where it does
-    /// not (at or behind the camera, or parallel).
-    fn board_point(&self, x: f64, y: f64, z: f64) -> Option<(f64, f64)> {
-        let d = self.rotation * Vector3::new(x, y, z);
-        let lambda = -self.origin.z / d.z;
+    /// The direction, in the board frame, of the ray through (u, v) with
+    /// third coordinate z.
+    #[inline(always)]
+    fn direction(&self, u: f64, v: f64, z: f64) -> (f64, f64, f64) {
+        let (m, e, w) = (&self.board_from_pixel, &self.board_z, z - 1.0);
+        (
+            m[(0, 0)] * u + m[(0, 1)] * v + m[(0, 2)] + w * e.x,
+            m[(1, 0)] * u + m[(1, 1)] * v + m[(1, 2)] + w * e.y,
+            m[(2, 0)] * u + m[(2, 1)] * v + m[(2, 2)] + w * e.z,
+        )
+    }
+
+    /// Where that ray meets the board plane, `None` where it does not (at
+    /// or behind the camera, or parallel).
+    fn board_point(&self, u: f64, v: f64, z: f64) -> Option<(f64, f64)> {
+        let (dx, dy, dz) = self.direction(u, v, z);
+        let lambda = -self.origin.z / dz;
         (lambda > 0.0 && lambda < f64::INFINITY)
-            .then(|| (self.origin.x + lambda * d.x, self.origin.y + lambda * d.y))
+            .then(|| (self.origin.x + lambda * dx, self.origin.y + lambda * dy))
     }
 }
 
 impl Shade for BoardView<'_> {
-    fn locate(&self, x: f64, y: f64, z: f64) -> Located {
-        match self.board_point(x, y, z) {
+    fn locate(&self, u: f64, v: f64, z: f64) -> Located {
+        match self.board_point(u, v, z) {
             Some((x, y)) => Located::At(self.texture.region(x, y)),
             None => Located::Miss,
         }
@@ -221,13 +244,10 @@ impl Shade for BoardView<'_> {
     #[inline(always)]
     fn shade(&self, rays: &mut RayBatch, out: &mut [f32]) {
         let n = out.len();
-        let (r, o) = (&self.rotation, &self.origin);
+        let o = &self.origin;
         // Where each ray meets the board plane, NaN where it does not.
         for i in 0..n {
-            let (x, y, z) = (rays.x[i], rays.y[i], rays.z[i]);
-            let dx = r[(0, 0)] * x + r[(0, 1)] * y + r[(0, 2)] * z;
-            let dy = r[(1, 0)] * x + r[(1, 1)] * y + r[(1, 2)] * z;
-            let dz = r[(2, 0)] * x + r[(2, 1)] * y + r[(2, 2)] * z;
+            let (dx, dy, dz) = self.direction(rays.u[i], rays.v[i], rays.z[i]);
             // origin.z + λ dz = 0 with 0 < λ < ∞ (false for NaN).
             let lambda = -o.z / dz;
             let hit = lambda > 0.0 && lambda < f64::INFINITY;
@@ -242,12 +262,12 @@ impl Shade for BoardView<'_> {
     }
 }
 
-/// The ray through `pixel` as [`Shade::shade`] takes it: its normalised
-/// coordinates (x, y) (eq. 2) and z = [`UnifiedCamera::ray_z`], NaN where
-/// the pixel cannot be lifted.
-fn pixel_ray(camera: &UnifiedCamera, pixel: &Pixel) -> (f64, f64, f64) {
+/// The third coordinate of the ray through `pixel` as [`RayBatch`] holds
+/// it: [`UnifiedCamera::ray_z`] of its normalised coordinates (eq. 2), NaN
+/// where the pixel cannot be lifted.
+fn ray_z_at(camera: &UnifiedCamera, pixel: &Pixel) -> f64 {
     let (x, y) = camera.normalised_from_pixel(pixel);
-    (x, y, camera.ray_z(x, y).unwrap_or(f64::NAN))
+    camera.ray_z(x, y).unwrap_or(f64::NAN)
 }
 
 /// A rectangle of pixels, [x0, x1) × [y0, y1).
@@ -293,7 +313,7 @@ impl RaycastRenderer {
             .for_each(|(row, line)| {
                 for (col, z) in line.iter_mut().enumerate() {
                     let corner = Pixel::new(col as f64 - 0.5, row as f64 - 0.5);
-                    *z = pixel_ray(&camera, &corner).2;
+                    *z = ray_z_at(&camera, &corner);
                 }
             });
         let mut renderer = Self {
@@ -418,12 +438,27 @@ impl RaycastRenderer {
     /// The board seen from `current_from_board`.
     fn board_view(&self, current_from_board: &Pose) -> BoardView<'_> {
         let board_from_current = current_from_board.inverse();
+        let rotation = board_from_current
+            .rotation
+            .to_rotation_matrix()
+            .into_inner();
+        let p = self.camera.params();
+        // (x, y, 1) = K⁻¹ (u, v, 1): y = (v − v0)/fv, x = (u − u0 − s y)/fu.
+        let normalised_from_pixel = Matrix3::new(
+            1.0 / p.fu,
+            -p.skew / (p.fu * p.fv),
+            (p.skew * p.v0 / p.fv - p.u0) / p.fu,
+            0.0,
+            1.0 / p.fv,
+            -p.v0 / p.fv,
+            0.0,
+            0.0,
+            1.0,
+        );
         BoardView {
             texture: &self.texture,
-            rotation: board_from_current
-                .rotation
-                .to_rotation_matrix()
-                .into_inner(),
+            board_from_pixel: rotation * normalised_from_pixel,
+            board_z: rotation.column(2).into_owned(),
             origin: board_from_current.translation.vector,
         }
     }
@@ -574,8 +609,8 @@ impl RaycastRenderer {
             .map(|(i, j)| {
                 let (r, c) = ((i * CULL_BLOCK).min(h), (j * CULL_BLOCK).min(w));
                 let corner = Pixel::new((x0 + c) as f64 - 0.5, (y0 + r) as f64 - 0.5);
-                let (x, y, z) = pixel_ray(&self.camera, &corner);
-                view.locate(x, y, z)
+                let z = ray_z_at(&self.camera, &corner);
+                view.locate(corner.x, corner.y, z)
             })
             .collect();
         let at = |i: usize, j: usize| vertices[i * (cols + 1) + j];
@@ -602,16 +637,14 @@ impl RaycastRenderer {
         line: &mut [f32],
     ) {
         let width = self.camera.size().width as usize;
-        let start = Pixel::new(first_col as f64 - 0.5, row as f64 - 0.5);
-        let (x0, y) = self.camera.normalised_from_pixel(&start);
-        let column_step = 1.0 / self.camera.params().fu;
+        let v = row as f64 - 0.5;
         let zs = &self.corner_ray_z[row * (width + 1) + first_col..][..line.len()];
         let mut cast = |from: usize, to: usize, line: &mut [f32]| {
             for start in (from..to).step_by(BATCH) {
                 let end = (start + BATCH).min(to);
                 for (i, col) in (start..end).enumerate() {
-                    rays.x[i] = x0 + col as f64 * column_step;
-                    rays.y[i] = y;
+                    rays.u[i] = (first_col + col) as f64 - 0.5;
+                    rays.v[i] = v;
                     rays.z[i] = zs[col];
                 }
                 view.shade(rays, &mut line[start..end]);
@@ -670,14 +703,15 @@ impl RaycastRenderer {
         for &c in columns {
             let col = first_col + c;
             for (dx, dy) in sample_offsets(col, row, k) {
-                let y = (row as f64 + dy - p.v0) * p.inverse_fv;
-                let x = (col as f64 + dx - p.u0 - p.skew * y) * p.inverse_fu;
-                rays.x[n] = x;
-                rays.y[n] = y;
+                let (u, v) = (col as f64 + dx, row as f64 + dy);
+                rays.u[n] = u;
+                rays.v[n] = v;
                 // ray_z is 1 for a perspective camera (x and y are finite).
                 rays.z[n] = if p.perspective {
                     1.0
                 } else {
+                    let y = (v - p.v0) * p.inverse_fv;
+                    let x = (u - p.u0 - p.skew * y) * p.inverse_fu;
                     self.camera.ray_z(x, y).unwrap_or(f64::NAN)
                 };
                 n += 1;
