@@ -13,7 +13,7 @@ use vsphere::board::Board;
 use vsphere::camera::{CentralCamera, UnifiedCamera};
 use vsphere::control::{ControlLaw, VirtualSphereConfig, VirtualSphereLaw};
 use vsphere::decompose::{Decomposer, SvdDecomposer};
-use vsphere::detect::{ApriltagConfig, ApriltagDetector, TagDetector};
+use vsphere::detect::{refine_tag, ApriltagConfig, ApriltagDetector, TagDetector};
 use vsphere::geometry::{se3, Pose};
 use vsphere::homography::{HomographyEstimator, SphereDlt};
 use vsphere::lift::{Lifter, SphereView, UnifiedLifter};
@@ -260,6 +260,26 @@ fn detect(c: &mut Criterion) {
         c.bench_function(&format!("detect/raw apriltag sigma {sigma}"), |b| {
             b.iter(|| raw.detect(black_box(&buffer)))
         });
+        if sigma == 0.0 {
+            // Tracking: after one whole-image search, every call searches
+            // the window around the last tags.
+            let mut tracked = ApriltagDetector::new(&ApriltagConfig {
+                track: true,
+                ..Default::default()
+            })
+            .unwrap();
+            let tags = tracked.detect(&image);
+            c.bench_function("detect/ours tracked sigma 0", |b| {
+                b.iter(|| tracked.detect(black_box(&image)))
+            });
+            c.bench_function("detect/great-circle refinement 9 tags", |b| {
+                b.iter(|| {
+                    tags.iter()
+                        .map(|t| refine_tag(black_box(&image), &cam, t))
+                        .collect::<Vec<_>>()
+                })
+            });
+        }
     }
 }
 
@@ -277,7 +297,7 @@ fn median_ns(id: &str) -> Option<f64> {
 }
 
 fn table() {
-    let rows: [(&str, Option<&str>, Option<f64>, &str); 11] = [
+    let rows: [(&str, Option<&str>, Option<f64>, &str); 13] = [
         ("lift/45 points", None, None, "report ns/point"),
         (
             "homography/sphere DLT 45",
@@ -334,9 +354,21 @@ fn table() {
             None,
             "report",
         ),
+        (
+            "detect/ours tracked sigma 0",
+            Some("detect/ours sigma 0"),
+            None,
+            "report",
+        ),
+        (
+            "detect/great-circle refinement 9 tags",
+            Some("detect/ours sigma 0"),
+            None,
+            "report",
+        ),
     ];
     println!(
-        "\n{:<30} {:>12} {:>40} {:>12} {:>8}  target",
+        "\n{:<38} {:>12} {:>40} {:>12} {:>8}  target",
         "stage", "median", "baseline", "median", "ratio"
     );
     let fmt = |ns: f64| {
@@ -357,7 +389,7 @@ fn table() {
             "—"
         });
         println!(
-            "{:<30} {:>12} {:>40} {:>12} {:>8}  {target}",
+            "{:<38} {:>12} {:>40} {:>12} {:>8}  {target}",
             ours,
             fmt(m),
             base_name,
