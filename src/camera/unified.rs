@@ -47,6 +47,10 @@ pub struct InvalidCameraParameter {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct UnifiedCamera {
     params: UnifiedParams,
+    /// 1/fu and 1/fv, for [`UnifiedCamera::normalised_from_pixel`]: a
+    /// product instead of a division (within an ulp of it), on every
+    /// lifted point.
+    inverse_focal: (f64, f64),
 }
 
 impl UnifiedCamera {
@@ -79,7 +83,10 @@ impl UnifiedCamera {
         check("width", w, p.width > 0, "an image width ≥ 1 px")?;
         let h = p.height as f64;
         check("height", h, p.height > 0, "an image height ≥ 1 px")?;
-        Ok(Self { params })
+        Ok(Self {
+            params,
+            inverse_focal: (1.0 / p.fu, 1.0 / p.fv),
+        })
     }
 
     /// The parameters.
@@ -101,8 +108,9 @@ impl UnifiedCamera {
     /// The point x = K⁻¹ x_i on the normalised plane, eq. (2).
     pub fn normalised_from_pixel(&self, pixel: &Pixel) -> (f64, f64) {
         let p = &self.params;
-        let y = (pixel.y - p.v0) / p.fv;
-        let x = (pixel.x - p.u0 - p.skew * y) / p.fu;
+        let (inverse_fu, inverse_fv) = self.inverse_focal;
+        let y = (pixel.y - p.v0) * inverse_fv;
+        let x = (pixel.x - p.u0 - p.skew * y) * inverse_fu;
         (x, y)
     }
 

@@ -141,9 +141,11 @@ fn normal_matrix(
     for (d, c) in desired.iter().zip(current) {
         // (v/|v|)_p (v/|v|)_q = v_p v_q / |v|²: the renormalised bearings'
         // products without the square root.
+        // One division each, not six (a vector divided by a scalar divides
+        // every entry).
         let (b, s) = (t_desired * d, t_current * c);
-        let beta = symmetric_products(&b) / b.norm_squared();
-        let sigma = symmetric_products(&s) / s.norm_squared();
+        let beta = symmetric_products(&b) * (1.0 / b.norm_squared());
+        let sigma = symmetric_products(&s) * (1.0 / s.norm_squared());
         outer_sum += beta;
         weighted += sigma * beta.transpose();
     }
@@ -249,7 +251,7 @@ fn null_vector(ata: SMatrix<f64, 9, 9>) -> (Matrix3<f64>, f64) {
         if !(norm.is_finite() && norm > 0.0) {
             return (Matrix3::zeros(), 0.0);
         }
-        let next = next / norm;
+        let next = next * (1.0 / norm);
         let step = (next - h).norm();
         h = next;
         // The steps shrink geometrically, by step / previous a solve: the
