@@ -170,39 +170,144 @@ pub fn choose(
         let n = m.normal_desired;
         n.cross(prior_normal).norm().atan2(n.dot(prior_normal))
     };
-    // Every candidate's PlanarMotion::cheirality, in one pass over the
-    // points (independent minima, not one pass per candidate).
-    let mut cheirality = vec![f64::INFINITY; candidates.len()];
-    for s in desired {
-        for (c, m) in cheirality.iter_mut().zip(&candidates) {
-            *c = c.min(m.normal_desired.dot(s));
+    // One pass over the candidates, no allocation: each one's
+    // PlanarMotion::cheirality (min n*ᵀS*), the two smallest prior angles
+    // among those that pass (the first of equal ones first), and the
+    // largest cheirality (the last of equal ones) should none pass.
+    let mut best: Option<(f64, usize)> = None;
+    let mut second_angle: Option<f64> = None;
+    let mut most_cheiral: Option<(f64, usize)> = None;
+    for (i, m) in candidates.iter().enumerate() {
+        let cheirality = desired
+            .iter()
+            .fold(f64::INFINITY, |c, s| c.min(m.normal_desired.dot(s)));
+        if most_cheiral.is_none_or(|(c, _)| cheirality.total_cmp(&c).is_ge()) {
+            most_cheiral = Some((cheirality, i));
+        }
+        if cheirality > 0.0 {
+            let a = angle(m);
+            match best {
+                Some((best_angle, _)) if a >= best_angle => {
+                    if second_angle.is_none_or(|second| a < second) {
+                        second_angle = Some(a);
+                    }
+                }
+                _ => {
+                    second_angle = best.map(|(b, _)| b);
+                    best = Some((a, i));
+                }
+            }
         }
     }
-    let mut passing: Vec<(f64, usize)> = candidates
-        .iter()
-        .enumerate()
-        .filter(|&(i, _)| cheirality[i] > 0.0)
-        .map(|(i, m)| (angle(m), i))
-        .collect();
-    passing.sort_by(|a, b| a.0.total_cmp(&b.0));
-    let Some(&(best_angle, chosen)) = passing.first() else {
-        let chosen = (0..candidates.len())
-            .max_by(|&a, &b| cheirality[a].total_cmp(&cheirality[b]))
-            .unwrap_or(0);
+    let Some((best_angle, chosen)) = best else {
         return Decomposition {
             homography,
             candidates,
-            chosen,
+            chosen: most_cheiral.map_or(0, |(_, i)| i),
             margin_rad: None,
             cheiral: false,
         };
     };
-    let margin_rad = passing.get(1).map(|&(a, _)| a - best_angle);
+    let margin_rad = second_angle.map(|a| a - best_angle);
     Decomposition {
         homography,
         candidates,
         chosen,
         margin_rad,
         cheiral: true,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+
+    /// `choose` by its definition: sort the cheiral candidates by prior
+    /// angle (stable), else take the most cheiral (the last of equal ones).
+    fn plain_choice(
+        candidates: &[PlanarMotion],
+        desired: &[Vector3<f64>],
+        prior: &Vector3<f64>,
+    ) -> (usize, Option<f64>, bool) {
+        let angle = |m: &PlanarMotion| {
+            let n = m.normal_desired;
+            n.cross(prior).norm().atan2(n.dot(prior))
+        };
+        let cheirality: Vec<f64> = candidates
+            .iter()
+            .map(|m| {
+                desired
+                    .iter()
+                    .map(|s| m.normal_desired.dot(s))
+                    .fold(f64::INFINITY, f64::min)
+            })
+            .collect();
+        let mut passing: Vec<(f64, usize)> = (0..candidates.len())
+            .filter(|&i| cheirality[i] > 0.0)
+            .map(|i| (angle(&candidates[i]), i))
+            .collect();
+        passing.sort_by(|a, b| a.0.total_cmp(&b.0));
+        match passing.first() {
+            Some(&(best, i)) => (i, passing.get(1).map(|&(a, _)| a - best), true),
+            None => {
+                let i = (0..candidates.len())
+                    .max_by(|&a, &b| cheirality[a].total_cmp(&cheirality[b]))
+                    .unwrap_or(0);
+                (i, None, false)
+            }
+        }
+    }
+
+    #[test]
+    fn choose_equals_its_definition() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(9);
+        let unit = |rng: &mut rand_chacha::ChaCha8Rng| {
+            Vector3::new(
+                rng.random_range(-1.0..1.0),
+                rng.random_range(-1.0..1.0),
+                rng.random_range(-1.0..1.0),
+            )
+            .normalize()
+        };
+        let (mut cheiral, mut not_cheiral, mut tied) = (0, 0, 0);
+        for trial in 0..3000 {
+            let count = 1 + trial % 4;
+            let mut candidates: Vec<PlanarMotion> = (0..count)
+                .map(|_| PlanarMotion {
+                    current_from_desired_rotation: Rotation3::identity(),
+                    translation_over_depth: Vector3::zeros(),
+                    normal_desired: unit(&mut rng),
+                })
+                .collect();
+            if trial % 10 == 0 && count > 1 {
+                // Equal candidates: ties in angle and cheirality.
+                candidates[1] = candidates[0];
+                tied += 1;
+            }
+            // Points in a cone around a random axis: some candidates see
+            // all of them in front, some not.
+            let axis = unit(&mut rng);
+            let desired: Vec<Vector3<f64>> = (0..10)
+                .map(|_| (axis * 2.0 + unit(&mut rng)).normalize())
+                .collect();
+            let prior = unit(&mut rng);
+            let d = choose(Matrix3::identity(), candidates.clone(), &desired, &prior);
+            let (chosen, margin, is_cheiral) = plain_choice(&candidates, &desired, &prior);
+            assert_eq!(
+                (d.chosen, d.margin_rad, d.cheiral),
+                (chosen, margin, is_cheiral),
+                "trial {trial}"
+            );
+            if is_cheiral {
+                cheiral += 1;
+            } else {
+                not_cheiral += 1;
+            }
+        }
+        assert!(
+            cheiral > 500 && not_cheiral > 100 && tied > 100,
+            "{cheiral} / {not_cheiral} / {tied}"
+        );
     }
 }

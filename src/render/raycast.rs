@@ -55,6 +55,7 @@ pub struct RaycastRenderer {
 /// truncation is floor), NaN to 0. `max` and `min` clamp NaN too, so the
 /// conversion needs no saturation and vectorises (4× faster than `as u8`).
 #[inline]
+#[allow(clippy::manual_clamp)] // f32::clamp keeps NaN
 fn to_byte(v: f32) -> u8 {
     let clamped = v.max(0.0).min(255.0) + 0.5;
     // SAFETY: `clamped` is in [0.5, 255.5], representable as i32.
@@ -255,9 +256,10 @@ impl Shade for BoardView<'_> {
             rays.board_y[i] = if hit { o.y + lambda * dy } else { f64::NAN };
         }
         // NaN board points lie beyond the board: BACKGROUND.
-        for i in 0..n {
-            let seen = self.texture.sample(rays.board_x[i], rays.board_y[i]);
-            out[i] = if rays.z[i].is_nan() { NO_RAY } else { seen };
+        let points = rays.board_x.iter().zip(&rays.board_y).zip(&rays.z);
+        for (value, ((&x, &y), z)) in out.iter_mut().zip(points) {
+            let seen = self.texture.sample(x, y);
+            *value = if z.is_nan() { NO_RAY } else { seen };
         }
     }
 }

@@ -281,7 +281,7 @@ impl AxisSpec {
         }
         let t = g.floor();
         let i = (g - t - 0.5) * (self.pitch / self.cell) + 0.5 * self.size as f64;
-        let cell = (i >= 0.0 && i < self.size as f64).then(|| i as usize);
+        let cell = (i >= 0.0 && i < self.size as f64).then_some(i as usize);
         Role::Tag(t as usize, cell)
     }
 }
