@@ -8,7 +8,9 @@
 mod apriltag;
 mod great_circle;
 
-pub use self::apriltag::{pixel_from_apriltag, track_window, ApriltagDetector, TrackWindow};
+pub use self::apriltag::{
+    pixel_from_apriltag, track_window, ApriltagDetector, TrackWindow, TRACK_ALIGN, TRACK_MARGIN,
+};
 pub use great_circle::refine_tag;
 
 use crate::board::{Board, PointName};

@@ -181,7 +181,7 @@ impl BoardTexture {
     /// The one grey level of every point of a convex set whose vertices
     /// lie in `regions`, if the regions show it has one: the set lies in
     /// the rectangle of intervals they span, which may be of one level
-    /// (checked up to [`MAX_SPAN`] intervals a side), or all vertices lie
+    /// (checked up to `MAX_SPAN` = 8 intervals a side), or all vertices lie
     /// beyond the same edge of the board (a half-plane).
     pub fn common_level(&self, regions: &[Region]) -> Option<f32> {
         let first = *regions.first()?;
