@@ -171,16 +171,14 @@ pub fn choose(
         n.cross(prior_normal).norm().atan2(n.dot(prior_normal))
     };
     // One pass over the candidates, no allocation: each one's
-    // PlanarMotion::cheirality (min n*ᵀS*), the two smallest prior angles
+    // PlanarMotion::cheirality, the two smallest prior angles
     // among those that pass (the first of equal ones first), and the
     // largest cheirality (the last of equal ones) should none pass.
     let mut best: Option<(f64, usize)> = None;
     let mut second_angle: Option<f64> = None;
     let mut most_cheiral: Option<(f64, usize)> = None;
     for (i, m) in candidates.iter().enumerate() {
-        let cheirality = desired
-            .iter()
-            .fold(f64::INFINITY, |c, s| c.min(m.normal_desired.dot(s)));
+        let cheirality = m.cheirality(desired);
         if most_cheiral.is_none_or(|(c, _)| cheirality.total_cmp(&c).is_ge()) {
             most_cheiral = Some((cheirality, i));
         }
@@ -234,15 +232,7 @@ mod tests {
             let n = m.normal_desired;
             n.cross(prior).norm().atan2(n.dot(prior))
         };
-        let cheirality: Vec<f64> = candidates
-            .iter()
-            .map(|m| {
-                desired
-                    .iter()
-                    .map(|s| m.normal_desired.dot(s))
-                    .fold(f64::INFINITY, f64::min)
-            })
-            .collect();
+        let cheirality: Vec<f64> = candidates.iter().map(|m| m.cheirality(desired)).collect();
         let mut passing: Vec<(f64, usize)> = (0..candidates.len())
             .filter(|&i| cheirality[i] > 0.0)
             .map(|i| (angle(&candidates[i]), i))
