@@ -109,7 +109,8 @@ impl BoardTexture {
             size,
         };
         let (x_spec, y_spec) = (axis(spec.cols), axis(spec.rows));
-        let (x_roles, y_roles) = (x_spec.roles(), y_spec.roles());
+        let (x_breaks, y_breaks) = (x_spec.breaks(), y_spec.breaks());
+        let (x_roles, y_roles) = (x_spec.roles(&x_breaks), y_spec.roles(&y_breaks));
         let mut levels = Vec::with_capacity(x_roles.len() * y_roles.len());
         for y_role in &y_roles {
             for x_role in &x_roles {
@@ -131,8 +132,8 @@ impl BoardTexture {
             rows: spec.rows,
             cols: spec.cols,
             pitch: spec.pitch,
-            x_axis: Axis::new(&x_spec.breaks()),
-            y_axis: Axis::new(&y_spec.breaks()),
+            x_axis: Axis::new(&x_breaks),
+            y_axis: Axis::new(&y_breaks),
             levels,
             corners,
         }
@@ -261,10 +262,10 @@ impl AxisSpec {
         breaks
     }
 
-    /// The role of each interval of [`AxisSpec::breaks`], the two unbounded
-    /// ones included, from its midpoint by the texture's definition.
-    fn roles(&self) -> Vec<Role> {
-        let breaks = self.breaks();
+    /// The role of each interval of `breaks` ([`AxisSpec::breaks`]), the
+    /// two unbounded ones included, from its midpoint by the texture's
+    /// definition.
+    fn roles(&self, breaks: &[f64]) -> Vec<Role> {
         let mut roles = vec![Role::Beyond];
         for pair in breaks.windows(2) {
             roles.push(self.role(0.5 * (pair[0] + pair[1])));
