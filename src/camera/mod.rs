@@ -104,6 +104,79 @@ impl ImageSize {
     }
 }
 
+/// A rectangle of whole pixels of an image, columns [x0, x1) × rows
+/// [y0, y1): the part of an image a stage works on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct PixelWindow {
+    /// First column.
+    pub x0: usize,
+    /// First row.
+    pub y0: usize,
+    /// One past the last column.
+    pub x1: usize,
+    /// One past the last row.
+    pub y1: usize,
+}
+
+impl PixelWindow {
+    /// No pixel.
+    pub const EMPTY: PixelWindow = PixelWindow {
+        x0: 0,
+        y0: 0,
+        x1: 0,
+        y1: 0,
+    };
+
+    /// Every pixel of a `width` × `height` image.
+    pub fn whole(width: usize, height: usize) -> Self {
+        Self {
+            x0: 0,
+            y0: 0,
+            x1: width,
+            y1: height,
+        }
+    }
+
+    /// The pixels of a `width` × `height` image from ⌊lo − margin⌋ to
+    /// ⌈hi + margin⌉, both included, per axis (pixel centres at integers,
+    /// [`crate::conventions::pixel_centre`]); [`PixelWindow::EMPTY`] when
+    /// none of them is on the image. NaN bounds give no pixel.
+    pub fn around(lo: [f64; 2], hi: [f64; 2], margin: f64, width: usize, height: usize) -> Self {
+        let clamp = |v: f64, max: usize| v.clamp(0.0, max as f64) as usize;
+        let window = Self {
+            x0: clamp((lo[0] - margin).floor(), width),
+            y0: clamp((lo[1] - margin).floor(), height),
+            x1: clamp((hi[0] + margin).ceil() + 1.0, width),
+            y1: clamp((hi[1] + margin).ceil() + 1.0, height),
+        };
+        if window.is_empty() {
+            Self::EMPTY
+        } else {
+            window
+        }
+    }
+
+    /// Whether it holds no pixel.
+    pub fn is_empty(&self) -> bool {
+        self.x0 >= self.x1 || self.y0 >= self.y1
+    }
+
+    /// How many pixels it holds.
+    pub fn area(&self) -> usize {
+        if self.is_empty() {
+            0
+        } else {
+            (self.x1 - self.x0) * (self.y1 - self.y0)
+        }
+    }
+
+    /// The index ranges of its rows in a row-major image `width` pixels
+    /// wide.
+    pub fn rows(&self, width: usize) -> impl Iterator<Item = std::ops::Range<usize>> + '_ {
+        (self.y0..self.y1).map(move |row| row * width + self.x0..row * width + self.x1)
+    }
+}
+
 /// A calibrated central camera: a projection to pixels and its inverse onto
 /// the unit sphere.
 pub trait CentralCamera {
@@ -115,4 +188,32 @@ pub trait CentralCamera {
 
     /// The image size.
     fn size(&self) -> ImageSize;
+}
+
+#[cfg(test)]
+mod tests {
+    use super::PixelWindow;
+
+    #[test]
+    fn a_window_around_a_box_holds_its_pixels_clamped_to_the_image() {
+        // [10.2, 20.7] × [5.0, 6.0] grown by 2: columns 8..=23, rows 3..=8.
+        let w = PixelWindow::around([10.2, 5.0], [20.7, 6.0], 2.0, 100, 50);
+        assert_eq!((w.x0, w.y0, w.x1, w.y1), (8, 3, 24, 9));
+        assert_eq!(w.area(), 16 * 6);
+        let ranges: Vec<_> = w.rows(100).take(2).collect();
+        assert_eq!(ranges, [308..324, 408..424]);
+        // Clamped at the edges.
+        let w = PixelWindow::around([-5.0, 40.0], [3.0, 70.0], 1.0, 100, 50);
+        assert_eq!((w.x0, w.y0, w.x1, w.y1), (0, 39, 5, 50));
+        // Off the image, or NaN: empty.
+        for (lo, hi) in [
+            ([200.0, 0.0], [300.0, 10.0]),
+            ([f64::NAN, 0.0], [f64::NAN, 1.0]),
+        ] {
+            let w = PixelWindow::around(lo, hi, 1.0, 100, 50);
+            assert_eq!(w, PixelWindow::EMPTY);
+            assert!(w.is_empty() && w.area() == 0);
+        }
+        assert_eq!(PixelWindow::whole(100, 50).area(), 5000);
+    }
 }

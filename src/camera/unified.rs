@@ -105,6 +105,26 @@ impl UnifiedCamera {
         Matrix3::new(p.fu, p.skew, p.u0, 0.0, p.fv, p.v0, 0.0, 0.0, 1.0)
     }
 
+    /// K⁻¹, which takes (u, v, 1) to the normalised (x, y, 1) of eq. (2):
+    /// the matrix form of [`UnifiedCamera::normalised_from_pixel`], for
+    /// callers that compose it with other linear maps.
+    pub fn k_inverse(&self) -> Matrix3<f64> {
+        let p = &self.params;
+        let (inverse_fu, inverse_fv) = self.inverse_focal;
+        // y = (v − v0)/fv, x = (u − u0 − s y)/fu.
+        Matrix3::new(
+            inverse_fu,
+            -p.skew / (p.fu * p.fv),
+            (p.skew * p.v0 / p.fv - p.u0) / p.fu,
+            0.0,
+            inverse_fv,
+            -p.v0 / p.fv,
+            0.0,
+            0.0,
+            1.0,
+        )
+    }
+
     /// The point x = K⁻¹ x_i on the normalised plane, eq. (2).
     pub fn normalised_from_pixel(&self, pixel: &Pixel) -> (f64, f64) {
         let p = &self.params;
@@ -233,6 +253,21 @@ mod tests {
             height: 1022,
         })
         .unwrap()
+    }
+
+    #[test]
+    fn k_inverse_inverts_k_and_normalises_pixels() {
+        let camera = camera(0.5, 300.0);
+        let identity = camera.k_inverse() * camera.k();
+        assert!(
+            (identity - Matrix3::identity()).abs().max() < 1e-15,
+            "{identity}"
+        );
+        for (u, v) in [(0.0, 0.0), (652.0, 511.0), (1303.5, -0.5), (-200.0, 3000.0)] {
+            let (x, y) = camera.normalised_from_pixel(&Pixel::new(u, v));
+            let m = camera.k_inverse() * Vector3::new(u, v, 1.0);
+            assert!((m - Vector3::new(x, y, 1.0)).norm() < 1e-14, "({u}, {v})");
+        }
     }
 
     #[test]

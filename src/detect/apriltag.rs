@@ -1,7 +1,7 @@
 //! AprilTag 3 (bundled 3.4.5, linked statically) through the `apriltag` crate.
 
 use super::{ApriltagConfig, DetectorError, TagDetection, TagDetector};
-use crate::camera::Pixel;
+use crate::camera::{Pixel, PixelWindow};
 use crate::render::GrayImage;
 use apriltag::{Detector, Image};
 use std::ptr::NonNull;
@@ -38,19 +38,6 @@ pub const MIN_SIDE: usize = 16;
 /// The largest image side (px) AprilTag accepts.
 pub const MAX_SIDE: usize = 32767;
 
-/// A rectangle of pixels, columns [x0, x1) × rows [y0, y1).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct TrackWindow {
-    /// First column.
-    pub x0: usize,
-    /// First row.
-    pub y0: usize,
-    /// One past the last column.
-    pub x1: usize,
-    /// One past the last row.
-    pub y1: usize,
-}
-
 /// Pixels added around the tracked tags' bounding box, beyond an eighth
 /// of its larger side: room for the motion between two images. In
 /// exp1-images-fast (300 iterations) an eighth, a quarter and a half of the
@@ -67,13 +54,13 @@ pub const TRACK_ALIGN: usize = 48;
 /// The window searched after `detections` in a `width` × `height` image:
 /// the bounding box of their corners grown by an eighth of its larger side plus
 /// [`TRACK_MARGIN`], its origin moved down to multiples of [`TRACK_ALIGN`],
-/// clamped to the image. `None` without detections or when the window
-/// would cover most (¾) of the image anyway.
+/// clamped to the image. `None` without detections, when none of the window
+/// is on the image, or when it would cover most (¾) of the image anyway.
 pub fn track_window(
     detections: &[TagDetection],
     width: usize,
     height: usize,
-) -> Option<TrackWindow> {
+) -> Option<PixelWindow> {
     let points = detections.iter().flat_map(|d| d.corners);
     let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
     for p in points {
@@ -84,16 +71,13 @@ pub fn track_window(
         return None;
     }
     let grow = 0.125 * (hi[0] - lo[0]).max(hi[1] - lo[1]) + TRACK_MARGIN;
-    let clamp = |v: f64, max: usize| v.clamp(0.0, max as f64) as usize;
-    let align = |v: usize| v - v % TRACK_ALIGN;
-    let window = TrackWindow {
-        x0: align(clamp((lo[0] - grow).floor(), width)),
-        y0: align(clamp((lo[1] - grow).floor(), height)),
-        x1: clamp((hi[0] + grow).ceil() + 1.0, width),
-        y1: clamp((hi[1] + grow).ceil() + 1.0, height),
-    };
-    let area = (window.x1 - window.x0) * (window.y1 - window.y0);
-    (area * 4 < width * height * 3).then_some(window)
+    let mut window = PixelWindow::around(lo, hi, grow, width, height);
+    if window.is_empty() {
+        return None;
+    }
+    window.x0 -= window.x0 % TRACK_ALIGN;
+    window.y0 -= window.y0 % TRACK_ALIGN;
+    (window.area() * 4 < width * height * 3).then_some(window)
 }
 
 /// The AprilTag detector for tag36h11.
@@ -150,7 +134,7 @@ impl ApriltagDetector {
 
     /// The tags in `window` of `image` (copied into AprilTag's buffer),
     /// in whole-image coordinates.
-    fn detect_in(&mut self, image: &GrayImage, window: TrackWindow) -> Vec<TagDetection> {
+    fn detect_in(&mut self, image: &GrayImage, window: PixelWindow) -> Vec<TagDetection> {
         let (w, h) = (window.x1 - window.x0, window.y1 - window.y0);
         if w.min(h) < MIN_SIDE || w.max(h) > MAX_SIDE {
             return Vec::new();
@@ -185,12 +169,7 @@ impl TagDetector for ApriltagDetector {
     /// images (found by the fuzzer) and asserts on sides of 32768 px.
     fn detect(&mut self, image: &GrayImage) -> Vec<TagDetection> {
         let (w, h) = (image.width() as usize, image.height() as usize);
-        let whole = TrackWindow {
-            x0: 0,
-            y0: 0,
-            x1: w,
-            y1: h,
-        };
+        let whole = PixelWindow::whole(w, h);
         if !self.track {
             self.whole_searches += 1;
             return self.detect_in(image, whole);

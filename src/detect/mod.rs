@@ -9,7 +9,7 @@ mod apriltag;
 mod great_circle;
 
 pub use self::apriltag::{
-    pixel_from_apriltag, track_window, ApriltagDetector, TrackWindow, TRACK_ALIGN, TRACK_MARGIN,
+    pixel_from_apriltag, track_window, ApriltagDetector, TRACK_ALIGN, TRACK_MARGIN,
 };
 pub use great_circle::refine_tag;
 

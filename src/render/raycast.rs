@@ -3,7 +3,7 @@
 use super::texture::{BoardTexture, Region, BACKGROUND, NO_RAY};
 use super::{GrayImage, RaycastConfig, Renderer};
 use crate::board::Board;
-use crate::camera::{CentralCamera, Pixel, UnifiedCamera};
+use crate::camera::{CentralCamera, Pixel, PixelWindow as Window, UnifiedCamera};
 use crate::geometry::Pose;
 use nalgebra::{Matrix3, Vector3};
 use opencv::prelude::*;
@@ -48,7 +48,6 @@ pub struct RaycastRenderer {
     /// A full-size frame that clean renders cast their window into (only
     /// the window is ever read back, so what lies outside it is stale).
     scratch: Vec<f32>,
-    pixel_to_ray: PixelToRay,
 }
 
 /// A grey level to a byte: round half up after clamping (non-negative, so
@@ -175,8 +174,7 @@ impl Shade for Blank {
     }
 }
 
-/// The board seen from the camera at `origin` (board frame), the rays
-/// turned into the board frame by `rotation` (bRc).
+/// The board seen from the camera at `origin` (board frame).
 ///
 /// The ray through (u, v) with third coordinate z ([`RayBatch`]), turned
 /// into the board frame, is bRc (x, y, z) = M (u, v, 1) + (z − 1) bRc e₃
@@ -229,17 +227,12 @@ impl Shade for BoardView<'_> {
     /// hull of their points, one level when
     /// [`BoardTexture::common_level`] says so.
     fn common_value(&self, vertices: &[Located; 4]) -> Option<f32> {
-        if vertices.iter().all(|v| *v == Located::Miss) {
-            return Some(BACKGROUND);
+        use Located::{At, Miss};
+        match *vertices {
+            [Miss, Miss, Miss, Miss] => Some(BACKGROUND),
+            [At(a), At(b), At(c), At(d)] => self.texture.common_level(&[a, b, c, d]),
+            _ => None,
         }
-        let mut regions = [self.texture.region(0.0, 0.0); 4];
-        for (region, vertex) in regions.iter_mut().zip(vertices) {
-            let Located::At(r) = vertex else {
-                return None;
-            };
-            *region = *r;
-        }
-        self.texture.common_level(&regions)
     }
 
     #[inline(always)]
@@ -270,30 +263,6 @@ impl Shade for BoardView<'_> {
 fn ray_z_at(camera: &UnifiedCamera, pixel: &Pixel) -> f64 {
     let (x, y) = camera.normalised_from_pixel(pixel);
     camera.ray_z(x, y).unwrap_or(f64::NAN)
-}
-
-/// A rectangle of pixels, [x0, x1) × [y0, y1).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-struct Window {
-    x0: usize,
-    y0: usize,
-    x1: usize,
-    y1: usize,
-}
-
-impl Window {
-    const EMPTY: Window = Window {
-        x0: 0,
-        y0: 0,
-        x1: 0,
-        y1: 0,
-    };
-
-    /// The index ranges of the window's rows in a row-major image `width`
-    /// pixels wide.
-    fn rows(&self, width: usize) -> impl Iterator<Item = std::ops::Range<usize>> + '_ {
-        (self.y0..self.y1).map(move |row| row * width + self.x0..row * width + self.x1)
-    }
 }
 
 /// Pixels beyond the projected board outline by more than this keep the
@@ -327,7 +296,6 @@ impl RaycastRenderer {
             blank: Vec::new(),
             blank_bytes: Vec::new(),
             scratch: Vec::new(),
-            pixel_to_ray: PixelToRay::new(&camera, config.supersampling),
         };
         let full = renderer.full_window();
         let mut blank = vec![0f32; size.width as usize * size.height as usize];
@@ -338,12 +306,7 @@ impl RaycastRenderer {
 
     fn full_window(&self) -> Window {
         let size = self.camera.size();
-        Window {
-            x0: 0,
-            y0: 0,
-            x1: size.width as usize,
-            y1: size.height as usize,
-        }
+        Window::whole(size.width as usize, size.height as usize)
     }
 
     /// The pixels the board can touch seen from `current_from_board`: the
@@ -368,18 +331,8 @@ impl RaycastRenderer {
                 hi = hi.sup(&pixel.coords);
             }
         }
-        let clamp = |v: f64, max: usize| v.clamp(0.0, max as f64) as usize;
-        let window = Window {
-            x0: clamp((lo.x - WINDOW_MARGIN).floor(), full.x1),
-            y0: clamp((lo.y - WINDOW_MARGIN).floor(), full.y1),
-            x1: clamp((hi.x + WINDOW_MARGIN).ceil() + 1.0, full.x1),
-            y1: clamp((hi.y + WINDOW_MARGIN).ceil() + 1.0, full.y1),
-        };
-        if window.x0 >= window.x1 || window.y0 >= window.y1 {
-            // The board is entirely outside the image.
-            return Window::EMPTY;
-        }
-        window
+        // Empty when the board is entirely outside the image.
+        Window::around([lo.x, lo.y], [hi.x, hi.y], WINDOW_MARGIN, full.x1, full.y1)
     }
 
     /// The noise-free, unblurred, unrounded image, row-major: the blank
@@ -436,7 +389,6 @@ impl RaycastRenderer {
         data.iter().map(|&v| to_byte(v)).collect()
     }
 
-    /// Cast the board over `window` of `out`.
     /// The board seen from `current_from_board`.
     fn board_view(&self, current_from_board: &Pose) -> BoardView<'_> {
         let board_from_current = current_from_board.inverse();
@@ -444,27 +396,15 @@ impl RaycastRenderer {
             .rotation
             .to_rotation_matrix()
             .into_inner();
-        let p = self.camera.params();
-        // (x, y, 1) = K⁻¹ (u, v, 1): y = (v − v0)/fv, x = (u − u0 − s y)/fu.
-        let normalised_from_pixel = Matrix3::new(
-            1.0 / p.fu,
-            -p.skew / (p.fu * p.fv),
-            (p.skew * p.v0 / p.fv - p.u0) / p.fu,
-            0.0,
-            1.0 / p.fv,
-            -p.v0 / p.fv,
-            0.0,
-            0.0,
-            1.0,
-        );
         BoardView {
             texture: &self.texture,
-            board_from_pixel: rotation * normalised_from_pixel,
+            board_from_pixel: rotation * self.camera.k_inverse(),
             board_z: rotation.column(2).into_owned(),
             origin: board_from_current.translation.vector,
         }
     }
 
+    /// Cast the board over `window` of `out`.
     fn cast_board(
         &self,
         out: &mut [f32],
@@ -499,7 +439,7 @@ impl RaycastRenderer {
         poked: &[(usize, usize)],
         view: &impl Shade,
     ) {
-        if window.x0 >= window.x1 || window.y0 >= window.y1 {
+        if window.is_empty() {
             return;
         }
         let size = self.camera.size();
@@ -700,7 +640,7 @@ impl RaycastRenderer {
         line: &mut [f32],
     ) {
         let k = self.config.supersampling as usize;
-        let p = &self.pixel_to_ray;
+        let perspective = self.camera.xi() == 0.0;
         let mut n = 0;
         for &c in columns {
             let col = first_col + c;
@@ -708,47 +648,18 @@ impl RaycastRenderer {
                 let (u, v) = (col as f64 + dx, row as f64 + dy);
                 rays.u[n] = u;
                 rays.v[n] = v;
-                // ray_z is 1 for a perspective camera (x and y are finite).
-                rays.z[n] = if p.perspective {
+                // ray_z is 1 for a perspective camera (u and v are finite).
+                rays.z[n] = if perspective {
                     1.0
                 } else {
-                    let y = (v - p.v0) * p.inverse_fv;
-                    let x = (u - p.u0 - p.skew * y) * p.inverse_fu;
-                    self.camera.ray_z(x, y).unwrap_or(f64::NAN)
+                    ray_z_at(&self.camera, &Pixel::new(u, v))
                 };
                 n += 1;
             }
         }
         view.shade(rays, &mut shaded[..n]);
         for (&c, samples) in columns.iter().zip(shaded[..n].chunks_exact(k * k)) {
-            line[c] = samples.iter().fold(0f32, |s, &v| s + v) * p.per_sample;
-        }
-    }
-}
-
-/// The constants of [`RaycastRenderer::supersample`], computed once.
-struct PixelToRay {
-    u0: f64,
-    v0: f64,
-    skew: f64,
-    inverse_fu: f64,
-    inverse_fv: f64,
-    perspective: bool,
-    /// 1 / k².
-    per_sample: f32,
-}
-
-impl PixelToRay {
-    fn new(camera: &UnifiedCamera, supersampling: u32) -> Self {
-        let p = camera.params();
-        Self {
-            u0: p.u0,
-            v0: p.v0,
-            skew: p.skew,
-            inverse_fu: 1.0 / p.fu,
-            inverse_fv: 1.0 / p.fv,
-            perspective: p.xi == 0.0,
-            per_sample: 1.0 / (supersampling * supersampling) as f32,
+            line[c] = samples.iter().fold(0f32, |s, &v| s + v) * (1.0 / (k * k) as f32);
         }
     }
 }
