@@ -33,6 +33,19 @@ pub struct CornerError {
     pub large_tags: bool,
 }
 
+/// One row of `corners.csv`: a corner's error in one configuration.
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+#[allow(missing_docs)] // the fields of AccuracyRun and CornerError
+pub struct CornerRow {
+    pub noise_sigma: f64,
+    pub refine: String,
+    pub pose: usize,
+    pub tag: u32,
+    pub corner: u8,
+    pub error_px: f64,
+    pub large_tags: bool,
+}
+
 /// Errors of one configuration.
 #[derive(Debug, Clone, PartialEq)]
 pub struct AccuracyRun {
@@ -69,9 +82,28 @@ impl AccuracyRun {
         (!v.is_empty()).then(|| v[v.len() / 2])
     }
 
+    /// The rows of `corners.csv` for this configuration.
+    pub fn rows(&self) -> Vec<CornerRow> {
+        self.errors
+            .iter()
+            .map(|e| CornerRow {
+                noise_sigma: self.noise_sigma,
+                refine: format!("{:?}", self.refinement),
+                pose: e.pose,
+                tag: e.tag,
+                corner: e.corner,
+                error_px: e.error_px,
+                large_tags: e.large_tags,
+            })
+            .collect()
+    }
+
     /// Largest error (px).
     pub fn max(&self) -> f64 {
-        self.errors.iter().map(|e| e.error_px).fold(0.0, f64::max)
+        self.errors
+            .iter()
+            .map(|e| e.error_px)
+            .fold(0.0, crate::finite::max_or_nan)
     }
 }
 

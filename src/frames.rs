@@ -32,7 +32,9 @@ impl From<&Pose> for PoseRecord {
 /// The ground truth of one frame.
 #[derive(Debug, Clone, Serialize)]
 pub struct FrameTruth {
-    /// Iteration of the run, if the frame comes from one.
+    /// Iteration of the run, if the frame comes from one (absent for the
+    /// desired view and for `render`).
+    #[serde(skip_serializing_if = "Option::is_none")]
     pub iteration: Option<u32>,
     /// Which transforms the poses are.
     pub convention: &'static str,
@@ -43,6 +45,7 @@ pub struct FrameTruth {
     /// Exact pixels of the visible board points, by name.
     pub truth: BTreeMap<String, [f64; 2]>,
     /// Detected pixels, by name, when a detector ran.
+    #[serde(skip_serializing_if = "Option::is_none")]
     pub detected: Option<BTreeMap<String, [f64; 2]>>,
 }
 
@@ -91,7 +94,7 @@ pub fn write_frame(stem: &Path, frame: &Frame, truth: &FrameTruth) -> Result<(),
         message: e.to_string(),
     })?;
     let json_path = stem.with_extension("json");
-    let text = serde_json::to_string_pretty(truth).map_err(|e| FrameWriteError {
+    let text = crate::finite::json_text(truth, true).map_err(|e| FrameWriteError {
         path: json_path.clone(),
         message: e.to_string(),
     })?;

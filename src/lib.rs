@@ -34,6 +34,7 @@ pub mod conventions;
 pub mod decompose;
 pub mod detect;
 pub mod features;
+pub mod finite;
 pub mod frames;
 pub mod geometry;
 pub mod homography;

@@ -506,17 +506,10 @@ fn corners(args: CornersArgs) -> Result<ExitCode, Failure> {
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("cannot create {}", args.out.display()))
         .map_err(Failure::runtime)?;
-    let mut csv = String::from("noise_sigma,refine,pose,tag,corner,error_px,large_tags\n");
-    for run in &runs {
-        for e in &run.errors {
-            csv.push_str(&format!(
-                "{},{:?},{},{},{},{},{}\n",
-                run.noise_sigma, run.refinement, e.pose, e.tag, e.corner, e.error_px, e.large_tags
-            ));
-        }
-    }
+    let rows: Vec<_> = runs.iter().flat_map(|run| run.rows()).collect();
     let csv_path = args.out.join("corners.csv");
-    std::fs::write(&csv_path, csv)
+    let text = vsphere::rows::csv_text(&csv_path, &rows).map_err(Failure::runtime)?;
+    std::fs::write(&csv_path, text)
         .with_context(|| format!("cannot write {}", csv_path.display()))
         .map_err(Failure::runtime)?;
     vsphere::plot::write_corner_figure(&args.out, &scenario.name, &runs).map_err(|(path, m)| {
@@ -648,6 +641,28 @@ fn bench_loop(args: BenchLoopArgs) -> Result<ExitCode, Failure> {
     Ok(ExitCode::SUCCESS)
 }
 
+/// Where `process` writes its rows: CSV, or JSON lines.
+enum FrameRows {
+    Csv(vsphere::rows::CsvFile<vsphere::sequence::FrameRow>),
+    Jsonl(vsphere::rows::RowFile),
+}
+
+impl FrameRows {
+    fn append(&mut self, result: &vsphere::sequence::FrameResult) -> anyhow::Result<()> {
+        match self {
+            FrameRows::Csv(file) => Ok(file.append(&[vsphere::sequence::FrameRow::new(result)])?),
+            FrameRows::Jsonl(file) => {
+                let record = vsphere::sequence::FrameRecord::new(result);
+                let line = vsphere::finite::json_text(&record, false).with_context(|| {
+                    format!("{}: frame {}", file.path().display(), record.frame)
+                })?;
+                file.append(format!("{line}\n").as_bytes())
+                    .with_context(|| format!("cannot write {}", file.path().display()))
+            }
+        }
+    }
+}
+
 fn process(args: ProcessArgs) -> Result<ExitCode, Failure> {
     use vsphere::sequence::{self, FrameStatus};
     let camera = vsphere::config::load_calibration(&args.calib)?;
@@ -682,18 +697,21 @@ fn process(args: ProcessArgs) -> Result<ExitCode, Failure> {
             .with_context(|| format!("cannot create {}", parent.display()))
             .map_err(Failure::runtime)?;
     }
-    let write_error = |e: std::io::Error| {
+    let write_error = |e: &dyn std::fmt::Display| {
         Failure::runtime(anyhow::anyhow!(
-            "cannot write {}: {e}; the rows before it are complete",
+            "{e}; the rows before it in {} are complete",
             args.out.display()
         ))
     };
-    let header = if args.jsonl {
-        String::new()
+    let mut out = if args.jsonl {
+        vsphere::rows::RowFile::create(&args.out, "")
+            .map(FrameRows::Jsonl)
+            .map_err(|e| write_error(&format!("cannot write {}: {e}", args.out.display())))?
     } else {
-        sequence::csv_header()
+        vsphere::rows::CsvFile::create(&args.out)
+            .map(FrameRows::Csv)
+            .map_err(|e| write_error(&e))?
     };
-    let mut out = vsphere::rows::RowFile::create(&args.out, &header).map_err(write_error)?;
     let bar = progress_bar(frames.len() as u64, "frames");
     let mut counts = std::collections::BTreeMap::<&str, usize>::new();
     let interrupt = interrupt_flag();
@@ -712,14 +730,8 @@ fn process(args: ProcessArgs) -> Result<ExitCode, Failure> {
             &board,
             &camera,
         );
-        let line = if args.jsonl {
-            sequence::json_row(&result).to_string()
-        } else {
-            sequence::csv_row(&result)
-        };
         // A whole row at a time, so an interrupted or failed run leaves valid rows.
-        out.append(format!("{line}\n").as_bytes())
-            .map_err(write_error)?;
+        out.append(&result).map_err(|e| write_error(&e))?;
         *counts.entry(result.status.as_str()).or_default() += 1;
         dropped.0 += result.dropped.duplicates;
         dropped.1 += result.dropped.unknown;

@@ -166,7 +166,7 @@ pub fn write_corner_figure(
     let max = runs
         .iter()
         .map(|r| r.max())
-        .fold(0.0, f64::max)
+        .fold(0.0, crate::finite::max_or_nan)
         .clamp(0.05, 0.6);
     let x: Vec<f64> = (0..=200).map(|i| max * i as f64 / 200.0).collect();
     let series: Vec<(String, Vec<f64>)> = runs

@@ -286,100 +286,140 @@ pub fn process_frame(
     }
 }
 
-/// The exact start of the CSV header of `vsphere process`; more columns follow.
-pub const PROCESS_HEADER: &str = "frame,status,tags,e0,e1,e2,e3,e4,e5,vx,vy,vz,wx,wy,wz";
-
-/// The CSV header: [`PROCESS_HEADER`], the features, the chosen motion and
-/// its margin, the condition number, the detections dropped for a duplicated
-/// id or an id not on the board, and the error message.
-pub fn csv_header() -> String {
-    format!("{PROCESS_HEADER},s0,s1,s2,s3,s4,s5,tux,tuy,tuz,nx,ny,nz,margin_rad,cond,dropped_duplicates,dropped_unknown,message")
+/// One CSV row of `vsphere process`: the frame, its status, the tags seen,
+/// e and the screw, the features s, the chosen rotation (θu of cRc*), n*,
+/// the decomposition margin, the condition number of L̂, the detections
+/// dropped for a duplicated id or an id not on the board, and the error
+/// message. Numbers are empty when the frame has no report (and e, s for
+/// laws without six features), never NaN.
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+#[allow(missing_docs)] // the columns are documented in the README
+pub struct FrameRow {
+    pub frame: String,
+    pub status: String,
+    pub tags: usize,
+    pub e0: Option<f64>,
+    pub e1: Option<f64>,
+    pub e2: Option<f64>,
+    pub e3: Option<f64>,
+    pub e4: Option<f64>,
+    pub e5: Option<f64>,
+    pub vx: Option<f64>,
+    pub vy: Option<f64>,
+    pub vz: Option<f64>,
+    pub wx: Option<f64>,
+    pub wy: Option<f64>,
+    pub wz: Option<f64>,
+    pub s0: Option<f64>,
+    pub s1: Option<f64>,
+    pub s2: Option<f64>,
+    pub s3: Option<f64>,
+    pub s4: Option<f64>,
+    pub s5: Option<f64>,
+    pub tux: Option<f64>,
+    pub tuy: Option<f64>,
+    pub tuz: Option<f64>,
+    pub nx: Option<f64>,
+    pub ny: Option<f64>,
+    pub nz: Option<f64>,
+    pub margin_rad: Option<f64>,
+    pub cond: Option<f64>,
+    pub dropped_duplicates: usize,
+    pub dropped_unknown: usize,
+    pub message: String,
 }
 
-fn quote(s: &str) -> String {
-    format!("\"{}\"", s.replace('"', "\"\"").replace('\n', " "))
-}
-
-/// One CSV row (no trailing newline). Numbers are empty when the frame has
-/// no report, never NaN.
-pub fn csv_row(r: &FrameResult) -> String {
-    let name = r
-        .path
+fn frame_name(r: &FrameResult) -> String {
+    r.path
         .file_name()
         .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    let mut row = format!("{},{},{}", quote(&name), r.status.as_str(), r.tags);
-    match &r.report {
-        Some(report) => {
-            let law = &report.law;
-            let motion = report.decomposition.motion();
-            let theta_u = so3::log(&motion.current_from_desired_rotation);
-            // e and s columns stay empty for laws without six features.
-            let six = |v: Option<nalgebra::Vector6<f64>>| -> Vec<Option<f64>> {
-                match v {
-                    Some(v) => v.iter().map(|x| Some(*x)).collect(),
-                    None => vec![None; 6],
-                }
-            };
-            let mut fields: Vec<Option<f64>> = six(law.error6());
-            fields.extend(law.velocity.iter().map(|x| Some(*x)));
-            fields.extend(six(law.features6()));
-            fields.extend(theta_u.iter().map(|x| Some(*x)));
-            fields.extend(motion.normal_desired.iter().map(|x| Some(*x)));
-            for v in fields {
-                row.push(',');
-                if let Some(v) = v {
-                    row.push_str(&v.to_string());
-                }
-            }
-            let margin = report
-                .decomposition
-                .margin_rad
-                .map(|m| m.to_string())
-                .unwrap_or_default();
-            row.push_str(&format!(",{margin},{}", law.condition_number()));
-        }
-        None => row.push_str(&",".repeat(6 + 6 + 6 + 3 + 3 + 2)),
-    }
-    row.push_str(&format!(
-        ",{},{},{}",
-        r.dropped.duplicates,
-        r.dropped.unknown,
-        quote(r.message.as_deref().unwrap_or(""))
-    ));
-    row
+        .unwrap_or_default()
 }
 
-/// One JSON line.
-pub fn json_row(r: &FrameResult) -> serde_json::Value {
-    let name = r
-        .path
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    let mut v = serde_json::json!({
-        "frame": name,
-        "status": r.status.as_str(),
-        "tags": r.tags,
-        "dropped_duplicates": r.dropped.duplicates,
-        "dropped_unknown": r.dropped.unknown,
-    });
-    if let Some(report) = &r.report {
+impl FrameRow {
+    /// The row of `r`.
+    pub fn new(r: &FrameResult) -> Self {
+        let mut row = FrameRow {
+            frame: frame_name(r),
+            status: r.status.as_str().to_string(),
+            tags: r.tags,
+            dropped_duplicates: r.dropped.duplicates,
+            dropped_unknown: r.dropped.unknown,
+            message: r.message.clone().unwrap_or_default(),
+            ..FrameRow::default()
+        };
+        let Some(report) = &r.report else {
+            return row;
+        };
         let law = &report.law;
         let motion = report.decomposition.motion();
+        let six = |v: Option<nalgebra::Vector6<f64>>| v.map(|v| v.map(Some)).unwrap_or_default();
+        let (e, s, v) = (six(law.error6()), six(law.features6()), &law.velocity);
         let theta_u = so3::log(&motion.current_from_desired_rotation);
-        v["e"] = serde_json::json!(law.error.as_slice());
-        v["velocity"] = serde_json::json!(law.velocity.as_slice());
-        v["s"] = serde_json::json!(law.features.as_slice());
-        v["theta_u_current_from_desired"] = serde_json::json!(theta_u.as_slice());
-        v["normal_desired"] = serde_json::json!(motion.normal_desired.as_slice());
-        v["margin_rad"] = serde_json::json!(report.decomposition.margin_rad);
-        v["cond"] = serde_json::json!(law.condition_number());
+        let n = motion.normal_desired;
+        [row.e0, row.e1, row.e2, row.e3, row.e4, row.e5] = e.into();
+        [row.s0, row.s1, row.s2, row.s3, row.s4, row.s5] = s.into();
+        [row.vx, row.vy, row.vz, row.wx, row.wy, row.wz] =
+            [v[0], v[1], v[2], v[3], v[4], v[5]].map(Some);
+        [row.tux, row.tuy, row.tuz] = [theta_u.x, theta_u.y, theta_u.z].map(Some);
+        [row.nx, row.ny, row.nz] = [n.x, n.y, n.z].map(Some);
+        row.margin_rad = report.decomposition.margin_rad;
+        row.cond = Some(law.condition_number());
+        row
     }
-    if let Some(m) = &r.message {
-        v["message"] = serde_json::json!(m);
+}
+
+/// One JSON line of `vsphere process --jsonl`: the same content as
+/// [`FrameRow`], vectors as arrays; absent values are left out.
+#[derive(Debug, Clone, serde::Serialize)]
+#[allow(missing_docs)]
+pub struct FrameRecord {
+    pub frame: String,
+    pub status: &'static str,
+    pub tags: usize,
+    pub dropped_duplicates: usize,
+    pub dropped_unknown: usize,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub e: Option<Vec<f64>>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub velocity: Option<[f64; 6]>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub s: Option<Vec<f64>>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub theta_u_current_from_desired: Option<[f64; 3]>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub normal_desired: Option<[f64; 3]>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub margin_rad: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub cond: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub message: Option<String>,
+}
+
+impl FrameRecord {
+    /// The record of `r`.
+    pub fn new(r: &FrameResult) -> Self {
+        let report = r.report.as_ref();
+        let law = report.map(|report| &report.law);
+        let motion = report.map(|report| report.decomposition.motion());
+        Self {
+            frame: frame_name(r),
+            status: r.status.as_str(),
+            tags: r.tags,
+            dropped_duplicates: r.dropped.duplicates,
+            dropped_unknown: r.dropped.unknown,
+            e: law.map(|l| l.error.as_slice().to_vec()),
+            velocity: law.map(|l| l.velocity.into()),
+            s: law.map(|l| l.features.as_slice().to_vec()),
+            theta_u_current_from_desired: motion
+                .map(|m| so3::log(&m.current_from_desired_rotation).into()),
+            normal_desired: motion.map(|m| m.normal_desired.into()),
+            margin_rad: report.and_then(|r| r.decomposition.margin_rad),
+            cond: law.map(|l| l.condition_number()),
+            message: r.message.clone(),
+        }
     }
-    v
 }
 
 #[cfg(test)]
@@ -401,26 +441,29 @@ mod tests {
     #[test]
     fn rows_without_report_have_the_header_width_and_no_nan() {
         let r = FrameResult {
-            path: "x.png".into(),
+            path: "x, \"y\".png".into(),
             status: FrameStatus::Unreadable,
             tags: 0,
             report: None,
-            message: Some("bad, \"file\"".into()),
+            message: Some("bad, \"file\"\non two lines".into()),
             dropped: DropCounts::default(),
         };
-        let row = csv_row(&r);
-        // Count fields outside quotes.
-        let mut fields = 1;
-        let mut quoted = false;
-        for c in row.chars() {
-            match c {
-                '"' => quoted = !quoted,
-                ',' if !quoted => fields += 1,
-                _ => {}
-            }
-        }
-        assert_eq!(fields, csv_header().split(',').count());
-        assert!(!row.contains("NaN"));
-        assert!(row.starts_with("\"x.png\",unreadable,0,"));
+        let path = Path::new("v.csv");
+        let text = crate::rows::csv_text(path, &[FrameRow::new(&r)]).unwrap();
+        assert!(text.starts_with(
+            "frame,status,tags,e0,e1,e2,e3,e4,e5,vx,vy,vz,wx,wy,wz,s0,s1,s2,s3,s4,s5,tux,tuy,tuz,nx,ny,nz,margin_rad,cond,dropped_duplicates,dropped_unknown,message\n"
+        ));
+        assert!(
+            text.contains("\"x, \"\"y\"\".png\",unreadable,0,,"),
+            "{text}"
+        );
+        let back: Vec<FrameRow> = crate::rows::parse_csv(path, &text).unwrap();
+        assert_eq!(back, vec![FrameRow::new(&r)]);
+        assert_eq!(back[0].message, "bad, \"file\"\non two lines");
+        let json = crate::finite::json_text(&FrameRecord::new(&r), false).unwrap();
+        assert_eq!(
+            json,
+            r#"{"frame":"x, \"y\".png","status":"unreadable","tags":0,"dropped_duplicates":0,"dropped_unknown":0,"message":"bad, \"file\"\non two lines"}"#
+        );
     }
 }

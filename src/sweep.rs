@@ -45,14 +45,6 @@ pub enum SweepError {
         /// Draws made.
         attempts: usize,
     },
-    /// A runs.csv could not be read back.
-    #[error("{path}: {message}")]
-    BadRuns {
-        /// The file.
-        path: String,
-        /// What is wrong.
-        message: String,
-    },
 }
 
 /// A slice of the runs: those whose number is `index` modulo `count`.
@@ -81,9 +73,22 @@ impl std::str::FromStr for Shard {
 }
 
 /// How a run ended.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
+#[derive(
+    Debug,
+    Clone,
+    Copy,
+    Default,
+    PartialEq,
+    Eq,
+    PartialOrd,
+    Ord,
+    serde::Serialize,
+    serde::Deserialize,
+)]
+#[serde(rename_all = "kebab-case")]
 pub enum Outcome {
     /// ‖e‖ < tol, or (with noise) ended within the sweep's bounds.
+    #[default]
     Converged,
     /// Board points or a pair point left the view.
     TargetLost,
@@ -116,14 +121,10 @@ impl Outcome {
         Outcome::LocalMinimum,
         Outcome::Diverged,
     ];
-
-    fn parse(s: &str) -> Option<Self> {
-        Self::ALL.into_iter().find(|o| o.as_str() == s)
-    }
 }
 
 /// One run's result: a row of `runs.csv`.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct RunRow {
     /// Run number.
     pub run: usize,
@@ -134,6 +135,7 @@ pub struct RunRow {
     /// The camera's name.
     pub camera: String,
     /// Noise variance (px²).
+    #[serde(rename = "noise_px2")]
     pub noise: f64,
     /// Model error factor.
     pub model_error: f64,
@@ -160,70 +162,6 @@ pub struct RunRow {
     pub final_t_m: f64,
     /// Final rotation error (deg).
     pub final_r_deg: f64,
-}
-
-/// The header of `runs.csv`.
-pub const RUNS_HEADER: &str = "run,start,law,camera,noise_px2,model_error,rotation_deg,translation_m,outcome,iterations,path_m,straightness,max_w_early,min_border_px,final_t_m,final_r_deg";
-
-impl RunRow {
-    /// The CSV row, without newline. Floats print in full (shortest
-    /// round-trip form), so reading the row back gives the same values.
-    pub fn csv(&self) -> String {
-        let opt = |v: Option<f64>| v.map(|v| v.to_string()).unwrap_or_default();
-        format!(
-            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
-            self.run,
-            self.start,
-            self.law,
-            self.camera,
-            self.noise,
-            self.model_error,
-            self.rotation_deg,
-            self.translation_m,
-            self.outcome.as_str(),
-            self.iterations,
-            self.path_m,
-            opt(self.straightness),
-            self.max_w_early,
-            opt(self.min_border_px),
-            self.final_t_m,
-            self.final_r_deg
-        )
-    }
-
-    /// Parse a row written by [`RunRow::csv`].
-    pub fn parse(line: &str) -> Option<Self> {
-        let f: Vec<&str> = line.split(',').collect();
-        if f.len() != 16 {
-            return None;
-        }
-        let num = |s: &str| s.parse::<f64>().ok().filter(|v| v.is_finite());
-        let opt = |s: &str| {
-            if s.is_empty() {
-                Some(None)
-            } else {
-                num(s).map(Some)
-            }
-        };
-        Some(Self {
-            run: f[0].parse().ok()?,
-            start: f[1].parse().ok()?,
-            law: f[2].to_string(),
-            camera: f[3].to_string(),
-            noise: num(f[4])?,
-            model_error: num(f[5])?,
-            rotation_deg: num(f[6])?,
-            translation_m: num(f[7])?,
-            outcome: Outcome::parse(f[8])?,
-            iterations: f[9].parse().ok()?,
-            path_m: num(f[10])?,
-            straightness: opt(f[11])?,
-            max_w_early: num(f[12])?,
-            min_border_px: opt(f[13])?,
-            final_t_m: num(f[14])?,
-            final_r_deg: num(f[15])?,
-        })
-    }
 }
 
 /// desired_from_start of start `index`: rotation angle and translation
@@ -433,34 +371,9 @@ pub fn run(
     Ok(rows)
 }
 
-/// The `runs.csv` text of `rows`.
-pub fn runs_csv(rows: &[RunRow]) -> String {
-    let mut s = format!("{RUNS_HEADER}\n");
-    for r in rows {
-        s.push_str(&r.csv());
-        s.push('\n');
-    }
-    s
-}
-
-/// Rows of a `runs.csv` text.
-pub fn parse_runs(path: &str, text: &str) -> Result<Vec<RunRow>, SweepError> {
-    let mut lines = text.lines();
-    if lines.next() != Some(RUNS_HEADER) {
-        return Err(SweepError::BadRuns {
-            path: path.into(),
-            message: format!("expected the header `{RUNS_HEADER}`"),
-        });
-    }
-    lines
-        .enumerate()
-        .map(|(i, l)| {
-            RunRow::parse(l).ok_or_else(|| SweepError::BadRuns {
-                path: path.into(),
-                message: format!("line {}: not a run row: `{l}`", i + 2),
-            })
-        })
-        .collect()
+/// Rows of a `runs.csv` file ([`crate::rows::read_csv`]).
+pub fn read_runs(path: &std::path::Path) -> Result<Vec<RunRow>, crate::rows::CsvError> {
+    crate::rows::read_csv(path)
 }
 
 /// One row of `table.csv`: a law on a camera (over all noise levels and
@@ -536,33 +449,45 @@ pub fn table(rows: &[RunRow]) -> Vec<TableRow> {
         .collect()
 }
 
-/// The header of `table.csv`.
-pub const TABLE_HEADER: &str = "law,camera,runs,converged,target_lost,degenerate,local_minimum,diverged,success_rate,median_iterations,median_straightness,median_max_w_early,min_border_px";
+/// One row of `table.csv`, as written: [`TableRow`] with its outcome
+/// counts spelled out and the success rate.
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+#[allow(missing_docs)] // the columns of TableRow
+pub struct TableCsvRow {
+    pub law: String,
+    pub camera: String,
+    pub runs: usize,
+    pub converged: usize,
+    pub target_lost: usize,
+    pub degenerate: usize,
+    pub local_minimum: usize,
+    pub diverged: usize,
+    pub success_rate: f64,
+    pub median_iterations: Option<f64>,
+    pub median_straightness: Option<f64>,
+    pub median_max_w_early: Option<f64>,
+    pub min_border_px: Option<f64>,
+}
 
-/// `table.csv` of `table`.
-pub fn table_csv(table: &[TableRow]) -> String {
-    let opt = |v: Option<f64>| v.map(|v| format!("{v:.6}")).unwrap_or_default();
-    let mut s = format!("{TABLE_HEADER}\n");
-    for t in table {
-        let o = t.outcomes;
-        s.push_str(&format!(
-            "{},{},{},{},{},{},{},{},{:.6},{},{},{},{}\n",
-            t.law,
-            t.camera,
-            t.runs,
-            o[0],
-            o[1],
-            o[2],
-            o[3],
-            o[4],
-            o[0] as f64 / t.runs.max(1) as f64,
-            opt(t.median_iterations),
-            opt(t.median_straightness),
-            opt(t.median_max_w_early),
-            opt(t.min_border_px)
-        ));
+impl From<&TableRow> for TableCsvRow {
+    fn from(t: &TableRow) -> Self {
+        let [converged, target_lost, degenerate, local_minimum, diverged] = t.outcomes;
+        Self {
+            law: t.law.clone(),
+            camera: t.camera.clone(),
+            runs: t.runs,
+            converged,
+            target_lost,
+            degenerate,
+            local_minimum,
+            diverged,
+            success_rate: converged as f64 / t.runs.max(1) as f64,
+            median_iterations: t.median_iterations,
+            median_straightness: t.median_straightness,
+            median_max_w_early: t.median_max_w_early,
+            min_border_px: t.min_border_px,
+        }
     }
-    s
 }
 
 /// The same table in Markdown.
@@ -666,10 +591,26 @@ pub fn write_outputs(
 ) -> std::io::Result<Vec<std::path::PathBuf>> {
     std::fs::create_dir_all(dir)?;
     let t = table(rows);
+    let csv = |file: &str, text: Result<String, crate::rows::CsvError>| {
+        text.map_err(|e| std::io::Error::other(format!("{}: {e}", dir.join(file).display())))
+    };
+    let table_rows: Vec<TableCsvRow> = t.iter().map(TableCsvRow::from).collect();
     let mut written = Vec::new();
     for (file, text) in [
-        ("runs.csv", runs_csv(rows)),
-        ("table.csv", table_csv(&t)),
+        (
+            "runs.csv",
+            csv(
+                "runs.csv",
+                crate::rows::csv_text(&dir.join("runs.csv"), rows),
+            )?,
+        ),
+        (
+            "table.csv",
+            csv(
+                "table.csv",
+                crate::rows::csv_text(&dir.join("table.csv"), &table_rows),
+            )?,
+        ),
         ("table.md", table_markdown(&t)),
     ] {
         let path = dir.join(file);
@@ -757,7 +698,7 @@ mod tests {
             run: 7,
             start: 2,
             law: "classic-2.5d".into(),
-            camera: "paper-perspective".into(),
+            camera: "paper, \"perspective\"".into(),
             noise: 2.0,
             model_error: 1.1,
             rotation_deg: 33.123456789012345,
@@ -771,11 +712,19 @@ mod tests {
             final_t_m: 1e-17,
             final_r_deg: 3.0,
         };
-        assert_eq!(RunRow::parse(&row.csv()), Some(row.clone()));
-        let text = runs_csv(&[row.clone()]);
-        assert_eq!(parse_runs("x", &text).unwrap(), vec![row]);
-        assert!(parse_runs("x", "nope\n").is_err());
-        assert!(RunRow::parse("1,2,3").is_none());
+        let path = std::path::Path::new("runs.csv");
+        let text = crate::rows::csv_text(path, &[row.clone()]).unwrap();
+        assert!(text.starts_with("run,start,law,camera,noise_px2,model_error,rotation_deg,translation_m,outcome,iterations,path_m,straightness,max_w_early,min_border_px,final_t_m,final_r_deg\n"));
+        assert!(text.contains(",local-minimum,"), "{text}");
+        assert_eq!(
+            crate::rows::parse_csv::<RunRow>(path, &text).unwrap(),
+            vec![row]
+        );
+        assert!(crate::rows::parse_csv::<RunRow>(path, "nope\n").is_err());
+        for (i, o) in Outcome::ALL.iter().enumerate() {
+            let named = serde_json::to_value(o).unwrap();
+            assert_eq!(named.as_str(), Some(o.as_str()), "outcome {i}");
+        }
     }
 
     #[test]

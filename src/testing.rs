@@ -144,3 +144,146 @@ pub fn check_control_step(data: &[u8]) -> Result<(), String> {
     }
     Ok(())
 }
+
+/// Why two series of numbers do not agree, for [`max_abs_difference`].
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum Disagreement {
+    /// The series have different lengths: a row or a value is missing.
+    #[error("{ours} values against {reference} in the reference")]
+    Length {
+        /// Our count.
+        ours: usize,
+        /// The reference's count.
+        reference: usize,
+    },
+    /// A value on either side is NaN or infinite.
+    #[error("value {index} is not finite: ours {ours}, reference {reference}")]
+    NonFinite {
+        /// Its index.
+        index: usize,
+        /// Ours.
+        ours: f64,
+        /// The reference's.
+        reference: f64,
+    },
+}
+
+/// The largest |ours_i − reference_i|, refusing what a plain fold of
+/// `f64::max` lets through: a length mismatch and any non-finite value on
+/// either side (`f64::max` drops a NaN and returns the other argument).
+pub fn max_abs_difference<T: Copy + Into<f64>>(
+    ours: &[T],
+    reference: &[T],
+) -> Result<f64, Disagreement> {
+    if ours.len() != reference.len() {
+        return Err(Disagreement::Length {
+            ours: ours.len(),
+            reference: reference.len(),
+        });
+    }
+    let mut largest = 0.0f64;
+    for (index, (&a, &b)) in ours.iter().zip(reference).enumerate() {
+        let (a, b): (f64, f64) = (a.into(), b.into());
+        if !a.is_finite() || !b.is_finite() {
+            return Err(Disagreement::NonFinite {
+                index,
+                ours: a,
+                reference: b,
+            });
+        }
+        largest = largest.max((a - b).abs());
+    }
+    Ok(largest)
+}
+
+/// Panic unless `ours` and `reference` have the same rows, each of the same
+/// length, all finite, and every value within `tolerance` of the other;
+/// the message names `what`, the row and the values.
+#[track_caller]
+pub fn assert_rows_close<R: AsRef<[f64]>>(what: &str, ours: &[R], reference: &[R], tolerance: f64) {
+    assert_eq!(
+        ours.len(),
+        reference.len(),
+        "{what}: {} rows against {} in the reference",
+        ours.len(),
+        reference.len()
+    );
+    for (row, (a, b)) in ours.iter().zip(reference).enumerate() {
+        let (a, b) = (a.as_ref(), b.as_ref());
+        match max_abs_difference(a, b) {
+            Ok(d) if d <= tolerance => {}
+            Ok(d) => panic!(
+                "{what}, row {row}: differs by {d:e} > {tolerance:e}: ours {a:?}, reference {b:?}"
+            ),
+            Err(e) => panic!("{what}, row {row}: {e}: ours {a:?}, reference {b:?}"),
+        }
+    }
+}
+
+/// A test that cannot run on this machine (no `/dev/full`, no mount
+/// namespace): under CI (`CI` set to `true`) it fails, since CI's machine
+/// must run it; elsewhere it says so on stderr and the caller returns.
+#[track_caller]
+pub fn cannot_run(what: &str) {
+    if std::env::var("CI").is_ok_and(|v| v == "true") {
+        panic!("{what}: CI must be able to run this test");
+    }
+    eprintln!("skipped: {what}");
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn max_abs_difference_refuses_nan_infinity_and_length_mismatch() {
+        assert_eq!(max_abs_difference(&[1.0, 2.0], &[1.5, 2.0]), Ok(0.5));
+        assert_eq!(max_abs_difference::<f32>(&[1.0], &[1.25]), Ok(0.25));
+        for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+            assert!(matches!(
+                max_abs_difference(&[0.0, bad], &[0.0, 0.0]),
+                Err(Disagreement::NonFinite { index: 1, .. })
+            ));
+            assert!(matches!(
+                max_abs_difference(&[0.0, 0.0], &[bad, 0.0]),
+                Err(Disagreement::NonFinite { index: 0, .. })
+            ));
+        }
+        assert_eq!(
+            max_abs_difference(&[0.0; 3], &[0.0; 2]),
+            Err(Disagreement::Length {
+                ours: 3,
+                reference: 2
+            })
+        );
+    }
+
+    #[test]
+    #[should_panic(expected = "row 1: value 0 is not finite")]
+    fn assert_rows_close_fails_on_a_nan_row() {
+        assert_rows_close(
+            "log",
+            &[vec![1.0], vec![f64::NAN]],
+            &[vec![1.0], vec![2.0]],
+            1e-9,
+        );
+    }
+
+    #[test]
+    #[should_panic(expected = "2 rows against 3")]
+    fn assert_rows_close_fails_on_a_missing_row() {
+        assert_rows_close("log", &[[1.0], [2.0]], &[[1.0], [2.0], [3.0]], 1e-9);
+    }
+
+    #[test]
+    #[should_panic(expected = "1 values against 2")]
+    fn assert_rows_close_fails_on_a_short_row() {
+        assert_rows_close("log", &[vec![1.0]], &[vec![1.0, 2.0]], 1e-9);
+    }
+
+    #[test]
+    #[should_panic(expected = "differs by")]
+    fn assert_rows_close_fails_beyond_the_tolerance() {
+        assert_rows_close("log", &[[1.0]], &[[1.1]], 1e-9);
+    }
+}

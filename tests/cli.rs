@@ -83,18 +83,13 @@ fn simulate_writes_logs_summary_and_figures() {
     let max_w = summary["max_abs_w"].as_f64().unwrap();
     assert!((max_w - 0.1 * 178f64.to_radians()).abs() < 0.02, "{max_w}");
     // The summary's running figures agree with the log, row by row.
-    let header: Vec<&str> = log.lines().next().unwrap().split(',').collect();
-    let column = |name: &str| -> Vec<f64> {
-        let i = header.iter().position(|c| *c == name).unwrap();
-        rows.iter()
-            .map(|r| r.split(',').nth(i).unwrap().parse().unwrap())
-            .collect()
-    };
+    let table = common::parse_table(&log);
+    let column = |name: &str| table.numbers(name);
     let max_abs = |names: &[&str]| {
         names
             .iter()
             .flat_map(|n| column(n))
-            .fold(0f64, |m, x| m.max(x.abs()))
+            .fold(0f64, |m, x| vsphere::finite::max_or_nan(m, x.abs()))
     };
     // (serde_json reads floats to within an ulp, not exactly.)
     let same = |a: f64, b: f64| (a - b).abs() <= 1e-14 * b.abs();
@@ -446,9 +441,10 @@ fn sigint_stops_a_run_with_whole_rows_and_an_interrupted_summary() {
     let text = std::fs::read_to_string(&log).unwrap();
     let rows: Vec<&str> = text.lines().collect();
     assert!(rows.len() >= 4 && rows.len() < 2001);
-    let width = rows[0].split(',').count();
-    assert!(
-        rows.iter().all(|r| r.split(',').count() == width),
+    // The csv reader refuses a row of another width than the header.
+    assert_eq!(
+        common::parse_table(&text).rows.len(),
+        rows.len() - 1,
         "a half-written row"
     );
     assert_eq!(
@@ -468,7 +464,9 @@ fn unwritable_outputs_are_runtime_errors() {
     );
     assert_clean_failure(&o, 1, &["a_file/run"]);
     // A full disk: /dev/full refuses every write.
-    if Path::new("/dev/full").exists() {
+    if !Path::new("/dev/full").exists() {
+        vsphere::testing::cannot_run("a full disk: no /dev/full on this machine");
+    } else {
         let seq = root().join("datasets/sequences/exp1-perspective");
         let frames = seq.join("00000*.png");
         let o = vsphere(
@@ -532,8 +530,7 @@ fn a_disk_full_mid_run_keeps_whole_rows_and_exits_1() {
         scenario = scenario("exp1-ideal"),
     );
     let Some(o) = in_mount_namespace(&script) else {
-        eprintln!("skipped: this machine cannot mount a tmpfs in a namespace");
-        return;
+        return vsphere::testing::cannot_run("this machine cannot mount a tmpfs in a namespace");
     };
     assert!(o.status.success(), "{}", stderr(&o));
     let rc = std::fs::read_to_string(dir.join("rc")).unwrap();
@@ -546,20 +543,16 @@ fn a_disk_full_mid_run_keeps_whole_rows_and_exits_1() {
     let points = std::fs::read_to_string(copy.join("points.csv")).unwrap();
     for (name, text) in [("log.csv", &log), ("points.csv", &points)] {
         assert!(text.ends_with('\n'), "{name} ends mid-row");
-        let fields = text.lines().next().unwrap().split(',').count();
-        assert!(
-            text.lines().all(|l| l.split(',').count() == fields),
+        // The csv reader refuses a row of another width than the header.
+        let table = common::parse_table(text);
+        assert_eq!(
+            table.rows.len(),
+            text.lines().count() - 1,
             "{name} has a partial row"
         );
         assert!(!text.contains("NaN") && !text.contains("inf"), "{name}");
     }
-    let last_iteration = |text: &str| {
-        text.lines()
-            .last()
-            .and_then(|l| l.split(',').next())
-            .unwrap()
-            .to_string()
-    };
+    let last_iteration = |text: &str| common::parse_table(text).column("iter").pop().unwrap();
     let rows = log.lines().count() - 1;
     assert!(rows >= 5, "only {rows} rows before the disk filled");
     // Both files end at the same iteration.

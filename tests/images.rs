@@ -1,9 +1,10 @@
 //! Pixels in the loop: the renderer, the detector and its refinement
 //! against ground truth, and closed loops on rendered images.
 
+mod common;
+
 use nalgebra::Vector2;
 use std::path::PathBuf;
-use std::process::Command;
 use vsphere::accuracy::{measure, random_poses, AccuracyRun};
 use vsphere::board::PointName;
 use vsphere::config::Scenario;
@@ -155,12 +156,13 @@ fn ideal_images_converge_close_to_the_geometry_loop() {
     // by what the detector's corner errors cause.
     let geometry = scenario("exp1-ideal");
     let (_, reference) = run(&geometry);
+    assert!(trace.len() >= 100 && reference.len() >= 100);
     let worst = trace
         .iter()
         .zip(&reference)
         .take(100)
         .map(|(a, b)| (a.report.law.velocity - b.report.law.velocity).norm())
-        .fold(0.0, f64::max);
+        .fold(0.0, vsphere::finite::max_or_nan);
     assert!(
         worst < 5e-3,
         "largest velocity difference over 100 iterations: {worst}"
@@ -187,24 +189,24 @@ fn save_frames_writes_images_and_ground_truth_and_loss_keeps_them() {
         PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("datasets/scenarios/exp2-images-ideal.toml");
     // At decimate 2 AprilTag finds no tag at exp2's start: the run stops at
     // iteration 0 with the desired frame kept.
-    let out = Command::new(env!("CARGO_BIN_EXE_vsphere"))
-        .args(["simulate", scenario_path.to_str().unwrap(), "--out"])
-        .arg(tmp.path().join("lost"))
-        .args(["--save-frames", "--set", "stages.detector.decimate=2"])
-        .output()
-        .unwrap();
+    let out = common::run(
+        common::command(tmp.path())
+            .args(["simulate", scenario_path.to_str().unwrap(), "--out"])
+            .arg(tmp.path().join("lost"))
+            .args(["--save-frames", "--set", "stages.detector.decimate=2"]),
+    );
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(1), "{err}");
     assert!(err.contains("target lost at iteration 0 (0 tags"), "{err}");
     assert!(tmp.path().join("lost/frames/desired.png").exists());
     assert!(tmp.path().join("lost/summary.json").exists());
 
-    let out = Command::new(env!("CARGO_BIN_EXE_vsphere"))
-        .args(["simulate", scenario_path.to_str().unwrap(), "--out"])
-        .arg(tmp.path().join("ok"))
-        .args(["--save-frames", "--set", "sim.max_iterations=3"])
-        .output()
-        .unwrap();
+    let out = common::run(
+        common::command(tmp.path())
+            .args(["simulate", scenario_path.to_str().unwrap(), "--out"])
+            .arg(tmp.path().join("ok"))
+            .args(["--save-frames", "--set", "sim.max_iterations=3"]),
+    );
     assert!(
         out.status.success(),
         "{}",
@@ -228,17 +230,17 @@ fn render_command_writes_the_image_and_its_truth() {
     let scenario_path =
         PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("datasets/scenarios/exp1-images-paper.toml");
     for pose in ["start", "desired", "iter:2"] {
-        let out = Command::new(env!("CARGO_BIN_EXE_vsphere"))
-            .args([
-                "render",
-                scenario_path.to_str().unwrap(),
-                "--pose",
-                pose,
-                "--out",
-            ])
-            .arg(tmp.path().join("view.png"))
-            .output()
-            .unwrap();
+        let out = common::run(
+            common::command(tmp.path())
+                .args([
+                    "render",
+                    scenario_path.to_str().unwrap(),
+                    "--pose",
+                    pose,
+                    "--out",
+                ])
+                .arg(tmp.path().join("view.png")),
+        );
         assert!(
             out.status.success(),
             "{pose}: {}",
@@ -254,17 +256,14 @@ fn render_command_writes_the_image_and_its_truth() {
         };
         assert_eq!(truth["iteration"], expected_iteration);
     }
-    let out = Command::new(env!("CARGO_BIN_EXE_vsphere"))
-        .args([
-            "render",
-            scenario_path.to_str().unwrap(),
-            "--pose",
-            "middle",
-            "--out",
-            "x.png",
-        ])
-        .output()
-        .unwrap();
+    let out = common::run(common::command(tmp.path()).args([
+        "render",
+        scenario_path.to_str().unwrap(),
+        "--pose",
+        "middle",
+        "--out",
+        "x.png",
+    ]));
     assert_eq!(out.status.code(), Some(2));
 }
 

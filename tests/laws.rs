@@ -41,15 +41,8 @@ fn every_law_converges_on_the_ideal_experiments_but_ibvs_on_exp1() {
         let summary: serde_json::Value =
             serde_json::from_str(&std::fs::read_to_string(run.join("summary.json")).unwrap())
                 .unwrap();
-        let log = std::fs::read_to_string(run.join("log.csv")).unwrap();
-        let header: Vec<&str> = log.lines().next().unwrap().split(',').collect();
-        let column = |c: &str| -> Vec<f64> {
-            let i = header.iter().position(|h| *h == c).unwrap();
-            log.lines()
-                .skip(1)
-                .map(|l| l.split(',').nth(i).unwrap().parse().unwrap())
-                .collect()
-        };
+        let log = common::read_table(&run.join("log.csv"));
+        let column = |c: &str| log.numbers(c);
         assert_no_non_finite(&run);
         seen += 1;
         if EXP1_FAILURES.contains(&name.as_str()) {
@@ -80,11 +73,7 @@ fn every_law_converges_on_the_ideal_experiments_but_ibvs_on_exp1() {
         }
         if name.contains("ibvs") {
             // 2N or 3N features: the six e columns stay empty.
-            let e0 = header.iter().position(|h| *h == "e0").unwrap();
-            assert!(log
-                .lines()
-                .skip(1)
-                .all(|l| l.split(',').nth(e0) == Some("")));
+            assert!(log.column("e0").iter().all(String::is_empty));
         }
     }
     assert_eq!(seen, 22);

@@ -6,7 +6,7 @@
 
 use nalgebra::{Matrix3, Matrix4, Rotation3, Vector3};
 use std::path::Path;
-use std::process::Command;
+mod common;
 
 const LAMBDA: f64 = 0.1;
 const R_HAT: f64 = 0.2;
@@ -100,52 +100,29 @@ fn pose(t: [f64; 3], theta_u_deg: [f64; 3]) -> Matrix4<f64> {
 
 fn simulated_velocities(scenario: &str, dir: &Path) -> Vec<[f64; 6]> {
     let out = dir.join(scenario);
-    let status = Command::new(env!("CARGO_BIN_EXE_vsphere"))
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .args([
-            "simulate",
-            &format!("datasets/scenarios/{scenario}.toml"),
-            "--out",
-        ])
-        .arg(&out)
-        .status()
-        .unwrap();
-    assert!(status.success());
-    let log = std::fs::read_to_string(out.join("log.csv")).unwrap();
-    let mut lines = log.lines();
-    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
-    let col = |name: &str| header.iter().position(|h| *h == name).unwrap();
-    let cols = ["vx", "vy", "vz", "wx", "wy", "wz"].map(col);
-    lines
-        .map(|l| {
-            let f: Vec<f64> = l
-                .split(',')
-                .map(|x| x.parse().unwrap_or(f64::NAN))
-                .collect();
-            cols.map(|c| f[c])
-        })
+    let output = common::run(
+        common::command(&common::root())
+            .args([
+                "simulate",
+                &format!("datasets/scenarios/{scenario}.toml"),
+                "--out",
+            ])
+            .arg(&out),
+    );
+    assert!(output.status.success());
+    // A blank field reads as NaN, which the comparison refuses.
+    common::read_table(&out.join("log.csv"))
+        .number_rows(&["vx", "vy", "vz", "wx", "wy", "wz"])
+        .into_iter()
+        .map(|row| [row[0], row[1], row[2], row[3], row[4], row[5]])
         .collect()
 }
 
 fn compare(scenario: &str, reference: Vec<[f64; 6]>) {
     let dir = tempfile::tempdir().unwrap();
     let ours = simulated_velocities(scenario, dir.path());
-    assert_eq!(
-        ours.len(),
-        reference.len(),
-        "{scenario}: iteration counts differ"
-    );
-    for (k, (a, b)) in ours.iter().zip(&reference).enumerate() {
-        let d = a
-            .iter()
-            .zip(b)
-            .map(|(x, y)| (x - y).abs())
-            .fold(0.0, f64::max);
-        assert!(
-            d < 1e-9,
-            "{scenario} iteration {k}: ours {a:?}, reference {b:?}"
-        );
-    }
+    // Fails on a missing row, a blank or NaN field, or a difference.
+    vsphere::testing::assert_rows_close(scenario, &ours, &reference, 1e-9);
 }
 
 fn inverse(m: Matrix4<f64>) -> Matrix4<f64> {

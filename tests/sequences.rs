@@ -49,18 +49,14 @@ fn process(dir: &Path, desired: &Path, frames: &str, extra: &[&str]) -> Output {
     vsphere(&args, dir)
 }
 
+/// The columns `names` of every row of a CSV text.
 fn columns(csv: &str, names: &[&str]) -> Vec<Vec<String>> {
-    let mut lines = csv.lines();
-    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
-    let idx: Vec<usize> = names
+    let table = common::parse_table(csv);
+    let idx: Vec<usize> = names.iter().map(|n| table.index(n)).collect();
+    table
+        .rows
         .iter()
-        .map(|n| header.iter().position(|h| h == n).unwrap())
-        .collect();
-    lines
-        .map(|l| {
-            let f: Vec<&str> = l.split(',').collect();
-            idx.iter().map(|&i| f[i].to_string()).collect()
-        })
+        .map(|r| idx.iter().map(|&i| r[i].clone()).collect())
         .collect()
 }
 
@@ -81,18 +77,11 @@ fn processing_saved_frames_reproduces_the_simulated_velocities() {
     assert!(String::from_utf8_lossy(&o.stdout).contains("6 frames: 6 ok, 0 lost"));
     let csv = std::fs::read_to_string(tmp.path().join("v.csv")).unwrap();
     assert!(csv.starts_with("frame,status,tags,e0,e1,e2,e3,e4,e5,vx,vy,vz,wx,wy,wz"));
-    let processed = columns(&csv, &VELOCITY);
-    let logged = columns(
-        &std::fs::read_to_string(run.join("log.csv")).unwrap(),
-        &VELOCITY,
-    );
+    let processed = common::parse_table(&csv).number_rows(&VELOCITY);
+    let logged = common::read_table(&run.join("log.csv")).number_rows(&VELOCITY);
     assert_eq!(processed.len(), 6);
-    for (k, (a, b)) in processed.iter().zip(&logged).enumerate() {
-        for (x, y) in a.iter().zip(b) {
-            let (x, y): (f64, f64) = (x.parse().unwrap(), y.parse().unwrap());
-            assert!((x - y).abs() <= 1e-12, "frame {k}: {x} vs {y}");
-        }
-    }
+    // Same number of rows, every value finite and within 1e-12.
+    vsphere::testing::assert_rows_close("processed against logged", &processed, &logged, 1e-12);
 }
 
 #[test]
@@ -142,7 +131,7 @@ fn bad_frames_become_rows_and_the_run_goes_on() {
     let csv = std::fs::read_to_string(tmp.path().join("v.csv")).unwrap();
     assert!(!csv.contains("NaN") && !csv.contains("inf"));
     let rows = columns(&csv, &["frame", "status", "vx"]);
-    let order: Vec<&str> = rows.iter().map(|r| r[0].trim_matches('"')).collect();
+    let order: Vec<&str> = rows.iter().map(|r| r[0].as_str()).collect();
     assert_eq!(
         order,
         ["f1.png", "f2.png", "f3.png", "f4.png", "f5.png", "f6.png", "f7.png", "f10.png"]
@@ -268,22 +257,10 @@ fn committed_sequences_give_back_their_simulated_velocities() {
             "{folder}: {}",
             String::from_utf8_lossy(&o.stderr)
         );
-        let processed = columns(
-            &std::fs::read_to_string(tmp.path().join("v.csv")).unwrap(),
-            &VELOCITY,
-        );
-        let simulated = columns(
-            &std::fs::read_to_string(dir.join("simulated.csv")).unwrap(),
-            &VELOCITY,
-        );
+        let processed = common::read_table(&tmp.path().join("v.csv")).number_rows(&VELOCITY);
+        let simulated = common::read_table(&dir.join("simulated.csv")).number_rows(&VELOCITY);
         assert_eq!(processed.len(), 40, "{folder}");
-        assert_eq!(simulated.len(), 40, "{folder}");
-        for (k, (a, b)) in processed.iter().zip(&simulated).enumerate() {
-            for (x, y) in a.iter().zip(b) {
-                let (x, y): (f64, f64) = (x.parse().unwrap(), y.parse().unwrap());
-                assert!((x - y).abs() <= 1e-9, "{folder} frame {k}: {x} vs {y}");
-            }
-        }
+        vsphere::testing::assert_rows_close(folder, &processed, &simulated, 1e-9);
     }
 }
 

@@ -6,11 +6,11 @@ mod common;
 
 use common::{assert_no_non_finite, root, vsphere};
 use std::path::Path;
-use std::process::{Command, Output};
+use std::process::Output;
 
 fn sweep(out: &Path, extra: &[&str], threads: Option<&str>) -> Output {
     let file = root().join("datasets/sweeps/smoke.toml");
-    let mut command = Command::new(env!("CARGO_BIN_EXE_vsphere"));
+    let mut command = common::command(&root());
     command
         .args([
             "sweep",
@@ -22,7 +22,7 @@ fn sweep(out: &Path, extra: &[&str], threads: Option<&str>) -> Output {
     if let Some(n) = threads {
         command.env("RAYON_NUM_THREADS", n);
     }
-    command.output().unwrap()
+    common::run(&mut command)
 }
 
 fn read(path: &Path) -> String {
@@ -53,13 +53,14 @@ fn shards_merge_into_the_single_run_whatever_the_threads() {
         assert!(dir.join("whole").join(file).is_file(), "{file}");
     }
     // Every run moved the camera; converged runs took at least one step.
-    for line in runs.lines().skip(1) {
-        let f: Vec<&str> = line.split(',').collect();
-        let iterations: usize = f[9].parse().unwrap();
-        let path: f64 = f[10].parse().unwrap();
-        assert!(iterations >= 1 && path > 0.0, "{line}");
-        if f[8] == "converged" {
-            assert!(f[14].parse::<f64>().unwrap() < 0.15, "{line}");
+    let table = common::parse_table(&runs);
+    let (iterations, path) = (table.numbers("iterations"), table.numbers("path_m"));
+    let (outcome, final_t) = (table.column("outcome"), table.numbers("final_t_m"));
+    assert!(!outcome.is_empty());
+    for k in 0..outcome.len() {
+        assert!(iterations[k] >= 1.0 && path[k] > 0.0, "run {k}");
+        if outcome[k] == "converged" {
+            assert!(final_t[k] < 0.15, "run {k}: {}", final_t[k]);
         }
     }
     // The table names the law first, one row per law and camera.

@@ -34,7 +34,7 @@ pub fn calibration_poses(
         .points()
         .iter()
         .map(|p| p.p_board.norm())
-        .fold(0.0, f64::max)
+        .fold(0.0, crate::finite::max_or_nan)
         * 2.0;
     let mut poses = Vec::with_capacity(count);
     let mut attempts = 0;

@@ -266,10 +266,7 @@ pub fn calibrate(args: CalibrateArgs) -> Result<ExitCode, Failure> {
                 Err(e) => json!({"error": e.to_string()}),
             },
         });
-        write_text(
-            path,
-            &(serde_json::to_string_pretty(&report).unwrap_or_default() + "\n"),
-        )?;
+        write_json(path, &report)?;
         println!("report written to {}", path.display());
     }
     Ok(ExitCode::SUCCESS)
@@ -282,6 +279,15 @@ fn create_parent(path: &Path) -> Result<(), Failure> {
             .map_err(Failure::runtime)?;
     }
     Ok(())
+}
+
+/// Write `value` as JSON, refusing NaN, infinity and null
+/// ([`vsphere::finite::json_text`]).
+fn write_json(path: &Path, value: &serde_json::Value) -> Result<(), Failure> {
+    let text = vsphere::finite::json_text(value, true)
+        .with_context(|| format!("cannot write {}", path.display()))
+        .map_err(Failure::runtime)?;
+    write_text(path, &(text + "\n"))
 }
 
 fn write_text(path: &Path, text: &str) -> Result<(), Failure> {
@@ -332,17 +338,22 @@ pub fn check_calibration(args: CheckCalibrationArgs) -> Result<ExitCode, Failure
             Ok(o) => json!({"camera": params_json(&o.params), "rms_px": o.rms_px, "used": o.used.len()}),
             Err(e) => json!({"error": e}),
         },
-        "parameters": report.rows.iter().map(|r| json!({
-            "name": r.name, "truth": r.truth, "vsphere": r.vsphere, "std_dev": r.std_dev,
-            "vsphere_error": r.vsphere_error(), "opencv": r.opencv, "opencv_error": r.opencv_error(),
-            "relative": r.relative, "target": r.target, "met": r.met()})).collect::<Vec<_>>(),
+        "parameters": report.rows.iter().map(|r| {
+            let mut row = json!({
+                "name": r.name, "truth": r.truth, "vsphere": r.vsphere, "std_dev": r.std_dev,
+                "vsphere_error": r.vsphere_error(), "relative": r.relative, "target": r.target,
+                "met": r.met()});
+            // OpenCV's columns only where it ran: JSON carries no null.
+            if let (Some(value), Some(error)) = (r.opencv, r.opencv_error()) {
+                row["opencv"] = json!(value);
+                row["opencv_error"] = json!(error);
+            }
+            row
+        }).collect::<Vec<_>>(),
         "servo": report.servo,
         "passed": report.passed(),
     });
-    write_text(
-        &dir.join("report.json"),
-        &(serde_json::to_string_pretty(&json).unwrap_or_default() + "\n"),
-    )?;
+    write_json(&dir.join("report.json"), &json)?;
     vsphere::config::save_calibration(
         &c.camera,
         CalibrationFormat::Vsphere,

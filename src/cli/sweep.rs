@@ -32,13 +32,14 @@ pub struct SweepMergeArgs {
     out: PathBuf,
 }
 
+/// Write `value` as JSON, refusing NaN, infinity and null
+/// ([`vsphere::finite::json_text`]).
 fn write_json(path: &Path, value: &serde_json::Value) -> Result<(), Failure> {
-    std::fs::write(
-        path,
-        serde_json::to_string_pretty(value).unwrap_or_default() + "\n",
-    )
-    .with_context(|| format!("cannot write {}", path.display()))
-    .map_err(Failure::runtime)
+    vsphere::finite::json_text(value, true)
+        .map_err(anyhow::Error::from)
+        .and_then(|text| std::fs::write(path, text + "\n").map_err(anyhow::Error::from))
+        .with_context(|| format!("cannot write {}", path.display()))
+        .map_err(Failure::runtime)
 }
 
 pub fn sweep(args: SweepArgs) -> Result<ExitCode, Failure> {
@@ -60,17 +61,17 @@ pub fn sweep(args: SweepArgs) -> Result<ExitCode, Failure> {
     let files = sweep::write_outputs(&args.out, &sweep.name, &rows)
         .with_context(|| format!("cannot write into {}", args.out.display()))
         .map_err(Failure::runtime)?;
-    write_json(
-        &args.out.join("sweep.json"),
-        &json!({
-            "name": sweep.name,
-            "sweep_file": args.sweep,
-            "total_runs": total,
-            "shard": shard.map(|s| format!("{}/{}", s.index, s.count)),
-            "runs": rows.len(),
-            "threads": rayon::current_num_threads(),
-        }),
-    )?;
+    let mut record = json!({
+        "name": sweep.name,
+        "sweep_file": args.sweep,
+        "total_runs": total,
+        "runs": rows.len(),
+        "threads": rayon::current_num_threads(),
+    });
+    if let Some(s) = shard {
+        record["shard"] = json!(format!("{}/{}", s.index, s.count));
+    }
+    write_json(&args.out.join("sweep.json"), &record)?;
     print!("{}", sweep::table_markdown(&sweep::table(&rows)));
     println!(
         "{} of {total} runs{}; {} files in {}",
@@ -122,13 +123,7 @@ pub fn merge(args: SweepMergeArgs) -> Result<ExitCode, Failure> {
             }
             Some(_) => {}
         }
-        let path = dir.join("runs.csv");
-        let text = std::fs::read_to_string(&path)
-            .with_context(|| format!("cannot read {}", path.display()))
-            .map_err(Failure::runtime)?;
-        rows.extend(
-            sweep::parse_runs(&path.display().to_string(), &text).map_err(Failure::runtime)?,
-        );
+        rows.extend(sweep::read_runs(&dir.join("runs.csv")).map_err(Failure::runtime)?);
     }
     let (name, total) = identity.unwrap_or_default();
     rows.sort_by_key(|r| r.run);
@@ -149,7 +144,7 @@ pub fn merge(args: SweepMergeArgs) -> Result<ExitCode, Failure> {
         .map_err(Failure::runtime)?;
     write_json(
         &args.out.join("sweep.json"),
-        &json!({"name": name, "total_runs": total, "shard": null, "runs": rows.len(),
+        &json!({"name": name, "total_runs": total, "runs": rows.len(),
                 "merged_from": args.shards}),
     )?;
     print!("{}", sweep::table_markdown(&sweep::table(&rows)));

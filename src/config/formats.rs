@@ -208,7 +208,7 @@ pub fn to_basalt(p: &UnifiedParams) -> Result<String, String> {
             "resolution": [[p.width, p.height]]
         }
     });
-    serde_json::to_string_pretty(&v).map_err(|e| e.to_string())
+    crate::finite::json_text(&v, true).map_err(|e| e.to_string())
 }
 
 fn cv(e: opencv::Error) -> String {

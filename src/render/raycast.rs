@@ -740,11 +740,8 @@ mod tests {
         out
     }
 
-    fn max_difference(a: &[f32], b: &[f32]) -> f32 {
-        a.iter()
-            .zip(b)
-            .map(|(x, y)| (x - y).abs())
-            .fold(0f32, f32::max)
+    fn max_difference(a: &[f32], b: &[f32]) -> f64 {
+        crate::testing::max_abs_difference(a, b).unwrap()
     }
 
     fn test_poses(depth: f64) -> Vec<Pose> {

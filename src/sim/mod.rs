@@ -6,7 +6,7 @@
 mod output;
 
 pub use output::{
-    write_distance_figure, write_run, RunError, RunFiles, RunOptions, RunSummary, LOG_HEADER,
+    write_distance_figure, write_run, LogRow, PointRow, RunError, RunFiles, RunOptions, RunSummary,
 };
 
 use crate::camera::CentralCamera;

@@ -4,14 +4,12 @@
 
 use super::{IterationRecord, Simulation, StartError, Stop};
 use crate::config::Scenario;
+use crate::finite::max_or_nan;
 use crate::frames::{write_frame, FrameTruth};
 use crate::plot;
-use crate::rows::RowFile;
+use crate::rows::{CsvError, CsvFile};
 use serde::Serialize;
 use std::path::{Path, PathBuf};
-
-/// The exact start of `log.csv`'s header; more columns follow.
-pub const LOG_HEADER: &str = "iter,e0,e1,e2,e3,e4,e5,vx,vy,vz,wx,wy,wz,t_err_m,r_err_deg,r";
 
 /// Why a run's files could not be written.
 #[derive(Debug, thiserror::Error)]
@@ -26,6 +24,17 @@ pub enum RunError {
         path: PathBuf,
         /// The I/O error.
         source: std::io::Error,
+    },
+    /// A CSV row could not be written.
+    #[error(transparent)]
+    Rows(#[from] CsvError),
+    /// A value to write is not a finite number.
+    #[error("{path}: {source}")]
+    NonFinite {
+        /// The file.
+        path: PathBuf,
+        /// The field and its value.
+        source: crate::finite::BadJson,
     },
     /// A frame could not be written.
     #[error("{0}")]
@@ -56,20 +65,25 @@ pub struct RunSummary {
     /// Iterations logged.
     pub iterations: u32,
     /// ‖e‖ at the last logged iteration.
+    #[serde(skip_serializing_if = "Option::is_none")]
     pub final_e_norm: Option<f64>,
     /// ‖c*tc‖ (m) at the last logged iteration.
+    #[serde(skip_serializing_if = "Option::is_none")]
     pub final_t_err_m: Option<f64>,
     /// Angle of c*Rc (deg) at the last logged iteration.
+    #[serde(skip_serializing_if = "Option::is_none")]
     pub final_r_err_deg: Option<f64>,
     /// Largest |ωᵢ| (rad/s) commanded over the run.
     pub max_abs_w: f64,
     /// Largest |vᵢ| (m/s) commanded over the run.
     pub max_abs_v: f64,
     /// Smallest distance (px) of a seen point to the image border.
+    #[serde(skip_serializing_if = "Option::is_none")]
     pub min_border_px: Option<f64>,
     /// Whether every board point was seen at every iteration.
     pub board_always_in_view: bool,
     /// The virtual-sphere pair (P1, P2).
+    #[serde(skip_serializing_if = "Option::is_none")]
     pub pair: Option<[String; 2]>,
     /// Detections dropped over the run because their id appeared twice in a frame.
     pub dropped_duplicate_ids: usize,
@@ -88,10 +102,79 @@ impl RunSummary {
     }
 }
 
+/// One row of `log.csv`: one iteration. e0..e5 stay empty for laws with
+/// other than six features (‖e‖ is in `e_norm`), `r` for laws without a
+/// virtual sphere, `margin_rad` when the decomposition had one candidate.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, serde::Deserialize)]
+#[allow(missing_docs)] // the columns are documented in the README's table
+pub struct LogRow {
+    pub iter: u32,
+    pub e0: Option<f64>,
+    pub e1: Option<f64>,
+    pub e2: Option<f64>,
+    pub e3: Option<f64>,
+    pub e4: Option<f64>,
+    pub e5: Option<f64>,
+    pub vx: f64,
+    pub vy: f64,
+    pub vz: f64,
+    pub wx: f64,
+    pub wy: f64,
+    pub wz: f64,
+    pub t_err_m: f64,
+    pub r_err_deg: f64,
+    pub r: Option<f64>,
+    pub e_norm: f64,
+    pub cond: f64,
+    pub margin_rad: Option<f64>,
+    pub points_seen: usize,
+}
+
+impl LogRow {
+    /// The row of `record`.
+    pub fn new(record: &IterationRecord) -> Self {
+        let law = &record.report.law;
+        let e = law.error6().map(|e| e.map(Some)).unwrap_or_default();
+        let v = &law.velocity;
+        Self {
+            iter: record.iteration,
+            e0: e[0],
+            e1: e[1],
+            e2: e[2],
+            e3: e[3],
+            e4: e[4],
+            e5: e[5],
+            vx: v[0],
+            vy: v[1],
+            vz: v[2],
+            wx: v[3],
+            wy: v[4],
+            wz: v[5],
+            t_err_m: record.t_err_m,
+            r_err_deg: record.r_err_deg,
+            r: law.radius,
+            e_norm: law.error.norm(),
+            cond: law.condition_number(),
+            margin_rad: record.report.decomposition.margin_rad,
+            points_seen: record.observation.points.len(),
+        }
+    }
+}
+
+/// One row of `points.csv`: a point observed at an iteration.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, serde::Deserialize)]
+#[allow(missing_docs)]
+pub struct PointRow {
+    pub iter: u32,
+    pub point: String,
+    pub u: f64,
+    pub v: f64,
+}
+
 /// Open files of a run.
 pub struct RunFiles {
-    log: RowFile,
-    points: RowFile,
+    log: CsvFile<LogRow>,
+    points: CsvFile<PointRow>,
 }
 
 impl RunFiles {
@@ -101,68 +184,33 @@ impl RunFiles {
             path: dir.to_path_buf(),
             source,
         })?;
-        let create = |name: &str, header: String| {
-            let path = dir.join(name);
-            RowFile::create(&path, &header).map_err(|source| RunError::Output { path, source })
-        };
         Ok(Self {
-            log: create(
-                "log.csv",
-                format!("{LOG_HEADER},e_norm,cond,margin_rad,points_seen"),
-            )?,
-            points: create("points.csv", "iter,point,u,v".into())?,
+            log: CsvFile::create(&dir.join("log.csv"))?,
+            points: CsvFile::create(&dir.join("points.csv"))?,
         })
     }
 
     /// Append one iteration: its points and its log row, whole or not at all.
     pub fn append(&mut self, record: &IterationRecord) -> Result<(), RunError> {
-        let law = &record.report.law;
-        let mut row = record.iteration.to_string();
-        // e0..e5 stay empty for laws with other than six features (‖e‖ is
-        // in e_norm).
-        match law.error6() {
-            Some(e) => e.iter().for_each(|x| row.push_str(&format!(",{x}"))),
-            None => row.push_str(",,,,,,"),
-        }
-        for x in law.velocity.iter() {
-            row.push_str(&format!(",{x}"));
-        }
-        let margin = record
-            .report
-            .decomposition
-            .margin_rad
-            .map(|m| m.to_string())
-            .unwrap_or_default();
-        row.push_str(&format!(
-            ",{},{},{},{},{},{},{}\n",
-            record.t_err_m,
-            record.r_err_deg,
-            law.radius.map(|r| r.to_string()).unwrap_or_default(),
-            law.error.norm(),
-            law.condition_number(),
-            margin,
-            record.observation.points.len()
-        ));
-        let mut points = String::new();
-        for p in &record.observation.points {
-            points.push_str(&format!(
-                "{},{},{},{}\n",
-                record.iteration, p.name, p.pixel.x, p.pixel.y
-            ));
-        }
+        let row = LogRow::new(record);
+        let points: Vec<PointRow> = record
+            .observation
+            .points
+            .iter()
+            .map(|p| PointRow {
+                iter: record.iteration,
+                point: p.name.to_string(),
+                u: p.pixel.x,
+                v: p.pixel.y,
+            })
+            .collect();
         // Points first, then the log row that completes the iteration; if
         // the row fails, the iteration's points go too, so both files end
         // at the same iteration.
-        let failed = |file: &RowFile| {
-            let path = file.path().to_path_buf();
-            move |source| RunError::Output { path, source }
-        };
-        self.points
-            .append(points.as_bytes())
-            .map_err(failed(&self.points))?;
-        if let Err(source) = self.log.append(row.as_bytes()) {
+        self.points.append(&points)?;
+        if let Err(e) = self.log.append(&[row]) {
             self.points.forget_last();
-            return Err(failed(&self.log)(source));
+            return Err(e.into());
         }
         Ok(())
     }
@@ -208,7 +256,7 @@ impl Tally {
     fn push(&mut self, record: &IterationRecord) {
         let velocity = &record.report.law.velocity;
         let max_abs =
-            |range: std::ops::Range<usize>| range.map(|i| velocity[i].abs()).fold(0.0, f64::max);
+            |range: std::ops::Range<usize>| range.map(|i| velocity[i].abs()).fold(0.0, max_or_nan);
         let dropped = &record.observation.dropped;
         self.iterations += 1;
         self.last = Some(LastErrors {
@@ -216,8 +264,8 @@ impl Tally {
             t_err_m: record.t_err_m,
             r_err_deg: record.r_err_deg,
         });
-        self.max_abs_v = self.max_abs_v.max(max_abs(0..3));
-        self.max_abs_w = self.max_abs_w.max(max_abs(3..6));
+        self.max_abs_v = max_or_nan(self.max_abs_v, max_abs(0..3));
+        self.max_abs_w = max_or_nan(self.max_abs_w, max_abs(3..6));
         self.min_border_px = self.min_border_px.min(record.min_border_px);
         self.board_always_in_view &= record.observation.hidden == 0;
         self.dropped_duplicate_ids += dropped.duplicates;
@@ -361,9 +409,9 @@ pub fn write_run(
             .collect(),
     };
     let path = dir.join("summary.json");
-    let json = serde_json::to_string_pretty(&summary).map_err(|e| RunError::Output {
+    let json = crate::finite::json_text(&summary, true).map_err(|source| RunError::NonFinite {
         path: path.clone(),
-        source: e.into(),
+        source,
     })?;
     write_whole(&path, (json + "\n").as_bytes())?;
     Ok(summary)
@@ -401,24 +449,10 @@ fn distance_figure(out: &Path, key: &str, names: &[String]) -> Result<Vec<PathBu
     let mut longest = 0;
     let mut series = Vec::new();
     for name in names {
-        let path = out.join(name).join("log.csv");
-        let text = std::fs::read_to_string(&path).map_err(|source| RunError::Output {
-            path: path.clone(),
-            source,
-        })?;
-        let mut lines = text.lines();
-        let column = lines
-            .next()
-            .and_then(|h| h.split(',').position(|c| c == "t_err_m"));
-        let Some(column) = column else { continue };
-        let values: Vec<Option<f64>> = lines
-            .map(|l| {
-                l.split(',')
-                    .nth(column)
-                    .and_then(|v| v.parse::<f64>().ok())
-                    .filter(|v| v.is_finite() && *v > 0.0)
-                    .map(f64::log10)
-            })
+        let rows: Vec<LogRow> = crate::rows::read_csv(&out.join(name).join("log.csv"))?;
+        let values: Vec<Option<f64>> = rows
+            .iter()
+            .map(|row| Some(row.t_err_m).filter(|v| *v > 0.0).map(f64::log10))
             .collect();
         longest = longest.max(values.len());
         series.push((name.clone(), values));
