@@ -732,5 +732,49 @@ mod tests {
         assert_eq!(median(vec![3.0, 1.0, 2.0]), Some(2.0));
         assert_eq!(median(vec![4.0, 1.0, 2.0, 3.0]), Some(2.5));
         assert_eq!(median(vec![]), None);
+        let row = |run, law: &str, outcome, iterations, straightness, border| RunRow {
+            run,
+            law: law.into(),
+            camera: "cam".into(),
+            outcome,
+            iterations,
+            straightness,
+            max_w_early: run as f64,
+            min_border_px: border,
+            ..RunRow::default()
+        };
+        let rows = vec![
+            row(0, "a", Outcome::Converged, 10, Some(1.5), Some(30.0)),
+            row(1, "a", Outcome::Converged, 20, Some(1.1), None),
+            row(2, "a", Outcome::TargetLost, 5, None, Some(2.0)),
+            row(3, "b", Outcome::Diverged, 300, Some(9.0), Some(7.0)),
+            row(4, "a", Outcome::LocalMinimum, 300, Some(4.0), Some(12.0)),
+            row(5, "b", Outcome::Degenerate, 1, None, None),
+        ];
+        let t = table(&rows);
+        assert_eq!(t.len(), 2);
+        let (a, b) = (&t[0], &t[1]);
+        assert_eq!(
+            (a.law.as_str(), a.runs, a.outcomes),
+            ("a", 4, [2, 1, 0, 1, 0])
+        );
+        assert_eq!(
+            (b.law.as_str(), b.runs, b.outcomes),
+            ("b", 2, [0, 0, 1, 0, 1])
+        );
+        // Iterations and straightness over the converged runs only; the
+        // early ω peak over all; the border minimum over the runs that have one.
+        assert_eq!(a.median_iterations, Some(15.0));
+        assert_eq!(a.median_straightness, Some(1.3));
+        assert_eq!(a.median_max_w_early, Some(1.5));
+        assert_eq!(a.min_border_px, Some(2.0));
+        assert_eq!((b.median_iterations, b.median_straightness), (None, None));
+        assert_eq!(b.min_border_px, Some(7.0));
+        let csv = TableCsvRow::from(a);
+        assert_eq!(
+            (csv.converged, csv.target_lost, csv.local_minimum),
+            (2, 1, 1)
+        );
+        assert_eq!(csv.success_rate, 0.5);
     }
 }

@@ -128,12 +128,13 @@ fn the_opencv_solver_writes_opencvs_result() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("cal.toml");
     let images = root().join("datasets/calibration/catadioptric");
+    let report = dir.path().join("report.json");
     let run = calibrate(
         &images,
         "unified",
         "exp2-images-ideal.toml",
         &out,
-        &["--solver", "opencv"],
+        &["--solver", "opencv", "--report", report.to_str().unwrap()],
     );
     assert!(run.status.success(), "{}", text(&run.stderr));
     let got = *load_calibration(&out).unwrap().params();
@@ -141,6 +142,36 @@ fn the_opencv_solver_writes_opencvs_result() {
         (got.xi - 1.0).abs() < 0.01 && (got.fu - 303.0).abs() < 1.0,
         "{got:?}"
     );
+    // The file holds OpenCV's estimate, to the last digit, and not ours:
+    // the two solvers differ from the 7th significant digit on.
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
+    let estimate = |solver: &str, key: &str| json[solver]["camera"][key].as_f64().unwrap();
+    // (serde_json reads floats to within an ulp, not exactly.)
+    let same = |a: f64, b: f64| (a - b).abs() <= 1e-14 * b.abs().max(1.0);
+    let written = [got.fu, got.fv, got.u0, got.v0, got.xi];
+    for (key, value) in ["fu", "fv", "u0", "v0", "xi"].iter().zip(written) {
+        let theirs = estimate("opencv", key);
+        assert!(same(value, theirs), "{key}: {value} vs {theirs}");
+    }
+    let apart = ["fu", "fv", "u0", "v0", "xi"]
+        .iter()
+        .filter(|key| !same(estimate("opencv", key), estimate("vsphere", key)))
+        .count();
+    assert!(apart >= 3, "the two solvers agree exactly: {json}");
+
+    // Without --solver the file holds ours.
+    let ours = dir.path().join("ours.toml");
+    let run = calibrate(&images, "unified", "exp2-images-ideal.toml", &ours, &[]);
+    assert!(run.status.success(), "{}", text(&run.stderr));
+    let p = *load_calibration(&ours).unwrap().params();
+    for (key, value) in ["fu", "fv", "u0", "v0", "xi"]
+        .iter()
+        .zip([p.fu, p.fv, p.u0, p.v0, p.xi])
+    {
+        let ours = estimate("vsphere", key);
+        assert!(same(value, ours), "{key}: {value} vs {ours}");
+    }
 }
 
 #[test]

@@ -2,12 +2,12 @@
 //! SO(3) exponential, homography decomposition, the decoupling of the law,
 //! and finiteness of every stage.
 
-use nalgebra::{Matrix3, Point3, Rotation3, UnitQuaternion, Vector3};
+use nalgebra::{Matrix3, Point3, UnitQuaternion, Vector3};
 use proptest::prelude::*;
 use vsphere::board::Board;
 use vsphere::camera::{CentralCamera, Pixel, UnifiedCamera, UnifiedParams};
 use vsphere::control::{ControlLaw, VirtualSphereConfig, VirtualSphereLaw};
-use vsphere::decompose::{Decomposer, PlanarMotion, SvdDecomposer};
+use vsphere::decompose::{Decomposer, SvdDecomposer};
 use vsphere::geometry::{so3, Pose};
 use vsphere::homography::{HomographyEstimator, SphereDlt};
 use vsphere::lift::SphereView;
@@ -34,6 +34,41 @@ fn board() -> Board {
     vsphere::testing::paper_board()
 }
 
+/// The law's ω for the camera at c*Mc = (c*tc, exp(θu)), its motion
+/// estimated from the two views by [`SphereDlt`] and [`SvdDecomposer`].
+fn decoupled_omega(theta_u: &Vector3<f64>, t: &Vector3<f64>) -> Vector3<f64> {
+    let view = |current_from_board: &Pose| -> SphereView {
+        board()
+            .points()
+            .iter()
+            .map(|p| {
+                (
+                    p.name,
+                    (current_from_board * Point3::from(p.p_board))
+                        .coords
+                        .normalize(),
+                )
+            })
+            .collect()
+    };
+    let desired_from_board = Pose::translation(0.0, 0.0, 2.0);
+    let desired_from_current = Pose::from_parts(
+        nalgebra::Translation3::from(*t),
+        UnitQuaternion::from_scaled_axis(*theta_u),
+    );
+    let current_from_board = desired_from_current.inverse() * desired_from_board;
+    let (desired, current) = (view(&desired_from_board), view(&current_from_board));
+    let law = VirtualSphereLaw::new(&VirtualSphereConfig::default(), &board(), &desired).unwrap();
+    let bearings = |v: &SphereView| -> Vec<Vector3<f64>> { v.values().copied().collect() };
+    let (d, c) = (bearings(&desired), bearings(&current));
+    let h = SphereDlt.estimate(&d, &c).unwrap();
+    let decomposition = SvdDecomposer::new(Vector3::z())
+        .decompose(&h, &d, &c)
+        .unwrap();
+    let out = law.compute(&current, decomposition.motion()).unwrap();
+    out.velocity.fixed_rows::<3>(3).into_owned()
+}
+
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(400))]
 
@@ -57,7 +92,8 @@ proptest! {
         if let Ok(pixel) = cam.project(&(direction * scale)) {
             prop_assert!(pixel.x.is_finite() && pixel.y.is_finite());
             let back = cam.lift(&pixel).unwrap();
-            prop_assert!((back - direction).norm() < 1e-9 * pixel.coords.norm().max(1.0));
+            // Absolute: as tight at the principal point as at the corners.
+            prop_assert!((back - direction).norm() < 1e-10, "{} vs {}", back, direction);
         }
     }
 
@@ -104,28 +140,34 @@ proptest! {
     }
 
     #[test]
-    fn the_law_commands_exactly_zero_rotation_under_pure_translation(
-        t in prop::array::uniform3(-0.5f64..0.5),
+    fn the_rotation_command_depends_on_the_rotation_alone(
+        axis in prop::array::uniform3(-1.0f64..1.0),
+        angle in 0.0f64..3.0,
+        t1 in prop::array::uniform3(-0.5f64..0.5),
+        t2 in prop::array::uniform3(-0.5f64..0.5),
     ) {
-        let view = |current_from_board: &Pose| -> SphereView {
-            board().points().iter()
-                .map(|p| (p.name, (current_from_board * Point3::from(p.p_board)).coords.normalize()))
-                .collect()
-        };
-        let desired = Pose::translation(0.0, 0.0, 2.0);
-        let law = VirtualSphereLaw::new(&VirtualSphereConfig::default(), &board(), &view(&desired)).unwrap();
-        let current = Pose::translation(t[0], t[1], t[2]) * desired;
-        let out = law.compute(&view(&current), &PlanarMotion::rotation_only(&Rotation3::identity())).unwrap();
-        for i in 3..6 {
-            prop_assert_eq!(out.velocity[i], 0.0);
-        }
+        // The decoupling of §III through the whole chain: views of one
+        // rotation c*Rc from two random translations, the rotation estimated
+        // by the sphere homography and its decomposition (not handed to the
+        // law), give the same ω, and it is −λ θu of c*Rc (L̂ω⁻¹ = I).
+        let Some(u) = unit(axis) else { return Ok(()) };
+        let theta_u = u * angle;
+        let omega = |t: [f64; 3]| decoupled_omega(&theta_u, &Vector3::from(t));
+        let (w1, w2) = (omega(t1), omega(t2));
+        let expected = -0.1 * theta_u;
+        prop_assert!((w1 - expected).norm() < 1e-8, "ω = {}, −λθu = {}", w1, expected);
+        prop_assert!((w1 - w2).norm() < 1e-8, "ω depends on the translation: {} vs {}", w1, w2);
+        // Pure translation: no rotation at all is commanded.
+        prop_assert!(decoupled_omega(&Vector3::zeros(), &Vector3::from(t1)).norm() < 1e-12);
     }
 
     #[test]
     fn no_stage_returns_non_finite_values_on_finite_input(
         raw in prop::collection::vec(prop::array::uniform3(-10.0f64..10.0), 8),
-        scale in 1e-6f64..1e6,
+        log10_scale in -6.0f64..6.0,
     ) {
+        // The exponent is drawn, so small scales are as likely as large ones.
+        let scale = 10f64.powf(log10_scale);
         let desired: Vec<Vector3<f64>> = raw[..4].iter().map(|p| Vector3::from(*p) * scale).collect();
         let current: Vec<Vector3<f64>> = raw[4..].iter().map(|p| Vector3::from(*p)).collect();
         if let Ok(h) = SphereDlt.estimate(&desired, &current) {

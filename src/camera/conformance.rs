@@ -64,12 +64,12 @@ pub fn check_round_trips(camera: &dyn CentralCamera) {
                 let back = camera.lift(&pixel).unwrap_or_else(|e| {
                     panic!("project({direction}) = {pixel} does not lift back: {e}")
                 });
-                // Far from the axis a pixel error of ε px moves the ray by
-                // ε/f; compare with a tolerance relative to the pixel radius.
-                let radius = pixel.coords.norm().max(1.0);
+                // An absolute tolerance on the unit direction, the same at
+                // the principal point as at the image's corners.
                 assert!(
-                    (back - direction).norm() < DIRECTION_TOLERANCE * radius,
-                    "lift(project({direction})) = {back}"
+                    (back - direction).norm() < DIRECTION_TOLERANCE,
+                    "lift(project({direction})) = {back}, error {:e}",
+                    (back - direction).norm()
                 );
             }
         }

@@ -318,14 +318,30 @@ mod tests {
                     translation_over_depth: current_from_desired.translation.vector / 2.0,
                     normal_desired: Vector3::z(),
                 };
-                let out = law
-                    .compute(&view(&(current_from_desired * desired_pose)), &motion)
-                    .unwrap();
+                let current_pose = current_from_desired * desired_pose;
+                let out = law.compute(&view(&current_pose), &motion).unwrap();
                 assert_eq!(out.error.len(), feature.rows() * 45);
+                // Independently of the law's L̂: the Jacobian of its error by
+                // finite differences, at the current pose (the current depths
+                // are exact here), at the desired pose, or their mean; then
+                // the least-squares step by the normal equations.
+                let error_at = |pose: &Pose| law.compute(&view(pose), &motion).unwrap().error;
+                let at_current = finite_difference::numeric_jacobian(&current_pose, error_at);
+                let at_desired = finite_difference::numeric_jacobian(&desired_pose, error_at);
+                let jacobian = match depth {
+                    DepthChoice::Current => at_current,
+                    DepthChoice::Desired => at_desired,
+                    DepthChoice::Mean => 0.5 * (at_current + at_desired),
+                };
+                let normal = jacobian.transpose() * &jacobian;
                 let expected =
-                    -0.3 * out.interaction.clone().pseudo_inverse(1e-12).unwrap() * &out.error;
+                    -0.3 * normal.try_inverse().unwrap() * jacobian.transpose() * &out.error;
+                let difference =
+                    (out.velocity - Vector6::from_column_slice(expected.as_slice())).norm();
                 assert!(
-                    (out.velocity - Vector6::from_column_slice(expected.as_slice())).norm() < 1e-12
+                    difference < 1e-7 * out.velocity.norm(),
+                    "{feature:?} {depth:?}: {} against {expected}, {difference:e}",
+                    out.velocity
                 );
                 // A step reduces the error, as a descent direction should.
                 assert!(

@@ -258,7 +258,7 @@ mod tests {
     }
 
     #[test]
-    fn pure_translation_gives_exactly_zero_rotation_velocity() {
+    fn pure_translation_gives_no_rotation_velocity() {
         let law = VirtualSphereLaw::new(
             &Default::default(),
             &crate::testing::paper_board(),
@@ -266,16 +266,22 @@ mod tests {
         )
         .unwrap();
         let current = crate::geometry::Pose::translation(0.4, -0.3, 0.5) * desired_pose();
-        let out = law
-            .compute(
-                &view(&current),
-                &PlanarMotion::rotation_only(&Rotation3::identity()),
-            )
-            .unwrap();
-        assert_eq!(
-            out.velocity.fixed_rows::<3>(3).into_owned(),
-            Vector3::zeros()
+        // The motion as the pipeline gets it: estimated from the two views,
+        // not handed over as the identity.
+        use crate::decompose::{Decomposer, SvdDecomposer};
+        use crate::homography::{HomographyEstimator, SphereDlt};
+        let (desired, current) = (view(&desired_pose()), view(&current));
+        let (d, c): (Vec<_>, Vec<_>) = (
+            desired.values().copied().collect(),
+            current.values().copied().collect(),
         );
+        let h = SphereDlt.estimate(&d, &c).unwrap();
+        let decomposition = SvdDecomposer::new(Vector3::z())
+            .decompose(&h, &d, &c)
+            .unwrap();
+        let out = law.compute(&current, decomposition.motion()).unwrap();
+        let omega = out.velocity.fixed_rows::<3>(3).norm();
+        assert!(omega < 1e-15, "|ω| = {omega:e}");
         // The translation still moves the camera toward the goal: v has the
         // sign of the displacement of s1 (v = λR̂ e₁).
         assert!(

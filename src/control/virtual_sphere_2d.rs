@@ -374,6 +374,38 @@ mod tests {
         }
     }
 
+    /// The features by their definition, s_k = P_k / R_k from the true 3D
+    /// points with every R_k held at `radius(centre, partner)`, with none of
+    /// the law's interaction code.
+    fn features_with_radii(
+        law: &VirtualSphere2dLaw,
+        pose: &Pose,
+        radius: impl Fn(PointName, PointName) -> f64,
+    ) -> DVector<f64> {
+        let board = paper_board();
+        let scaled = |centre: PointName, partner: PointName| {
+            let p = (pose * Point3::from(board.point(centre).unwrap().p_board)).coords;
+            p / radius(centre, partner)
+        };
+        let values: Vec<_> = law
+            .spheres
+            .iter()
+            .map(|k| scaled(k.centre, k.partner))
+            .collect();
+        let n = values.len() as f64;
+        let mean_current = values.iter().sum::<Vector3<f64>>() / n;
+        let mean_desired = law.spheres.iter().map(|k| k.desired).sum::<Vector3<f64>>() / n;
+        let pairs: Vec<_> = law
+            .spheres
+            .iter()
+            .zip(&values)
+            .map(|(k, s)| (k.desired - mean_desired, s - mean_current))
+            .collect();
+        let s1 = scaled(law.p1, law.p2);
+        let t = ThetaU::from_rotation(&Alignment::new(&pairs).unwrap().rotation).value();
+        DVector::from_column_slice(&[s1.x, s1.y, s1.z, t.x, t.y, t.z])
+    }
+
     #[test]
     fn interaction_matches_finite_differences_and_is_invertible() {
         let law = law();
@@ -382,31 +414,7 @@ mod tests {
             // Each sphere's radius held at its value here, as eqs. (11)–(12)
             // hold R: then L is exact.
             let fixed = |centre, partner| true_radius(&current_from_board, centre, partner);
-            let feature = |pose: &Pose| {
-                // s_k = P_k / R_k with R_k held fixed.
-                let board = paper_board();
-                let scaled = |centre: PointName, partner: PointName| {
-                    let p = (pose * Point3::from(board.point(centre).unwrap().p_board)).coords;
-                    p / fixed(centre, partner)
-                };
-                let values: Vec<_> = law
-                    .spheres
-                    .iter()
-                    .map(|k| scaled(k.centre, k.partner))
-                    .collect();
-                let n = values.len() as f64;
-                let mean_current = values.iter().sum::<Vector3<f64>>() / n;
-                let mean_desired = law.spheres.iter().map(|k| k.desired).sum::<Vector3<f64>>() / n;
-                let pairs: Vec<_> = law
-                    .spheres
-                    .iter()
-                    .zip(&values)
-                    .map(|(k, s)| (k.desired - mean_desired, s - mean_current))
-                    .collect();
-                let s1 = scaled(law.p1, law.p2);
-                let t = ThetaU::from_rotation(&Alignment::new(&pairs).unwrap().rotation).value();
-                DVector::from_column_slice(&[s1.x, s1.y, s1.z, t.x, t.y, t.z])
-            };
+            let feature = |pose: &Pose| features_with_radii(&law, pose, fixed);
             let (_, l, _) = law.features_and_interaction(&current, fixed).unwrap();
             assert!(l.determinant().abs() > 1e-6, "L is singular: {l}");
             let l = DMatrix::from_column_slice(6, 6, l.as_slice());
@@ -443,13 +451,29 @@ mod tests {
             let desired_from_current = se3::exp(&Vector6::new(
                 0.0, 0.0, 0.0, theta_u.x, theta_u.y, theta_u.z,
             ));
-            let current = view(&(desired_from_current.inverse() * desired_pose()));
+            let current_pose = desired_from_current.inverse() * desired_pose();
+            let current = view(&current_pose);
             let out = law.compute(&current, &none).unwrap();
             let rotational = Vector3::new(out.features[3], out.features[4], out.features[5]);
             assert!((rotational - theta_u).norm() < 1e-12, "{rotational}");
-            let expected = -0.1 * out.interaction.clone().try_inverse().unwrap() * &out.error;
+            // Independently of the law's L̂: ω is −λθu, from the rotation
+            // itself, and the screw is a descent direction of ‖e‖² for the
+            // true system, whose Jacobian is taken here by finite
+            // differences of the features the law measures.
+            let omega = Vector3::new(out.velocity[3], out.velocity[4], out.velocity[5]);
+            assert!((omega + 0.1 * theta_u).norm() < 1e-12, "{omega}");
+            let features_at = |pose: &Pose| {
+                let features = law.compute(&view(pose), &none).unwrap().features;
+                DVector::from_column_slice(features.as_slice())
+            };
+            let jacobian = finite_difference::numeric_jacobian(&current_pose, features_at);
+            let rate = jacobian * DVector::from_column_slice(out.velocity.as_slice());
+            let error = DVector::from_column_slice(out.error.as_slice());
             assert!(
-                (out.velocity - Vector6::from_column_slice(expected.as_slice())).norm() < 1e-12
+                rate.dot(&error) < -0.5 * 0.1 * error.norm_squared(),
+                "ė·e = {}, −λ|e|² = {}",
+                rate.dot(&error),
+                -0.1 * error.norm_squared()
             );
             // At a pure rotation the ω block of the rotational rows is L_ω.
             let omega = out.interaction.view((3, 3), (3, 3)).into_owned();

@@ -39,14 +39,32 @@ pub(crate) mod finite_difference {
     //! against central differences of the feature along each screw axis.
 
     use crate::geometry::{se3, Pose};
-    use nalgebra::{DVector, Matrix6, Vector6};
+    use nalgebra::{DMatrix, DVector, Matrix6, Vector6};
 
     /// Step of the central differences (rad or m).
     const STEP: f64 = 1e-5;
 
-    /// Compare `interaction` (rows × 6) column by column with central
-    /// differences of `feature(current_from_world)` when the camera moves by
-    /// exp(±h e_i): the relative error of every column must be ≤ `tolerance`.
+    /// The Jacobian of `feature(current_from_world)` with respect to the
+    /// camera's screw, by central differences: column i is the feature's
+    /// rate when the camera moves by exp(±h e_i).
+    pub fn numeric_jacobian(
+        current_from_world: &Pose,
+        feature: impl Fn(&Pose) -> DVector<f64>,
+    ) -> DMatrix<f64> {
+        let basis = Matrix6::<f64>::identity();
+        let columns: Vec<DVector<f64>> = (0..6)
+            .map(|i| {
+                let axis: Vector6<f64> = basis.column(i).into_owned();
+                let moved = |h: f64| se3::exp(&(axis * h)).inverse() * current_from_world;
+                (feature(&moved(STEP)) - feature(&moved(-STEP))) / (2.0 * STEP)
+            })
+            .collect();
+        DMatrix::from_columns(&columns)
+    }
+
+    /// Compare `interaction` (rows × 6) column by column with
+    /// [`numeric_jacobian`]: the relative error of every column must be ≤
+    /// `tolerance`.
     pub fn check(
         name: &str,
         current_from_world: &Pose,
@@ -55,11 +73,10 @@ pub(crate) mod finite_difference {
         tolerance: f64,
     ) {
         assert_eq!(interaction.ncols(), 6);
-        let basis = Matrix6::<f64>::identity();
+        let jacobian = numeric_jacobian(current_from_world, feature);
+        assert_eq!(jacobian.nrows(), interaction.nrows(), "{name}: rows");
         for i in 0..6 {
-            let axis: Vector6<f64> = basis.column(i).into_owned();
-            let moved = |h: f64| se3::exp(&(axis * h)).inverse() * current_from_world;
-            let numeric = (feature(&moved(STEP)) - feature(&moved(-STEP))) / (2.0 * STEP);
+            let numeric = jacobian.column(i).into_owned();
             let analytic = interaction.column(i).into_owned();
             let scale = analytic.norm().max(numeric.norm()).max(1e-3);
             let error = (numeric.clone() - analytic.clone()).norm() / scale;

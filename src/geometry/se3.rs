@@ -42,7 +42,23 @@ mod tests {
 
     #[test]
     fn examples_are_not_vacuous() {
-        assert!(examples().len() >= 3);
+        // The identity, a pure translation, a tiny rotation, a generic
+        // screw and a near-π rotation, each derived from the examples.
+        let parts: Vec<(f64, f64)> = examples()
+            .iter()
+            .map(|t| (t.fixed_rows::<3>(0).norm(), t.fixed_rows::<3>(3).norm()))
+            .collect();
+        assert!(parts.contains(&(0.0, 0.0)), "{parts:?}");
+        assert!(parts.iter().any(|&(v, w)| v > 0.0 && w == 0.0), "{parts:?}");
+        assert!(parts.iter().any(|&(_, w)| w > 0.0 && w < 1e-6), "{parts:?}");
+        assert!(
+            parts.iter().any(|&(v, w)| v > 0.0 && w > 0.5 && w < 3.0),
+            "{parts:?}"
+        );
+        assert!(
+            parts.iter().any(|&(_, w)| PI - w > 0.0 && PI - w <= 1e-8),
+            "{parts:?}"
+        );
     }
 
     #[test]

@@ -135,7 +135,19 @@ mod tests {
 
     #[test]
     fn examples_are_not_vacuous() {
-        assert!(examples().len() >= 3);
+        // The suite covers the identity, the small-angle branch, a generic
+        // angle and the near-π branch, each derived from the examples.
+        let angles: Vec<f64> = examples().iter().map(|v| v.norm()).collect();
+        assert!(angles.iter().any(|&a| a == 0.0), "{angles:?}");
+        assert!(
+            angles.iter().any(|&a| a > 0.0 && a < SMALL_ANGLE),
+            "{angles:?}"
+        );
+        assert!(angles.iter().any(|&a| a > 0.5 && a < 3.0), "{angles:?}");
+        assert!(
+            angles.iter().any(|&a| PI - a > 0.0 && PI - a <= 1e-9),
+            "{angles:?}"
+        );
     }
 
     #[test]
@@ -211,6 +223,8 @@ mod tests {
         let theta_u = Vector3::new(0.3, -0.5, 0.8).normalize() * (PI - 1e-7);
         let r = exp(&theta_u);
         let ours = (log(&r) - theta_u).norm();
+        let nalgebra = (r.scaled_axis() - theta_u).norm();
         assert!(ours < 1e-13, "ours {ours:e}");
+        assert!(ours < nalgebra, "ours {ours:e}, nalgebra {nalgebra:e}");
     }
 }
