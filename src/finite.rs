@@ -386,7 +386,7 @@ impl ser::SerializeStructVariant for Compound<'_> {
 /// Reads a map key as text: strings as they are, numbers printed.
 struct KeyName(Option<String>);
 
-impl<'a> ser::Serializer for &'a mut KeyName {
+impl ser::Serializer for &mut KeyName {
     type Ok = ();
     type Error = Found;
     type SerializeSeq = ser::Impossible<(), Found>;

@@ -174,7 +174,7 @@ impl Pipeline {
             self.decomposer
                 .decompose(&homography, &desired_points, &current_points)?;
         let after_decompose = clock.elapsed();
-        let law = self.law.compute(&current, &decomposition.motion())?;
+        let law = self.law.compute(&current, decomposition.motion())?;
         let timings = StepTimings {
             lift,
             homography: after_homography - lift,

@@ -103,7 +103,9 @@ pub fn write_figures(
             .collect(),
         None => vec![("‖s − s*‖".to_string(), trace.error_norms.clone())],
     };
-    let charts: [(&str, String, &str, Vec<(String, Vec<f64>)>); 3] = [
+    // (file stem, title, y label, named series)
+    type Chart<'a> = (&'a str, String, &'a str, Vec<(String, Vec<f64>)>);
+    let charts: [Chart; 3] = [
         (
             "errors",
             format!("{}: (b) errors s − s*", scenario.name),

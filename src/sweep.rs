@@ -523,10 +523,7 @@ const ROTATION_BINS: usize = 12;
 
 /// For each (law, camera), `statistic` of its runs in each start-rotation
 /// bin (None where it gives none), with the bin centres.
-fn by_rotation(
-    rows: &[RunRow],
-    statistic: impl Fn(&[&RunRow]) -> Option<f64>,
-) -> (Vec<f64>, Vec<(String, Vec<Option<f64>>)>) {
+fn by_rotation(rows: &[RunRow], statistic: impl Fn(&[&RunRow]) -> Option<f64>) -> BinnedSeries {
     let centres = (0..ROTATION_BINS)
         .map(|i| (i as f64 + 0.5) * ROTATION_BIN_DEG)
         .collect();
@@ -554,9 +551,13 @@ fn by_rotation(
     (centres, series)
 }
 
+/// Bin centres, and for each (law, camera) its label and one value per bin
+/// (None where the bin gives none).
+pub type BinnedSeries = (Vec<f64>, Vec<(String, Vec<Option<f64>>)>);
+
 /// Success rate against the start rotation angle, in 15° bins: for each
 /// (law, camera) its rates per bin (None where a bin is empty).
-pub fn success_by_rotation(rows: &[RunRow]) -> (Vec<f64>, Vec<(String, Vec<Option<f64>>)>) {
+pub fn success_by_rotation(rows: &[RunRow]) -> BinnedSeries {
     by_rotation(rows, |in_bin| {
         (!in_bin.is_empty()).then(|| {
             in_bin
@@ -570,7 +571,7 @@ pub fn success_by_rotation(rows: &[RunRow]) -> (Vec<f64>, Vec<(String, Vec<Optio
 
 /// Median straightness of the converged runs per 15° bin of start
 /// rotation, for each (law, camera).
-pub fn straightness_by_rotation(rows: &[RunRow]) -> (Vec<f64>, Vec<(String, Vec<Option<f64>>)>) {
+pub fn straightness_by_rotation(rows: &[RunRow]) -> BinnedSeries {
     by_rotation(rows, |in_bin| {
         median(
             in_bin
@@ -713,7 +714,7 @@ mod tests {
             final_r_deg: 3.0,
         };
         let path = std::path::Path::new("runs.csv");
-        let text = crate::rows::csv_text(path, &[row.clone()]).unwrap();
+        let text = crate::rows::csv_text(path, std::slice::from_ref(&row)).unwrap();
         assert!(text.starts_with("run,start,law,camera,noise_px2,model_error,rotation_deg,translation_m,outcome,iterations,path_m,straightness,max_w_early,min_border_px,final_t_m,final_r_deg\n"));
         assert!(text.contains(",local-minimum,"), "{text}");
         assert_eq!(

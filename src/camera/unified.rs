@@ -153,7 +153,7 @@ impl UnifiedCamera {
     fn lambda(&self, r2: f64) -> Option<f64> {
         let xi = self.params.xi;
         let discriminant = 1.0 + (1.0 - xi * xi) * r2;
-        if !(discriminant >= 0.0) || !r2.is_finite() {
+        if discriminant.is_nan() || discriminant < 0.0 || !r2.is_finite() {
             return None;
         }
         Some((xi + discriminant.sqrt()) / (r2 + 1.0))

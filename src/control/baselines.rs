@@ -388,7 +388,7 @@ mod tests {
             Vector6::new(0.0, 0.0, 0.5, 0.0, 0.0, 0.0),
         ]
         .iter()
-        .map(|t| se3::exp(t))
+        .map(se3::exp)
         .collect()
     }
 

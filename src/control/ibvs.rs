@@ -138,13 +138,17 @@ impl PointFeature {
     }
 }
 
+/// A board point of the desired view: its name, its bearing S* and the
+/// point P* (desired camera frame).
+type DesiredPoint = (PointName, Vector3<f64>, Vector3<f64>);
+
 /// Image-based servoing on all board points seen in both views.
 #[derive(Debug, Clone)]
 pub struct IbvsLaw {
     feature: PointFeature,
     config: IbvsConfig,
     /// Desired bearing and point (desired camera frame) of each board point.
-    desired: Vec<(PointName, Vector3<f64>, Vector3<f64>)>,
+    desired: Vec<DesiredPoint>,
     /// d*, for the current depths.
     depth: f64,
 }
@@ -194,7 +198,7 @@ impl ControlLaw for IbvsLaw {
         motion: &PlanarMotion,
     ) -> Result<LawOutput, ControlError> {
         let rows = self.feature.rows();
-        let seen: Vec<(&(PointName, Vector3<f64>, Vector3<f64>), Vector3<f64>)> = self
+        let seen: Vec<(&DesiredPoint, Vector3<f64>)> = self
             .desired
             .iter()
             .filter_map(|entry| current.get(&entry.0).map(|bearing| (entry, *bearing)))
@@ -207,17 +211,17 @@ impl ControlLaw for IbvsLaw {
         let translation = motion.translation_over_depth * self.depth;
         for (i, ((name, bearing_desired, point_desired), bearing)) in seen.iter().enumerate() {
             s.rows_mut(rows * i, rows)
-                .copy_from_slice(&self.feature.value(*name, &bearing)?);
+                .copy_from_slice(&self.feature.value(*name, bearing)?);
             s_desired
                 .rows_mut(rows * i, rows)
                 .copy_from_slice(&self.feature.value(*name, bearing_desired)?);
             // Current point from the decomposition: P = cRc* P* + ctc*.
             let point_current = rotation * point_desired + translation;
             let block = match self.config.depth {
-                DepthChoice::Current => self.feature.interaction(&bearing, &point_current),
+                DepthChoice::Current => self.feature.interaction(bearing, &point_current),
                 DepthChoice::Desired => self.feature.interaction(bearing_desired, point_desired),
                 DepthChoice::Mean => {
-                    (self.feature.interaction(&bearing, &point_current)
+                    (self.feature.interaction(bearing, &point_current)
                         + self.feature.interaction(bearing_desired, point_desired))
                         * 0.5
                 }

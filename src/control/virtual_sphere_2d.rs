@@ -140,7 +140,7 @@ impl Alignment {
         // tr P · I − P has eigenvalues σ1 + σ2, σ1 + σ3', σ2 + σ3' (σ3' signed).
         let sigma = svd.singular_values;
         let spread = (sigma[1] + flip * sigma[2]) / p.trace();
-        if !(spread > MIN_SPREAD) {
+        if spread.is_nan() || spread <= MIN_SPREAD {
             return Err(degenerate(spread));
         }
         let spread_inverse = (Matrix3::identity() * p.trace() - p)

@@ -122,6 +122,8 @@ pub fn refine_tag(
     for pass in 0..PASSES {
         let centre_pixel =
             Pixel::from(corners_pixel.iter().map(|c| c.coords).sum::<Vector2<f64>>() / 4.0);
+        // `side` names a side and its two corners; it indexes three arrays.
+        #[allow(clippy::needless_range_loop)]
         for side in 0..4 {
             let (a, b) = (side, (side + 1) % 4);
             let length = (corners_pixel[b] - corners_pixel[a]).norm();

@@ -36,7 +36,7 @@ impl VirtualSphere {
         let s1 = s1_sphere.normalize();
         let s2 = s2_sphere.normalize();
         let r = s1.cross(&s2).norm();
-        if !(r >= min_radius) {
+        if r.is_nan() || r < min_radius {
             return Err(FeatureError::DegeneratePair {
                 r: if r.is_finite() { r } else { 0.0 },
                 min_radius,

@@ -138,7 +138,7 @@ mod tests {
         // The suite covers the identity, the small-angle branch, a generic
         // angle and the near-π branch, each derived from the examples.
         let angles: Vec<f64> = examples().iter().map(|v| v.norm()).collect();
-        assert!(angles.iter().any(|&a| a == 0.0), "{angles:?}");
+        assert!(angles.contains(&0.0), "{angles:?}");
         assert!(
             angles.iter().any(|&a| a > 0.0 && a < SMALL_ANGLE),
             "{angles:?}"

@@ -265,8 +265,7 @@ fn null_vector(ata: SMatrix<f64, 9, 9>) -> (Matrix3<f64>, f64) {
     // The next eigenvalue, in the complement of h.
     let mut x = SVector::<f64, 9>::from_fn(|i, _| if i % 2 == 0 { 1.0 } else { -0.5 });
     let mut rayleigh = trace;
-    let mut solves = 0;
-    for _ in 0..INVERSE_ITERATIONS {
+    for solves in 0..INVERSE_ITERATIONS {
         x -= h * h.dot(&x);
         let norm = x.norm();
         if !(norm.is_finite() && norm > 0.0) {
@@ -280,7 +279,6 @@ fn null_vector(ata: SMatrix<f64, 9, 9>) -> (Matrix3<f64>, f64) {
             break;
         }
         x = cholesky.solve(&x);
-        solves += 1;
     }
     let ratio = (rayleigh.max(0.0) / trace).sqrt();
     (Matrix3::from_row_slice(h.as_slice()), ratio)
