@@ -12,7 +12,9 @@ mod cli;
 
 /// Visual servoing from the spherical projection of a set of points.
 #[derive(Parser)]
-#[command(name = "vsphere", version, about)]
+// A flag given twice takes its last value, so a script can append to a
+// documented command line (`... --poses 50 --poses 2`).
+#[command(name = "vsphere", version, about, args_override_self = true)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -43,7 +45,8 @@ enum Command {
 
 #[derive(Args)]
 struct ProcessArgs {
-    /// The calibration of the camera (vsphere TOML).
+    /// The camera's calibration, in any format vsphere reads (vsphere TOML,
+    /// Kalibr camchain, OpenCV omnidir YAML, basalt JSON).
     #[arg(long, value_name = "CAL")]
     calib: PathBuf,
     /// The board file (datasets/boards/*.toml).
@@ -83,8 +86,8 @@ struct BenchLoopArgs {
 struct RenderArgs {
     /// The scenario file.
     scenario: PathBuf,
-    /// Which pose: `start`, `desired`, or `iter:N` (the pose of iteration N
-    /// of the scenario's closed loop).
+    /// Which pose: `desired` (the default), `start`, or `iter:N` (the pose
+    /// of iteration N of the scenario's closed loop).
     #[arg(long, default_value = "desired")]
     pose: String,
     /// The image to write (PNG); the ground truth goes beside it as .json.
@@ -244,7 +247,7 @@ fn simulate(args: SimulateArgs) -> Result<ExitCode, Failure> {
             if summary.is_fault() {
                 return Err(Failure::runtime(anyhow::anyhow!(
                     "{}; logs and figures written so far are in {}",
-                    stop_message(&summary),
+                    summary.stop.message(),
                     args.out.display()
                 )));
             }
@@ -266,21 +269,10 @@ fn simulate(args: SimulateArgs) -> Result<ExitCode, Failure> {
     }
 }
 
-fn stop_message(summary: &RunSummary) -> String {
-    match &summary.stop {
-        vsphere::sim::Stop::TargetLost { message, .. }
-        | vsphere::sim::Stop::Failed { message, .. } => message.clone(),
-        vsphere::sim::Stop::Interrupted { iteration } => {
-            format!("interrupted after iteration {iteration}")
-        }
-        other => format!("{other:?}"),
-    }
-}
-
 fn print_summary(summary: &RunSummary, dir: &Path) {
     let fmt = |x: Option<f64>| x.map(|v| format!("{v:.3e}")).unwrap_or_else(|| "-".into());
     println!(
-        "{}: {} after {} iterations; ‖e‖ = {}, translation error {} m, rotation error {} deg, max |ω| = {:.3e} rad/s, board always in view: {}",
+        "{}: {} after {} iterations; ‖e‖ = {}, translation error {} m, rotation error {} deg, max |ω| = {:.3e} rad/s, every board point seen at every iteration: {}",
         summary.scenario,
         if summary.converged { "converged" } else { "not converged" },
         summary.iterations,
@@ -288,7 +280,9 @@ fn print_summary(summary: &RunSummary, dir: &Path) {
         fmt(summary.final_t_err_m),
         fmt(summary.final_r_err_deg),
         summary.max_abs_w,
-        summary.board_always_in_view,
+        summary
+            .board_always_seen
+            .map_or("-", |seen| if seen { "yes" } else { "no" }),
     );
     println!("figures (PNG and SVG) and logs in {}", dir.display());
     if summary.dropped_duplicate_ids + summary.dropped_unknown_ids + summary.unrefined_tags > 0 {
@@ -330,17 +324,25 @@ fn simulate_all(
         .collect::<Result<_, _>>()?;
     let bar = progress_bar(scenarios.len() as u64, "scenarios");
     let mut rows = Vec::new();
-    let mut faults = 0;
+    let (mut faults, mut expected) = (0, 0);
     for scenario in &scenarios {
         bar.set_message(scenario.name.clone());
         let hidden = ProgressBar::hidden();
         match write_run(scenario, &out.join(&scenario.name), &hidden, options) {
             Ok(summary) => {
-                faults += usize::from(summary.is_fault());
-                rows.push(summary);
+                let as_declared = scenario
+                    .sim
+                    .expect
+                    .is_some_and(|e| e.name() == summary.stop.name());
+                if summary.is_fault() && as_declared {
+                    expected += 1;
+                } else if summary.is_fault() {
+                    faults += 1;
+                }
+                rows.push((summary, as_declared));
             }
             Err(e) => {
-                // One scenario that cannot start does not stop the others.
+                // One scenario whose files cannot be written does not stop the others.
                 bar.suspend(|| eprintln!("error: scenario {}: {e}", scenario.path.display()));
                 faults += 1;
             }
@@ -350,25 +352,23 @@ fn simulate_all(
     bar.finish_and_clear();
     let width = rows
         .iter()
-        .map(|s| s.scenario.len())
+        .map(|(s, _)| s.scenario.len())
         .max()
         .unwrap_or(0)
         .max(26);
     println!(
-        "{:<width$} {:<15} {:>6} {:>10} {:>10} {:>10} {:>10} {:>7}",
-        "scenario", "status", "iters", "‖e‖", "t_err m", "r_err deg", "max|ω|", "in view"
+        "{:<width$} {:<27} {:>6} {:>10} {:>10} {:>10} {:>10} {:>7}",
+        "scenario", "status", "iters", "‖e‖", "t_err m", "r_err deg", "max|ω|", "all seen"
     );
     let fmt = |x: Option<f64>| x.map(|v| format!("{v:.2e}")).unwrap_or_else(|| "-".into());
-    for s in &rows {
-        let status = match &s.stop {
-            vsphere::sim::Stop::Converged => "converged",
-            vsphere::sim::Stop::MaxIterations => "max-iterations",
-            vsphere::sim::Stop::TargetLost { .. } => "target-lost",
-            vsphere::sim::Stop::Failed { .. } => "failed",
-            vsphere::sim::Stop::Interrupted { .. } => "interrupted",
+    for (s, as_declared) in &rows {
+        let status = if *as_declared {
+            format!("{} (expected)", s.stop.name())
+        } else {
+            s.stop.name().to_string()
         };
         println!(
-            "{:<width$} {:<15} {:>6} {:>10} {:>10} {:>10} {:>10.2e} {:>7}",
+            "{:<width$} {:<27} {:>6} {:>10} {:>10} {:>10} {:>10.2e} {:>7}",
             s.scenario,
             status,
             s.iterations,
@@ -376,10 +376,11 @@ fn simulate_all(
             fmt(s.final_t_err_m),
             fmt(s.final_r_err_deg),
             s.max_abs_w,
-            s.board_always_in_view
+            s.board_always_seen
+                .map_or("-", |seen| if seen { "yes" } else { "no" })
         );
     }
-    let names: Vec<String> = rows.iter().map(|s| s.scenario.clone()).collect();
+    let names: Vec<String> = rows.iter().map(|(s, _)| s.scenario.clone()).collect();
     match vsphere::sim::write_distance_figure(out, &names) {
         Ok(files) if !files.is_empty() => println!(
             "logs and figures in {}/<scenario>/; distances to the goal per experiment in {}/distance_to_goal_*.png",
@@ -389,9 +390,14 @@ fn simulate_all(
         Ok(_) => println!("logs and figures in {}/<scenario>/", out.display()),
         Err(e) => eprintln!("warning: no comparison figure: {e}"),
     }
+    if expected > 0 {
+        println!(
+            "{expected} scenarios ended in the fault their file declares ([sim] expect): a documented limitation, not a failure"
+        );
+    }
     if faults > 0 {
         return Err(Failure::runtime(anyhow::anyhow!(
-            "{faults} of {} scenarios stopped on a fault (see their summary.json)",
+            "{faults} of {} scenarios stopped on a fault they do not declare (see their summary.json)",
             scenarios.len()
         )));
     }
@@ -470,8 +476,10 @@ fn pose_at_iteration(scenario: &Scenario, n: u32) -> Result<vsphere::geometry::P
     match (pose, stop) {
         (Some(p), _) => Ok(p),
         (None, Ok(stop)) => Err(Failure::runtime(anyhow::anyhow!(
-            "the run of `{}` ended before iteration {n}: {stop:?}",
-            scenario.name
+            "the run of `{}` ended before iteration {n} ({}): {}",
+            scenario.name,
+            stop.name(),
+            stop.message()
         ))),
         (None, Err(())) => Err(Failure::runtime(anyhow::anyhow!(
             "iteration {n} not reached"
@@ -668,20 +676,22 @@ fn process(args: ProcessArgs) -> Result<ExitCode, Failure> {
     let camera = vsphere::config::load_calibration(&args.calib)?;
     let board = vsphere::config::load_board(&args.board)?;
     let stages = match &args.config {
-        Some(path) => {
-            let stages = vsphere::config::load_stages(path)?;
-            vsphere::config::check_pair_on_board(path, &stages, &board, "")?;
-            stages
-        }
+        Some(path) => vsphere::config::load_stages_for_board(path, &board)?,
         None => vsphere::pipeline::StagesConfig::default(),
     };
-    let frames = sequence::list_frames(&args.frames).map_err(|e| Failure {
+    // The desired image is an input like the frames: missing or unreadable, it is a usage error.
+    let desired_image = sequence::read_frame(&args.desired, &camera).map_err(|e| Failure {
         code: 2,
-        error: e.into(),
+        error: anyhow::Error::from(e).context("--desired"),
     })?;
+    // The desired image is not a frame, even in the frames' folder.
+    let frames =
+        sequence::list_frames_except(&args.frames, &args.desired).map_err(|e| Failure {
+            code: 2,
+            error: e.into(),
+        })?;
     let mut detector = stages.detector.build().map_err(Failure::runtime)?;
     let refinement = stages.detector.refinement();
-    let desired_image = sequence::read_frame(&args.desired, &camera).map_err(Failure::runtime)?;
     let desired = sequence::observe_image(
         &desired_image,
         detector.as_mut(),

@@ -136,6 +136,22 @@ pub fn list_frames(pattern: &str) -> Result<Vec<PathBuf>, SequenceError> {
     Ok(frames)
 }
 
+/// [`list_frames`] without the file `except` (the desired image, which may
+/// sit among the frames): compared by canonical path.
+pub fn list_frames_except(pattern: &str, except: &Path) -> Result<Vec<PathBuf>, SequenceError> {
+    let except = std::fs::canonicalize(except).ok();
+    let frames: Vec<PathBuf> = list_frames(pattern)?
+        .into_iter()
+        .filter(|f| except.is_none() || std::fs::canonicalize(f).ok() != except)
+        .collect();
+    if frames.is_empty() {
+        return Err(SequenceError::Empty {
+            pattern: pattern.to_string(),
+        });
+    }
+    Ok(frames)
+}
+
 /// Read a frame as 8-bit grey: colour is converted to luma, 16-bit scaled.
 /// The size must be the calibration's.
 pub fn read_frame(path: &Path, camera: &UnifiedCamera) -> Result<GrayImage, SequenceError> {

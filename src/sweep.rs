@@ -662,7 +662,7 @@ mod tests {
     fn a_laws_runs_do_not_depend_on_the_other_laws() {
         let path =
             std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("datasets/sweeps/smoke.toml");
-        let mut sweep = Sweep::load(&path).unwrap();
+        let mut sweep = Sweep::load(&path, &[]).unwrap();
         sweep.starts = 2;
         let all = run(&sweep, None, &|| ()).unwrap();
         let first = sweep.laws[0].label();

@@ -78,7 +78,7 @@ fn simulate_writes_logs_summary_and_figures() {
         assert!(summary.get(key).is_some(), "summary.json lacks {key}");
     }
     assert_eq!(summary["iterations"], 300);
-    assert_eq!(summary["board_always_in_view"], true);
+    assert_eq!(summary["board_always_seen"], true);
     // The paper's 178° rotation: |ω| starts at λ·178° in rad.
     let max_w = summary["max_abs_w"].as_f64().unwrap();
     assert!((max_w - 0.1 * 178f64.to_radians()).abs() < 0.02, "{max_w}");
@@ -559,4 +559,190 @@ fn a_disk_full_mid_run_keeps_whole_rows_and_exits_1() {
     assert_eq!(last_iteration(&log), last_iteration(&points));
     assert!(!copy.join("summary.json.partial").exists());
     assert_no_non_finite(&copy);
+}
+
+/// The scenario `name` with `edit` applied to its text, written as `file`
+/// in `dir` with absolute board and calibration paths.
+fn edited(dir: &Path, name: &str, file: &str, edit: impl Fn(String) -> String) -> String {
+    let text = std::fs::read_to_string(scenario(name)).unwrap();
+    let text = text
+        .replace(
+            "../boards/",
+            &format!("{}/datasets/boards/", root().display()),
+        )
+        .replace("../../calib/", &format!("{}/calib/", root().display()));
+    let path = dir.join(file);
+    std::fs::write(&path, edit(text)).unwrap();
+    path.to_string_lossy().into_owned()
+}
+
+fn summary_of(dir: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap()
+}
+
+#[test]
+fn an_unusable_desired_view_writes_a_summary_naming_the_depth_and_the_pair() {
+    // The paper board at d* = 0.3 m through the f = 900 camera: most of it
+    // falls outside the image.
+    let tmp = tempfile::tempdir().unwrap();
+    let path = edited(tmp.path(), "exp1-ideal", "near.toml", |t| {
+        t.replace("desired_depth = 2.0", "desired_depth = 0.3")
+    });
+    let o = vsphere(&["simulate", &path, "--out", "near"], tmp.path());
+    assert_clean_failure(
+        &o,
+        1,
+        &[
+            "poses.desired_depth = 0.3",
+            "(c4, c5)",
+            "increase poses.desired_depth",
+        ],
+    );
+    let summary = summary_of(&tmp.path().join("near"));
+    assert_eq!(summary["status"], "desired-unusable", "{summary}");
+    assert_eq!(summary["iterations"], 0);
+    // Nothing was logged: no claim about what was seen.
+    assert!(summary.get("board_always_seen").is_none(), "{summary}");
+    assert!(summary.get("final_t_err_m").is_none(), "{summary}");
+
+    // Under --all it is in the table, and an undeclared fault exits 1.
+    let all = tmp.path().join("all");
+    std::fs::create_dir(&all).unwrap();
+    std::fs::rename(&path, all.join("near.toml")).unwrap();
+    let o = vsphere(
+        &["simulate", "--all", all.to_str().unwrap(), "--out", "runs"],
+        tmp.path(),
+    );
+    assert_clean_failure(
+        &o,
+        1,
+        &["1 of 1 scenarios stopped on a fault they do not declare"],
+    );
+    assert!(stdout(&o).contains("desired-unusable"), "{}", stdout(&o));
+    // Declared, the same fault is reported and exits 0.
+    let text = std::fs::read_to_string(all.join("near.toml")).unwrap();
+    std::fs::write(
+        all.join("near.toml"),
+        text.replace("tol = 1e-4", "tol = 1e-4\nexpect = \"desired-unusable\""),
+    )
+    .unwrap();
+    let o = vsphere(
+        &["simulate", "--all", all.to_str().unwrap(), "--out", "runs"],
+        tmp.path(),
+    );
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    assert!(
+        stdout(&o).contains("desired-unusable (expected)"),
+        "{}",
+        stdout(&o)
+    );
+}
+
+#[test]
+fn tags_too_small_to_detect_are_not_said_to_have_left_the_view() {
+    // A 640×480, f = 160, ξ = 1 camera with the whole board in the middle
+    // of the image at the start: every tag is in view, none is detected.
+    let tmp = tempfile::tempdir().unwrap();
+    std::fs::write(
+        tmp.path().join("small.toml"),
+        "model = \"unified\"\nfu = 160.0\nfv = 160.0\nskew = 0.0\nu0 = 320.0\nv0 = 240.0\nxi = 1.0\nwidth = 640\nheight = 480\n",
+    )
+    .unwrap();
+    let calib = tmp.path().join("small.toml");
+    let path = edited(tmp.path(), "exp3-cata-images-ideal", "s.toml", |t| {
+        t.replace(
+            &format!("{}/calib/paper-catadioptric.toml", root().display()),
+            calib.to_str().unwrap(),
+        )
+        .replace("expect = \"target-lost\"", "")
+    });
+    // Some tags detected, the pair's centre tag not; then none at all.
+    for (start, says) in [
+        ("t = [0.4, 0.0, -0.2]", "virtual-sphere point `c4` is in the image but was not detected (10 of 45 board points detected, 45 in the image"),
+        ("t = [0.0, 0.0, -1.5]", "(0 tags; 0 of 45 board points detected, 45 in the image"),
+    ] {
+        let text = std::fs::read_to_string(&path).unwrap();
+        let moved = tmp.path().join("moved.toml");
+        std::fs::write(&moved, text.replace("t = [-0.5, 2.6, -0.5]", start)).unwrap();
+        let o = vsphere(&["simulate", moved.to_str().unwrap(), "--out", "small"], tmp.path());
+        assert_clean_failure(&o, 1, &[says, "AprilTag needs about 10 px"]);
+        assert!(!stderr(&o).contains("left the view"), "{}", stderr(&o));
+    }
+}
+
+#[test]
+fn render_past_the_end_of_a_run_says_so_in_words() {
+    let tmp = tempfile::tempdir().unwrap();
+    let path = edited(tmp.path(), "exp1-images-ideal", "r.toml", |t| t);
+    let o = vsphere(
+        &[
+            "render",
+            &path,
+            "--pose",
+            "iter:5",
+            "--set",
+            "sim.max_iterations=2",
+            "--out",
+            "x.png",
+        ],
+        tmp.path(),
+    );
+    assert_clean_failure(&o, 1, &["ended before iteration 5 (max-iterations)"]);
+    let err = stderr(&o);
+    assert!(
+        !err.contains("MaxIterations") && !err.contains('{'),
+        "{err}"
+    );
+}
+
+#[test]
+fn process_reads_neither_desired_as_a_frame_nor_misnames_a_scenario_field() {
+    let tmp = tempfile::tempdir().unwrap();
+    let seq = root().join("datasets/sequences/exp1-perspective");
+    let calib = root().join("calib/paper-perspective.toml");
+    let board = root().join("datasets/boards/paper-3x3.toml");
+    let run = |desired: &Path, config: &str, out: &str| {
+        vsphere(
+            &[
+                "process",
+                "--calib",
+                calib.to_str().unwrap(),
+                "--board",
+                board.to_str().unwrap(),
+                "--desired",
+                desired.to_str().unwrap(),
+                "--frames",
+                seq.to_str().unwrap(),
+                "--config",
+                config,
+                "--out",
+                out,
+            ],
+            tmp.path(),
+        )
+    };
+    // desired.png sits in the folder: 40 frames, not 41.
+    let o = run(
+        &seq.join("desired.png"),
+        &scenario("exp1-images-ideal"),
+        "v.csv",
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(stdout(&o).starts_with("40 frames:"), "{}", stdout(&o));
+    let frames = common::read_table(&tmp.path().join("v.csv")).column("frame");
+    assert!(!frames.contains(&"desired.png".to_string()));
+    assert_eq!(frames.len(), 40);
+    // A missing --desired is a usage error, like a missing --frames.
+    let o = run(
+        &tmp.path().join("nope.png"),
+        &scenario("exp1-images-ideal"),
+        "w.csv",
+    );
+    assert_clean_failure(&o, 2, &["--desired", "nope.png"]);
+    // A scenario as --config: the field is named as the file spells it.
+    let path = edited(tmp.path(), "exp1-images-ideal", "bad.toml", |t| {
+        t.replace("p1 = \"c4\"", "p1 = \"c44\"")
+    });
+    let o = run(&seq.join("desired.png"), &path, "x.csv");
+    assert_clean_failure(&o, 2, &["stages.control.pair.p1"]);
 }

@@ -25,11 +25,17 @@ fn every_law_converges_on_the_ideal_experiments_but_ibvs_on_exp1() {
     );
     let stdout = String::from_utf8_lossy(&o.stdout);
     let stderr = String::from_utf8_lossy(&o.stderr);
-    // Four runs lose the target: a runtime fault, exit 1, the rest written.
-    assert_eq!(o.status.code(), Some(1), "{stdout}{stderr}");
+    // Four runs lose the target, as their files declare ([sim] expect):
+    // reported, not counted as failures.
+    assert_eq!(o.status.code(), Some(0), "{stdout}{stderr}");
     assert!(
-        stderr.contains("4 of 22 scenarios stopped on a fault"),
-        "{stderr}"
+        stdout.contains("4 scenarios ended in the fault their file declares"),
+        "{stdout}"
+    );
+    assert_eq!(
+        stdout.matches("target-lost (expected)").count(),
+        4,
+        "{stdout}"
     );
     let mut seen = 0;
     for entry in std::fs::read_dir(tmp.path().join("runs")).unwrap() {

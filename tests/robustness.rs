@@ -80,6 +80,9 @@ fn random_start_poses_converge_without_nan() {
             Stop::Failed { message, .. } if message.contains("degenerate") => degenerate += 1,
             Stop::Failed { message, .. } => panic!("unexpected failure: {message}"),
             Stop::Interrupted { .. } => unreachable!("nothing interrupts this run"),
+            Stop::DesiredUnusable { message } => {
+                unreachable!("Simulation::run starts from a usable desired view: {message}")
+            }
             Stop::Converged | Stop::MaxIterations => match last {
                 Some((t, r)) if t < CONVERGED_T_M && r < CONVERGED_R_DEG => converged += 1,
                 _ => {

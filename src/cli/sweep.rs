@@ -20,6 +20,9 @@ pub struct SweepArgs {
     /// task); merge the shards' folders with `sweep-merge`.
     #[arg(long, value_name = "i/N")]
     shard: Option<String>,
+    /// Override a sweep file value, e.g. --set starts=10 (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    overrides: Vec<String>,
 }
 
 #[derive(Args)]
@@ -43,7 +46,7 @@ fn write_json(path: &Path, value: &serde_json::Value) -> Result<(), Failure> {
 }
 
 pub fn sweep(args: SweepArgs) -> Result<ExitCode, Failure> {
-    let sweep = Sweep::load(&args.sweep)?;
+    let sweep = Sweep::load(&args.sweep, &args.overrides)?;
     let shard: Option<Shard> =
         args.shard
             .as_deref()

@@ -34,6 +34,24 @@ pub fn load_board(path: &Path) -> Result<crate::board::Board, ConfigError> {
 /// (`[detector]`, `[lifter]`, `[homography]`, `[decomposer]`, `[control]`)
 /// at the top level. Values are validated as `simulate` validates them.
 pub fn load_stages(path: &Path) -> Result<crate::pipeline::StagesConfig, ConfigError> {
+    load_stages_with_prefix(path).map(|(stages, _)| stages)
+}
+
+/// [`load_stages`], then check that the points the control law names are
+/// on `board`; an error names the field as the file spells it
+/// (`stages.control.pair.p1` in a scenario, `control.pair.p1` in a stages file).
+pub fn load_stages_for_board(
+    path: &Path,
+    board: &crate::board::Board,
+) -> Result<crate::pipeline::StagesConfig, ConfigError> {
+    let (stages, prefix) = load_stages_with_prefix(path)?;
+    check_pair_on_board(path, &stages, board, prefix)?;
+    Ok(stages)
+}
+
+fn load_stages_with_prefix(
+    path: &Path,
+) -> Result<(crate::pipeline::StagesConfig, &'static str), ConfigError> {
     let text = read(path)?;
     let mut table = parse_toml_table(path, &text)?;
     let (stages, prefix) = match table.remove("stages") {
@@ -50,9 +68,9 @@ pub fn load_stages(path: &Path) -> Result<crate::pipeline::StagesConfig, ConfigE
     };
     let stages: crate::pipeline::StagesConfig = parse_table(path, stages)?;
     scenario::validate_stages(path, &stages, prefix)?;
-    Ok(stages)
+    Ok((stages, prefix))
 }
-pub use scenario::{check_pair_on_board, PoseSpec, Scenario, SimConfig};
+pub use scenario::{check_pair_on_board, ExpectedFault, PoseSpec, Scenario, SimConfig};
 pub use sweep::{Sweep, SweepBase};
 
 use std::path::{Path, PathBuf};

@@ -49,6 +49,35 @@ pub struct SimConfig {
     /// The run stops when ‖e‖ < tol (e = s − s*, θu in rad).
     #[serde(default = "default_tol")]
     pub tol: f64,
+    /// A fault this scenario is known to end in (a documented limitation
+    /// of a law or of the detector): `simulate --all` reports it and does
+    /// not count it as a failure. A run that ends otherwise is not a
+    /// failure either; a fault of another kind is.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub expect: Option<ExpectedFault>,
+}
+
+/// A fault a scenario may declare in `[sim] expect`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ExpectedFault {
+    /// The target is lost (too few points, or a pair point not seen).
+    TargetLost,
+    /// A stage fails (e.g. a degenerate pair).
+    Failed,
+    /// The desired view is unusable.
+    DesiredUnusable,
+}
+
+impl ExpectedFault {
+    /// The name of the status it expects, as in `summary.json`.
+    pub fn name(self) -> &'static str {
+        match self {
+            ExpectedFault::TargetLost => "target-lost",
+            ExpectedFault::Failed => "failed",
+            ExpectedFault::DesiredUnusable => "desired-unusable",
+        }
+    }
 }
 
 fn default_dt() -> f64 {
@@ -67,6 +96,7 @@ impl Default for SimConfig {
             dt: default_dt(),
             max_iterations: default_max_iterations(),
             tol: default_tol(),
+            expect: None,
         }
     }
 }

@@ -1,7 +1,7 @@
 //! Sweep files (`datasets/sweeps/*.toml`): seeded random start poses run
 //! against every listed law, camera, noise level and model error.
 
-use super::{parse, read, ConfigError, Scenario};
+use super::{apply_override, parse_table, parse_toml_table, read, ConfigError, Scenario};
 use crate::control::ControlConfig;
 use serde::Deserialize;
 use std::path::Path;
@@ -106,9 +106,14 @@ pub struct Sweep {
 }
 
 impl Sweep {
-    /// Read and validate the sweep at `path`.
-    pub fn load(path: &Path) -> Result<Self, ConfigError> {
-        let file: SweepFile = parse(path, &read(path)?)?;
+    /// Read and validate the sweep at `path`, after applying `overrides`
+    /// (`key.path=value`, e.g. `starts=10`).
+    pub fn load(path: &Path, overrides: &[String]) -> Result<Self, ConfigError> {
+        let mut table = parse_toml_table(path, &read(path)?)?;
+        for arg in overrides {
+            apply_override(&mut table, arg)?;
+        }
+        let file: SweepFile = parse_table(path, table)?;
         let invalid = |field: &str, value: String, expected: &str| ConfigError::Invalid {
             path: path.to_path_buf(),
             field: field.to_string(),

@@ -65,26 +65,108 @@ pub enum Stop {
         /// Why.
         message: String,
     },
+    /// The desired view is unusable, so the loop never started (no
+    /// iteration is logged).
+    DesiredUnusable {
+        /// Why, with the scenario fields to change.
+        message: String,
+    },
 }
 
 impl Stop {
     /// Whether the run ended in a fault (exit code 1).
     pub fn is_fault(&self) -> bool {
-        matches!(
-            self,
-            Stop::TargetLost { .. } | Stop::Failed { .. } | Stop::Interrupted { .. }
-        )
+        !matches!(self, Stop::Converged | Stop::MaxIterations)
+    }
+
+    /// The status as `summary.json` writes it.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Stop::Converged => "converged",
+            Stop::MaxIterations => "max-iterations",
+            Stop::TargetLost { .. } => "target-lost",
+            Stop::Interrupted { .. } => "interrupted",
+            Stop::Failed { .. } => "failed",
+            Stop::DesiredUnusable { .. } => "desired-unusable",
+        }
+    }
+
+    /// What happened, in a sentence.
+    pub fn message(&self) -> String {
+        match self {
+            Stop::Converged => "converged".into(),
+            Stop::MaxIterations => "the iteration budget was spent".into(),
+            Stop::TargetLost { message, .. }
+            | Stop::Failed { message, .. }
+            | Stop::DesiredUnusable { message } => message.clone(),
+            Stop::Interrupted { iteration } => format!("interrupted after iteration {iteration}"),
+        }
     }
 }
 
 /// A run that could not start: the desired view itself is unusable.
 #[derive(Debug, Clone, thiserror::Error)]
-#[error("scenario `{scenario}`: the desired view is unusable: {source}")]
+#[error("scenario `{scenario}`: the desired view is unusable: {source}; {hint}")]
 pub struct StartError {
     /// The scenario.
     pub scenario: String,
     /// Why.
     pub source: PipelineError,
+    /// What the desired view showed, and the scenario fields to change.
+    pub hint: String,
+}
+
+/// The smallest side (px) of any tag in `truth` whose four corners are
+/// all in it, or `None` when no tag is whole.
+fn smallest_tag_px(truth: &[crate::observe::ImagePoint]) -> Option<f64> {
+    use crate::board::PointName;
+    let mut smallest: Option<f64> = None;
+    for p in truth {
+        let PointName::Corner(id, 0) = p.name else {
+            continue;
+        };
+        let corner = |k| {
+            truth
+                .iter()
+                .find(|q| q.name == PointName::Corner(id, k))
+                .map(|q| q.pixel)
+        };
+        if let (Some(a), Some(b), Some(c), Some(d)) = (corner(0), corner(1), corner(2), corner(3)) {
+            let side = [
+                (a - b).norm(),
+                (b - c).norm(),
+                (c - d).norm(),
+                (d - a).norm(),
+            ]
+            .into_iter()
+            .fold(f64::INFINITY, f64::min);
+            smallest = Some(smallest.map_or(side, |s| s.min(side)));
+        }
+    }
+    smallest
+}
+
+/// What `observation` showed of the board, and why points are missing: for
+/// an image observation, the board points in the image but not detected
+/// and the shortest tag side in pixels.
+fn seen_and_why(observation: &Observation, total: usize) -> String {
+    let seen = observation.points.len();
+    match &observation.frame {
+        Some(frame) => {
+            let in_image = frame.truth.len();
+            let mut s = format!("{seen} of {total} board points detected, {in_image} in the image");
+            if in_image > seen {
+                match smallest_tag_px(&frame.truth) {
+                    Some(px) => s.push_str(&format!(
+                        "; the shortest tag side in the image spans {px:.1} px (AprilTag needs about 10 px at stages.detector.decimate = 1, 20 px at 2)"
+                    )),
+                    None => s.push_str("; no tag is whole in the image"),
+                }
+            }
+            s
+        }
+        None => format!("{seen} of {total} board points in the image"),
+    }
 }
 
 /// The closed loop of one scenario.
@@ -101,6 +183,7 @@ impl<'a> Simulation<'a> {
         let start_error = |source| StartError {
             scenario: scenario.name.clone(),
             source,
+            hint: "the observer could not be built".into(),
         };
         let mut observer = scenario
             .observer
@@ -123,7 +206,33 @@ impl<'a> Simulation<'a> {
             &scenario.board,
             &desired,
         )
-        .map_err(start_error)?;
+        .map_err(|source| {
+            let total = scenario.board.points().len();
+            let mut hint = format!(
+                "the desired view (board centred at poses.desired_depth = {} m) shows {}",
+                scenario.desired_depth,
+                seen_and_why(&desired, total)
+            );
+            if desired
+                .frame
+                .as_ref()
+                .is_some_and(|f| f.truth.len() < total)
+                || (desired.frame.is_none() && desired.points.len() < total)
+            {
+                hint.push_str("; the board does not fit the image: increase poses.desired_depth");
+            }
+            if let crate::control::ControlConfig::VirtualSphere(c) = &scenario.stages.control {
+                hint.push_str(&format!(
+                    "; the virtual-sphere pair ([stages.control] pair) is ({}, {})",
+                    c.pair.p1, c.pair.p2
+                ));
+            }
+            StartError {
+                scenario: scenario.name.clone(),
+                source,
+                hint,
+            }
+        })?;
         Ok(Self {
             scenario,
             observer,
@@ -158,7 +267,10 @@ impl<'a> Simulation<'a> {
             let observation = self.observer.observe(&current_from_board);
             let report = match self.pipeline.step(&observation) {
                 Ok(report) => report,
-                Err(e) => return Ok(fault(iteration, &observation, e)),
+                Err(e) => {
+                    let total = self.scenario.board.points().len();
+                    return Ok(fault(iteration, &observation, total, e));
+                }
             };
             let size = self.scenario.true_camera.size();
             let min_border_px = observation
@@ -190,21 +302,33 @@ impl<'a> Simulation<'a> {
     }
 }
 
-fn fault(iteration: u32, observation: &Observation, error: PipelineError) -> Stop {
-    let seen = observation.points.len();
+fn fault(iteration: u32, observation: &Observation, total: usize, error: PipelineError) -> Stop {
+    let seen = seen_and_why(observation, total);
     match error {
         PipelineError::Lost { tags, .. } => Stop::TargetLost {
             iteration,
-            message: format!("target lost at iteration {iteration} ({tags} tags, {seen} points seen)"),
+            message: format!("target lost at iteration {iteration} ({tags} tags; {seen})"),
         },
         PipelineError::Control(crate::control::ControlError::Feature(
             crate::features::FeatureError::MissingPoint { name, .. },
-        )) => Stop::TargetLost {
-            iteration,
-            message: format!(
-                "target lost at iteration {iteration}: virtual-sphere point `{name}` left the view ({seen} points seen)"
-            ),
-        },
+        )) => {
+            // In the image but not detected, or out of it.
+            let in_image = observation
+                .frame
+                .as_ref()
+                .is_some_and(|f| f.truth.iter().any(|p| p.name.to_string() == name));
+            let what = if in_image {
+                "is in the image but was not detected"
+            } else {
+                "left the view"
+            };
+            Stop::TargetLost {
+                iteration,
+                message: format!(
+                    "target lost at iteration {iteration}: virtual-sphere point `{name}` {what} ({seen})"
+                ),
+            }
+        }
         other => Stop::Failed {
             iteration,
             message: format!("iteration {iteration}: {other}"),

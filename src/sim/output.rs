@@ -80,8 +80,11 @@ pub struct RunSummary {
     /// Smallest distance (px) of a seen point to the image border.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub min_border_px: Option<f64>,
-    /// Whether every board point was seen at every iteration.
-    pub board_always_in_view: bool,
+    /// Whether every board point was observed at every logged iteration:
+    /// projected inside the image (geometry runs) or detected (image
+    /// runs). Absent when no iteration was logged.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub board_always_seen: Option<bool>,
     /// The virtual-sphere pair (P1, P2).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub pair: Option<[String; 2]>,
@@ -96,6 +99,28 @@ pub struct RunSummary {
 }
 
 impl RunSummary {
+    /// The summary of a run of `scenario` that logged no iteration.
+    pub fn without_iterations(scenario: &Scenario, stop: Stop) -> Self {
+        Self {
+            scenario: scenario.name.clone(),
+            converged: false,
+            stop,
+            iterations: 0,
+            final_e_norm: None,
+            final_t_err_m: None,
+            final_r_err_deg: None,
+            max_abs_w: 0.0,
+            max_abs_v: 0.0,
+            min_border_px: None,
+            board_always_seen: None,
+            pair: None,
+            dropped_duplicate_ids: 0,
+            dropped_unknown_ids: 0,
+            unrefined_tags: 0,
+            figures: Vec::new(),
+        }
+    }
+
     /// Whether the run ended in a fault (exit code 1).
     pub fn is_fault(&self) -> bool {
         self.stop.is_fault()
@@ -223,7 +248,7 @@ struct Tally {
     max_abs_w: f64,
     max_abs_v: f64,
     min_border_px: f64,
-    board_always_in_view: bool,
+    board_always_seen: bool,
     dropped_duplicate_ids: usize,
     dropped_unknown_ids: usize,
     unrefined_tags: usize,
@@ -244,7 +269,7 @@ impl Default for Tally {
             max_abs_w: 0.0,
             max_abs_v: 0.0,
             min_border_px: f64::INFINITY,
-            board_always_in_view: true,
+            board_always_seen: true,
             dropped_duplicate_ids: 0,
             dropped_unknown_ids: 0,
             unrefined_tags: 0,
@@ -267,7 +292,7 @@ impl Tally {
         self.max_abs_v = max_or_nan(self.max_abs_v, max_abs(0..3));
         self.max_abs_w = max_or_nan(self.max_abs_w, max_abs(3..6));
         self.min_border_px = self.min_border_px.min(record.min_border_px);
-        self.board_always_in_view &= record.observation.hidden == 0;
+        self.board_always_seen &= record.observation.hidden == 0;
         self.dropped_duplicate_ids += dropped.duplicates;
         self.dropped_unknown_ids += dropped.unknown;
         self.unrefined_tags += dropped.unrefined;
@@ -337,7 +362,19 @@ pub fn write_run(
     options: RunOptions<'_>,
 ) -> Result<RunSummary, RunError> {
     let mut files = RunFiles::create(dir)?;
-    let mut simulation = Simulation::new(scenario)?;
+    let mut simulation = match Simulation::new(scenario) {
+        Ok(simulation) => simulation,
+        // The loop never starts; the summary says why, and the files stay
+        // (headers only), so a run folder always has its summary.
+        Err(e) => {
+            let stop = Stop::DesiredUnusable {
+                message: e.to_string(),
+            };
+            let summary = RunSummary::without_iterations(scenario, stop);
+            write_summary(dir, &summary)?;
+            return Ok(summary);
+        }
+    };
     if options.save_frames {
         let desired = simulation.desired().clone();
         save_frame(
@@ -398,7 +435,7 @@ pub fn write_run(
         max_abs_w: tally.max_abs_w,
         max_abs_v: tally.max_abs_v,
         min_border_px: Some(tally.min_border_px).filter(|d| d.is_finite()),
-        board_always_in_view: tally.board_always_in_view,
+        board_always_seen: (tally.iterations > 0).then_some(tally.board_always_seen),
         dropped_duplicate_ids: tally.dropped_duplicate_ids,
         dropped_unknown_ids: tally.dropped_unknown_ids,
         unrefined_tags: tally.unrefined_tags,
@@ -408,13 +445,18 @@ pub fn write_run(
             .filter_map(|p| p.file_name().map(|n| n.to_string_lossy().into_owned()))
             .collect(),
     };
+    write_summary(dir, &summary)?;
+    Ok(summary)
+}
+
+/// Write `dir/summary.json`, whole or not at all.
+fn write_summary(dir: &Path, summary: &RunSummary) -> Result<(), RunError> {
     let path = dir.join("summary.json");
-    let json = crate::finite::json_text(&summary, true).map_err(|source| RunError::NonFinite {
+    let json = crate::finite::json_text(summary, true).map_err(|source| RunError::NonFinite {
         path: path.clone(),
         source,
     })?;
-    write_whole(&path, (json + "\n").as_bytes())?;
-    Ok(summary)
+    write_whole(&path, (json + "\n").as_bytes())
 }
 
 /// `distance_to_goal_<experiment>.{png,svg}` in `out`: log₁₀ ‖c*tc‖ against
