@@ -9,7 +9,7 @@ CARGO ?= cargo
 DEB_PACKAGES := libopencv-dev libopencv-contrib-dev clang libclang-dev pkg-config
 DEMO_OUT := runs/exp1-paper
 
-.PHONY: deps build demo demo-all test bench fuzz-smoke fuzz test-slurm clean
+.PHONY: deps build demo demo-all test bench figures figures-quick mutants fuzz-smoke fuzz test-slurm clean
 
 deps:
 	@if pkg-config --exists opencv4 2>/dev/null && command -v clang >/dev/null; then \
@@ -38,6 +38,23 @@ test: deps
 
 bench: deps
 	$(CARGO) bench --locked
+
+# Every figure the README quotes, regenerated with the command beside it
+# (scripts/figures.py writes docs/figures.md and the README's block).
+# `figures` includes `cargo bench` and the loop timings: run it on an idle
+# machine (about 20 min); `figures-quick` keeps the last timings.
+figures: build
+	python3 scripts/figures.py
+
+figures-quick: build
+	python3 scripts/figures.py --no-speed
+
+# Mutation testing of the math modules (cargo-mutants, installed if
+# missing), a round-robin sample: MUTANTS_SHARD=all for every mutant.
+# Not part of `make test`; docs/mutants.md reports what survives.
+MUTANTS_SHARD ?= 0/12
+mutants: deps
+	scripts/mutants.sh $(MUTANTS_SHARD)
 
 # cargo-fuzz targets (fuzz/): 30 s each here, FUZZ_SECONDS each with `make fuzz`.
 # Not part of `make test`.

@@ -283,14 +283,23 @@ fn detect(c: &mut Criterion) {
     }
 }
 
+/// Where criterion keeps its results, as criterion itself chooses it:
+/// `$CRITERION_HOME`, else `$CARGO_TARGET_DIR/criterion`, else
+/// `target/criterion` below the package (cargo bench's working folder).
+fn criterion_home() -> PathBuf {
+    if let Some(home) = std::env::var_os("CRITERION_HOME") {
+        return PathBuf::from(home);
+    }
+    match std::env::var_os("CARGO_TARGET_DIR") {
+        Some(target) => PathBuf::from(target).join("criterion"),
+        None => PathBuf::from("target/criterion"),
+    }
+}
+
 /// The median (ns) criterion stored for `id`.
 fn median_ns(id: &str) -> Option<f64> {
-    let exe = std::env::current_exe().ok()?;
-    let target = exe
-        .ancestors()
-        .find(|p| p.file_name().is_some_and(|n| n == "target"))?;
     // Criterion names the folder after the id, with '/' made '_'.
-    let dir: PathBuf = target.join("criterion").join(id.replace('/', "_"));
+    let dir: PathBuf = criterion_home().join(id.replace('/', "_"));
     let text = std::fs::read_to_string(dir.join("new/estimates.json")).ok()?;
     let v: serde_json::Value = serde_json::from_str(&text).ok()?;
     v["median"]["point_estimate"].as_f64()
@@ -380,9 +389,18 @@ fn table() {
             format!("{:.2} ms", ns / 1e6)
         }
     };
+    let mut summary = Vec::new();
     for (ours, baseline, quoted, target) in rows {
         let Some(m) = median_ns(ours) else { continue };
         let base = baseline.and_then(median_ns).or(quoted);
+        let mut row = serde_json::json!({ "stage": ours, "median_ns": m, "target": target });
+        // Baseline columns only where there is a baseline: no null.
+        if let Some(b) = base {
+            row["baseline"] = serde_json::json!(baseline.unwrap_or("ViSP (quoted)"));
+            row["baseline_median_ns"] = serde_json::json!(b);
+            row["ratio"] = serde_json::json!(m / b);
+        }
+        summary.push(row);
         let base_name = baseline.unwrap_or(if quoted.is_some() {
             "ViSP (quoted)"
         } else {
@@ -397,6 +415,14 @@ fn table() {
             base.map(|b| format!("{:.2}", m / b))
                 .unwrap_or_else(|| "—".into()),
         );
+    }
+    // The same table for `make figures` (scripts/figures.py).
+    let path = criterion_home().join("vsphere-summary.json");
+    let text = serde_json::to_string_pretty(&summary).unwrap_or_default();
+    if let Err(e) = std::fs::write(&path, text + "\n") {
+        eprintln!("cannot write {}: {e}", path.display());
+    } else {
+        println!("\n(this table as JSON: {})", path.display());
     }
 }
 

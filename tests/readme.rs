@@ -204,3 +204,45 @@ fn the_readme_scenario_with_every_default_is_valid() {
     );
     assert_eq!(shown.controller_camera, defaults.controller_camera);
 }
+
+/// The README's figures are the ones `make figures` wrote into
+/// docs/figures.md, not a hand-edited copy, and each figure there comes
+/// with the command that produced it.
+#[test]
+fn the_readme_figures_are_the_generated_ones() {
+    let root = common::root();
+    let block = |text: &str| -> String {
+        let a = text
+            .find("<!-- figures:begin -->")
+            .expect("a figures:begin marker");
+        let b = text
+            .find("<!-- figures:end -->")
+            .expect("a figures:end marker");
+        text[a..b].to_string()
+    };
+    let readme = std::fs::read_to_string(root.join("README.md")).unwrap();
+    let figures = std::fs::read_to_string(root.join("docs/figures.md")).unwrap();
+    assert_eq!(
+        block(&readme),
+        block(&figures),
+        "README.md's figures differ from docs/figures.md: run `make figures`"
+    );
+    let rows: Vec<Vec<&str>> = figures
+        .lines()
+        .filter(|l| l.starts_with("| ") && !l.starts_with("| section"))
+        .map(|l| l.trim_matches('|').split(" | ").map(str::trim).collect())
+        .collect();
+    assert!(rows.len() >= 20, "only {} figures", rows.len());
+    for row in &rows {
+        assert_eq!(row.len(), 4, "{row:?}");
+        assert!(!row[2].is_empty(), "a figure without a value: {row:?}");
+        assert!(
+            row[3].starts_with('`') && row[3].len() > 2,
+            "a figure without its command: {row:?}"
+        );
+        assert!(
+            block(&readme).contains(row[2]),
+            "{row:?} is not in the README"
+        );
+    }
+}
