@@ -192,7 +192,28 @@ pub trait CentralCamera {
 
 #[cfg(test)]
 mod tests {
-    use super::PixelWindow;
+    use super::{ImageSize, Pixel, PixelWindow};
+
+    #[test]
+    fn border_distance_is_signed_and_the_image_spans_half_a_pixel_past_the_centres() {
+        // Regression (cargo-mutants): `pixel.x + 0.5` → `- 0.5` survived.
+        let size = ImageSize {
+            width: 640,
+            height: 480,
+        };
+        let d = |u, v| size.border_distance(&Pixel::new(u, v));
+        assert_eq!(d(0.0, 240.0), 0.5);
+        assert_eq!(d(-0.5, 240.0), 0.0);
+        assert_eq!(d(639.5, 240.0), 0.0);
+        assert_eq!(d(320.0, 0.0), 0.5);
+        assert_eq!(d(320.0, 479.5), 0.0);
+        assert_eq!(d(320.0, 240.0), 239.5);
+        assert_eq!(d(-2.5, 240.0), -2.0);
+        assert!(size.contains(&Pixel::new(-0.5, -0.5)) && size.contains(&Pixel::new(639.5, 479.5)));
+        assert!(
+            !size.contains(&Pixel::new(-0.6, 10.0)) && !size.contains(&Pixel::new(10.0, 479.6))
+        );
+    }
 
     #[test]
     fn a_window_around_a_box_holds_its_pixels_clamped_to_the_image() {

@@ -283,3 +283,37 @@ pub fn condition_number(m: &DMatrix<f64>) -> f64 {
         f64::MAX
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn six_feature_outputs_expose_their_vectors_and_others_do_not() {
+        // Regression (cargo-mutants): `features6` → None survived; process's
+        // s0..s5 columns read it.
+        let s = Vector6::new(0.1, 0.2, 0.3, 0.4, 0.5, 0.6);
+        let s_desired = Vector6::new(0.0, 0.2, 0.0, 0.0, 0.0, 0.1);
+        let out = LawOutput::six(
+            s,
+            s_desired,
+            Vector6::zeros(),
+            Matrix6::identity() * 2.0,
+            None,
+        );
+        assert_eq!(out.features6(), Some(s));
+        assert_eq!(out.error6(), Some(s - s_desired));
+        assert_eq!(out.condition_number(), 1.0);
+        let mut wide = out.clone();
+        wide.features = DVector::zeros(90);
+        wide.error = DVector::zeros(90);
+        assert_eq!((wide.features6(), wide.error6()), (None, None));
+    }
+
+    #[test]
+    fn condition_number_is_the_singular_value_ratio_and_finite_when_singular() {
+        let m = DMatrix::from_diagonal(&DVector::from_vec(vec![4.0, 1.0, 0.5, 2.0, 1.0, 1.0]));
+        assert!((condition_number(&m) - 8.0).abs() < 1e-12);
+        assert_eq!(condition_number(&DMatrix::zeros(6, 6)), f64::MAX);
+    }
+}

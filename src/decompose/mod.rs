@@ -250,6 +250,25 @@ mod tests {
     }
 
     #[test]
+    fn a_candidate_with_a_desired_point_on_its_plane_is_not_cheiral() {
+        // Regression (cargo-mutants): `cheirality > 0.0` → `>= 0.0`
+        // survived. Candidate 0 is nearest the prior but has a desired
+        // bearing exactly on its plane (n*ᵀS* = 0): candidate 1 is chosen.
+        let motion = |n: Vector3<f64>| PlanarMotion {
+            current_from_desired_rotation: nalgebra::Rotation3::identity(),
+            translation_over_depth: Vector3::zeros(),
+            normal_desired: n,
+        };
+        let desired = [Vector3::new(1.0, 0.0, 0.0), Vector3::new(0.6, 0.0, 0.8)];
+        let tilted = Vector3::new(0.6, 0.0, 0.8);
+        let candidates = vec![motion(Vector3::z()), motion(tilted)];
+        assert_eq!(candidates[0].cheirality(&desired), 0.0);
+        let d = choose(Matrix3::identity(), candidates, &desired, &Vector3::z());
+        assert_eq!(d.chosen, 1);
+        assert!(d.cheiral);
+    }
+
+    #[test]
     fn choose_equals_its_definition() {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(9);
         let unit = |rng: &mut rand_chacha::ChaCha8Rng| {
