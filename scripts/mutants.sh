@@ -15,6 +15,16 @@ for module in camera homography decompose features control; do
 done
 shard_args=()
 [ "$shard" = all ] || shard_args=(--shard "$shard" --sharding round-robin)
+# cargo-mutants exits 2 when mutants survive and 3 on timeouts (the summary
+# below says which); 1 (usage) and 4 (the unmutated tests fail) are errors.
+rc=0
 cargo mutants --profile mutants "${files[@]}" --exclude src/camera/conformance.rs \
   "${shard_args[@]}" --timeout 300 \
-  -- --lib --test properties --test reference --test experiments
+  -- --lib --test properties --test reference --test experiments || rc=$?
+case $rc in 0|2|3) ;; *) echo "cargo mutants failed (exit $rc)" >&2; exit "$rc" ;; esac
+
+# The survivors, for docs/mutants.md (the classification there is written
+# by whoever reads them: a test to add, or why the mutant is equivalent).
+count() { [ -f "mutants.out/$1.txt" ] && wc -l < "mutants.out/$1.txt" || echo 0; }
+echo "caught $(count caught), missed $(count missed), unviable $(count unviable), timeout $(count timeout)"
+echo "missed:"; cat mutants.out/missed.txt 2>/dev/null || true
