@@ -198,3 +198,81 @@ pub(crate) mod test_scenes {
         (desired, current)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geometry::{se3, Pose};
+    use nalgebra::{Point2, Point3, Vector6};
+    use rand::{Rng, SeedableRng};
+
+    /// The 3 × 3 layout of the paper's board (tag centres, 0.25 m pitch)
+    /// and its bearings from `camera_from_plane`.
+    fn scene(camera_from_plane: &Pose) -> (Vec<Point2<f64>>, Vec<Vector3<f64>>) {
+        let plane: Vec<Point2<f64>> = (0..9)
+            .map(|k| Point2::new(0.25 * (k % 3) as f64 - 0.25, 0.25 * (k / 3) as f64 - 0.25))
+            .collect();
+        let sphere = plane
+            .iter()
+            .map(|p| {
+                (camera_from_plane * Point3::new(p.x, p.y, 0.0))
+                    .coords
+                    .normalize()
+            })
+            .collect();
+        (plane, sphere)
+    }
+
+    fn poses() -> Vec<Pose> {
+        vec![
+            Pose::translation(0.0, 0.0, 2.0),
+            se3::exp(&Vector6::new(0.3, -0.2, 0.1, 0.4, -0.3, 2.0))
+                * Pose::translation(0.0, 0.0, 0.8),
+            // Seen from far off the optical axis, as a catadioptric camera does.
+            se3::exp(&Vector6::new(1.5, 0.2, -1.0, 0.1, 1.2, 0.0))
+                * Pose::translation(0.0, 0.0, 1.0),
+        ]
+    }
+
+    #[test]
+    fn plane_pose_recovers_the_pose_exactly_without_noise() {
+        // Regression (cargo-mutants): `t = h3 / λ` → `h3 * λ` survived.
+        for truth in poses() {
+            let (plane, sphere) = scene(&truth);
+            let pose = plane_pose(&plane, &sphere).unwrap();
+            let dt = (pose.translation.vector - truth.translation.vector).norm();
+            let dr = pose.rotation.angle_to(&truth.rotation);
+            assert!(
+                dt < 1e-10 && dr < 1e-10,
+                "{truth:?}: Δt {dt:e} m, ΔR {dr:e} rad"
+            );
+        }
+    }
+
+    #[test]
+    fn plane_pose_degrades_gracefully_with_noisy_bearings() {
+        // 1e-3 rad of noise on each bearing (about 0.9 px at f = 900).
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        for truth in poses() {
+            let (plane, sphere) = scene(&truth);
+            let noisy: Vec<Vector3<f64>> = sphere
+                .iter()
+                .map(|s| {
+                    let e = Vector3::from_fn(|_, _| rng.random_range(-1e-3..1e-3));
+                    (s + e).normalize()
+                })
+                .collect();
+            let pose = plane_pose(&plane, &noisy).unwrap();
+            let distance = truth.translation.vector.norm();
+            let dt = (pose.translation.vector - truth.translation.vector).norm();
+            let dr = pose.rotation.angle_to(&truth.rotation);
+            // A 0.5 m board at 1–2 m spans about 0.3 rad: 1e-3 rad of
+            // noise moves its tilt by a few hundredths of a radian.
+            assert!(
+                dt < 0.02 * distance && dr < 0.05,
+                "Δt {dt} m of {distance}, ΔR {dr} rad"
+            );
+            assert!(dt > 0.0, "the noise must move the estimate");
+        }
+    }
+}
