@@ -26,16 +26,7 @@ fn scenario(name: &str) -> String {
 
 /// A copy of exp1-ideal with `edit` applied to its text, in `dir`.
 fn edited_scenario(dir: &Path, edit: impl Fn(String) -> String) -> String {
-    let text = std::fs::read_to_string(scenario("exp1-ideal")).unwrap();
-    let text = text
-        .replace(
-            "../boards/",
-            &format!("{}/datasets/boards/", root().display()),
-        )
-        .replace("../../calib/", &format!("{}/calib/", root().display()));
-    let path = dir.join("edited.toml");
-    std::fs::write(&path, edit(text)).unwrap();
-    path.to_string_lossy().into_owned()
+    edited(dir, "exp1-ideal", "edited.toml", edit)
 }
 
 fn assert_clean_failure(o: &Output, code: i32, needles: &[&str]) {
