@@ -486,6 +486,27 @@ mod tests {
     }
 
     #[test]
+    fn classic_refuses_a_reference_point_at_depth_ratio_zero() {
+        // Regression (cargo-mutants): `rho > 0.0` → `>= 0.0` survived; at
+        // ρ = Z/Z* = 0 the feature log ρ is −inf. The motion puts the
+        // reference point c4, m* = (0, 0, 1), on the camera plane:
+        // (I + (t/d*) n*ᵀ) m* = 0 with t/d* = (0, 0, −1), n* = z.
+        let board = paper_board();
+        let desired = view(&desired_from_board());
+        let law = Classic25dLaw::new(&Classic25dConfig::default(), &board, &desired).unwrap();
+        let onto_the_camera_plane = PlanarMotion {
+            current_from_desired_rotation: nalgebra::Rotation3::identity(),
+            translation_over_depth: Vector3::new(0.0, 0.0, -1.0),
+            normal_desired: Vector3::z(),
+        };
+        let err = law.compute(&desired, &onto_the_camera_plane).unwrap_err();
+        assert!(
+            matches!(err, ControlError::BehindImagePlane { z, .. } if z == 0.0),
+            "{err}"
+        );
+    }
+
+    #[test]
     fn pbvs_under_pure_translation_heads_straight_for_the_goal() {
         let board = paper_board();
         let desired = view(&desired_from_board());
