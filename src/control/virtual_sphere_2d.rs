@@ -483,6 +483,24 @@ mod tests {
     }
 
     #[test]
+    fn its_own_r_hat_is_validated() {
+        // Regression (cargo-mutants): validating with the default R̂ instead
+        // of the configured one survived.
+        for bad in [-1.0, 0.0, f64::NAN] {
+            let config = VirtualSphere2dConfig {
+                r_hat: bad,
+                ..Default::default()
+            };
+            let err = config.validate().unwrap_err();
+            assert!(
+                matches!(err, ControlError::InvalidParameter { field: "r_hat", .. }),
+                "{err}"
+            );
+        }
+        assert!(VirtualSphere2dConfig::default().validate().is_ok());
+    }
+
+    #[test]
     fn fewer_than_three_spheres_or_one_line_is_degenerate() {
         let s = Vector3::new(0.1, 0.2, 1.0);
         let t = Vector3::new(-0.1, 0.3, 1.0);

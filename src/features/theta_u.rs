@@ -77,6 +77,29 @@ mod tests {
     use nalgebra::{DMatrix, DVector, Vector6};
     use std::f64::consts::PI;
 
+    #[test]
+    fn the_small_angle_series_of_l_omega_is_the_taylor_series() {
+        // Regression (cargo-mutants): `θ²/720` → `θ²·720` survived. Below
+        // SMALL_ANGLE, c of L_ω = I + ½[θu]× + c[θu]×² is 1/12 + θ²/720 + O(θ⁴);
+        // for θu = θ e₁, (L_ω)₁₁ = 1 − cθ² gives c back to ~2e-7.
+        for theta in [0.5 * SMALL_ANGLE, 0.99 * SMALL_ANGLE] {
+            let l = ThetaU::from_rotation(&nalgebra::Rotation3::new(Vector3::new(theta, 0.0, 0.0)))
+                .rotation_interaction();
+            let c = (1.0 - l[(1, 1)]) / (theta * theta);
+            let taylor = 1.0 / 12.0 + theta * theta / 720.0;
+            assert!(
+                ((c - taylor) / taylor).abs() < 1e-6,
+                "θ = {theta:e}: c = {c}, Taylor {taylor}"
+            );
+        }
+        // Just above, the closed form agrees with the series to its rounding.
+        let theta = 1.01 * SMALL_ANGLE;
+        let l = ThetaU::from_rotation(&nalgebra::Rotation3::new(Vector3::new(theta, 0.0, 0.0)))
+            .rotation_interaction();
+        let c = (1.0 - l[(1, 1)]) / (theta * theta);
+        assert!((c * 12.0 - 1.0).abs() < 1e-6, "{c}");
+    }
+
     /// desired_from_current rotations, small to near π.
     fn rotations() -> Vec<Vector3<f64>> {
         let axis = Vector3::new(0.2, -0.6, 0.77).normalize();
