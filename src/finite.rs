@@ -333,34 +333,29 @@ impl ser::SerializeMap for Compound<'_> {
     }
 }
 
-impl ser::SerializeStruct for Compound<'_> {
-    type Ok = ();
-    type Error = Found;
-    fn serialize_field<T: Serialize + ?Sized>(
-        &mut self,
-        key: &'static str,
-        value: &T,
-    ) -> Result<(), Found> {
-        self.field(key, value)
-    }
-    fn end(self) -> Result<(), Found> {
-        Ok(())
-    }
+/// The struct-like compounds: each field is walked under its name.
+macro_rules! named_compound {
+    ($($trait:ident, $end:expr;)*) => {
+        $(impl ser::$trait for Compound<'_> {
+            type Ok = ();
+            type Error = Found;
+            fn serialize_field<T: Serialize + ?Sized>(
+                &mut self,
+                key: &'static str,
+                value: &T,
+            ) -> Result<(), Found> {
+                self.field(key, value)
+            }
+            fn end(self) -> Result<(), Found> {
+                $end(self)
+            }
+        })*
+    };
 }
 
-impl ser::SerializeStructVariant for Compound<'_> {
-    type Ok = ();
-    type Error = Found;
-    fn serialize_field<T: Serialize + ?Sized>(
-        &mut self,
-        key: &'static str,
-        value: &T,
-    ) -> Result<(), Found> {
-        self.field(key, value)
-    }
-    fn end(self) -> Result<(), Found> {
-        self.end_variant()
-    }
+named_compound! {
+    SerializeStruct, |_| Ok(());
+    SerializeStructVariant, Compound::end_variant;
 }
 
 /// Reads a map key as text: strings as they are, numbers printed.

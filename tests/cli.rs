@@ -690,26 +690,13 @@ fn render_past_the_end_of_a_run_says_so_in_words() {
 fn process_reads_neither_desired_as_a_frame_nor_misnames_a_scenario_field() {
     let tmp = tempfile::tempdir().unwrap();
     let seq = root().join("datasets/sequences/exp1-perspective");
-    let calib = root().join("calib/paper-perspective.toml");
-    let board = root().join("datasets/boards/paper-3x3.toml");
     let run = |desired: &Path, config: &str, out: &str| {
-        vsphere(
-            &[
-                "process",
-                "--calib",
-                calib.to_str().unwrap(),
-                "--board",
-                board.to_str().unwrap(),
-                "--desired",
-                desired.to_str().unwrap(),
-                "--frames",
-                seq.to_str().unwrap(),
-                "--config",
-                config,
-                "--out",
-                out,
-            ],
+        common::process(
             tmp.path(),
+            desired,
+            seq.to_str().unwrap(),
+            Path::new(config),
+            &["--out", out],
         )
     };
     // desired.png sits in the folder: 40 frames, not 41.

@@ -29,24 +29,8 @@ fn record(dir: &Path) -> PathBuf {
 }
 
 fn process(dir: &Path, desired: &Path, frames: &str, extra: &[&str]) -> Output {
-    let calib = root().join("calib/paper-perspective.toml");
-    let board = root().join("datasets/boards/paper-3x3.toml");
     let config = root().join("datasets/scenarios/exp1-images-ideal.toml");
-    let mut args = vec![
-        "process",
-        "--calib",
-        calib.to_str().unwrap(),
-        "--board",
-        board.to_str().unwrap(),
-        "--desired",
-        desired.to_str().unwrap(),
-        "--frames",
-        frames,
-        "--config",
-        config.to_str().unwrap(),
-    ];
-    args.extend_from_slice(extra);
-    vsphere(&args, dir)
+    common::process(dir, desired, frames, &config, extra)
 }
 
 /// The columns `names` of every row of a CSV text.

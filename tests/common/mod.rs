@@ -23,6 +23,28 @@ pub fn vsphere(args: &[&str], cwd: &Path) -> Output {
     run(command(cwd).args(args))
 }
 
+/// `vsphere process` in `cwd` with the paper's perspective camera and
+/// board, the `desired` image, the `frames` folder or glob and the stages
+/// of `config`, then `extra` (e.g. `--out v.csv`); see [`run`].
+pub fn process(cwd: &Path, desired: &Path, frames: &str, config: &Path, extra: &[&str]) -> Output {
+    let calib = root().join("calib/paper-perspective.toml");
+    let board = root().join("datasets/boards/paper-3x3.toml");
+    let mut command = command(cwd);
+    command
+        .arg("process")
+        .arg("--calib")
+        .arg(calib)
+        .arg("--board")
+        .arg(board)
+        .arg("--desired")
+        .arg(desired)
+        .args(["--frames", frames])
+        .arg("--config")
+        .arg(config)
+        .args(extra);
+    run(&mut command)
+}
+
 /// Run `command` to its end, then check every text file it wrote (below
 /// its working folder, and below every temporary folder named in its
 /// arguments) with [`assert_text_is_finite`]: no test's command may write
