@@ -179,3 +179,53 @@ fn exp4_ideal_matches_the_reference() {
         reference_run(cata, 0.8, 4, 0, 1e-4, 1000),
     );
 }
+
+/// Regression for the audit's first finding: a `log.csv` whose velocity
+/// fields are blanked (or NaN) passed the old comparison, which folded
+/// differences with `f64::max`. Through `assert_rows_close` it fails, as
+/// does a log one row short.
+#[test]
+fn a_log_with_blank_velocities_or_a_missing_row_fails_the_comparison() {
+    let dir = tempfile::tempdir().unwrap();
+    let good = simulated_velocities("exp3-persp-ideal", dir.path());
+    let log = std::fs::read_to_string(dir.path().join("exp3-persp-ideal/log.csv")).unwrap();
+    let table = common::parse_table(&log);
+    let velocity = ["vx", "vy", "vz", "wx", "wy", "wz"].map(|c| table.index(c));
+    for blank in ["", "NaN"] {
+        let mut rows = table.rows.clone();
+        for row in &mut rows {
+            for &i in &velocity {
+                row[i] = blank.to_string();
+            }
+        }
+        let mut text = table.header.join(",") + "\n";
+        for row in &rows {
+            text.push_str(&(row.join(",") + "\n"));
+        }
+        let blanked: Vec<[f64; 6]> = common::parse_table(&text)
+            .number_rows(&["vx", "vy", "vz", "wx", "wy", "wz"])
+            .into_iter()
+            .map(|r| [r[0], r[1], r[2], r[3], r[4], r[5]])
+            .collect();
+        // The old fold sees no difference at all: f64::max drops the NaNs.
+        let old_fold = blanked
+            .iter()
+            .zip(&good)
+            .flat_map(|(a, b)| a.iter().zip(b).map(|(x, y)| (x - y).abs()))
+            .fold(0.0, f64::max);
+        assert_eq!(old_fold, 0.0);
+        let result = std::panic::catch_unwind(|| {
+            vsphere::testing::assert_rows_close("blanked", &blanked, &good, 1e-9)
+        });
+        assert!(
+            result.is_err(),
+            "velocities `{blank}` passed the comparison"
+        );
+    }
+    let short = &good[..good.len() - 1];
+    let result = std::panic::catch_unwind(|| {
+        vsphere::testing::assert_rows_close("short", short, &good, 1e-9)
+    });
+    assert!(result.is_err(), "a missing row passed the comparison");
+    vsphere::testing::assert_rows_close("itself", &good, &good, 0.0);
+}
