@@ -269,6 +269,15 @@ fn simulate(args: SimulateArgs) -> Result<ExitCode, Failure> {
     }
 }
 
+/// `yes`, `no`, or `-` when there is nothing to say.
+fn yes_no(flag: Option<bool>) -> &'static str {
+    match flag {
+        Some(true) => "yes",
+        Some(false) => "no",
+        None => "-",
+    }
+}
+
 fn print_summary(summary: &RunSummary, dir: &Path) {
     let fmt = |x: Option<f64>| x.map(|v| format!("{v:.3e}")).unwrap_or_else(|| "-".into());
     println!(
@@ -280,9 +289,7 @@ fn print_summary(summary: &RunSummary, dir: &Path) {
         fmt(summary.final_t_err_m),
         fmt(summary.final_r_err_deg),
         summary.max_abs_w,
-        summary
-            .board_always_seen
-            .map_or("-", |seen| if seen { "yes" } else { "no" }),
+        yes_no(summary.board_always_seen),
     );
     println!("figures (PNG and SVG) and logs in {}", dir.display());
     if summary.dropped_duplicate_ids + summary.dropped_unknown_ids + summary.unrefined_tags > 0 {
@@ -330,10 +337,7 @@ fn simulate_all(
         let hidden = ProgressBar::hidden();
         match write_run(scenario, &out.join(&scenario.name), &hidden, options) {
             Ok(summary) => {
-                let as_declared = scenario
-                    .sim
-                    .expect
-                    .is_some_and(|e| e.name() == summary.stop.name());
+                let as_declared = summary.stop.is_expected(scenario.sim.expect);
                 if summary.is_fault() && as_declared {
                     expected += 1;
                 } else if summary.is_fault() {
@@ -376,8 +380,7 @@ fn simulate_all(
             fmt(s.final_t_err_m),
             fmt(s.final_r_err_deg),
             s.max_abs_w,
-            s.board_always_seen
-                .map_or("-", |seen| if seen { "yes" } else { "no" })
+            yes_no(s.board_always_seen)
         );
     }
     let names: Vec<String> = rows.iter().map(|(s, _)| s.scenario.clone()).collect();

@@ -69,17 +69,6 @@ pub enum ExpectedFault {
     DesiredUnusable,
 }
 
-impl ExpectedFault {
-    /// The name of the status it expects, as in `summary.json`.
-    pub fn name(self) -> &'static str {
-        match self {
-            ExpectedFault::TargetLost => "target-lost",
-            ExpectedFault::Failed => "failed",
-            ExpectedFault::DesiredUnusable => "desired-unusable",
-        }
-    }
-}
-
 fn default_dt() -> f64 {
     1.0
 }

@@ -79,6 +79,20 @@ impl Stop {
         !matches!(self, Stop::Converged | Stop::MaxIterations)
     }
 
+    /// Whether this is the fault `expect` declares (`[sim] expect`).
+    pub fn is_expected(&self, expect: Option<crate::config::ExpectedFault>) -> bool {
+        use crate::config::ExpectedFault;
+        matches!(
+            (expect, self),
+            (Some(ExpectedFault::TargetLost), Stop::TargetLost { .. })
+                | (Some(ExpectedFault::Failed), Stop::Failed { .. })
+                | (
+                    Some(ExpectedFault::DesiredUnusable),
+                    Stop::DesiredUnusable { .. }
+                )
+        )
+    }
+
     /// The status as `summary.json` writes it.
     pub fn name(&self) -> &'static str {
         match self {
