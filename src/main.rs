@@ -450,11 +450,7 @@ fn render(args: RenderArgs) -> Result<ExitCode, Failure> {
         &frame,
         None,
     );
-    if let Some(parent) = args.out.parent().filter(|p| !p.as_os_str().is_empty()) {
-        std::fs::create_dir_all(parent)
-            .with_context(|| format!("cannot create {}", parent.display()))
-            .map_err(Failure::runtime)?;
-    }
+    cli::create_parent(&args.out)?;
     let stem = args.out.with_extension("");
     vsphere::frames::write_frame(&stem, &frame, &truth).map_err(Failure::runtime)?;
     println!(
@@ -705,11 +701,7 @@ fn process(args: ProcessArgs) -> Result<ExitCode, Failure> {
     let pipeline = vsphere::pipeline::Pipeline::new(&stages, camera, &board, &desired)
         .with_context(|| format!("desired image {}", args.desired.display()))
         .map_err(Failure::runtime)?;
-    if let Some(parent) = args.out.parent().filter(|p| !p.as_os_str().is_empty()) {
-        std::fs::create_dir_all(parent)
-            .with_context(|| format!("cannot create {}", parent.display()))
-            .map_err(Failure::runtime)?;
-    }
+    cli::create_parent(&args.out)?;
     let write_error = |e: &dyn std::fmt::Display| {
         Failure::runtime(anyhow::anyhow!(
             "{e}; the rows before it in {} are complete",

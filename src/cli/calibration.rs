@@ -1,10 +1,11 @@
 //! `vsphere calibrate` and `vsphere check-calibration`.
 
+use super::{create_parent, write_json, write_text};
 use crate::{progress_bar, Failure};
 use anyhow::Context;
 use clap::{Args, ValueEnum};
 use serde_json::json;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::process::ExitCode;
 use vsphere::baseline::opencv_calibration;
 use vsphere::calibrate::{CameraModel, SkippedView};
@@ -270,31 +271,6 @@ pub fn calibrate(args: CalibrateArgs) -> Result<ExitCode, Failure> {
         println!("report written to {}", path.display());
     }
     Ok(ExitCode::SUCCESS)
-}
-
-fn create_parent(path: &Path) -> Result<(), Failure> {
-    if let Some(parent) = path.parent().filter(|p| !p.as_os_str().is_empty()) {
-        std::fs::create_dir_all(parent)
-            .with_context(|| format!("cannot create {}", parent.display()))
-            .map_err(Failure::runtime)?;
-    }
-    Ok(())
-}
-
-/// Write `value` as JSON, refusing NaN, infinity and null
-/// ([`vsphere::finite::json_text`]).
-fn write_json(path: &Path, value: &serde_json::Value) -> Result<(), Failure> {
-    let text = vsphere::finite::json_text(value, true)
-        .with_context(|| format!("cannot write {}", path.display()))
-        .map_err(Failure::runtime)?;
-    write_text(path, &(text + "\n"))
-}
-
-fn write_text(path: &Path, text: &str) -> Result<(), Failure> {
-    create_parent(path)?;
-    std::fs::write(path, text)
-        .with_context(|| format!("cannot write {}", path.display()))
-        .map_err(Failure::runtime)
 }
 
 pub fn check_calibration(args: CheckCalibrationArgs) -> Result<ExitCode, Failure> {

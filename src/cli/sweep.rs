@@ -1,10 +1,11 @@
 //! `vsphere sweep` and `vsphere sweep-merge`.
 
+use super::write_json;
 use crate::{progress_bar, Failure};
 use anyhow::Context;
 use clap::Args;
 use serde_json::json;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::process::ExitCode;
 use vsphere::config::Sweep;
 use vsphere::sweep::{self, Shard};
@@ -33,16 +34,6 @@ pub struct SweepMergeArgs {
     /// Where the merged runs.csv, table and figures go.
     #[arg(long, value_name = "DIR")]
     out: PathBuf,
-}
-
-/// Write `value` as JSON, refusing NaN, infinity and null
-/// ([`vsphere::finite::json_text`]).
-fn write_json(path: &Path, value: &serde_json::Value) -> Result<(), Failure> {
-    vsphere::finite::json_text(value, true)
-        .map_err(anyhow::Error::from)
-        .and_then(|text| std::fs::write(path, text + "\n").map_err(anyhow::Error::from))
-        .with_context(|| format!("cannot write {}", path.display()))
-        .map_err(Failure::runtime)
 }
 
 pub fn sweep(args: SweepArgs) -> Result<ExitCode, Failure> {
