@@ -10,13 +10,13 @@ use opencv::prelude::*;
 use std::hint::black_box;
 use std::path::PathBuf;
 use vsphere::board::Board;
-use vsphere::camera::{CentralCamera, UnifiedCamera};
+use vsphere::camera::Camera;
 use vsphere::control::{ControlLaw, VirtualSphereConfig, VirtualSphereLaw};
 use vsphere::decompose::{Decomposer, SvdDecomposer};
 use vsphere::detect::{refine_tag, ApriltagConfig, ApriltagDetector, TagDetector};
 use vsphere::geometry::{se3, Pose};
 use vsphere::homography::{HomographyEstimator, SphereDlt};
-use vsphere::lift::{Lifter, SphereView, UnifiedLifter};
+use vsphere::lift::{CameraLifter, Lifter, SphereView};
 use vsphere::observe::{ImagePoint, Observation};
 use vsphere::pipeline::{Pipeline, StagesConfig};
 use vsphere::render::{RaycastConfig, RaycastRenderer, Renderer};
@@ -25,7 +25,7 @@ fn board() -> Board {
     vsphere::testing::paper_board()
 }
 
-fn camera(xi: f64, f: f64) -> UnifiedCamera {
+fn camera(xi: f64, f: f64) -> Camera {
     vsphere::testing::camera(xi, f)
 }
 
@@ -35,9 +35,9 @@ fn current_from_board(depth: f64) -> Pose {
         * Pose::translation(0.0, 0.0, depth)
 }
 
-fn views(cam: &UnifiedCamera) -> (SphereView, SphereView, Vec<nalgebra::Point2<f64>>) {
+fn views(cam: &Camera) -> (SphereView, SphereView, Vec<nalgebra::Point2<f64>>) {
     let b = board();
-    let lifter = UnifiedLifter::new(*cam);
+    let lifter = CameraLifter::new(cam.clone());
     let mut desired = SphereView::new();
     let mut current = SphereView::new();
     let mut pixels = Vec::new();
@@ -54,7 +54,7 @@ fn views(cam: &UnifiedCamera) -> (SphereView, SphereView, Vec<nalgebra::Point2<f
 fn geometry(c: &mut Criterion) {
     let cam = camera(0.0, 900.0);
     let (desired, current, pixels) = views(&cam);
-    let lifter = UnifiedLifter::new(cam);
+    let lifter = CameraLifter::new(cam.clone());
     let d: Vec<Vector3<f64>> = desired.values().copied().collect();
     let s: Vec<Vector3<f64>> = current.values().copied().collect();
     let pinhole = |v: &[Vector3<f64>]| -> Vec<Point2<f64>> {
@@ -100,7 +100,7 @@ fn geometry(c: &mut Criterion) {
     // view, pair with the desired view, DLT, decomposition, law.
     let pipeline = Pipeline::new(
         &StagesConfig::default(),
-        cam,
+        cam.clone(),
         &board(),
         &observation(&board(), &desired_pixels(&cam)),
     )
@@ -131,7 +131,7 @@ fn observation(board: &Board, pixels: &[Point2<f64>]) -> Observation {
 }
 
 /// The desired view's pixels of exp1 (board at 2 m, facing the camera).
-fn desired_pixels(cam: &UnifiedCamera) -> Vec<Point2<f64>> {
+fn desired_pixels(cam: &Camera) -> Vec<Point2<f64>> {
     let desired_pose = Pose::translation(0.0, 0.0, 2.0);
     board()
         .points()
@@ -170,7 +170,7 @@ fn render(c: &mut Criterion) {
         let pose = current_from_board(depth);
         for k in [1u32, 4] {
             let mut r = RaycastRenderer::new(
-                cam,
+                cam.clone(),
                 &b,
                 RaycastConfig {
                     supersampling: k,
@@ -230,7 +230,7 @@ fn detect(c: &mut Criterion) {
     let cam = camera(0.0, 900.0);
     for sigma in [0.0, 2.0] {
         let mut r = RaycastRenderer::new(
-            cam,
+            cam.clone(),
             &board(),
             RaycastConfig {
                 noise_sigma: sigma,
@@ -275,7 +275,7 @@ fn detect(c: &mut Criterion) {
             c.bench_function("detect/great-circle refinement 9 tags", |b| {
                 b.iter(|| {
                     tags.iter()
-                        .map(|t| refine_tag(black_box(&image), &cam, t))
+                        .map(|t| refine_tag(black_box(&image), cam.as_ref(), t))
                         .collect::<Vec<_>>()
                 })
             });

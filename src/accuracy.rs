@@ -2,7 +2,7 @@
 //! detect, optionally refine, and compare every corner with its exact pixel.
 
 use crate::board::{Board, PointName};
-use crate::camera::{CentralCamera, UnifiedCamera};
+use crate::camera::{Camera, CentralCamera};
 use crate::detect::{observe_tags, CornerRefinement, DetectorConfig, DetectorError};
 use crate::geometry::{so3, Pose};
 use crate::observe::true_pixels;
@@ -112,7 +112,7 @@ impl AccuracyRun {
 /// 0.25 d*; kept only when every board point is visible and at least
 /// 20 px inside the image. Deterministic in `seed`.
 pub fn random_poses(
-    camera: &UnifiedCamera,
+    camera: &dyn CentralCamera,
     board: &Board,
     depth: f64,
     count: usize,
@@ -160,7 +160,7 @@ pub fn random_poses(
 /// refinement, with `detector`'s other options. The refinement lifts with
 /// the true camera here: this measures the detector, not the calibration.
 pub fn measure(
-    camera: &UnifiedCamera,
+    camera: &Camera,
     board: &Board,
     poses: &[Pose],
     noise_sigmas: &[f64],
@@ -170,7 +170,7 @@ pub fn measure(
     let mut runs = Vec::new();
     for &sigma in noise_sigmas {
         let mut renderer = RaycastRenderer::new(
-            *camera,
+            camera.clone(),
             board,
             RaycastConfig {
                 noise_sigma: sigma,
@@ -198,7 +198,7 @@ pub fn measure(
             let started = Instant::now();
             let detections = raw_detector.detect(&image);
             let raw_ms = started.elapsed().as_secs_f64() * 1e3;
-            let truth: BTreeMap<PointName, _> = true_pixels(camera, board, pose)
+            let truth: BTreeMap<PointName, _> = true_pixels(camera.as_ref(), board, pose)
                 .into_iter()
                 .map(|p| (p.name, p.pixel))
                 .collect();
@@ -213,7 +213,8 @@ pub fn measure(
             });
             for run in per_refinement.iter_mut() {
                 let started = Instant::now();
-                let observation = observe_tags(board, &detections, run.refinement, &image, camera);
+                let observation =
+                    observe_tags(board, &detections, run.refinement, &image, camera.as_ref());
                 run.render_ms.push(render_ms);
                 run.detect_ms
                     .push(raw_ms + started.elapsed().as_secs_f64() * 1e3);

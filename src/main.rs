@@ -431,14 +431,14 @@ fn render(args: RenderArgs) -> Result<ExitCode, Failure> {
         _ => vsphere::render::RendererConfig::default(),
     };
     let mut renderer = renderer_config
-        .build(scenario.true_camera, &scenario.board)
+        .build(scenario.true_camera.clone(), &scenario.board)
         .map_err(|e| usage(format!("{}: {e}", args.scenario.display())))?;
     let current_from_board = desired_from_current.inverse() * scenario.desired_from_board();
     let image = renderer.render(&current_from_board);
     let frame = vsphere::observe::Frame {
         image: std::sync::Arc::new(image),
         truth: vsphere::observe::true_pixels(
-            &scenario.true_camera,
+            scenario.true_camera.as_ref(),
             &scenario.board,
             &current_from_board,
         ),
@@ -495,7 +495,7 @@ fn corners(args: CornersArgs) -> Result<ExitCode, Failure> {
         });
     }
     let poses = vsphere::accuracy::random_poses(
-        &scenario.true_camera,
+        scenario.true_camera.as_ref(),
         &scenario.board,
         scenario.desired_depth,
         args.poses,
@@ -523,10 +523,10 @@ fn corners(args: CornersArgs) -> Result<ExitCode, Failure> {
         Failure::runtime(anyhow::anyhow!("cannot draw {}: {m}", path.display()))
     })?;
     println!(
-        "{}: {} random poses (ξ = {}), corners against ground truth",
+        "{}: {} random poses ({} camera), corners against ground truth",
         scenario.name,
         poses.len(),
-        scenario.true_camera.xi()
+        scenario.true_camera.model()
     );
     println!(
         "{:>6} {:<12} {:>9} {:>9} {:>16} {:>8} {:>10} {:>10}",
@@ -546,7 +546,7 @@ fn corners(args: CornersArgs) -> Result<ExitCode, Failure> {
             fmt(vsphere::accuracy::AccuracyRun::median(&run.detect_ms)),
         );
     }
-    let size = vsphere::camera::CentralCamera::size(&scenario.true_camera);
+    let size = scenario.true_camera.size();
     println!(
         "(times: medians per {}×{} frame, wall clock; detect ms includes the refinement)",
         size.width, size.height
@@ -679,10 +679,11 @@ fn process(args: ProcessArgs) -> Result<ExitCode, Failure> {
         None => vsphere::pipeline::StagesConfig::default(),
     };
     // The desired image is an input like the frames: missing or unreadable, it is a usage error.
-    let desired_image = sequence::read_frame(&args.desired, &camera).map_err(|e| Failure {
-        code: 2,
-        error: anyhow::Error::from(e).context("--desired"),
-    })?;
+    let desired_image =
+        sequence::read_frame(&args.desired, camera.as_ref()).map_err(|e| Failure {
+            code: 2,
+            error: anyhow::Error::from(e).context("--desired"),
+        })?;
     // The desired image is not a frame, even in the frames' folder.
     let frames =
         sequence::list_frames_except(&args.frames, &args.desired).map_err(|e| Failure {
@@ -696,9 +697,9 @@ fn process(args: ProcessArgs) -> Result<ExitCode, Failure> {
         detector.as_mut(),
         refinement,
         &board,
-        &camera,
+        camera.as_ref(),
     );
-    let pipeline = vsphere::pipeline::Pipeline::new(&stages, camera, &board, &desired)
+    let pipeline = vsphere::pipeline::Pipeline::new(&stages, camera.clone(), &board, &desired)
         .with_context(|| format!("desired image {}", args.desired.display()))
         .map_err(Failure::runtime)?;
     cli::create_parent(&args.out)?;
@@ -733,7 +734,7 @@ fn process(args: ProcessArgs) -> Result<ExitCode, Failure> {
             detector.as_mut(),
             refinement,
             &board,
-            &camera,
+            camera.as_ref(),
         );
         // A whole row at a time, so an interrupted or failed run leaves valid rows.
         out.append(&result).map_err(|e| write_error(&e))?;

@@ -3,7 +3,7 @@
 //! everything it computed; logs, plots and tests read that report.
 
 use crate::board::Board;
-use crate::camera::UnifiedCamera;
+use crate::camera::Camera;
 use crate::control::{ControlConfig, ControlError, ControlLaw, LawOutput};
 use crate::decompose::{DecomposeError, Decomposer, DecomposerConfig, Decomposition};
 use crate::detect::DetectorConfig;
@@ -112,11 +112,11 @@ impl Pipeline {
     /// fix the desired view from `desired`.
     pub fn new(
         config: &StagesConfig,
-        camera: UnifiedCamera,
+        camera: Camera,
         board: &Board,
         desired: &Observation,
     ) -> Result<Self, PipelineError> {
-        let lifter = config.lifter.build(camera);
+        let lifter = config.lifter.build(camera.clone());
         let (desired, _) = lift_all(lifter.as_ref(), desired);
         if desired.len() < MIN_POINTS {
             return Err(PipelineError::Lost {
@@ -132,7 +132,7 @@ impl Pipeline {
                 stage: "decomposer",
                 message,
             })?;
-        let law = config.control.build(board, &desired, camera.xi())?;
+        let law = config.control.build(board, &desired, camera.as_ref())?;
         Ok(Self {
             lifter,
             homography: config.homography.build(),

@@ -3,7 +3,6 @@
 //! and (d) rotational velocities. Each is written as PNG and SVG.
 
 use crate::board::PointName;
-use crate::camera::CentralCamera;
 use crate::config::Scenario;
 use crate::observe::Observation;
 use crate::sim::IterationRecord;

@@ -3,7 +3,7 @@
 //! process`).
 
 use crate::board::Board;
-use crate::camera::{CentralCamera, UnifiedCamera};
+use crate::camera::CentralCamera;
 use crate::detect::{observe_tags, CornerRefinement, DropCounts, TagDetector};
 use crate::features::FeatureError;
 use crate::geometry::so3;
@@ -154,7 +154,7 @@ pub fn list_frames_except(pattern: &str, except: &Path) -> Result<Vec<PathBuf>, 
 
 /// Read a frame as 8-bit grey: colour is converted to luma, 16-bit scaled.
 /// The size must be the calibration's.
-pub fn read_frame(path: &Path, camera: &UnifiedCamera) -> Result<GrayImage, SequenceError> {
+pub fn read_frame(path: &Path, camera: &dyn CentralCamera) -> Result<GrayImage, SequenceError> {
     let image = read_grey(path)?;
     let size = camera.size();
     if image.dimensions() != (size.width, size.height) {
@@ -244,7 +244,7 @@ pub fn observe_image(
     detector: &mut dyn TagDetector,
     refinement: CornerRefinement,
     board: &Board,
-    camera: &UnifiedCamera,
+    camera: &dyn CentralCamera,
 ) -> Observation {
     let detections = detector.detect(image);
     observe_tags(board, &detections, refinement, image, camera)
@@ -257,7 +257,7 @@ pub fn process_frame(
     detector: &mut dyn TagDetector,
     refinement: CornerRefinement,
     board: &Board,
-    camera: &UnifiedCamera,
+    camera: &dyn CentralCamera,
 ) -> FrameResult {
     let result = |status, tags, report, message, dropped| FrameResult {
         path: path.to_path_buf(),

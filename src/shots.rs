@@ -14,7 +14,7 @@ use crate::calibrate::{
     calibrate, calibration_poses, Calibration, CalibrationError, CalibrationOptions, CameraModel,
     Correspondence, View,
 };
-use crate::camera::{ImageSize, UnifiedCamera, UnifiedParams};
+use crate::camera::{Camera, CentralCamera, ImageSize};
 use crate::config::Scenario;
 use crate::detect::{observe_tags, CornerRefinement, DetectorConfig, DetectorError, TagDetection};
 use crate::observe::ObserverConfig;
@@ -106,18 +106,11 @@ pub fn calibrate_shots(
         .collect();
     let options = CalibrationOptions { model, size };
     // observe_tags needs a camera only to refine; none is refined here.
-    let placeholder = UnifiedCamera::new(UnifiedParams {
-        fu: 1.0,
-        fv: 1.0,
-        skew: 0.0,
-        u0: 0.0,
-        v0: 0.0,
-        xi: 0.0,
-        width: size.width,
-        height: size.height,
-    })
-    .map_err(CalibrationError::from)?;
-    let views_with = |refinement: CornerRefinement, camera: &UnifiedCamera| -> Vec<View> {
+    let placeholder =
+        crate::camera::prototype("unified", size).ok_or(CalibrationError::UnknownModel {
+            name: "unified".into(),
+        })?;
+    let views_with = |refinement: CornerRefinement, camera: &dyn CentralCamera| -> Vec<View> {
         shots
             .iter()
             .zip(&detections)
@@ -127,7 +120,7 @@ pub fn calibrate_shots(
             })
             .collect()
     };
-    let raw = views_with(CornerRefinement::None, &placeholder);
+    let raw = views_with(CornerRefinement::None, placeholder.as_ref());
     let first = calibrate(&raw, &options)?;
     if detector.refinement() != CornerRefinement::GreatCircle {
         return Ok(ImageCalibration {
@@ -136,7 +129,7 @@ pub fn calibrate_shots(
             refined: false,
         });
     }
-    let refined = views_with(CornerRefinement::GreatCircle, &first.camera);
+    let refined = views_with(CornerRefinement::GreatCircle, first.camera.as_ref());
     Ok(ImageCalibration {
         calibration: calibrate(&refined, &options)?,
         views: refined,
@@ -160,7 +153,7 @@ pub struct CheckOptions {
 /// One intrinsic: truth, estimates and errors.
 #[derive(Debug, Clone, Serialize)]
 pub struct ParameterRow {
-    /// fu, fv, u0, v0 or xi.
+    /// The parameter's name ([`crate::camera::Parameter::name`]).
     pub name: &'static str,
     /// The true value.
     pub truth: f64,
@@ -206,7 +199,7 @@ impl ParameterRow {
 #[derive(Debug, Clone)]
 pub struct CheckReport {
     /// The camera the views were rendered with.
-    pub truth: UnifiedCamera,
+    pub truth: Camera,
     /// vsphere's calibration.
     pub calibration: ImageCalibration,
     /// OpenCV's, on the same corners, or why it failed.
@@ -292,13 +285,64 @@ impl CheckReport {
     }
 }
 
-/// Targets of issue #4: relative focal error, and absolute u0/v0 (px) and ξ.
-fn targets(xi: f64) -> (f64, f64, f64) {
-    if xi == 0.0 {
-        (0.002, 1.0, 0.01)
+/// Relative focal error allowed: 0.2% for a pinhole, 0.3% otherwise.
+fn focal_target(model: CameraModel) -> f64 {
+    if model == CameraModel::PINHOLE {
+        0.002
     } else {
-        (0.003, 1.0, 0.01)
+        0.003
     }
+}
+/// Principal point error allowed (px).
+const CENTRE_TARGET_PX: f64 = 1.0;
+/// ξ error allowed for the unified models.
+const XI_TARGET: f64 = 0.01;
+/// Any other parameter: within this many of its standard deviations.
+const OTHER_TARGET_SIGMAS: f64 = 3.0;
+
+/// One row per calibrated (not held) parameter of `truth`, with its target:
+/// the focal lengths relative ([`focal_target`]), the principal point
+/// within [`CENTRE_TARGET_PX`], the unified models' ξ within [`XI_TARGET`],
+/// every other parameter within [`OTHER_TARGET_SIGMAS`] σ.
+fn parameter_rows(
+    truth: &dyn CentralCamera,
+    calibration: &Calibration,
+    opencv: Option<&OpenCvCalibration>,
+    model: CameraModel,
+) -> Vec<ParameterRow> {
+    let ours = calibration.camera.values();
+    let theirs = opencv
+        .filter(|o| o.camera.model() == truth.model())
+        .map(|o| o.camera.values());
+    truth
+        .parameters()
+        .iter()
+        .zip(truth.values())
+        .enumerate()
+        .filter(|(_, (p, _))| {
+            !matches!(p.start, crate::camera::Start::Held(_)) && !model.held.contains(&p.name)
+        })
+        .map(|(i, (p, value))| {
+            let std_dev = calibration.std_dev.get(p.name);
+            let (target, relative) = match p.start {
+                crate::camera::Start::Focal => (focal_target(model), true),
+                crate::camera::Start::CentreU | crate::camera::Start::CentreV => {
+                    (CENTRE_TARGET_PX, false)
+                }
+                _ if p.name == "xi" && truth.model().starts_with("unified") => (XI_TARGET, false),
+                _ => (OTHER_TARGET_SIGMAS * std_dev, false),
+            };
+            ParameterRow {
+                name: p.name,
+                truth: value,
+                vsphere: ours[i],
+                std_dev,
+                opencv: theirs.as_ref().map(|t| t[i]),
+                target,
+                relative,
+            }
+        })
+        .collect()
 }
 
 /// Render `options.views` views of the scenario's board with its true
@@ -312,7 +356,7 @@ pub fn check_calibration(
     dir: &Path,
     progress: &indicatif::ProgressBar,
 ) -> Result<CheckReport, ShotError> {
-    let truth = scenario.true_camera;
+    let truth = scenario.true_camera.clone();
     let raycast = match &scenario.observer {
         ObserverConfig::Images {
             renderer: RendererConfig::Raycast(config),
@@ -320,7 +364,7 @@ pub fn check_calibration(
         ObserverConfig::Projection { .. } => RaycastConfig::default(),
     };
     let mut renderer = RaycastRenderer::new(
-        truth,
+        truth.clone(),
         &scenario.board,
         RaycastConfig {
             noise_sigma: options.noise_sigma,
@@ -328,7 +372,7 @@ pub fn check_calibration(
             ..raycast
         },
     );
-    let poses = calibration_poses(&truth, &scenario.board, options.views, options.seed);
+    let poses = calibration_poses(truth.as_ref(), &scenario.board, options.views, options.seed);
     let shots: Vec<Shot> = poses
         .iter()
         .enumerate()
@@ -351,12 +395,8 @@ pub fn check_calibration(
             })?;
         }
     }
-    let model = if truth.xi() == 0.0 {
-        CameraModel::Pinhole
-    } else {
-        CameraModel::Unified
-    };
-    let size = crate::camera::CentralCamera::size(&truth);
+    let model = CameraModel::of(truth.as_ref());
+    let size = truth.size();
     let calibration = calibrate_shots(
         &shots,
         &scenario.board,
@@ -366,64 +406,14 @@ pub fn check_calibration(
     )?;
     let opencv =
         opencv_calibration::calibrate(&calibration.views, model, size).map_err(|e| e.to_string());
-    let (focal, centre, xi_target) = targets(truth.xi());
-    let (t, c, sd) = (
-        truth.params(),
-        calibration.calibration.camera.params(),
-        calibration.calibration.std_dev,
+    let rows = parameter_rows(
+        truth.as_ref(),
+        &calibration.calibration,
+        opencv.as_ref().ok(),
+        model,
     );
-    let theirs = opencv.as_ref().ok().map(|o| o.params);
-    let mut rows = vec![
-        ParameterRow {
-            name: "fu",
-            truth: t.fu,
-            vsphere: c.fu,
-            std_dev: sd.fu,
-            opencv: theirs.map(|p| p.fu),
-            target: focal,
-            relative: true,
-        },
-        ParameterRow {
-            name: "fv",
-            truth: t.fv,
-            vsphere: c.fv,
-            std_dev: sd.fv,
-            opencv: theirs.map(|p| p.fv),
-            target: focal,
-            relative: true,
-        },
-        ParameterRow {
-            name: "u0",
-            truth: t.u0,
-            vsphere: c.u0,
-            std_dev: sd.u0,
-            opencv: theirs.map(|p| p.u0),
-            target: centre,
-            relative: false,
-        },
-        ParameterRow {
-            name: "v0",
-            truth: t.v0,
-            vsphere: c.v0,
-            std_dev: sd.v0,
-            opencv: theirs.map(|p| p.v0),
-            target: centre,
-            relative: false,
-        },
-    ];
-    if model == CameraModel::Unified {
-        rows.push(ParameterRow {
-            name: "xi",
-            truth: t.xi,
-            vsphere: c.xi,
-            std_dev: sd.xi,
-            opencv: theirs.map(|p| p.xi),
-            target: xi_target,
-            relative: false,
-        });
-    }
     let mut servo_scenario = scenario.clone();
-    servo_scenario.controller_camera = calibration.calibration.camera;
+    servo_scenario.controller_camera = calibration.calibration.camera.clone();
     let servo = write_run(
         &servo_scenario,
         &dir.join("servo"),

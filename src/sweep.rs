@@ -12,7 +12,7 @@
 //! law sees the same noise (a paired comparison), and a law's rows do not
 //! change when other laws are added to the sweep.
 
-use crate::camera::{CentralCamera, UnifiedCamera, UnifiedParams};
+use crate::camera::{Camera, CentralCamera};
 use crate::config::Sweep;
 use crate::geometry::{so3, Pose};
 use crate::observe::ObserverConfig;
@@ -215,17 +215,17 @@ pub fn start_pose(sweep: &Sweep, index: usize) -> Result<Pose, SweepError> {
     })
 }
 
-fn scaled(camera: &UnifiedCamera, factor: f64) -> Option<UnifiedCamera> {
-    let p = camera.params();
-    UnifiedCamera::new(UnifiedParams {
-        fu: p.fu * factor,
-        fv: p.fv * factor,
-        u0: p.u0 * factor,
-        v0: p.v0 * factor,
-        xi: p.xi * factor,
-        ..*p
-    })
-    .ok()
+/// `camera` with every intrinsic parameter but the skew times `factor`
+/// (for the unified model fu, fv, u0, v0 and ξ: the paper's "all
+/// parameters +10%"); `None` when that leaves the model's valid range.
+fn scaled(camera: &dyn CentralCamera, factor: f64) -> Option<Camera> {
+    let values: Vec<f64> = camera
+        .parameters()
+        .iter()
+        .zip(camera.values())
+        .map(|(p, v)| if p.name == "skew" { v } else { v * factor })
+        .collect();
+    camera.with_values(&values).ok()
 }
 
 /// Run number `run` of `sweep` from its start pose.
@@ -246,7 +246,7 @@ fn run_one(sweep: &Sweep, run: usize, desired_from_start: &Pose) -> RunRow {
     scenario.name = format!("{}-run{run}", sweep.name);
     scenario.desired_from_start = *desired_from_start;
     scenario.controller_camera =
-        scaled(&scenario.true_camera, error).unwrap_or(scenario.true_camera);
+        scaled(scenario.true_camera.as_ref(), error).unwrap_or(scenario.true_camera.clone());
     scenario.observer = ObserverConfig::Projection {
         noise_variance_px2: noise,
         seed: sweep.seed.wrapping_add(condition as u64),

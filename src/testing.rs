@@ -2,7 +2,7 @@
 //! the paper's scenarios, built in code so that no test depends on a file.
 
 use crate::board::{Board, BoardSpec, TagFamily};
-use crate::camera::{UnifiedCamera, UnifiedParams};
+use crate::camera::{Camera, CameraConfig, UnifiedParams};
 use crate::geometry::Pose;
 use crate::lift::SphereView;
 
@@ -20,13 +20,13 @@ pub fn paper_board() -> Board {
 }
 
 /// A 1304 × 1022 camera with principal point (652, 511), focal `f`, mirror `xi`.
-pub fn camera(xi: f64, f: f64) -> UnifiedCamera {
+pub fn camera(xi: f64, f: f64) -> Camera {
     try_camera(xi, f).expect("the fixture camera is valid")
 }
 
 /// [`camera`], or `None` when `xi` or `f` is out of range.
-pub fn try_camera(xi: f64, f: f64) -> Option<UnifiedCamera> {
-    UnifiedCamera::new(UnifiedParams {
+pub fn try_camera(xi: f64, f: f64) -> Option<Camera> {
+    CameraConfig::Unified(UnifiedParams {
         fu: f,
         fv: f,
         skew: 0.0,
@@ -36,6 +36,7 @@ pub fn try_camera(xi: f64, f: f64) -> Option<UnifiedCamera> {
         width: 1304,
         height: 1022,
     })
+    .build()
     .ok()
 }
 
@@ -60,7 +61,7 @@ pub fn paper_view(current_from_board: &Pose) -> SphereView {
 pub fn control_step_input(
     mut data: &[u8],
 ) -> Option<(
-    UnifiedCamera,
+    Camera,
     crate::observe::Observation,
     crate::observe::Observation,
 )> {
@@ -123,7 +124,7 @@ pub fn check_control_step(data: &[u8]) -> Result<(), String> {
             control,
             ..StagesConfig::default()
         };
-        let Ok(pipeline) = Pipeline::new(&stages, camera, &board, &desired) else {
+        let Ok(pipeline) = Pipeline::new(&stages, camera.clone(), &board, &desired) else {
             continue;
         };
         if let Ok(report) = pipeline.step(&current) {

@@ -7,6 +7,14 @@ use common::{assert_no_non_finite, root, vsphere};
 use std::path::Path;
 use vsphere::config::load_calibration;
 
+/// The unified-model parameters of the calibration file at `path`.
+fn unified(path: &std::path::Path) -> vsphere::camera::UnifiedParams {
+    match load_calibration(path).unwrap().config() {
+        vsphere::camera::CameraConfig::Unified(p) => p,
+        other => panic!("{}: not a unified camera: {other:?}", path.display()),
+    }
+}
+
 fn text(bytes: &[u8]) -> String {
     String::from_utf8_lossy(bytes).into_owned()
 }
@@ -92,8 +100,8 @@ fn committed_shots_calibrate_within_the_targets_despite_a_corrupt_frame() {
             "{stdout}"
         );
         // The Kalibr file is found by content and loads as the calibration.
-        let got = *load_calibration(&out).unwrap().params();
-        let want = *load_calibration(&root().join(truth)).unwrap().params();
+        let got = unified(&out);
+        let want = unified(&root().join(truth));
         assert!(
             (got.fu - want.fu).abs() / want.fu < focal,
             "{camera}: {got:?}"
@@ -137,7 +145,7 @@ fn the_opencv_solver_writes_opencvs_result() {
         &["--solver", "opencv", "--report", report.to_str().unwrap()],
     );
     assert!(run.status.success(), "{}", text(&run.stderr));
-    let got = *load_calibration(&out).unwrap().params();
+    let got = unified(&out);
     assert!(
         (got.xi - 1.0).abs() < 0.01 && (got.fu - 303.0).abs() < 1.0,
         "{got:?}"
@@ -164,7 +172,7 @@ fn the_opencv_solver_writes_opencvs_result() {
     let ours = dir.path().join("ours.toml");
     let run = calibrate(&images, "unified", "exp2-images-ideal.toml", &ours, &[]);
     assert!(run.status.success(), "{}", text(&run.stderr));
-    let p = *load_calibration(&ours).unwrap().params();
+    let p = unified(&ours);
     for (key, value) in ["fu", "fv", "u0", "v0", "xi"]
         .iter()
         .zip([p.fu, p.fv, p.u0, p.v0, p.xi])
@@ -262,7 +270,7 @@ fn check_calibration_meets_its_targets_and_servos_with_the_result() {
         assert_no_non_finite(dir.path());
         let calibrated = load_calibration(&dir.path().join("calibration.toml")).unwrap();
         assert_eq!(
-            calibrated.params().fu,
+            calibrated.values()[0],
             report["vsphere"]["camera"]["fu"].as_f64().unwrap()
         );
         for file in [

@@ -50,7 +50,7 @@ fn frame(scenario: &str, pose: &str) -> (image::GrayImage, BTreeMap<String, [f64
         &detections,
         s.stages.detector.refinement(),
         &image,
-        &s.controller_camera,
+        s.controller_camera.as_ref(),
     );
     let points = observation
         .points

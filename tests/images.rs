@@ -32,10 +32,10 @@ fn render_with_truth(
         panic!("{} is not an image scenario", s.name)
     };
     let image = renderer
-        .build(s.true_camera, &s.board)
+        .build(s.true_camera.clone(), &s.board)
         .unwrap()
         .render(pose);
-    let truth = true_pixels(&s.true_camera, &s.board, pose)
+    let truth = true_pixels(s.true_camera.as_ref(), &s.board, pose)
         .into_iter()
         .map(|p| (p.name, p.pixel))
         .collect();
@@ -44,7 +44,7 @@ fn render_with_truth(
 
 fn accuracy(name: &str) -> Vec<AccuracyRun> {
     let s = scenario(name);
-    let poses = random_poses(&s.true_camera, &s.board, s.desired_depth, 50, 1);
+    let poses = random_poses(s.true_camera.as_ref(), &s.board, s.desired_depth, 50, 1);
     assert_eq!(poses.len(), 50);
     measure(
         &s.true_camera,

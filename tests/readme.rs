@@ -202,7 +202,10 @@ fn the_readme_scenario_with_every_default_is_valid() {
         format!("{:?}", shown.observer),
         format!("{:?}", defaults.observer)
     );
-    assert_eq!(shown.controller_camera, defaults.controller_camera);
+    assert_eq!(
+        shown.controller_camera.config(),
+        defaults.controller_camera.config()
+    );
 }
 
 /// The README's figures are the ones `make figures` wrote into

@@ -11,7 +11,6 @@ use nalgebra::Vector3;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::path::PathBuf;
-use vsphere::camera::CentralCamera;
 use vsphere::config::Scenario;
 use vsphere::sim::{Simulation, Stop};
 

@@ -1,7 +1,8 @@
 //! Every file parser on arbitrary text: scenario, board, stages and
 //! calibration (vsphere TOML, Kalibr YAML, OpenCV FileStorage YAML, basalt
-//! JSON, found by content). Oracle: no panic, and whatever loads is valid
-//! (finite camera parameters, ξ ≥ 0).
+//! JSON, ROS camera_info YAML, found by content). Oracle: no panic, and
+//! whatever loads is valid (every camera parameter finite and in its
+//! model's range).
 
 #![no_main]
 
@@ -24,11 +25,9 @@ fuzz_target!(|data: &[u8]| {
         file.write_all(data).expect("temp file");
         drop(file);
         if let Ok(camera) = vsphere::config::load_calibration(&path) {
-            let p = camera.params();
-            for v in [p.fu, p.fv, p.u0, p.v0, p.skew, p.xi] {
-                assert!(v.is_finite(), "non-finite parameter in {p:?}");
+            for (p, v) in camera.parameters().iter().zip(camera.values()) {
+                assert!(p.accepts(v), "{} = {v} in {camera:?}", p.name);
             }
-            assert!(p.fu > 0.0 && p.fv > 0.0 && p.xi >= 0.0, "{p:?}");
             let _ = camera.size();
         }
         let _ = vsphere::config::load_board(&path);

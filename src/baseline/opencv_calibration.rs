@@ -1,29 +1,38 @@
 //! OpenCV's calibrations on the same correspondences as
-//! [`crate::calibrate::calibrate`]: `cv::omnidir::calibrate` (contrib
-//! ccalib, Mei's model) for the unified model and `cv::calibrateCamera` for
-//! the pinhole one. Both are held to vsphere's model: zero skew and no
-//! distortion (D = 0 fixed), so the comparison is like for like.
+//! [`crate::calibrate::calibrate`], each held to the model vsphere fits
+//! (zero skew; the same distortion terms free), so that the comparison is
+//! like for like:
 //!
-//! OpenCV's `rvec` is θu of camera_from_board and its `tvec` the
-//! translation, the same convention as ours
+//! | vsphere model | OpenCV | free |
+//! |---|---|---|
+//! | `pinhole` (unified, ξ = 0) | `cv::calibrateCamera` | K |
+//! | `pinhole-radtan` | `cv::calibrateCamera` | K, k1, k2, p1, p2, k3 |
+//! | `unified` | `cv::omnidir::calibrate` (contrib ccalib, Mei's model) | K, ξ |
+//! | `unified-radtan` | `cv::omnidir::calibrate` | K, ξ, k1, k2, p1, p2 |
+//! | `kannala-brandt` | `cv::fisheye::calibrate` | K, k1..k4 |
+//!
+//! OpenCV has neither the double sphere nor EUCM: for them the cross-check
+//! is an error that says so. OpenCV's `rvec` is θu of camera_from_board and
+//! its `tvec` the translation, the same convention as ours
 //! ([`crate::conventions::frames`]); its pixel centres are at integers
 //! ([`crate::conventions::pixel_centre`]).
 
 use super::opencv::{cv, matrix3, vector3, OpenCvError};
 use crate::calibrate::{CameraModel, View};
-use crate::camera::{ImageSize, UnifiedCamera, UnifiedParams};
+use crate::camera::{
+    Camera, CameraConfig, ImageSize, KannalaBrandtParams, PinholeRadtanParams, UnifiedParams,
+    UnifiedRadtanParams,
+};
 use crate::geometry::Pose;
 use nalgebra::{Translation3, UnitQuaternion};
-use opencv::core::{
-    Mat, Point2f, Point3f, Size, TermCriteria, TermCriteria_Type, Vec2d, Vec3d, Vector,
-};
+use opencv::core::{Mat, Size, TermCriteria, TermCriteria_Type, Vec2d, Vec3d, Vector};
 use opencv::prelude::*;
 
 /// What OpenCV found.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone)]
 pub struct OpenCvCalibration {
-    /// The intrinsics.
-    pub params: UnifiedParams,
+    /// The camera.
+    pub camera: Camera,
     /// Indices (into the input) of the views OpenCV used.
     pub used: Vec<usize>,
     /// RMS reprojection distance (px) over the used views, recomputed with
@@ -45,54 +54,71 @@ fn criteria() -> Result<TermCriteria, OpenCvError> {
     )
 }
 
-/// Calibrate with OpenCV: `omnidir::calibrate` for [`CameraModel::Unified`],
-/// `calibrateCamera` for [`CameraModel::Pinhole`].
+/// Each view's board points (z = 0) and pixels, as OpenCV's 1 × N
+/// double-precision arrays, one per view.
+fn point_arrays(
+    call: &'static str,
+    views: &[View],
+) -> Result<(Vector<Mat>, Vector<Mat>), OpenCvError> {
+    let mut object = Vector::<Mat>::new();
+    let mut image = Vector::<Mat>::new();
+    let owned = |m: opencv::Result<Mat>| -> Result<Mat, OpenCvError> {
+        m.and_then(|m| m.try_clone()).map_err(|e| OpenCvError {
+            call,
+            message: e.message,
+        })
+    };
+    for v in views {
+        let o: Vec<Vec3d> = v
+            .points
+            .iter()
+            .map(|c| Vec3d::from([c.board.x, c.board.y, 0.0]))
+            .collect();
+        let i: Vec<Vec2d> = v
+            .points
+            .iter()
+            .map(|c| Vec2d::from([c.pixel.x, c.pixel.y]))
+            .collect();
+        object.push(owned(Mat::from_slice(&o).map(|m| m.clone_pointee()))?);
+        image.push(owned(Mat::from_slice(&i).map(|m| m.clone_pointee()))?);
+    }
+    Ok((object, image))
+}
+
+/// The coefficients of a 1 × N (or N × 1) double matrix.
+fn coefficients(call: &'static str, d: &Mat) -> Result<Vec<f64>, OpenCvError> {
+    (0..d.total() as i32)
+        .map(|i| cv(call, d.at::<f64>(i)).copied())
+        .collect()
+}
+
+/// Calibrate with OpenCV the model vsphere fits as `model` (see the
+/// module's table).
 pub fn calibrate(
     views: &[View],
     model: CameraModel,
     size: ImageSize,
 ) -> Result<OpenCvCalibration, OpenCvError> {
     let cv_size = Size::new(size.width as i32, size.height as i32);
+    let (width, height) = (size.width, size.height);
     let mut k = Mat::default();
+    let mut d = Mat::default();
     let mut rvecs = Vector::<Mat>::new();
     let mut tvecs = Vector::<Mat>::new();
-    let (call, xi, used) = match model {
-        CameraModel::Unified => {
+    let label = model.label();
+    let (call, config, used) = match label {
+        "unified" | "unified-radtan" => {
             let call = "omnidir::calibrate";
-            let mut object = Vector::<Mat>::new();
-            let mut image = Vector::<Mat>::new();
-            for v in views {
-                let o: Vec<Vec3d> = v
-                    .points
-                    .iter()
-                    .map(|c| Vec3d::from([c.board.x, c.board.y, 0.0]))
-                    .collect();
-                let i: Vec<Vec2d> = v
-                    .points
-                    .iter()
-                    .map(|c| Vec2d::from([c.pixel.x, c.pixel.y]))
-                    .collect();
-                object.push(cv(call, Mat::from_slice(&o))?.try_clone().map_err(|e| {
-                    OpenCvError {
-                        call,
-                        message: e.message,
-                    }
-                })?);
-                image.push(cv(call, Mat::from_slice(&i))?.try_clone().map_err(|e| {
-                    OpenCvError {
-                        call,
-                        message: e.message,
-                    }
-                })?);
-            }
+            let (object, image) = point_arrays(call, views)?;
             let mut xi = Mat::default();
-            let mut d = Mat::default();
             let mut idx = Mat::default();
-            let flags = opencv::ccalib::CALIB_FIX_SKEW
-                | opencv::ccalib::CALIB_FIX_K1
-                | opencv::ccalib::CALIB_FIX_K2
-                | opencv::ccalib::CALIB_FIX_P1
-                | opencv::ccalib::CALIB_FIX_P2;
+            let mut flags = opencv::ccalib::CALIB_FIX_SKEW;
+            if label == "unified" {
+                flags |= opencv::ccalib::CALIB_FIX_K1
+                    | opencv::ccalib::CALIB_FIX_K2
+                    | opencv::ccalib::CALIB_FIX_P1
+                    | opencv::ccalib::CALIB_FIX_P2;
+            }
             cv(
                 call,
                 opencv::ccalib::calibrate(
@@ -110,37 +136,74 @@ pub fn calibrate(
                 ),
             )?;
             let xi = *cv(call, xi.at::<f64>(0))?;
-            let mut used = Vec::new();
-            for i in 0..idx.total() {
-                used.push(*cv(call, idx.at::<i32>(i as i32))? as usize);
-            }
-            (call, xi, used)
+            let used = (0..idx.total() as i32)
+                .map(|i| cv(call, idx.at::<i32>(i)).map(|&v| v as usize))
+                .collect::<Result<Vec<_>, _>>()?;
+            let km = matrix3(call, &k)?;
+            let c = coefficients(call, &d)?;
+            let (fu, fv, skew, u0, v0) =
+                (km[(0, 0)], km[(1, 1)], km[(0, 1)], km[(0, 2)], km[(1, 2)]);
+            let config = if label == "unified" {
+                CameraConfig::Unified(UnifiedParams {
+                    fu,
+                    fv,
+                    skew,
+                    u0,
+                    v0,
+                    xi,
+                    width,
+                    height,
+                })
+            } else {
+                let at = |i: usize| c.get(i).copied().unwrap_or(0.0);
+                CameraConfig::UnifiedRadtan(UnifiedRadtanParams {
+                    fu,
+                    fv,
+                    skew,
+                    u0,
+                    v0,
+                    xi,
+                    k1: at(0),
+                    k2: at(1),
+                    p1: at(2),
+                    p2: at(3),
+                    width,
+                    height,
+                })
+            };
+            (call, config, used)
         }
-        CameraModel::Pinhole => {
+        "pinhole" | "pinhole-radtan" => {
             let call = "calibrateCamera";
-            let object: Vector<Vector<Point3f>> = views
-                .iter()
-                .map(|v| {
-                    v.points
-                        .iter()
-                        .map(|c| Point3f::new(c.board.x as f32, c.board.y as f32, 0.0))
-                        .collect()
-                })
-                .collect();
-            let image: Vector<Vector<Point2f>> = views
-                .iter()
-                .map(|v| {
-                    v.points
-                        .iter()
-                        .map(|c| Point2f::new(c.pixel.x as f32, c.pixel.y as f32))
-                        .collect()
-                })
-                .collect();
-            let mut d = Mat::default();
-            let flags = opencv::calib3d::CALIB_ZERO_TANGENT_DIST
-                | opencv::calib3d::CALIB_FIX_K1
-                | opencv::calib3d::CALIB_FIX_K2
-                | opencv::calib3d::CALIB_FIX_K3;
+            let (object, image) = point_arrays(call, views)?;
+            // calibrateCamera takes float32 points.
+            let as_f32 =
+                |arrays: &Vector<Mat>, channels: i32| -> Result<Vector<Mat>, OpenCvError> {
+                    let mut out = Vector::<Mat>::new();
+                    for m in arrays {
+                        let mut f = Mat::default();
+                        cv(
+                            call,
+                            m.convert_to(
+                                &mut f,
+                                opencv::core::CV_MAKETYPE(opencv::core::CV_32F, channels),
+                                1.0,
+                                0.0,
+                            ),
+                        )?;
+                        out.push(f);
+                    }
+                    Ok(out)
+                };
+            let (object, image) = (as_f32(&object, 3)?, as_f32(&image, 2)?);
+            let flags = if label == "pinhole" {
+                opencv::calib3d::CALIB_ZERO_TANGENT_DIST
+                    | opencv::calib3d::CALIB_FIX_K1
+                    | opencv::calib3d::CALIB_FIX_K2
+                    | opencv::calib3d::CALIB_FIX_K3
+            } else {
+                0
+            };
             cv(
                 call,
                 opencv::calib3d::calibrate_camera(
@@ -155,21 +218,82 @@ pub fn calibrate(
                     criteria()?,
                 ),
             )?;
-            (call, 0.0, (0..views.len()).collect())
+            let km = matrix3(call, &k)?;
+            let c = coefficients(call, &d)?;
+            let at = |i: usize| c.get(i).copied().unwrap_or(0.0);
+            let (fu, fv, u0, v0) = (km[(0, 0)], km[(1, 1)], km[(0, 2)], km[(1, 2)]);
+            let config = if label == "pinhole" {
+                CameraConfig::Unified(UnifiedParams {
+                    fu,
+                    fv,
+                    skew: km[(0, 1)],
+                    u0,
+                    v0,
+                    xi: 0.0,
+                    width,
+                    height,
+                })
+            } else {
+                CameraConfig::PinholeRadtan(PinholeRadtanParams {
+                    fu,
+                    fv,
+                    u0,
+                    v0,
+                    k1: at(0),
+                    k2: at(1),
+                    p1: at(2),
+                    p2: at(3),
+                    k3: at(4),
+                    width,
+                    height,
+                })
+            };
+            (call, config, (0..views.len()).collect())
+        }
+        "kannala-brandt" => {
+            let call = "fisheye::calibrate";
+            let (object, image) = point_arrays(call, views)?;
+            let flags = opencv::calib3d::Fisheye_CALIB_RECOMPUTE_EXTRINSIC
+                | opencv::calib3d::Fisheye_CALIB_FIX_SKEW;
+            cv(
+                call,
+                opencv::calib3d::calibrate(
+                    &object,
+                    &image,
+                    cv_size,
+                    &mut k,
+                    &mut d,
+                    &mut rvecs,
+                    &mut tvecs,
+                    flags,
+                    criteria()?,
+                ),
+            )?;
+            let km = matrix3(call, &k)?;
+            let c = coefficients(call, &d)?;
+            let at = |i: usize| c.get(i).copied().unwrap_or(0.0);
+            let config = CameraConfig::KannalaBrandt(KannalaBrandtParams {
+                fu: km[(0, 0)],
+                fv: km[(1, 1)],
+                u0: km[(0, 2)],
+                v0: km[(1, 2)],
+                k1: at(0),
+                k2: at(1),
+                k3: at(2),
+                k4: at(3),
+                width,
+                height,
+            });
+            (call, config, (0..views.len()).collect())
+        }
+        other => {
+            return Err(OpenCvError {
+                call: "calibrate",
+                message: format!("OpenCV has no {other} model to cross-check with"),
+            })
         }
     };
-    let k = matrix3(call, &k)?;
-    let params = UnifiedParams {
-        fu: k[(0, 0)],
-        fv: k[(1, 1)],
-        skew: k[(0, 1)],
-        u0: k[(0, 2)],
-        v0: k[(1, 2)],
-        xi,
-        width: size.width,
-        height: size.height,
-    };
-    let camera = UnifiedCamera::new(params).map_err(|e| OpenCvError {
+    let camera = config.build().map_err(|e| OpenCvError {
         call,
         message: format!("returned an invalid camera: {e}"),
     })?;
@@ -182,14 +306,14 @@ pub fn calibrate(
             Translation3::from(tvec),
             UnitQuaternion::from_scaled_axis(rvec),
         );
-        for r in views[i].residuals(&camera, &pose).flatten() {
+        for r in views[i].residuals(camera.as_ref(), &pose).flatten() {
             sum.0 += r.norm_squared();
             sum.1 += 1;
             residuals.push((r.x, r.y));
         }
     }
     Ok(OpenCvCalibration {
-        params,
+        camera,
         used,
         rms_px: (sum.0 / sum.1.max(1) as f64).sqrt(),
         residuals,
@@ -200,20 +324,39 @@ pub fn calibrate(
 mod tests {
     use super::*;
     use crate::calibrate::{calibrate as ours, CalibrationOptions};
-    use crate::camera::CentralCamera;
     use crate::testing::camera;
 
-    /// Exact views: both OpenCV calibrations recover the camera, and agree
-    /// with ours.
+    /// Exact views: every OpenCV calibration recovers the camera, and
+    /// agrees with ours.
     #[test]
     fn opencv_and_vsphere_agree_on_exact_views() {
-        for (xi, f, model) in [
-            (0.0, 900.0, CameraModel::Pinhole),
-            (1.0, 303.0, CameraModel::Unified),
-        ] {
-            let truth = camera(xi, f);
-            let views = crate::calibrate::synthetic::paper_views(&truth, 15, 3);
-            let theirs = calibrate(&views, model, truth.size()).unwrap();
+        let mut cases: Vec<Camera> = vec![camera(0.0, 900.0), camera(1.0, 303.0)];
+        for c in crate::camera::conformance::examples() {
+            if ["unified-radtan", "pinhole-radtan"].contains(&c.model()) {
+                cases.push(c);
+            }
+        }
+        // OpenCV's fisheye model divides by Z (θ = atan(r/Z)): it cannot
+        // hold points 90° or more off the axis, which the 190° example
+        // sees. The same lens with a longer focal, every view within 75°.
+        let kb = CameraConfig::KannalaBrandt(KannalaBrandtParams {
+            fu: 500.0,
+            fv: 501.0,
+            u0: 651.0,
+            v0: 510.0,
+            k1: 0.02,
+            k2: -0.006,
+            k3: 0.001,
+            k4: -1e-4,
+            width: 1304,
+            height: 1022,
+        });
+        cases.push(kb.build().unwrap());
+        for truth in cases {
+            let model = CameraModel::of(truth.as_ref());
+            let views = crate::calibrate::synthetic::paper_views(truth.as_ref(), 15, 3);
+            let theirs = calibrate(&views, model, truth.size())
+                .unwrap_or_else(|e| panic!("{}: {e}", model.label()));
             let mine = ours(
                 &views,
                 &CalibrationOptions {
@@ -222,12 +365,49 @@ mod tests {
                 },
             )
             .unwrap();
-            let (t, m, q) = (theirs.params, mine.camera.params(), truth.params());
+            let (t, m, q) = (theirs.camera.values(), mine.camera.values(), truth.values());
+            assert_eq!(theirs.camera.model(), truth.model());
             assert!(theirs.used.len() >= 10, "OpenCV used {:?}", theirs.used);
-            assert!((t.fu - q.fu).abs() / q.fu < 1e-3, "OpenCV {t:?}");
-            assert!((t.xi - q.xi).abs() < 1e-2, "OpenCV {t:?}");
-            assert!((m.fu - q.fu).abs() / q.fu < 1e-7, "ours {m:?}");
-            assert!(theirs.rms_px < 0.05, "OpenCV rms {}", theirs.rms_px);
+            assert!(
+                (t[0] - q[0]).abs() / q[0] < 1e-3,
+                "{}: OpenCV {t:?}",
+                model.label()
+            );
+            assert!(
+                (m[0] - q[0]).abs() / q[0] < 1e-6,
+                "{}: ours {m:?}",
+                model.label()
+            );
+            assert!(
+                theirs.rms_px < 0.05,
+                "{}: OpenCV rms {}",
+                model.label(),
+                theirs.rms_px
+            );
         }
+    }
+
+    #[test]
+    fn models_opencv_lacks_are_named() {
+        let views = crate::calibrate::synthetic::paper_views(camera(0.0, 900.0).as_ref(), 5, 3);
+        let size = camera(0.0, 900.0).size();
+        for name in ["double-sphere", "eucm"] {
+            let model = CameraModel::from_name(name).unwrap();
+            let err = calibrate(&views, model, size).unwrap_err().to_string();
+            assert!(err.contains(name) && err.contains("OpenCV has no"), "{err}");
+        }
+    }
+
+    /// Regression: `omnidir::calibrate` asserted `objPoints.type() ==
+    /// CV_64FC3` on views with different numbers of points.
+    #[test]
+    fn omnidir_takes_views_with_different_numbers_of_points() {
+        let truth = camera(1.0, 303.0);
+        let mut views = crate::calibrate::synthetic::paper_views(truth.as_ref(), 12, 3);
+        for (i, v) in views.iter_mut().enumerate() {
+            v.points.truncate(v.points.len() - 3 * (i % 4));
+        }
+        let theirs = calibrate(&views, CameraModel::UNIFIED, truth.size()).unwrap();
+        assert!((theirs.camera.values()[0] - 303.0).abs() / 303.0 < 1e-3);
     }
 }

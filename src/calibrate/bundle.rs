@@ -1,32 +1,34 @@
 //! Levenberg–Marquardt on the reprojection error of every view: intrinsics
-//! and poses together.
+//! and poses together, for any camera model.
 //!
-//! Parameters, in order: fu, fv, u0, v0, then ξ for the unified model, then
-//! for each view θu (3) and t (3) of camera_from_board. Residuals: for each
-//! view and point, (u, v) predicted minus detected, in px. The analytic
-//! Jacobian, for P = R X + t, ρ = |P|, D = Z + ξρ, m = (X/D, Y/D):
+//! Parameters, in order: the camera's free intrinsics (its parameters but
+//! the held ones, in its order), then for each view θu (3) and t (3) of
+//! camera_from_board. Residuals: for each view and point, (u, v) predicted
+//! minus detected, in px. The analytic Jacobian, for P = R X + t, is the
+//! camera's ([`crate::camera::CentralCamera::project_with_jacobians`])
+//! chained with
 //!
 //! ```text
 //! ∂P/∂t = I,   ∂P/∂θu = −[R X]× J_l(θu)          (R(θu + δ) ≈ exp(J_l δ) R)
-//! ∂D/∂P = ξ P/ρ + e_z,   ∂m/∂P = (I₂ₓ₃ − m ∂D/∂P) / D,   ∂m/∂ξ = −m ρ / D
-//! u = fu m_x + u0,   v = fv m_y + v0
 //! ```
 //!
-//! checked against finite differences by the tests below.
+//! checked against finite differences by the tests below. Every update is
+//! clamped into the parameters' ranges ([`crate::camera::Parameter`]) in
+//! [`Bundle::set_params`], the one place that keeps the camera valid.
 
-use super::{std_devs, CalibrationError, CalibrationOptions, CameraModel, ParameterStdDev, View};
-use crate::camera::{UnifiedCamera, UnifiedParams};
+use super::{std_devs, CalibrationError, CalibrationOptions, ParameterStdDev, View};
+use crate::camera::{Camera, CentralCamera, Start};
 use crate::geometry::{so3, Pose};
 use levenberg_marquardt::{LeastSquaresProblem, LevenbergMarquardt};
-use nalgebra::{storage::Owned, DMatrix, DVector, Dyn, Matrix2x3, RowVector3, Vector3};
+use nalgebra::{storage::Owned, DMatrix, DVector, Dyn, Vector3};
 
-/// D is held above this share of ρ, so that a trial step that swings a point
-/// behind the mirror costs a large residual instead of a division by zero.
-const MIN_DENOMINATOR: f64 = 1e-3;
+/// The residual (px, each axis) of a point that does not project at a
+/// trial step: large, so that the step is refused, and with no gradient.
+const MISS_RESIDUAL: f64 = 1e3;
 
 /// The solver's answer.
 pub(super) struct Solution {
-    pub params: UnifiedParams,
+    pub camera: Camera,
     pub poses: Vec<Pose>,
     pub std_dev: ParameterStdDev,
     pub termination: String,
@@ -36,26 +38,50 @@ pub(super) struct Solution {
 /// The least-squares problem.
 pub(super) struct Bundle<'a> {
     views: &'a [&'a View],
-    model: CameraModel,
-    template: UnifiedParams,
+    /// The camera whose free values `x` replaces.
+    template: Camera,
+    /// Indices of the free parameters in the camera's order.
+    free: Vec<usize>,
     x: DVector<f64>,
+}
+
+/// Which parameters a stage of the solve frees.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(super) enum Stage {
+    /// All but the held ones.
+    All,
+    /// Also holding those that start at a fixed value
+    /// ([`Start::Value`]: the distortion coefficients, the double
+    /// sphere's ξ, EUCM's β): the distortion-free fit that the full one
+    /// starts from.
+    Shape,
 }
 
 impl<'a> Bundle<'a> {
     pub(super) fn new(
         views: &'a [&'a View],
-        model: CameraModel,
-        start: &UnifiedParams,
+        options: &CalibrationOptions,
+        start: &Camera,
         poses: &[Pose],
+        stage: Stage,
     ) -> Self {
-        let k = Self::intrinsic_count(model);
+        let free: Vec<usize> = start
+            .parameters()
+            .iter()
+            .enumerate()
+            .filter(|(_, p)| {
+                let held = matches!(p.start, Start::Held(_))
+                    || options.model.held.contains(&p.name)
+                    || (stage == Stage::Shape && matches!(p.start, Start::Value(_)));
+                !held
+            })
+            .map(|(i, _)| i)
+            .collect();
+        let k = free.len();
+        let values = start.values();
         let mut x = DVector::zeros(k + 6 * views.len());
-        x[0] = start.fu;
-        x[1] = start.fv;
-        x[2] = start.u0;
-        x[3] = start.v0;
-        if model == CameraModel::Unified {
-            x[4] = start.xi;
+        for (j, &i) in free.iter().enumerate() {
+            x[j] = values[i];
         }
         for (i, pose) in poses.iter().enumerate() {
             let theta_u = so3::log(&pose.rotation.to_rotation_matrix());
@@ -65,40 +91,24 @@ impl<'a> Bundle<'a> {
         }
         Self {
             views,
-            model,
-            template: *start,
+            template: start.clone(),
+            free,
             x,
         }
     }
 
-    fn intrinsic_count(model: CameraModel) -> usize {
-        match model {
-            CameraModel::Unified => 5,
-            CameraModel::Pinhole => 4,
+    /// The camera at the current parameters (valid: [`Bundle::set_params`]
+    /// clamps them).
+    pub(super) fn camera(&self) -> Option<Camera> {
+        let mut values = self.template.values();
+        for (j, &i) in self.free.iter().enumerate() {
+            values[i] = self.x[j];
         }
-    }
-
-    fn xi(&self) -> f64 {
-        match self.model {
-            CameraModel::Unified => self.x[4],
-            CameraModel::Pinhole => 0.0,
-        }
-    }
-
-    pub(super) fn intrinsics(&self) -> UnifiedParams {
-        UnifiedParams {
-            fu: self.x[0],
-            fv: self.x[1],
-            u0: self.x[2],
-            v0: self.x[3],
-            xi: self.xi(),
-            skew: 0.0,
-            ..self.template
-        }
+        self.template.with_values(&values).ok()
     }
 
     pub(super) fn poses(&self) -> Vec<Pose> {
-        let k = Self::intrinsic_count(self.model);
+        let k = self.free.len();
         (0..self.views.len())
             .map(|i| {
                 super::pose_from_parts(
@@ -113,10 +123,11 @@ impl<'a> Bundle<'a> {
         2 * self.views.iter().map(|v| v.points.len()).sum::<usize>()
     }
 
-    /// Residuals and, when asked, the Jacobian.
-    fn evaluate(&self, mut jacobian: Option<&mut DMatrix<f64>>) -> DVector<f64> {
-        let k = Self::intrinsic_count(self.model);
-        let (fu, fv, u0, v0, xi) = (self.x[0], self.x[1], self.x[2], self.x[3], self.xi());
+    /// Residuals and, when asked, the Jacobian; `None` when the parameters
+    /// are not a camera.
+    fn evaluate(&self, mut jacobian: Option<&mut DMatrix<f64>>) -> Option<DVector<f64>> {
+        let camera = self.camera()?;
+        let k = self.free.len();
         let mut r = DVector::zeros(self.residual_count());
         let mut row = 0;
         for (i, view) in self.views.iter().enumerate() {
@@ -127,38 +138,34 @@ impl<'a> Bundle<'a> {
             for c in &view.points {
                 let rx = rotation * Vector3::new(c.board.x, c.board.y, 0.0);
                 let p = rx + t;
-                let rho = p.norm();
-                let denominator = (p.z + xi * rho).max(MIN_DENOMINATOR * rho);
-                let m = (p.x / denominator, p.y / denominator);
-                r[row] = fu * m.0 + u0 - c.pixel.x;
-                r[row + 1] = fv * m.1 + v0 - c.pixel.y;
-                if let Some(j) = jacobian.as_deref_mut() {
-                    let dd_dp: RowVector3<f64> = (p * (xi / rho) + Vector3::z()).transpose();
-                    let dm_dp: Matrix2x3<f64> = (Matrix2x3::new(1.0, 0.0, 0.0, 0.0, 1.0, 0.0)
-                        - nalgebra::Vector2::new(m.0, m.1) * dd_dp)
-                        / denominator;
-                    let duv_dp = Matrix2x3::from_rows(&[dm_dp.row(0) * fu, dm_dp.row(1) * fv]);
-                    let dp_dtheta = -so3::hat(&rx) * d_rotation;
-                    let duv_dtheta = duv_dp * dp_dtheta;
-                    j[(row, 0)] = m.0;
-                    j[(row, 2)] = 1.0;
-                    j[(row + 1, 1)] = m.1;
-                    j[(row + 1, 3)] = 1.0;
-                    if self.model == CameraModel::Unified {
-                        j[(row, 4)] = -fu * m.0 * rho / denominator;
-                        j[(row + 1, 4)] = -fv * m.1 * rho / denominator;
-                    }
-                    for a in 0..2 {
-                        for b in 0..3 {
-                            j[(row + a, k + 6 * i + b)] = duv_dtheta[(a, b)];
-                            j[(row + a, k + 6 * i + 3 + b)] = duv_dp[(a, b)];
+                match camera.project_with_jacobians(&p) {
+                    Ok(projection) => {
+                        r[row] = projection.pixel.x - c.pixel.x;
+                        r[row + 1] = projection.pixel.y - c.pixel.y;
+                        if let Some(j) = jacobian.as_deref_mut() {
+                            for (col, &i) in self.free.iter().enumerate() {
+                                j[(row, col)] = projection.d_parameters[(0, i)];
+                                j[(row + 1, col)] = projection.d_parameters[(1, i)];
+                            }
+                            let duv_dp = projection.d_point;
+                            let duv_dtheta = duv_dp * (-so3::hat(&rx) * d_rotation);
+                            for a in 0..2 {
+                                for b in 0..3 {
+                                    j[(row + a, k + 6 * i + b)] = duv_dtheta[(a, b)];
+                                    j[(row + a, k + 6 * i + 3 + b)] = duv_dp[(a, b)];
+                                }
+                            }
                         }
+                    }
+                    Err(_) => {
+                        r[row] = MISS_RESIDUAL;
+                        r[row + 1] = MISS_RESIDUAL;
                     }
                 }
                 row += 2;
             }
         }
-        r
+        Some(r)
     }
 }
 
@@ -167,8 +174,15 @@ impl LeastSquaresProblem<f64, Dyn, Dyn> for Bundle<'_> {
     type JacobianStorage = Owned<f64, Dyn, Dyn>;
     type ParameterStorage = Owned<f64, Dyn>;
 
+    /// The one place that keeps the camera valid: every free intrinsic is
+    /// clamped into its range.
     fn set_params(&mut self, x: &DVector<f64>) {
         self.x.copy_from(x);
+        let parameters = self.template.parameters();
+        for (j, &i) in self.free.iter().enumerate() {
+            let p = &parameters[i];
+            self.x[j] = self.x[j].clamp(p.min, p.max);
+        }
     }
 
     fn params(&self) -> DVector<f64> {
@@ -176,49 +190,85 @@ impl LeastSquaresProblem<f64, Dyn, Dyn> for Bundle<'_> {
     }
 
     fn residuals(&self) -> Option<DVector<f64>> {
-        let r = self.evaluate(None);
-        r.iter().all(|v| v.is_finite()).then_some(r)
+        self.evaluate(None)
+            .filter(|r| r.iter().all(|v| v.is_finite()))
     }
 
     fn jacobian(&self) -> Option<DMatrix<f64>> {
         let mut j = DMatrix::zeros(self.residual_count(), self.x.len());
-        self.evaluate(Some(&mut j));
+        self.evaluate(Some(&mut j))?;
         j.iter().all(|v| v.is_finite()).then_some(j)
     }
 }
 
-/// Minimise from `start` and `poses`.
+/// Minimise from `start` and `poses`: first with the parameters that start
+/// at a fixed value held there ([`Stage::Shape`]), when the model has any,
+/// then with all free. A distortion-free start far from a strongly
+/// distorted truth otherwise lets trial steps push points out of the
+/// distortion's valid region, where they stop counting.
 pub(super) fn solve(
     views: &[&View],
     options: &CalibrationOptions,
-    start: &UnifiedParams,
+    start: &Camera,
     poses: &[Pose],
 ) -> Result<Solution, CalibrationError> {
-    let problem = Bundle::new(views, options.model, start, poses);
+    let staged = Bundle::new(views, options, start, poses, Stage::Shape);
+    let full = Bundle::new(views, options, start, poses, Stage::All);
+    if staged.free.len() == full.free.len() {
+        return solve_stage(full);
+    }
+    let first = solve_stage(staged)?;
+    let second = solve_stage(Bundle::new(
+        views,
+        options,
+        &first.camera,
+        &first.poses,
+        Stage::All,
+    ))?;
+    Ok(Solution {
+        evaluations: first.evaluations + second.evaluations,
+        ..second
+    })
+}
+
+/// Minimise one stage.
+fn solve_stage(problem: Bundle<'_>) -> Result<Solution, CalibrationError> {
     let (problem, report) = LevenbergMarquardt::new().minimize(problem);
     if !report.termination.was_successful() {
         return Err(CalibrationError::Solver {
             reason: format!("{:?}", report.termination),
         });
     }
-    let residuals = problem.evaluate(None);
-    let jacobian = problem.jacobian().ok_or(CalibrationError::Solver {
-        reason: "non-finite Jacobian at the solution".into(),
-    })?;
-    let sd = std_devs(&jacobian, &residuals)?;
-    let std_dev = ParameterStdDev {
-        fu: sd[0],
-        fv: sd[1],
-        u0: sd[2],
-        v0: sd[3],
-        xi: if options.model == CameraModel::Unified {
-            sd[4]
-        } else {
-            0.0
-        },
+    let solver = |reason: &str| CalibrationError::Solver {
+        reason: reason.into(),
     };
+    let camera = problem
+        .camera()
+        .ok_or_else(|| solver("the solution is not a valid camera"))?;
+    let residuals = problem
+        .evaluate(None)
+        .ok_or_else(|| solver("the solution is not a valid camera"))?;
+    let jacobian = problem
+        .jacobian()
+        .ok_or_else(|| solver("non-finite Jacobian at the solution"))?;
+    let sd = std_devs(&jacobian, &residuals)?;
+    let std_dev = ParameterStdDev(
+        camera
+            .parameters()
+            .iter()
+            .enumerate()
+            .map(|(i, p)| {
+                let sigma = problem
+                    .free
+                    .iter()
+                    .position(|&f| f == i)
+                    .map_or(0.0, |j| sd[j]);
+                (p.name, sigma)
+            })
+            .collect(),
+    );
     Ok(Solution {
-        params: problem.intrinsics(),
+        camera,
         poses: problem.poses(),
         std_dev,
         termination: format!("{:?}", report.termination),
@@ -230,7 +280,7 @@ pub(super) fn solve(
 /// that do not project count as missing from the mean.
 pub(super) fn reprojection_rms(
     views: &[&View],
-    camera: &UnifiedCamera,
+    camera: &dyn CentralCamera,
     poses: &[Pose],
 ) -> (f64, Vec<f64>) {
     let mut total = (0.0, 0usize);
@@ -254,48 +304,101 @@ pub(super) fn reprojection_rms(
 #[cfg(test)]
 mod tests {
     use super::super::synthetic::paper_views_with_poses;
+    use super::super::CameraModel;
     use super::*;
+    use crate::camera::conformance::examples;
     use crate::testing::camera;
     use levenberg_marquardt::differentiate_numerically;
 
+    /// Every model: the bundle's Jacobian (the camera's, chained with the
+    /// pose's) against the crate's finite differences, away from the
+    /// solution.
     #[test]
-    fn the_jacobian_matches_finite_differences() {
-        for (xi, f, model) in [
-            (0.0, 900.0, CameraModel::Pinhole),
-            (1.0, 303.0, CameraModel::Unified),
-            (0.7, 500.0, CameraModel::Unified),
-        ] {
-            let truth = camera(xi, f);
-            let (views, poses) = paper_views_with_poses(&truth, 3, 5);
+    fn the_jacobian_matches_finite_differences_for_every_model() {
+        let mut cameras = examples();
+        cameras.push(camera(0.7, 500.0));
+        for truth in cameras {
+            let (views, poses) = paper_views_with_poses(truth.as_ref(), 3, 5);
             let refs: Vec<&View> = views.iter().collect();
-            // Away from the solution, so that no residual is at its minimum.
-            let mut start = *truth.params();
-            start.fu *= 1.05;
-            start.v0 += 7.0;
-            start.xi = if model == CameraModel::Unified {
-                xi + 0.1
-            } else {
-                0.0
-            };
-            let mut problem = Bundle::new(&refs, model, &start, &poses);
-            let analytic = problem.jacobian().unwrap();
-            let numeric = differentiate_numerically(&mut problem).unwrap();
-            for col in 0..analytic.ncols() {
-                let a = analytic.column(col);
-                let n = numeric.column(col);
-                let error = (a - n).norm() / n.norm().max(1e-9);
-                assert!(error < 1e-6, "{model:?} ξ={xi}, column {col}: {error:e}");
+            let values: Vec<f64> = truth
+                .parameters()
+                .iter()
+                .zip(truth.values())
+                .map(|(p, v)| match p.name {
+                    "fu" => v * 1.05,
+                    "v0" => v + 7.0,
+                    "xi" | "alpha" | "k1" => v * 0.97,
+                    _ => v,
+                })
+                .collect();
+            let start = truth.with_values(&values).unwrap();
+            for model in [CameraModel::of(truth.as_ref()), CameraModel::PINHOLE] {
+                if model.name != truth.model() {
+                    continue;
+                }
+                let options = CalibrationOptions {
+                    model,
+                    size: truth.size(),
+                };
+                let mut problem = Bundle::new(&refs, &options, &start, &poses, Stage::All);
+                let analytic = problem.jacobian().unwrap();
+                let numeric = differentiate_numerically(&mut problem).unwrap();
+                assert_eq!(analytic.shape(), numeric.shape());
+                for col in 0..analytic.ncols() {
+                    let a = analytic.column(col);
+                    let n = numeric.column(col);
+                    let error = (a - n).norm() / n.norm().max(1e-9);
+                    assert!(
+                        error < 1e-6,
+                        "{} {}, column {col}: {error:e}",
+                        truth.model(),
+                        model.label()
+                    );
+                }
             }
         }
     }
 
     #[test]
     fn residuals_vanish_at_the_truth() {
-        let truth = camera(1.0, 303.0);
-        let (views, poses) = paper_views_with_poses(&truth, 4, 5);
+        for truth in examples() {
+            let (views, poses) = paper_views_with_poses(truth.as_ref(), 4, 5);
+            let refs: Vec<&View> = views.iter().collect();
+            let options = CalibrationOptions {
+                model: CameraModel::of(truth.as_ref()),
+                size: truth.size(),
+            };
+            let problem = Bundle::new(&refs, &options, &truth, &poses, Stage::All);
+            assert!(
+                problem.evaluate(None).unwrap().amax() < 1e-9,
+                "{}",
+                truth.model()
+            );
+            assert_eq!(problem.camera().unwrap().values(), truth.values());
+        }
+    }
+
+    #[test]
+    fn updates_are_clamped_into_the_parameter_ranges() {
+        let truth = examples().remove(6); // the double sphere
+        let (views, poses) = paper_views_with_poses(truth.as_ref(), 3, 5);
         let refs: Vec<&View> = views.iter().collect();
-        let problem = Bundle::new(&refs, CameraModel::Unified, truth.params(), &poses);
-        assert!(problem.evaluate(None).amax() < 1e-9);
-        assert_eq!(problem.intrinsics(), *truth.params());
+        let options = CalibrationOptions {
+            model: CameraModel::of(truth.as_ref()),
+            size: truth.size(),
+        };
+        let mut problem = Bundle::new(&refs, &options, &truth, &poses, Stage::All);
+        let mut x = problem.params();
+        // ξ and α far outside (−1, 1) and [0, 1], fu negative.
+        x[0] = -5.0;
+        x[4] = 3.0;
+        x[5] = -2.0;
+        problem.set_params(&x);
+        let camera = problem.camera().expect("clamped into a valid camera");
+        let v = camera.values();
+        assert_eq!(
+            (v[0], v[4], v[5]),
+            (crate::camera::MIN_FOCAL, 1.0 - 1e-9, 0.0)
+        );
     }
 }

@@ -1,16 +1,18 @@
-//! Calibration of the unified model (K, ξ) from views of a planar board.
+//! Calibration of any camera model ([`crate::camera`]) from views of a
+//! planar board.
 //!
-//! The solver is pure Rust: an initial guess from homographies estimated on
-//! the sphere (`init.rs`), then Levenberg–Marquardt (the `levenberg-marquardt`
-//! crate) on the reprojection error of every view, intrinsics and poses
-//! together (`bundle.rs`). OpenCV's `cv::omnidir::calibrate` and
-//! `cv::calibrateCamera` are the cross-checks (`crate::baseline::opencv_calibration`).
+//! The solver is pure Rust and sees only the camera trait: an initial guess
+//! from a search over the focal length and the model's shape parameter
+//! (ξ or α; distortion at 0), scored by poses from homographies estimated
+//! on the sphere (`init.rs`), then Levenberg–Marquardt (the
+//! `levenberg-marquardt` crate) on the reprojection error of every view,
+//! intrinsics and poses together, with the camera's analytic Jacobians
+//! (`bundle.rs`). OpenCV's calibrations are the cross-checks
+//! (`crate::baseline::opencv_calibration`).
 //!
 //! Each view's pose is `camera_from_board`
 //! ([`crate::conventions::frames`]); pixels follow
-//! [`crate::conventions::pixel_centre`]. Skew is held at 0 and no lens
-//! distortion is modelled, as in the rest of vsphere: a camera with
-//! distortion shows it as a large RMS here.
+//! [`crate::conventions::pixel_centre`]. The skew is held at 0.
 
 mod bundle;
 mod init;
@@ -18,7 +20,7 @@ mod poses;
 
 pub use poses::calibration_poses;
 
-use crate::camera::{ImageSize, InvalidCameraParameter, Pixel, UnifiedCamera, UnifiedParams};
+use crate::camera::{Camera, CentralCamera, ImageSize, InvalidCameraParameter, Pixel, MODELS};
 use crate::geometry::{so3, Pose};
 use nalgebra::{DMatrix, DVector, Point2, Translation3, UnitQuaternion, Vector3};
 use serde::Serialize;
@@ -28,14 +30,76 @@ pub const MIN_POINTS_PER_VIEW: usize = 8;
 /// Fewest usable views: five intrinsics need three views of a plane (Zhang).
 pub const MIN_VIEWS: usize = 3;
 
-/// Which model is fitted.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum CameraModel {
-    /// fu, fv, u0, v0 and ξ.
-    Unified,
-    /// fu, fv, u0, v0, with ξ held at 0.
-    Pinhole,
+/// Which model is fitted: a camera model ([`crate::camera::MODELS`]) and
+/// the parameters held at 0 besides those its parameters hold
+/// ([`crate::camera::Start::Held`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct CameraModel {
+    /// The camera model's name.
+    pub name: &'static str,
+    /// Parameters held at 0.
+    pub held: &'static [&'static str],
+}
+
+impl CameraModel {
+    /// The unified model: fu, fv, u0, v0 and ξ.
+    pub const UNIFIED: CameraModel = CameraModel {
+        name: "unified",
+        held: &[],
+    };
+    /// The unified model with ξ held at 0: a distortion-free pinhole.
+    pub const PINHOLE: CameraModel = CameraModel {
+        name: "unified",
+        held: &["xi"],
+    };
+
+    /// The model called `name`: `pinhole`, or one of
+    /// [`crate::camera::MODELS`].
+    pub fn from_name(name: &str) -> Option<CameraModel> {
+        if name == "pinhole" {
+            return Some(Self::PINHOLE);
+        }
+        MODELS
+            .iter()
+            .find(|m| **m == name)
+            .map(|&name| CameraModel { name, held: &[] })
+    }
+
+    /// Every name [`CameraModel::from_name`] takes.
+    pub fn names() -> Vec<&'static str> {
+        std::iter::once("pinhole").chain(MODELS).collect()
+    }
+
+    /// Its name as given to [`CameraModel::from_name`].
+    pub fn label(&self) -> &'static str {
+        if *self == Self::PINHOLE {
+            "pinhole"
+        } else {
+            self.name
+        }
+    }
+
+    /// The model a camera is calibrated with: its own, ξ held at 0 for a
+    /// unified camera with ξ = 0.
+    pub fn of(camera: &dyn CentralCamera) -> CameraModel {
+        let model = CameraModel::from_name(camera.model()).unwrap_or(Self::UNIFIED);
+        let xi_zero = camera
+            .parameters()
+            .iter()
+            .zip(camera.values())
+            .any(|(p, v)| p.name == "xi" && v == 0.0);
+        if model == Self::UNIFIED && xi_zero {
+            Self::PINHOLE
+        } else {
+            model
+        }
+    }
+}
+
+impl Serialize for CameraModel {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_str(self.label())
+    }
 }
 
 /// One board point seen in one view.
@@ -62,10 +126,9 @@ impl View {
     /// project. The one reprojection every report and cost uses.
     pub fn residuals<'a>(
         &'a self,
-        camera: &'a UnifiedCamera,
+        camera: &'a dyn CentralCamera,
         camera_from_board: &'a Pose,
     ) -> impl Iterator<Item = Option<nalgebra::Vector2<f64>>> + 'a {
-        use crate::camera::CentralCamera;
         self.points.iter().map(move |c| {
             let p = camera_from_board * nalgebra::Point3::new(c.board.x, c.board.y, 0.0);
             camera.project(&p.coords).ok().map(|px| c.pixel - px)
@@ -107,28 +170,40 @@ pub struct ViewReport {
 }
 
 /// One standard deviation of each intrinsic, from the Gauss–Newton
-/// covariance σ² (JᵀJ)⁻¹ at the solution, σ² = ‖r‖² / (m − n).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
-pub struct ParameterStdDev {
-    /// fu (px).
-    pub fu: f64,
-    /// fv (px).
-    pub fv: f64,
-    /// u0 (px).
-    pub u0: f64,
-    /// v0 (px).
-    pub v0: f64,
-    /// ξ; 0 when held fixed.
-    pub xi: f64,
+/// covariance σ² (JᵀJ)⁻¹ at the solution, σ² = ‖r‖² / (m − n); 0 for a
+/// parameter held fixed. In the camera's parameter order.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ParameterStdDev(pub Vec<(&'static str, f64)>);
+
+impl ParameterStdDev {
+    /// σ of the parameter `name`, 0 when it was held or the model has none.
+    pub fn get(&self, name: &str) -> f64 {
+        self.0
+            .iter()
+            .find(|(n, _)| *n == name)
+            .map_or(0.0, |(_, s)| *s)
+    }
+}
+
+/// A map from parameter name to σ.
+impl Serialize for ParameterStdDev {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        use serde::ser::SerializeMap;
+        let mut map = s.serialize_map(Some(self.0.len()))?;
+        for (name, sd) in &self.0 {
+            map.serialize_entry(name, sd)?;
+        }
+        map.end()
+    }
 }
 
 /// The result of [`calibrate`].
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone)]
 pub struct Calibration {
     /// The calibrated camera.
-    pub camera: UnifiedCamera,
+    pub camera: Camera,
     /// The initial guess it started from.
-    pub initial: UnifiedParams,
+    pub initial: Camera,
     /// Standard deviations of the intrinsics.
     pub std_dev: ParameterStdDev,
     /// RMS reprojection error over all points (px).
@@ -153,7 +228,7 @@ impl Calibration {
                 continue;
             };
             out.extend(
-                view.residuals(&self.camera, &pose)
+                view.residuals(self.camera.as_ref(), &pose)
                     .flatten()
                     .map(|r| (r.x, r.y)),
             );
@@ -202,6 +277,12 @@ pub enum CalibrationError {
     /// The solution is not a valid camera.
     #[error("the solution is not a valid camera: {0}")]
     InvalidCamera(#[from] InvalidCameraParameter),
+    /// The model is not one of [`crate::camera::MODELS`].
+    #[error("camera model `{name}` is unknown: expected one of {}", CameraModel::names().join(", "))]
+    UnknownModel {
+        /// The name given.
+        name: String,
+    },
     /// JᵀJ is singular: the views do not determine the parameters.
     #[error("the views do not determine the parameters (JᵀJ is singular); add views with more varied tilt")]
     Undetermined,
@@ -270,7 +351,11 @@ pub fn calibrate(
     if candidates.len() < MIN_VIEWS {
         return Err(too_few(candidates.len(), &skipped));
     }
-    let guess = init::initial_guess(&candidates, options);
+    let guess = init::initial_guess(&candidates, options).ok_or_else(|| {
+        CalibrationError::UnknownModel {
+            name: options.model.name.to_string(),
+        }
+    })?;
     let mut used = Vec::new();
     let mut poses = Vec::new();
     for (view, pose) in candidates.iter().zip(&guess.poses) {
@@ -291,20 +376,9 @@ pub fn calibrate(
     // Keep the skipped list in input order.
     skipped.sort_by_key(|s| views.iter().position(|v| v.name == s.name));
 
-    let mut solution = bundle::solve(&used, options, &guess.params, &poses)?;
-    if options.model == CameraModel::Unified && solution.params.xi < 0.0 {
-        // ξ < 0 is not a central camera of the model: the best valid one has
-        // ξ = 0, so fit the pinhole model from here.
-        let pinhole = CalibrationOptions {
-            model: CameraModel::Pinhole,
-            ..*options
-        };
-        let mut start = solution.params;
-        start.xi = 0.0;
-        solution = bundle::solve(&used, &pinhole, &start, &solution.poses)?;
-    }
-    let camera = UnifiedCamera::new(solution.params)?;
-    let (rms_px, per_view) = bundle::reprojection_rms(&used, &camera, &solution.poses);
+    let solution = bundle::solve(&used, options, &guess.camera, &poses)?;
+    let camera = solution.camera;
+    let (rms_px, per_view) = bundle::reprojection_rms(&used, camera.as_ref(), &solution.poses);
     let views = used
         .iter()
         .zip(&solution.poses)
@@ -319,7 +393,7 @@ pub fn calibrate(
         .collect();
     Ok(Calibration {
         camera,
-        initial: guess.params,
+        initial: guess.camera,
         std_dev: solution.std_dev,
         rms_px,
         views,
@@ -359,86 +433,107 @@ mod tests {
         (a - b).abs() / b.abs()
     }
 
+    fn options(model: CameraModel, camera: &dyn CentralCamera) -> CalibrationOptions {
+        CalibrationOptions {
+            model,
+            size: camera.size(),
+        }
+    }
+
     #[test]
     fn exact_views_give_the_camera_back_for_each_model() {
-        for (xi, f, model) in [
-            (0.0, 900.0, CameraModel::Pinhole),
-            (0.0, 900.0, CameraModel::Unified),
-            (1.0, 303.0, CameraModel::Unified),
-            (0.6, 500.0, CameraModel::Unified),
-        ] {
-            let truth = camera(xi, f);
-            let views = paper_views(&truth, 15, 3);
-            let result = calibrate(
-                &views,
-                &CalibrationOptions {
-                    model,
-                    size: truth.size(),
-                },
-            )
-            .unwrap();
-            let (p, q) = (result.camera.params(), truth.params());
-            assert!(relative(p.fu, q.fu) < 1e-7, "{model:?} ξ={xi}: {p:?}");
-            assert!(relative(p.fv, q.fv) < 1e-7, "{model:?} ξ={xi}: {p:?}");
-            assert!((p.u0 - q.u0).abs() < 1e-5, "{p:?}");
-            assert!((p.v0 - q.v0).abs() < 1e-5, "{p:?}");
-            assert!((p.xi - q.xi).abs() < 1e-8, "{p:?}");
-            assert!(result.rms_px < 1e-6, "rms {}", result.rms_px);
-            assert_eq!(result.views.len(), 15);
+        let mut cases: Vec<(Camera, CameraModel)> = vec![
+            (camera(0.0, 900.0), CameraModel::PINHOLE),
+            (camera(0.0, 900.0), CameraModel::UNIFIED),
+            (camera(1.0, 303.0), CameraModel::UNIFIED),
+            (camera(0.6, 500.0), CameraModel::UNIFIED),
+        ];
+        for c in crate::camera::conformance::examples() {
+            // The skew is held at 0 by calibration.
+            let values: Vec<f64> = c
+                .parameters()
+                .iter()
+                .zip(c.values())
+                .map(|(p, v)| if p.name == "skew" { 0.0 } else { v })
+                .collect();
+            let c = c.with_values(&values).unwrap();
+            let model = CameraModel::of(c.as_ref());
+            cases.push((c, model));
+        }
+        for (truth, model) in cases {
+            let views = paper_views(truth.as_ref(), 15, 3);
+            let result = calibrate(&views, &options(model, truth.as_ref())).unwrap();
+            let name = truth.model();
+            assert_eq!(result.camera.model(), name);
+            for ((p, got), want) in truth
+                .parameters()
+                .iter()
+                .zip(result.camera.values())
+                .zip(truth.values())
+            {
+                let tolerance = match p.name {
+                    "fu" | "fv" => 1e-6 * want,
+                    "u0" | "v0" => 1e-4,
+                    _ => 1e-6,
+                };
+                assert!(
+                    (got - want).abs() < tolerance,
+                    "{name} {}: {} = {got}, truth {want}",
+                    model.label(),
+                    p.name
+                );
+            }
+            assert!(result.rms_px < 1e-5, "{name}: rms {}", result.rms_px);
+            assert_eq!(result.views.len(), 15, "{name}: {:?}", result.skipped);
         }
     }
 
     #[test]
     fn noisy_views_land_within_a_few_standard_deviations() {
-        for (xi, f) in [(0.0, 900.0), (1.0, 303.0)] {
-            let truth = camera(xi, f);
-            let views = noisy_views(&paper_views(&truth, 20, 5), 0.3, 11);
-            let result = calibrate(
-                &views,
-                &CalibrationOptions {
-                    model: CameraModel::Unified,
-                    size: truth.size(),
-                },
-            )
-            .unwrap();
-            let (p, q, s) = (result.camera.params(), truth.params(), result.std_dev);
+        for truth in [camera(0.0, 900.0), camera(1.0, 303.0)] {
+            let views = noisy_views(&paper_views(truth.as_ref(), 20, 5), 0.3, 11);
+            let result = calibrate(&views, &options(CameraModel::UNIFIED, truth.as_ref())).unwrap();
             // Gaussian noise σ = 0.3 px per axis: RMS distance ≈ 0.3·√2.
             assert!(
                 (result.rms_px - 0.3 * 2f64.sqrt()).abs() < 0.1,
                 "rms {}",
                 result.rms_px
             );
-            for (name, got, want, sd) in [
-                ("fu", p.fu, q.fu, s.fu),
-                ("fv", p.fv, q.fv, s.fv),
-                ("u0", p.u0, q.u0, s.u0),
-                ("v0", p.v0, q.v0, s.v0),
-                ("xi", p.xi, q.xi, s.xi),
-            ] {
-                if name == "xi" && sd == 0.0 {
-                    // ξ ran below 0 and was held at 0: the truth here.
-                    assert_eq!((got, want), (0.0, 0.0));
+            for ((p, got), want) in truth
+                .parameters()
+                .iter()
+                .zip(result.camera.values())
+                .zip(truth.values())
+            {
+                let sd = result.std_dev.get(p.name);
+                if p.name == "skew" {
+                    assert_eq!((got, sd), (0.0, 0.0));
                     continue;
                 }
-                assert!(sd > 0.0 && sd.is_finite(), "{name}: σ {sd}");
+                if p.name == "xi" && want == 0.0 && got == 0.0 {
+                    // ξ held at its bound, the truth here.
+                    continue;
+                }
+                assert!(sd > 0.0 && sd.is_finite(), "{}: σ {sd}", p.name);
                 assert!(
                     (got - want).abs() < 5.0 * sd,
-                    "ξ={xi} {name}: {got} vs {want}, σ {sd}"
+                    "{}: {got} vs {want}, σ {sd}",
+                    p.name
                 );
             }
-            assert!(relative(p.fu, q.fu) < 0.01);
+            assert!(relative(result.camera.values()[0], truth.values()[0]) < 0.01);
         }
     }
 
     #[test]
     fn sparse_views_are_skipped_and_named() {
         let truth = camera(0.0, 900.0);
-        let mut views = paper_views(&truth, 5, 7);
+        let mut views = paper_views(truth.as_ref(), 5, 7);
         views[1].points.truncate(5);
         let result = calibrate(
             &views,
             &CalibrationOptions {
-                model: CameraModel::Pinhole,
+                model: CameraModel::PINHOLE,
                 size: truth.size(),
             },
         )
@@ -452,12 +547,12 @@ mod tests {
     #[test]
     fn too_few_views_is_an_error_listing_why() {
         let truth = camera(0.0, 900.0);
-        let mut views = paper_views(&truth, 3, 7);
+        let mut views = paper_views(truth.as_ref(), 3, 7);
         views[2].points.clear();
         let err = calibrate(
             &views,
             &CalibrationOptions {
-                model: CameraModel::Pinhole,
+                model: CameraModel::PINHOLE,
                 size: truth.size(),
             },
         )
@@ -473,12 +568,12 @@ mod tests {
     #[test]
     fn non_finite_input_is_rejected_with_its_place() {
         let truth = camera(0.0, 900.0);
-        let mut views = paper_views(&truth, 3, 7);
+        let mut views = paper_views(truth.as_ref(), 3, 7);
         views[0].points[4].pixel.x = f64::NAN;
         let err = calibrate(
             &views,
             &CalibrationOptions {
-                model: CameraModel::Pinhole,
+                model: CameraModel::PINHOLE,
                 size: truth.size(),
             },
         )

@@ -2,7 +2,7 @@
 //! distance, tilt and spin, as a careful user would take them.
 
 use crate::board::Board;
-use crate::camera::{CentralCamera, Pixel, UnifiedCamera};
+use crate::camera::{CentralCamera, Pixel};
 use crate::geometry::{so3, Pose};
 use nalgebra::{Point3, Rotation3, Translation3, UnitQuaternion, Vector3};
 use rand::{Rng, SeedableRng};
@@ -23,7 +23,7 @@ const SUBTENDED_DEG: (f64, f64) = (25.0, 65.0);
 /// image, and seen from its front. Deterministic in `seed`; fewer than
 /// `count` come back only if the camera cannot see the board whole.
 pub fn calibration_poses(
-    camera: &UnifiedCamera,
+    camera: &dyn CentralCamera,
     board: &Board,
     count: usize,
     seed: u64,
@@ -95,7 +95,7 @@ mod tests {
         let board = paper_board();
         for (xi, f) in [(0.0, 900.0), (1.0, 303.0)] {
             let cam = camera(xi, f);
-            let poses = calibration_poses(&cam, &board, 25, 4);
+            let poses = calibration_poses(cam.as_ref(), &board, 25, 4);
             assert_eq!(poses.len(), 25);
             let mut tilts = Vec::new();
             for pose in &poses {
@@ -112,7 +112,7 @@ mod tests {
             // Varied tilt: some near-frontal, some strongly tilted.
             assert!(tilts.iter().any(|&t| t < 15.0), "{tilts:?}");
             assert!(tilts.iter().any(|&t| t > 30.0), "{tilts:?}");
-            assert_eq!(poses, calibration_poses(&cam, &board, 25, 4));
+            assert_eq!(poses, calibration_poses(cam.as_ref(), &board, 25, 4));
         }
     }
 }

@@ -3,7 +3,7 @@
 
 use super::poses::calibration_poses;
 use super::{Correspondence, View};
-use crate::camera::{CentralCamera, UnifiedCamera};
+use crate::camera::CentralCamera;
 use crate::geometry::Pose;
 use crate::testing::paper_board;
 use nalgebra::{Point2, Point3};
@@ -13,7 +13,7 @@ use rand_distr::{Distribution, Normal};
 
 /// `count` exact views of the paper board, with their camera_from_board poses.
 pub(crate) fn paper_views_with_poses(
-    camera: &UnifiedCamera,
+    camera: &dyn CentralCamera,
     count: usize,
     seed: u64,
 ) -> (Vec<View>, Vec<Pose>) {
@@ -41,7 +41,7 @@ pub(crate) fn paper_views_with_poses(
 }
 
 /// `count` exact views of the paper board.
-pub(crate) fn paper_views(camera: &UnifiedCamera, count: usize, seed: u64) -> Vec<View> {
+pub(crate) fn paper_views(camera: &dyn CentralCamera, count: usize, seed: u64) -> Vec<View> {
     paper_views_with_poses(camera, count, seed).0
 }
 

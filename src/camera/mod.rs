@@ -1,24 +1,60 @@
-//! Central camera models: the small trait every model implements, and the
-//! unified (ξ) model of the paper, §II-A.
+//! Stage `camera`: the central camera models real cameras are calibrated
+//! with, behind one small trait ([`CentralCamera`]), chosen in a
+//! calibration file by `model = "…"` ([`CameraConfig`], the one place that
+//! lists them).
+//!
+//! The paper's scheme needs only bearings on the unit sphere (§II-A): every
+//! model here is central, so a pixel it can lift is a point of the sphere
+//! and everything downstream (homography, decomposition, features, laws)
+//! sees the sphere alone.
+//!
+//! | model | parameters | source |
+//! |---|---|---|
+//! | `unified` | fu, fv, skew, u0, v0, ξ | Geyer–Daniilidis, Barreto; the paper's §II-A |
+//! | `unified-radtan` | fu, fv, skew, u0, v0, ξ, k1, k2, p1, p2 | Mei and Rives 2007 |
+//! | `pinhole-radtan` | fu, fv, u0, v0, k1, k2, p1, p2, k3 | Brown–Conrady, OpenCV `calibrateCamera` |
+//! | `kannala-brandt` | fu, fv, u0, v0, k1, k2, k3, k4 | Kannala and Brandt 2006 (KB4) |
+//! | `double-sphere` | fu, fv, u0, v0, ξ, α | Usenko, Demmel, Cremers 2018 |
+//! | `eucm` | fu, fv, u0, v0, α, β | Khomutenko, Garcia, Martinet 2016 |
 //!
 //! Pixels follow [`crate::conventions::pixel_centre`]; camera coordinates
-//! follow [`crate::conventions::frames`].
+//! follow [`crate::conventions::frames`]. How each calibration format's
+//! conventions map onto these is written in [`crate::config::formats`].
 
 pub mod conformance;
+mod double_sphere;
+mod eucm;
+mod kannala_brandt;
+mod pinhole_radtan;
+mod radtan;
 mod unified;
+mod unified_radtan;
 
-pub use unified::{InvalidCameraParameter, UnifiedCamera, UnifiedParams};
+pub use double_sphere::{DoubleSphereCamera, DoubleSphereParams};
+pub use eucm::{EucmCamera, EucmParams};
+pub use kannala_brandt::{KannalaBrandtCamera, KannalaBrandtParams};
+pub use pinhole_radtan::{PinholeRadtanCamera, PinholeRadtanParams};
+pub use unified::{UnifiedCamera, UnifiedParams};
+pub use unified_radtan::{UnifiedRadtanCamera, UnifiedRadtanParams};
 
-use nalgebra::{Point2, Vector3};
+use nalgebra::{Dyn, Matrix2x3, Matrix3, OMatrix, Point2, Vector3, U2};
+use serde::{Deserialize, Serialize};
+use std::sync::Arc;
 
 /// A pixel position (u, v), see [`crate::conventions::pixel_centre`].
 pub type Pixel = Point2<f64>;
 
+/// A camera of any model, shared by the stages that use it.
+pub type Camera = Arc<dyn CentralCamera>;
+
 /// Why a 3D point has no image.
 #[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
 pub enum NotVisible {
-    /// Z + ξρ ≤ 0: the point is behind the projection centre of eq. (1).
-    #[error("point ({x}, {y}, {z}) is behind the projection centre (Z + ξρ = {denominator} ≤ 0)")]
+    /// The point is behind the projection centre: the model's denominator
+    /// (Z + ξρ for the unified model, Z for a pinhole) is ≤ 0.
+    #[error(
+        "point ({x}, {y}, {z}) is behind the projection centre (denominator {denominator} ≤ 0)"
+    )]
     BehindCentre {
         /// X of the point in the camera frame.
         x: f64,
@@ -26,7 +62,7 @@ pub enum NotVisible {
         y: f64,
         /// Z of the point in the camera frame.
         z: f64,
-        /// Z + ξρ.
+        /// The model's denominator.
         denominator: f64,
     },
     /// ξ > 1 and Z/ρ < −1/ξ: the point lies beyond the fold of the mirror,
@@ -37,6 +73,21 @@ pub enum NotVisible {
         cos_angle: f64,
         /// The mirror parameter.
         xi: f64,
+    },
+    /// The point lies outside the region where the model is one-to-one
+    /// (the condition its doc comment states).
+    #[error("point ({x}, {y}, {z}) is outside the {model} model's valid region: {condition}")]
+    OutsideModel {
+        /// X of the point in the camera frame.
+        x: f64,
+        /// Y of the point in the camera frame.
+        y: f64,
+        /// Z of the point in the camera frame.
+        z: f64,
+        /// The model's name.
+        model: &'static str,
+        /// The condition the point fails.
+        condition: &'static str,
     },
     /// The point is at the centre of projection, or not finite.
     #[error("point ({x}, {y}, {z}) is at the projection centre or not finite")]
@@ -66,6 +117,35 @@ pub enum LiftError {
         /// The mirror parameter.
         xi: f64,
     },
+    /// The pixel is outside the image of the model's valid region (the
+    /// condition its doc comment states).
+    #[error(
+        "pixel ({u}, {v}) is outside the image of the {model} model's valid region: {condition}"
+    )]
+    OutsideModel {
+        /// Pixel column.
+        u: f64,
+        /// Pixel row.
+        v: f64,
+        /// The model's name.
+        model: &'static str,
+        /// The condition the pixel fails.
+        condition: &'static str,
+    },
+    /// The iterative inverse of the model's distortion did not converge.
+    #[error("pixel ({u}, {v}): the {model} model's inverse did not converge in {iterations} Newton steps (residual {residual:e}, needed ≤ 1e-12)")]
+    NotConverged {
+        /// Pixel column.
+        u: f64,
+        /// Pixel row.
+        v: f64,
+        /// The model's name.
+        model: &'static str,
+        /// Steps taken.
+        iterations: usize,
+        /// The last residual, in normalised units.
+        residual: f64,
+    },
     /// The pixel is not finite.
     #[error("pixel ({u}, {v}) is not finite")]
     NonFinite {
@@ -74,6 +154,380 @@ pub enum LiftError {
         /// Pixel row.
         v: f64,
     },
+}
+
+/// An invalid camera parameter.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("camera parameter `{field}` = {value} is invalid: expected {expected}")]
+pub struct InvalidCameraParameter {
+    /// The parameter's name.
+    pub field: &'static str,
+    /// The value given.
+    pub value: f64,
+    /// What was expected.
+    pub expected: &'static str,
+}
+
+/// Where calibration starts a parameter ([`Parameter::start`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Start {
+    /// A focal length: searched over a range of the image diagonal, fu = fv.
+    Focal,
+    /// The principal point column: the image's centre column.
+    CentreU,
+    /// The principal point row: the image's centre row.
+    CentreV,
+    /// This value (distortion coefficients start at 0).
+    Value(f64),
+    /// Searched among these values, with the focal length.
+    Search(&'static [f64]),
+    /// Held at this value: not calibrated (the skew).
+    Held(f64),
+}
+
+/// One intrinsic parameter of a model: its name (as in calibration files),
+/// the closed range calibration keeps it in, and where calibration starts
+/// it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Parameter {
+    /// The name, as in a vsphere calibration file.
+    pub name: &'static str,
+    /// The smallest value calibration may reach.
+    pub min: f64,
+    /// The largest value calibration may reach.
+    pub max: f64,
+    /// What the model requires of it, for messages.
+    pub expected: &'static str,
+    /// Where calibration starts it.
+    pub start: Start,
+}
+
+impl Parameter {
+    /// Whether `value` is finite and in [min, max].
+    pub fn accepts(&self, value: f64) -> bool {
+        value.is_finite() && value >= self.min && value <= self.max
+    }
+
+    /// `value`, or the error that names it.
+    pub fn check(&self, value: f64) -> Result<f64, InvalidCameraParameter> {
+        if self.accepts(value) {
+            Ok(value)
+        } else {
+            Err(InvalidCameraParameter {
+                field: self.name,
+                value,
+                expected: self.expected,
+            })
+        }
+    }
+}
+
+/// Smallest focal length a camera accepts (px).
+pub const MIN_FOCAL: f64 = 1e-6;
+
+/// A focal length (px), `fu` or `fv`.
+pub(crate) const fn focal(name: &'static str) -> Parameter {
+    Parameter {
+        name,
+        min: MIN_FOCAL,
+        max: f64::MAX,
+        expected: "a finite focal length > 0 px",
+        start: Start::Focal,
+    }
+}
+
+/// The principal point column `u0` (px).
+pub(crate) const fn centre_u() -> Parameter {
+    Parameter {
+        name: "u0",
+        min: -f64::MAX,
+        max: f64::MAX,
+        expected: "a finite principal point column in px",
+        start: Start::CentreU,
+    }
+}
+
+/// The principal point row `v0` (px).
+pub(crate) const fn centre_v() -> Parameter {
+    Parameter {
+        name: "v0",
+        min: -f64::MAX,
+        max: f64::MAX,
+        expected: "a finite principal point row in px",
+        start: Start::CentreV,
+    }
+}
+
+/// The skew (px), held at 0 by calibration.
+pub(crate) const fn skew() -> Parameter {
+    Parameter {
+        name: "skew",
+        min: -f64::MAX,
+        max: f64::MAX,
+        expected: "a finite skew in px",
+        start: Start::Held(0.0),
+    }
+}
+
+/// A distortion coefficient (any finite value), starting at 0.
+pub(crate) const fn coefficient(name: &'static str) -> Parameter {
+    Parameter {
+        name,
+        min: -f64::MAX,
+        max: f64::MAX,
+        expected: "a finite distortion coefficient",
+        start: Start::Value(0.0),
+    }
+}
+
+/// The shapes calibration tries for a model's main shape parameter
+/// (ξ of the unified model, α of the double sphere and EUCM), with every
+/// focal length.
+pub(crate) const XI_SEARCH: [f64; 9] = [0.0, 0.2, 0.4, 0.6, 0.8, 1.0, 1.2, 1.5, 2.0];
+/// α tried by calibration (α = 0 is a pinhole, ½ a parabolic mirror).
+pub(crate) const ALPHA_SEARCH: [f64; 8] = [0.0, 0.2, 0.4, 0.5, 0.55, 0.6, 0.65, 0.7];
+
+/// A camera of model `model` (one of [`MODELS`]) on an image of `size`,
+/// every parameter at its [`Parameter::start`] (focal lengths at the image
+/// diagonal, searched values at their first), or `None` for an unknown name.
+pub fn prototype(model: &str, size: ImageSize) -> Option<Camera> {
+    let (width, height) = (size.width, size.height);
+    let f = f64::from(width).hypot(f64::from(height));
+    let (u0, v0) = (
+        0.5 * (f64::from(width) - 1.0),
+        0.5 * (f64::from(height) - 1.0),
+    );
+    let config = match model {
+        "unified" => CameraConfig::Unified(UnifiedParams {
+            fu: f,
+            fv: f,
+            skew: 0.0,
+            u0,
+            v0,
+            xi: 0.0,
+            width,
+            height,
+        }),
+        "unified-radtan" => CameraConfig::UnifiedRadtan(UnifiedRadtanParams {
+            fu: f,
+            fv: f,
+            skew: 0.0,
+            u0,
+            v0,
+            xi: 0.0,
+            k1: 0.0,
+            k2: 0.0,
+            p1: 0.0,
+            p2: 0.0,
+            width,
+            height,
+        }),
+        "pinhole-radtan" => CameraConfig::PinholeRadtan(PinholeRadtanParams {
+            fu: f,
+            fv: f,
+            u0,
+            v0,
+            k1: 0.0,
+            k2: 0.0,
+            p1: 0.0,
+            p2: 0.0,
+            k3: 0.0,
+            width,
+            height,
+        }),
+        "kannala-brandt" => CameraConfig::KannalaBrandt(KannalaBrandtParams {
+            fu: f,
+            fv: f,
+            u0,
+            v0,
+            k1: 0.0,
+            k2: 0.0,
+            k3: 0.0,
+            k4: 0.0,
+            width,
+            height,
+        }),
+        "double-sphere" => CameraConfig::DoubleSphere(DoubleSphereParams {
+            fu: f,
+            fv: f,
+            u0,
+            v0,
+            xi: 0.0,
+            alpha: 0.0,
+            width,
+            height,
+        }),
+        "eucm" => CameraConfig::Eucm(EucmParams {
+            fu: f,
+            fv: f,
+            u0,
+            v0,
+            alpha: 0.0,
+            beta: 1.0,
+            width,
+            height,
+        }),
+        _ => return None,
+    };
+    config.build().ok()
+}
+
+/// Check `values` against `parameters` (same length, each accepted).
+pub(crate) fn check_values(
+    parameters: &[Parameter],
+    values: &[f64],
+) -> Result<(), InvalidCameraParameter> {
+    if values.len() != parameters.len() {
+        return Err(InvalidCameraParameter {
+            field: "parameters",
+            value: values.len() as f64,
+            expected: "one value per parameter of the model",
+        });
+    }
+    for (p, &v) in parameters.iter().zip(values) {
+        p.check(v)?;
+    }
+    Ok(())
+}
+
+/// Check the image size.
+pub(crate) fn check_size(width: u32, height: u32) -> Result<ImageSize, InvalidCameraParameter> {
+    for (field, value) in [("width", width), ("height", height)] {
+        if value == 0 {
+            return Err(InvalidCameraParameter {
+                field,
+                value: 0.0,
+                expected: "an image side ≥ 1 px",
+            });
+        }
+    }
+    Ok(ImageSize { width, height })
+}
+
+/// A projection and its Jacobians.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Projection {
+    /// The pixel of the point.
+    pub pixel: Pixel,
+    /// ∂(u, v)/∂(X, Y, Z).
+    pub d_point: Matrix2x3<f64>,
+    /// ∂(u, v)/∂(parameters), one column per entry of
+    /// [`CentralCamera::parameters`].
+    pub d_parameters: OMatrix<f64, U2, Dyn>,
+}
+
+/// How the ray through an image point depends on the point, for renderers
+/// that cast a ray per sample.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum RayLayout {
+    /// The ray through (u, v) is (x, y, z) with (x, y, 1)ᵀ = K⁻¹ (u, v, 1)ᵀ
+    /// (affine in the pixel) and z = [`CentralCamera::ray_z`]; z ≡ 1
+    /// when `perspective`, and then the rays through a convex set of pixels
+    /// are the cone of its vertices' rays.
+    Normalised {
+        /// K⁻¹.
+        k_inverse: Matrix3<f64>,
+        /// Whether z ≡ 1.
+        perspective: bool,
+    },
+    /// No such structure: the ray through each sample is
+    /// [`CentralCamera::lift`].
+    General,
+}
+
+/// A calibrated central camera: a projection to pixels, its inverse onto
+/// the unit sphere, their valid regions, and the Jacobians calibration
+/// needs. Every stage sees cameras through this trait alone.
+pub trait CentralCamera: Send + Sync + std::fmt::Debug {
+    /// The model's name, as `model = "…"` in a calibration file.
+    fn model(&self) -> &'static str;
+
+    /// The image size.
+    fn size(&self) -> ImageSize;
+
+    /// The intrinsic parameters, in the order of [`CentralCamera::values`].
+    fn parameters(&self) -> &'static [Parameter];
+
+    /// Their values.
+    fn values(&self) -> Vec<f64>;
+
+    /// The same model and image size with other parameter values, checked.
+    fn with_values(&self, values: &[f64]) -> Result<Camera, InvalidCameraParameter>;
+
+    /// The plain parameters, for writing files.
+    fn config(&self) -> CameraConfig;
+
+    /// The pixel of a point given in the camera frame, or why it has none.
+    /// Never a non-finite pixel.
+    fn project(&self, p_camera: &Vector3<f64>) -> Result<Pixel, NotVisible> {
+        self.project_with_jacobians(p_camera).map(|p| p.pixel)
+    }
+
+    /// [`CentralCamera::project`] with its Jacobians.
+    fn project_with_jacobians(&self, p_camera: &Vector3<f64>) -> Result<Projection, NotVisible>;
+
+    /// The unit vector of the ray through `pixel`, in the camera frame.
+    fn lift(&self, pixel: &Pixel) -> Result<Vector3<f64>, LiftError>;
+
+    /// Whether every point the camera sees has Z > 0 (no ray at or beyond
+    /// 90° from the optical axis): what image-plane laws need.
+    fn sees_only_ahead(&self) -> bool;
+
+    /// How rays depend on image points ([`RayLayout`]).
+    fn ray_layout(&self) -> RayLayout {
+        RayLayout::General
+    }
+
+    /// For [`RayLayout::Normalised`], the third coordinate of the ray
+    /// through `pixel` when its first two are the pixel's normalised
+    /// coordinates (K⁻¹); `None` where [`CentralCamera::lift`] fails.
+    fn ray_z(&self, _pixel: &Pixel) -> Option<f64> {
+        None
+    }
+}
+
+/// The plain parameters of a camera of any model, as read from a vsphere
+/// calibration file: `model = "…"` (default `unified`) and the model's
+/// fields. The one place that lists the models.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "model", rename_all = "kebab-case", deny_unknown_fields)]
+pub enum CameraConfig {
+    /// [`UnifiedCamera`].
+    Unified(UnifiedParams),
+    /// [`UnifiedRadtanCamera`].
+    UnifiedRadtan(UnifiedRadtanParams),
+    /// [`PinholeRadtanCamera`].
+    PinholeRadtan(PinholeRadtanParams),
+    /// [`KannalaBrandtCamera`].
+    KannalaBrandt(KannalaBrandtParams),
+    /// [`DoubleSphereCamera`].
+    DoubleSphere(DoubleSphereParams),
+    /// [`EucmCamera`].
+    Eucm(EucmParams),
+}
+
+/// Every model name, as written in files.
+pub const MODELS: [&str; 6] = [
+    "unified",
+    "unified-radtan",
+    "pinhole-radtan",
+    "kannala-brandt",
+    "double-sphere",
+    "eucm",
+];
+
+impl CameraConfig {
+    /// Validate into a camera.
+    pub fn build(&self) -> Result<Camera, InvalidCameraParameter> {
+        Ok(match *self {
+            CameraConfig::Unified(p) => Arc::new(UnifiedCamera::new(p)?),
+            CameraConfig::UnifiedRadtan(p) => Arc::new(UnifiedRadtanCamera::new(p)?),
+            CameraConfig::PinholeRadtan(p) => Arc::new(PinholeRadtanCamera::new(p)?),
+            CameraConfig::KannalaBrandt(p) => Arc::new(KannalaBrandtCamera::new(p)?),
+            CameraConfig::DoubleSphere(p) => Arc::new(DoubleSphereCamera::new(p)?),
+            CameraConfig::Eucm(p) => Arc::new(EucmCamera::new(p)?),
+        })
+    }
 }
 
 /// Image size in pixels.
@@ -175,19 +629,6 @@ impl PixelWindow {
     pub fn rows(&self, width: usize) -> impl Iterator<Item = std::ops::Range<usize>> + '_ {
         (self.y0..self.y1).map(move |row| row * width + self.x0..row * width + self.x1)
     }
-}
-
-/// A calibrated central camera: a projection to pixels and its inverse onto
-/// the unit sphere.
-pub trait CentralCamera {
-    /// The pixel of a point given in the camera frame, or why it has none.
-    fn project(&self, p_camera: &Vector3<f64>) -> Result<Pixel, NotVisible>;
-
-    /// The unit vector of the ray through `pixel`, in the camera frame.
-    fn lift(&self, pixel: &Pixel) -> Result<Vector3<f64>, LiftError>;
-
-    /// The image size.
-    fn size(&self) -> ImageSize;
 }
 
 #[cfg(test)]

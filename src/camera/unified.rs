@@ -1,8 +1,13 @@
 //! The unified central projection model (Geyer and Daniilidis; paper §II-A).
 
-use super::{CentralCamera, ImageSize, LiftError, NotVisible, Pixel};
-use nalgebra::{Matrix3, Vector3};
+use super::{
+    centre_u, centre_v, check_size, check_values, focal, skew, Camera, CameraConfig, CentralCamera,
+    ImageSize, InvalidCameraParameter, LiftError, NotVisible, Parameter, Pixel, Projection,
+    RayLayout, Start, XI_SEARCH,
+};
+use nalgebra::{Dyn, Matrix2x3, Matrix3, OMatrix, Vector3, U2};
 use serde::{Deserialize, Serialize};
+use std::sync::Arc;
 
 /// Plain parameters of the unified model, as read from a file: K of the
 /// paper (fu, fv, skew = α_uv, u0, v0, in pixels,
@@ -31,17 +36,22 @@ pub struct UnifiedParams {
     pub height: u32,
 }
 
-/// An invalid camera parameter.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[error("camera parameter `{field}` = {value} is invalid: expected {expected}")]
-pub struct InvalidCameraParameter {
-    /// The parameter's name.
-    pub field: &'static str,
-    /// The value given.
-    pub value: f64,
-    /// What was expected.
-    pub expected: &'static str,
-}
+/// The parameters of [`UnifiedCamera`], in the order of
+/// [`CentralCamera::values`].
+const PARAMETERS: [Parameter; 6] = [
+    focal("fu"),
+    focal("fv"),
+    skew(),
+    centre_u(),
+    centre_v(),
+    Parameter {
+        name: "xi",
+        min: 0.0,
+        max: f64::MAX,
+        expected: "a finite ξ ≥ 0 (0: perspective, 1: parabolic)",
+        start: Start::Search(&XI_SEARCH),
+    },
+];
 
 /// A validated unified camera: finite K with fu, fv > 0, ξ ≥ 0, non-empty image.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -56,33 +66,9 @@ pub struct UnifiedCamera {
 impl UnifiedCamera {
     /// Validate `params` into a camera.
     pub fn new(params: UnifiedParams) -> Result<Self, InvalidCameraParameter> {
-        let check = |field: &'static str, value: f64, ok: bool, expected: &'static str| {
-            if value.is_finite() && ok {
-                Ok(())
-            } else {
-                Err(InvalidCameraParameter {
-                    field,
-                    value,
-                    expected,
-                })
-            }
-        };
         let p = &params;
-        check("fu", p.fu, p.fu > 0.0, "a finite focal length > 0 px")?;
-        check("fv", p.fv, p.fv > 0.0, "a finite focal length > 0 px")?;
-        check("skew", p.skew, true, "a finite skew in px")?;
-        check("u0", p.u0, true, "a finite principal point column in px")?;
-        check("v0", p.v0, true, "a finite principal point row in px")?;
-        check(
-            "xi",
-            p.xi,
-            p.xi >= 0.0,
-            "a finite ξ ≥ 0 (0: perspective, 1: parabolic)",
-        )?;
-        let w = p.width as f64;
-        check("width", w, p.width > 0, "an image width ≥ 1 px")?;
-        let h = p.height as f64;
-        check("height", h, p.height > 0, "an image height ≥ 1 px")?;
+        check_values(&PARAMETERS, &[p.fu, p.fv, p.skew, p.u0, p.v0, p.xi])?;
+        check_size(p.width, p.height)?;
         Ok(Self {
             params,
             inverse_focal: (1.0 / p.fu, 1.0 / p.fv),
@@ -149,18 +135,116 @@ impl UnifiedCamera {
         Some(1.0 - self.params.xi / lambda)
     }
 
-    /// λ of eq. (3) at r² = x² + y², `None` where 1 + (1 − ξ²) r² < 0.
+    /// (x, y) of eq. (1) with D = Z + ξρ and ρ ([`normalised_from_point`]).
+    fn normalised_from_point(
+        &self,
+        p_camera: &Vector3<f64>,
+    ) -> Result<(f64, f64, f64, f64), NotVisible> {
+        normalised_from_point(self.params.xi, p_camera)
+    }
+
+    /// λ of eq. (3) at r² = x² + y² ([`lambda`]).
     fn lambda(&self, r2: f64) -> Option<f64> {
-        let xi = self.params.xi;
-        let discriminant = 1.0 + (1.0 - xi * xi) * r2;
-        if discriminant.is_nan() || discriminant < 0.0 || !r2.is_finite() {
-            return None;
-        }
-        Some((xi + discriminant.sqrt()) / (r2 + 1.0))
+        lambda(self.params.xi, r2)
     }
 }
 
+/// (x, y) of eq. (1), D = Z + ξρ and ρ = |P| of `p_camera`, or why it has no
+/// image: D ≤ 0, or ξ > 1 and Z/ρ < −1/ξ (beyond the fold).
+pub(crate) fn normalised_from_point(
+    xi: f64,
+    p_camera: &Vector3<f64>,
+) -> Result<(f64, f64, f64, f64), NotVisible> {
+    let (x, y, z) = (p_camera.x, p_camera.y, p_camera.z);
+    let rho = p_camera.norm();
+    if !(rho.is_finite() && rho > 0.0) {
+        return Err(NotVisible::Degenerate { x, y, z });
+    }
+    let denominator = z + xi * rho;
+    if denominator <= 0.0 {
+        return Err(NotVisible::BehindCentre {
+            x,
+            y,
+            z,
+            denominator,
+        });
+    }
+    let cos_angle = z / rho;
+    if xi > 1.0 && cos_angle * xi < -1.0 {
+        return Err(NotVisible::BeyondFold { cos_angle, xi });
+    }
+    Ok((x / denominator, y / denominator, denominator, rho))
+}
+
+/// ∂(x, y)/∂P and ∂(x, y)/∂ξ of eq. (1) at P, given (x, y), D and ρ from
+/// [`normalised_from_point`]:
+///
+/// ```text
+/// ∂D/∂P = ξ P/ρ + e_z,  ∂m/∂P = (I₂ₓ₃ − m ∂D/∂P) / D,  ∂m/∂ξ = −m ρ / D
+/// ```
+pub(crate) fn normalised_jacobians(
+    xi: f64,
+    p_camera: &Vector3<f64>,
+    (x, y, denominator, rho): (f64, f64, f64, f64),
+) -> (Matrix2x3<f64>, nalgebra::Vector2<f64>) {
+    let dd_dp = (p_camera * (xi / rho) + Vector3::z()).transpose();
+    let dm_dp = (Matrix2x3::new(1.0, 0.0, 0.0, 0.0, 1.0, 0.0)
+        - nalgebra::Vector2::new(x, y) * dd_dp)
+        / denominator;
+    (
+        dm_dp,
+        nalgebra::Vector2::new(-x * rho / denominator, -y * rho / denominator),
+    )
+}
+
+/// λ of eq. (3) at r² = x² + y², `None` where 1 + (1 − ξ²) r² < 0.
+pub(crate) fn lambda(xi: f64, r2: f64) -> Option<f64> {
+    let discriminant = 1.0 + (1.0 - xi * xi) * r2;
+    if discriminant.is_nan() || discriminant < 0.0 || !r2.is_finite() {
+        return None;
+    }
+    Some((xi + discriminant.sqrt()) / (r2 + 1.0))
+}
+
 impl CentralCamera for UnifiedCamera {
+    fn model(&self) -> &'static str {
+        "unified"
+    }
+
+    fn size(&self) -> ImageSize {
+        ImageSize {
+            width: self.params.width,
+            height: self.params.height,
+        }
+    }
+
+    fn parameters(&self) -> &'static [Parameter] {
+        &PARAMETERS
+    }
+
+    fn values(&self) -> Vec<f64> {
+        let p = &self.params;
+        vec![p.fu, p.fv, p.skew, p.u0, p.v0, p.xi]
+    }
+
+    fn with_values(&self, values: &[f64]) -> Result<Camera, InvalidCameraParameter> {
+        check_values(&PARAMETERS, values)?;
+        let p = UnifiedParams {
+            fu: values[0],
+            fv: values[1],
+            skew: values[2],
+            u0: values[3],
+            v0: values[4],
+            xi: values[5],
+            ..self.params
+        };
+        Ok(Arc::new(Self::new(p)?))
+    }
+
+    fn config(&self) -> CameraConfig {
+        CameraConfig::Unified(self.params)
+    }
+
     /// Eq. (1) then x_i = K x:
     ///
     /// ```text
@@ -171,33 +255,51 @@ impl CentralCamera for UnifiedCamera {
     /// Z/ρ < −1/ξ, so that [`CentralCamera::lift`] inverts it everywhere it is
     /// defined. Never returns a non-finite pixel.
     fn project(&self, p_camera: &Vector3<f64>) -> Result<Pixel, NotVisible> {
-        let (x, y, z) = (p_camera.x, p_camera.y, p_camera.z);
-        let rho = p_camera.norm();
-        if !(rho.is_finite() && rho > 0.0) {
-            return Err(NotVisible::Degenerate { x, y, z });
-        }
-        let xi = self.params.xi;
-        let denominator = z + xi * rho;
-        if denominator <= 0.0 {
-            return Err(NotVisible::BehindCentre {
-                x,
-                y,
-                z,
-                denominator,
-            });
-        }
-        let cos_angle = z / rho;
-        if xi > 1.0 && cos_angle * xi < -1.0 {
-            return Err(NotVisible::BeyondFold { cos_angle, xi });
-        }
-        let (xn, yn) = (x / denominator, y / denominator);
+        let (x, y, _, _) = self.normalised_from_point(p_camera)?;
         let p = &self.params;
-        let pixel = Pixel::new(p.fu * xn + p.skew * yn + p.u0, p.fv * yn + p.v0);
+        let pixel = Pixel::new(p.fu * x + p.skew * y + p.u0, p.fv * y + p.v0);
         if pixel.x.is_finite() && pixel.y.is_finite() {
             Ok(pixel)
         } else {
-            Err(NotVisible::Degenerate { x, y, z })
+            Err(NotVisible::Degenerate {
+                x: p_camera.x,
+                y: p_camera.y,
+                z: p_camera.z,
+            })
         }
+    }
+
+    /// With m = (x, y) of eq. (1) and its derivatives from
+    /// [`normalised_jacobians`]:
+    ///
+    /// ```text
+    /// ∂u/∂P = fu ∂x/∂P + s ∂y/∂P,  ∂v/∂P = fv ∂y/∂P
+    /// ∂u/∂(fu, fv, s, u0, v0) = (x, 0, y, 1, 0),  ∂v/∂… = (0, y, 0, 0, 1)
+    /// ```
+    fn project_with_jacobians(&self, p_camera: &Vector3<f64>) -> Result<Projection, NotVisible> {
+        let pixel = self.project(p_camera)?;
+        let m = self.normalised_from_point(p_camera)?;
+        let (x, y) = (m.0, m.1);
+        let p = &self.params;
+        let (dm_dp, dm_dxi) = normalised_jacobians(p.xi, p_camera, m);
+        let d_point = Matrix2x3::from_rows(&[
+            dm_dp.row(0) * p.fu + dm_dp.row(1) * p.skew,
+            dm_dp.row(1) * p.fv,
+        ]);
+        let (dx_dxi, dy_dxi) = (dm_dxi.x, dm_dxi.y);
+        let mut d_parameters = OMatrix::<f64, U2, Dyn>::zeros(6);
+        d_parameters[(0, 0)] = x;
+        d_parameters[(0, 2)] = y;
+        d_parameters[(0, 3)] = 1.0;
+        d_parameters[(0, 5)] = p.fu * dx_dxi + p.skew * dy_dxi;
+        d_parameters[(1, 1)] = y;
+        d_parameters[(1, 4)] = 1.0;
+        d_parameters[(1, 5)] = p.fv * dy_dxi;
+        Ok(Projection {
+            pixel,
+            d_point,
+            d_parameters,
+        })
     }
 
     /// Eqs. (2)–(3):
@@ -228,11 +330,20 @@ impl CentralCamera for UnifiedCamera {
         Ok(Vector3::new(lambda * x, lambda * y, lambda - xi))
     }
 
-    fn size(&self) -> ImageSize {
-        ImageSize {
-            width: self.params.width,
-            height: self.params.height,
+    fn sees_only_ahead(&self) -> bool {
+        self.params.xi == 0.0
+    }
+
+    fn ray_layout(&self) -> RayLayout {
+        RayLayout::Normalised {
+            k_inverse: self.k_inverse(),
+            perspective: self.params.xi == 0.0,
         }
+    }
+
+    fn ray_z(&self, pixel: &Pixel) -> Option<f64> {
+        let (x, y) = self.normalised_from_pixel(pixel);
+        UnifiedCamera::ray_z(self, x, y)
     }
 }
 

@@ -8,19 +8,35 @@ use serde_json::json;
 use std::path::PathBuf;
 use std::process::ExitCode;
 use vsphere::baseline::opencv_calibration;
-use vsphere::calibrate::{CameraModel, SkippedView};
-use vsphere::camera::ImageSize;
+use vsphere::calibrate::{CameraModel, Correspondence, SkippedView, View};
+use vsphere::camera::{CentralCamera, ImageSize};
 use vsphere::config::formats::CalibrationFormat;
 use vsphere::config::Scenario;
 use vsphere::shots::{self, CheckOptions, Shot};
 
-/// The model to fit.
-#[derive(Clone, Copy, ValueEnum)]
-pub enum ModelArg {
-    /// fu, fv, u0, v0 and ξ (the unified central model).
-    Unified,
-    /// fu, fv, u0, v0 with ξ = 0.
-    Pinhole,
+/// `--model NAME`: `pinhole` (the unified model with ξ = 0) or any camera
+/// model.
+fn parse_model(name: &str) -> Result<CameraModel, String> {
+    CameraModel::from_name(name).ok_or_else(|| {
+        format!(
+            "unknown model `{name}`: expected one of {}",
+            CameraModel::names().join(", ")
+        )
+    })
+}
+
+/// `--size WxH`.
+fn parse_size(text: &str) -> Result<ImageSize, String> {
+    let parse = |s: &str| s.trim().parse::<u32>().ok().filter(|&n| n > 0);
+    match text.split_once(['x', '×']) {
+        Some((w, h)) => match (parse(w), parse(h)) {
+            (Some(width), Some(height)) => Ok(ImageSize { width, height }),
+            _ => Err(format!(
+                "`{text}`: expected WIDTHxHEIGHT in whole pixels ≥ 1, e.g. 1304x1022"
+            )),
+        },
+        None => Err(format!("`{text}`: expected WIDTHxHEIGHT, e.g. 1304x1022")),
+    }
 }
 
 /// The calibration file format to write.
@@ -30,10 +46,12 @@ pub enum FormatArg {
     Vsphere,
     /// Kalibr camchain YAML.
     Kalibr,
-    /// OpenCV omnidir FileStorage YAML.
+    /// OpenCV FileStorage YAML (omnidir, fisheye or calibrateCamera, by model).
     Opencv,
-    /// basalt JSON (UCM).
+    /// basalt JSON (ucm, ds, eucm, kb4).
     Basalt,
+    /// ROS camera_info YAML (plumb_bob, equidistant).
+    Ros,
 }
 
 /// Which solver's result is written.
@@ -41,21 +59,36 @@ pub enum FormatArg {
 pub enum SolverArg {
     /// vsphere's: sphere-homography start, then Levenberg–Marquardt.
     Vsphere,
-    /// OpenCV's omnidir::calibrate (unified) or calibrateCamera (pinhole).
+    /// OpenCV's: omnidir::calibrate, fisheye::calibrate or calibrateCamera,
+    /// by model.
     Opencv,
 }
 
 #[derive(Args)]
 pub struct CalibrateArgs {
     /// A folder of board images, or a glob such as 'shots/*.png'.
-    #[arg(long, value_name = "DIR_OR_GLOB")]
-    images: String,
+    #[arg(
+        long,
+        value_name = "DIR_OR_GLOB",
+        required_unless_present = "corners",
+        conflicts_with = "corners"
+    )]
+    images: Option<String>,
+    /// Corners detected elsewhere instead of images: a CSV with columns
+    /// view,point,u,v (point names as the board's, t{id}k{0..3} or c{id};
+    /// pixels with integer pixel centres). Needs --size.
+    #[arg(long, value_name = "CORNERS.csv", requires = "size")]
+    corners: Option<PathBuf>,
+    /// The image size of --corners, as WIDTHxHEIGHT.
+    #[arg(long, value_name = "WxH", value_parser = parse_size)]
+    size: Option<ImageSize>,
     /// The board file (datasets/boards/*.toml).
     #[arg(long, value_name = "BOARD.toml")]
     board: PathBuf,
-    /// The model to fit.
-    #[arg(long, value_enum, default_value = "unified")]
-    model: ModelArg,
+    /// The model to fit: pinhole (ξ = 0), unified, unified-radtan,
+    /// pinhole-radtan, kannala-brandt, double-sphere or eucm.
+    #[arg(long, value_parser = parse_model, default_value = "unified")]
+    model: CameraModel,
     /// The calibration file to write.
     #[arg(long, value_name = "CAL")]
     out: PathBuf,
@@ -110,7 +143,70 @@ fn format_of(arg: FormatArg) -> CalibrationFormat {
         FormatArg::Kalibr => CalibrationFormat::Kalibr,
         FormatArg::Opencv => CalibrationFormat::OpenCv,
         FormatArg::Basalt => CalibrationFormat::Basalt,
+        FormatArg::Ros => CalibrationFormat::Ros,
     }
+}
+
+/// One row of a `--corners` file.
+#[derive(Default, serde::Serialize, serde::Deserialize)]
+struct CornerRow {
+    view: String,
+    point: String,
+    u: f64,
+    v: f64,
+}
+
+/// The views of a `--corners` file, in the order their names first appear.
+fn read_corners(
+    path: &std::path::Path,
+    board: &vsphere::board::Board,
+) -> Result<Vec<View>, Failure> {
+    let text = std::fs::read_to_string(path)
+        .with_context(|| format!("cannot read {}", path.display()))
+        .map_err(usage)?;
+    let rows: Vec<CornerRow> = vsphere::rows::parse_csv(path, &text)
+        .map_err(|e| usage(anyhow::anyhow!("{e} (expected columns view,point,u,v)")))?;
+    let mut views: Vec<View> = Vec::new();
+    for (i, row) in rows.iter().enumerate() {
+        let line = i + 2;
+        let name: vsphere::board::PointName = row.point.parse().map_err(|e| {
+            usage(anyhow::anyhow!(
+                "{}, line {line}: point `{}`: {e}",
+                path.display(),
+                row.point
+            ))
+        })?;
+        let point = board.point(name).ok_or_else(|| {
+            usage(anyhow::anyhow!(
+                "{}, line {line}: point `{}` is not on the board",
+                path.display(),
+                row.point
+            ))
+        })?;
+        if !(row.u.is_finite() && row.v.is_finite()) {
+            return Err(usage(anyhow::anyhow!(
+                "{}, line {line}: pixel ({}, {}) is not finite",
+                path.display(),
+                row.u,
+                row.v
+            )));
+        }
+        let correspondence = Correspondence {
+            board: nalgebra::Point2::new(point.p_board.x, point.p_board.y),
+            pixel: nalgebra::Point2::new(row.u, row.v),
+        };
+        match views.iter_mut().find(|v| v.name == row.view) {
+            Some(view) => view.points.push(correspondence),
+            None => views.push(View {
+                name: row.view.clone(),
+                points: vec![correspondence],
+            }),
+        }
+    }
+    if views.is_empty() {
+        return Err(usage(anyhow::anyhow!("{}: no corner rows", path.display())));
+    }
+    Ok(views)
 }
 
 /// Read every image; the first readable one sets the size. Unreadable and
@@ -167,9 +263,17 @@ fn read_shots(pattern: &str) -> Result<(Vec<Shot>, ImageSize, Vec<SkippedView>),
     Ok((shots, size, skipped))
 }
 
-fn params_json(p: &vsphere::camera::UnifiedParams) -> serde_json::Value {
-    json!({"fu": p.fu, "fv": p.fv, "u0": p.u0, "v0": p.v0, "xi": p.xi,
-           "width": p.width, "height": p.height})
+/// The model and every parameter by name, and the image size.
+fn camera_json(camera: &dyn CentralCamera) -> serde_json::Value {
+    let mut map = serde_json::Map::new();
+    map.insert("model".into(), json!(camera.model()));
+    for (p, v) in camera.parameters().iter().zip(camera.values()) {
+        map.insert(p.name.into(), json!(v));
+    }
+    let size = camera.size();
+    map.insert("width".into(), json!(size.width));
+    map.insert("height".into(), json!(size.height));
+    serde_json::Value::Object(map)
 }
 
 pub fn calibrate(args: CalibrateArgs) -> Result<ExitCode, Failure> {
@@ -178,52 +282,78 @@ pub fn calibrate(args: CalibrateArgs) -> Result<ExitCode, Failure> {
         Some(path) => vsphere::config::load_stages(path)?,
         None => vsphere::pipeline::StagesConfig::default(),
     };
-    let model = match args.model {
-        ModelArg::Unified => CameraModel::Unified,
-        ModelArg::Pinhole => CameraModel::Pinhole,
+    let model = args.model;
+    let (result, source, mut unread, offered) = match (&args.images, &args.corners, args.size) {
+        (Some(images), _, _) => {
+            let (shots, size, unread) = read_shots(images)?;
+            let bar = progress_bar(1, "calibrating");
+            let result = shots::calibrate_shots(&shots, &board, &stages.detector, model, size)
+                .with_context(|| format!("calibrating from {images}"))
+                .map_err(Failure::runtime)?;
+            bar.finish_and_clear();
+            let offered = shots.len();
+            (result, images.clone(), unread, offered)
+        }
+        (None, Some(path), Some(size)) => {
+            let views = read_corners(path, &board)?;
+            let options = vsphere::calibrate::CalibrationOptions { model, size };
+            let calibration = vsphere::calibrate::calibrate(&views, &options)
+                .with_context(|| format!("calibrating from {}", path.display()))
+                .map_err(Failure::runtime)?;
+            let offered = views.len();
+            let result = shots::ImageCalibration {
+                calibration,
+                views,
+                refined: false,
+            };
+            (result, path.display().to_string(), Vec::new(), offered)
+        }
+        _ => {
+            return Err(usage(anyhow::anyhow!(
+                "give --images DIR_OR_GLOB, or --corners FILE.csv with --size WxH"
+            )))
+        }
     };
-    let (shots, size, mut unread) = read_shots(&args.images)?;
-    let bar = progress_bar(1, "calibrating");
-    let result = shots::calibrate_shots(&shots, &board, &stages.detector, model, size)
-        .with_context(|| format!("calibrating from {}", args.images))
-        .map_err(Failure::runtime)?;
-    bar.finish_and_clear();
     let c = &result.calibration;
+    let size = c.camera.size();
     let opencv = opencv_calibration::calibrate(&result.views, model, size);
     let mut skipped = c.skipped.clone();
     skipped.append(&mut unread);
 
-    let p = c.camera.params();
-    let s = c.std_dev;
     println!(
-        "vsphere: {} of {} views used, RMS {:.4} px ({}; {} evaluations)",
+        "vsphere ({}): {} of {} views used, RMS {:.4} px ({}; {} evaluations)",
+        model.label(),
         c.views.len(),
-        shots.len() + skipped.len() - c.skipped.len(),
+        offered + skipped.len() - c.skipped.len(),
         c.rms_px,
         c.termination,
         c.evaluations
     );
-    println!(
-        "  fu = {:.4} ± {:.4} px, fv = {:.4} ± {:.4} px",
-        p.fu, s.fu, p.fv, s.fv
-    );
-    println!(
-        "  u0 = {:.4} ± {:.4} px, v0 = {:.4} ± {:.4} px",
-        p.u0, s.u0, p.v0, s.v0
-    );
-    println!("  xi = {:.5} ± {:.5}", p.xi, s.xi);
+    for (p, v) in c.camera.parameters().iter().zip(c.camera.values()) {
+        let sd = c.std_dev.get(p.name);
+        if sd > 0.0 {
+            println!("  {:<5} = {v:.6} ± {sd:.6}", p.name);
+        } else {
+            println!("  {:<5} = {v:.6} (held)", p.name);
+        }
+    }
     match &opencv {
-        Ok(o) => println!(
-            "OpenCV: {} views used, RMS {:.4} px: fu = {:.4}, fv = {:.4}, u0 = {:.4}, v0 = {:.4}, xi = {:.5}",
-            o.used.len(),
-            o.rms_px,
-            o.params.fu,
-            o.params.fv,
-            o.params.u0,
-            o.params.v0,
-            o.params.xi
-        ),
-        Err(e) => println!("OpenCV: failed: {e}"),
+        Ok(o) => {
+            let values: Vec<String> = o
+                .camera
+                .parameters()
+                .iter()
+                .zip(o.camera.values())
+                .map(|(p, v)| format!("{} = {v:.6}", p.name))
+                .collect();
+            println!(
+                "OpenCV: {} views used, RMS {:.4} px: {}",
+                o.used.len(),
+                o.rms_px,
+                values.join(", ")
+            )
+        }
+        Err(e) => println!("OpenCV: {e}"),
     }
     println!("per view (px):");
     for v in &c.views {
@@ -236,33 +366,34 @@ pub fn calibrate(args: CalibrateArgs) -> Result<ExitCode, Failure> {
         println!("  {:<28} skipped: {}", k.name, k.reason);
     }
     let camera = match args.solver {
-        SolverArg::Vsphere => c.camera,
-        SolverArg::Opencv => {
-            let o = opencv.as_ref().map_err(|e| {
+        SolverArg::Vsphere => c.camera.clone(),
+        SolverArg::Opencv => opencv
+            .as_ref()
+            .map_err(|e| {
                 Failure::runtime(anyhow::anyhow!("--solver opencv, but OpenCV failed: {e}"))
-            })?;
-            vsphere::camera::UnifiedCamera::new(o.params).map_err(Failure::runtime)?
-        }
+            })?
+            .camera
+            .clone(),
     };
     create_parent(&args.out)?;
-    vsphere::config::save_calibration(&camera, format_of(args.format), &args.out)
+    vsphere::config::save_calibration(camera.as_ref(), format_of(args.format), &args.out)
         .map_err(Failure::runtime)?;
     println!("calibration written to {}", args.out.display());
     if let Some(path) = &args.report {
         let report = json!({
-            "images": args.images,
+            "source": source,
             "model": model,
             "refined_corners": result.refined,
             "vsphere": {
-                "camera": params_json(p),
-                "std_dev": s,
+                "camera": camera_json(c.camera.as_ref()),
+                "std_dev": c.std_dev,
                 "rms_px": c.rms_px,
                 "views": c.views,
                 "termination": c.termination,
             },
             "skipped": skipped,
             "opencv": match &opencv {
-                Ok(o) => json!({"camera": params_json(&o.params), "rms_px": o.rms_px,
+                Ok(o) => json!({"camera": camera_json(o.camera.as_ref()), "rms_px": o.rms_px,
                                 "used": o.used.iter().map(|&i| result.views[i].name.clone()).collect::<Vec<_>>()}),
                 Err(e) => json!({"error": e.to_string()}),
             },
@@ -307,11 +438,11 @@ pub fn check_calibration(args: CheckCalibrationArgs) -> Result<ExitCode, Failure
         "scenario": scenario.name,
         "views": args.views,
         "noise_sigma": args.noise,
-        "truth": params_json(report.truth.params()),
-        "vsphere": {"camera": params_json(c.camera.params()), "std_dev": c.std_dev,
+        "truth": camera_json(report.truth.as_ref()),
+        "vsphere": {"camera": camera_json(c.camera.as_ref()), "std_dev": c.std_dev,
                     "rms_px": c.rms_px, "views": c.views, "skipped": c.skipped},
         "opencv": match &report.opencv {
-            Ok(o) => json!({"camera": params_json(&o.params), "rms_px": o.rms_px, "used": o.used.len()}),
+            Ok(o) => json!({"camera": camera_json(o.camera.as_ref()), "rms_px": o.rms_px, "used": o.used.len()}),
             Err(e) => json!({"error": e}),
         },
         "parameters": report.rows.iter().map(|r| {
@@ -331,7 +462,7 @@ pub fn check_calibration(args: CheckCalibrationArgs) -> Result<ExitCode, Failure
     });
     write_json(&dir.join("report.json"), &json)?;
     vsphere::config::save_calibration(
-        &c.camera,
+        c.camera.as_ref(),
         CalibrationFormat::Vsphere,
         &dir.join("calibration.toml"),
     )
@@ -342,14 +473,12 @@ pub fn check_calibration(args: CheckCalibrationArgs) -> Result<ExitCode, Failure
     )];
     if let Ok(o) = &report.opencv {
         series.push(("OpenCV".to_string(), o.residuals.clone()));
-        if let Ok(camera) = vsphere::camera::UnifiedCamera::new(o.params) {
-            vsphere::config::save_calibration(
-                &camera,
-                CalibrationFormat::Vsphere,
-                &dir.join("calibration-opencv.toml"),
-            )
-            .map_err(Failure::runtime)?;
-        }
+        vsphere::config::save_calibration(
+            o.camera.as_ref(),
+            CalibrationFormat::Vsphere,
+            &dir.join("calibration-opencv.toml"),
+        )
+        .map_err(Failure::runtime)?;
     }
     vsphere::plot::write_residual_figure(dir, &scenario.name, &series).map_err(
         |(path, message)| Failure::runtime(anyhow::anyhow!("{}: {message}", path.display())),

@@ -8,7 +8,7 @@ pub mod formats;
 mod scenario;
 mod sweep;
 
-pub use calibration::{load_calibration, save_calibration};
+pub use calibration::{load_calibration, load_camera_config, save_calibration};
 
 /// Load a board file (`datasets/boards/*.toml`), validated.
 pub fn load_board(path: &Path) -> Result<crate::board::Board, ConfigError> {

@@ -6,7 +6,7 @@ use super::{
     apply_override, load_calibration, parse, parse_table, parse_toml_table, read, ConfigError,
 };
 use crate::board::{Board, BoardSpec};
-use crate::camera::{UnifiedCamera, UnifiedParams};
+use crate::camera::{Camera, CentralCamera, InvalidCameraParameter};
 use crate::control::{ControlConfig, VirtualSphere2dConfig, VirtualSphereConfig};
 use crate::geometry::{so3, Pose};
 use crate::observe::ObserverConfig;
@@ -134,16 +134,34 @@ impl Default for ModelError {
 }
 
 impl ModelError {
-    fn apply(&self, p: &UnifiedParams) -> UnifiedParams {
-        UnifiedParams {
-            fu: p.fu * self.fu,
-            fv: p.fv * self.fv,
-            skew: p.skew * self.skew,
-            u0: p.u0 * self.u0,
-            v0: p.v0 * self.v0,
-            xi: p.xi * self.xi,
-            ..*p
+    /// The factors by parameter name.
+    fn factors(&self) -> [(&'static str, f64); 6] {
+        [
+            ("fu", self.fu),
+            ("fv", self.fv),
+            ("skew", self.skew),
+            ("u0", self.u0),
+            ("v0", self.v0),
+            ("xi", self.xi),
+        ]
+    }
+
+    /// `camera` with each parameter named here multiplied by its factor; a
+    /// factor other than 1 for a parameter the model does not have is the
+    /// `Err` of its name.
+    fn apply(
+        &self,
+        camera: &dyn CentralCamera,
+    ) -> Result<Result<Camera, InvalidCameraParameter>, &'static str> {
+        let mut values = camera.values();
+        for (name, factor) in self.factors() {
+            match camera.parameters().iter().position(|p| p.name == name) {
+                Some(i) => values[i] *= factor,
+                None if factor != 1.0 => return Err(name),
+                None => {}
+            }
         }
+        Ok(camera.with_values(&values))
     }
 }
 
@@ -195,9 +213,9 @@ pub struct Scenario {
     /// The file it was read from.
     pub path: PathBuf,
     /// The camera that observes (true parameters).
-    pub true_camera: UnifiedCamera,
+    pub true_camera: Camera,
     /// The model the controller lifts with (true parameters × model error).
-    pub controller_camera: UnifiedCamera,
+    pub controller_camera: Camera,
     /// The board.
     pub board: Board,
     /// d* (m).
@@ -268,14 +286,7 @@ impl Scenario {
         })?;
 
         let m = &file.model_error;
-        for (field, value) in [
-            ("fu", m.fu),
-            ("fv", m.fv),
-            ("skew", m.skew),
-            ("u0", m.u0),
-            ("v0", m.v0),
-            ("xi", m.xi),
-        ] {
+        for (field, value) in m.factors() {
             if !(value.is_finite() && value > 0.0) {
                 return Err(invalid(
                     &format!("model_error.{field}"),
@@ -284,13 +295,28 @@ impl Scenario {
                 ));
             }
         }
-        let controller_camera = UnifiedCamera::new(m.apply(true_camera.params())).map_err(|e| {
-            invalid(
-                &format!("model_error.{}", e.field),
-                e.value.to_string(),
-                "a factor that keeps the controller's model valid",
-            )
-        })?;
+        let controller_camera = m
+            .apply(true_camera.as_ref())
+            .map_err(|name| {
+                invalid(
+                    &format!("model_error.{name}"),
+                    m.factors()
+                        .iter()
+                        .find(|(n, _)| *n == name)
+                        .map_or(String::new(), |(_, f)| f.to_string()),
+                    &format!(
+                        "1: the {} camera model has no `{name}`",
+                        true_camera.model()
+                    ),
+                )
+            })?
+            .map_err(|e| {
+                invalid(
+                    &format!("model_error.{}", e.field),
+                    e.value.to_string(),
+                    "a factor that keeps the controller's model valid",
+                )
+            })?;
 
         let d = file.poses.desired_depth;
         if !(d.is_finite() && d > 0.0) {
@@ -349,13 +375,15 @@ impl Scenario {
             ));
         }
         validate_stages(path, &file.stages, "stages.")?;
-        if matches!(file.stages.control, ControlConfig::IbvsPoints(_)) && true_camera.xi() != 0.0 {
+        if matches!(file.stages.control, ControlConfig::IbvsPoints(_))
+            && !controller_camera.sees_only_ahead()
+        {
             return Err(invalid(
                 "stages.control.kind",
                 "\"ibvs-points\"".into(),
                 &format!(
-                    "a law valid for the camera's ξ = {}: ibvs-points needs a perspective camera (ξ = 0); ibvs-sphere works for any ξ",
-                    true_camera.xi()
+                    "a law valid for the {} camera: ibvs-points needs a camera that sees only ahead (a pinhole, or ξ = 0); ibvs-sphere works for every camera",
+                    controller_camera.model()
                 ),
             ));
         }

@@ -167,15 +167,15 @@ impl Sweep {
             let perspective_only = matches!(law, crate::control::ControlConfig::IbvsPoints(_));
             if let Some(b) = bases
                 .iter()
-                .find(|b| perspective_only && b.scenario.true_camera.xi() != 0.0)
+                .find(|b| perspective_only && !b.scenario.controller_camera.sees_only_ahead())
             {
                 return Err(invalid(
                     &format!("laws[{i}]"),
                     law.kind().into(),
                     &format!(
-                        "a law valid for every base: ibvs-points needs ξ = 0, but {} has ξ = {} (use ibvs-sphere, or a sweep of perspective bases)",
+                        "a law valid for every base: ibvs-points needs a camera that sees only ahead (ξ = 0), but {} has a wider {} camera (use ibvs-sphere, or a sweep of perspective bases)",
                         b.scenario.path.display(),
-                        b.scenario.true_camera.xi()
+                        b.scenario.controller_camera.model()
                     ),
                 ));
             }

@@ -7,6 +7,7 @@
 
 use super::{check_gain, default_lambda, ControlError, ControlLaw, LawOutput};
 use crate::board::{Board, PointName};
+use crate::camera::CentralCamera;
 use crate::decompose::PlanarMotion;
 use crate::geometry::Pose;
 use crate::lift::SphereView;
@@ -161,14 +162,12 @@ impl IbvsLaw {
         config: &IbvsConfig,
         board: &Board,
         desired: &SphereView,
-        xi: f64,
+        camera: &dyn CentralCamera,
     ) -> Result<Self, ControlError> {
         config.validate()?;
-        if feature == PointFeature::Perspective && xi != 0.0 {
-            return Err(ControlError::InvalidParameter {
-                field: "kind",
-                value: xi,
-                expected: "a perspective camera (ξ = 0) for ibvs-points; use ibvs-sphere for ξ > 0",
+        if feature == PointFeature::Perspective && !camera.sees_only_ahead() {
+            return Err(ControlError::WideCamera {
+                model: camera.model(),
             });
         }
         let pose: Pose = super::baselines::desired_from_board(board, desired)?;
@@ -261,7 +260,7 @@ mod tests {
     use super::*;
     use crate::features::finite_difference;
     use crate::geometry::se3;
-    use crate::testing::paper_board;
+    use crate::testing::{camera, paper_board};
 
     use crate::testing::paper_view as view;
 
@@ -305,7 +304,8 @@ mod tests {
                 DepthChoice::Mean,
             ] {
                 let config = IbvsConfig { lambda: 0.3, depth };
-                let law = IbvsLaw::new(feature, &config, &board, &desired, 0.0).unwrap();
+                let law =
+                    IbvsLaw::new(feature, &config, &board, &desired, &*camera(0.0, 900.0)).unwrap();
                 let at_goal = law
                     .compute(
                         &desired,
@@ -366,7 +366,7 @@ mod tests {
             &IbvsConfig::default(),
             &board,
             &desired,
-            1.0,
+            &*camera(1.0, 303.0),
         )
         .unwrap_err();
         assert!(err.to_string().contains("ibvs-sphere"), "{err}");
@@ -375,7 +375,7 @@ mod tests {
             &IbvsConfig::default(),
             &board,
             &desired,
-            1.0
+            &*camera(1.0, 303.0),
         )
         .is_ok());
     }

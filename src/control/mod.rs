@@ -130,6 +130,13 @@ pub enum ControlError {
         /// The smallest eigenvalue of tr P · I − P over tr P (0 if none).
         spread: f64,
     },
+    /// An image-plane law on a camera that sees at or beyond 90° from its
+    /// axis, where perspective coordinates do not exist.
+    #[error("ibvs-points needs a camera that sees only ahead (Z > 0: a pinhole, or the unified model with ξ = 0), and the {model} camera does not; use ibvs-sphere")]
+    WideCamera {
+        /// The camera's model.
+        model: &'static str,
+    },
     /// L̂ has no inverse, or its inverse gives no finite screw.
     #[error("the interaction matrix of `{law}` is singular at this view")]
     SingularInteraction {
@@ -194,12 +201,14 @@ impl Default for ControlConfig {
 
 impl ControlConfig {
     /// Build the law against the desired view, which fixes s* and resolves
-    /// the pairing rule once; `xi` is the controller model's ξ.
+    /// the pairing rule once; `camera` is the controller's model (what
+    /// image-plane laws need to know of it:
+    /// [`crate::camera::CentralCamera::sees_only_ahead`]).
     pub fn build(
         &self,
         board: &Board,
         desired: &SphereView,
-        xi: f64,
+        camera: &dyn crate::camera::CentralCamera,
     ) -> Result<Box<dyn ControlLaw>, ControlError> {
         match self {
             ControlConfig::VirtualSphere(config) => {
@@ -214,14 +223,14 @@ impl ControlConfig {
                 config,
                 board,
                 desired,
-                xi,
+                camera,
             )?)),
             ControlConfig::IbvsSphere(config) => Ok(Box::new(IbvsLaw::new(
                 PointFeature::Sphere,
                 config,
                 board,
                 desired,
-                xi,
+                camera,
             )?)),
             ControlConfig::VirtualSphere2d(config) => {
                 Ok(Box::new(VirtualSphere2dLaw::new(config, board, desired)?))

@@ -5,7 +5,7 @@
 //! as image lines, and its corners are the intersections of adjacent circles.
 
 use super::TagDetection;
-use crate::camera::{CentralCamera, Pixel, UnifiedCamera};
+use crate::camera::{CentralCamera, Pixel};
 use crate::render::GrayImage;
 use nalgebra::{Matrix3, SymmetricEigen, Vector2, Vector3};
 
@@ -108,7 +108,7 @@ fn outward_normal(v: &Vector2<f64>, at: &Pixel, centre: &Pixel) -> Option<Vector
 /// edge points or a corner moves more than 4 px (`MAX_CORNER_SHIFT`).
 pub fn refine_tag(
     image: &GrayImage,
-    camera: &UnifiedCamera,
+    camera: &dyn CentralCamera,
     tag: &TagDetection,
 ) -> Option<TagDetection> {
     let raw: Vec<Vector3<f64>> = tag

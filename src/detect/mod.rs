@@ -14,7 +14,7 @@ pub use self::apriltag::{
 pub use great_circle::refine_tag;
 
 use crate::board::{Board, PointName};
-use crate::camera::{Pixel, UnifiedCamera};
+use crate::camera::{CentralCamera, Pixel};
 use crate::observe::{ImagePoint, Observation};
 use crate::render::GrayImage;
 use serde::{Deserialize, Serialize};
@@ -198,7 +198,7 @@ pub fn observe_tags(
     detections: &[TagDetection],
     refinement: CornerRefinement,
     image: &GrayImage,
-    camera: &UnifiedCamera,
+    camera: &dyn CentralCamera,
 ) -> Observation {
     let mut counts = DropCounts::default();
     let mut by_id: BTreeMap<u32, Vec<&TagDetection>> = BTreeMap::new();
@@ -260,7 +260,13 @@ mod tests {
         let camera = crate::testing::camera(0.0, 900.0);
         let detections = [tag(4, 100.0), tag(3, 200.0), tag(3, 300.0), tag(100, 400.0)];
         let image = GrayImage::new(1304, 1022);
-        let obs = observe_tags(&board, &detections, CornerRefinement::None, &image, &camera);
+        let obs = observe_tags(
+            &board,
+            &detections,
+            CornerRefinement::None,
+            &image,
+            camera.as_ref(),
+        );
         assert_eq!(
             obs.dropped,
             DropCounts {
@@ -279,7 +285,7 @@ mod tests {
             &detections,
             CornerRefinement::GreatCircle,
             &image,
-            &camera,
+            camera.as_ref(),
         );
         assert_eq!(refined.dropped.unrefined, 1);
     }

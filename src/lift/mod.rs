@@ -1,12 +1,12 @@
 //! Stage `lift`: pixels to the unit sphere with the controller's calibrated
-//! model, eqs. (2)–(3).
+//! camera, whatever its model (for the unified model, eqs. (2)–(3)).
 
-mod unified;
+mod camera;
 
-pub use unified::UnifiedLifter;
+pub use camera::CameraLifter;
 
 use crate::board::PointName;
-use crate::camera::{LiftError, Pixel, UnifiedCamera};
+use crate::camera::{Camera, LiftError, Pixel};
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
@@ -113,16 +113,19 @@ pub trait Lifter {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(tag = "kind", rename_all = "kebab-case", deny_unknown_fields)]
 pub enum LifterConfig {
-    /// The unified model of §II-A, eqs. (2)–(3).
+    /// Through the controller's camera model (`unified`, the name this
+    /// stage had when the unified model of §II-A was the only one, is
+    /// accepted too).
     #[default]
-    Unified,
+    #[serde(alias = "unified")]
+    Camera,
 }
 
 impl LifterConfig {
     /// Build the lifter for `camera`, the model the controller believes in.
-    pub fn build(&self, camera: UnifiedCamera) -> Box<dyn Lifter> {
+    pub fn build(&self, camera: Camera) -> Box<dyn Lifter> {
         match self {
-            LifterConfig::Unified => Box::new(UnifiedLifter::new(camera)),
+            LifterConfig::Camera => Box::new(CameraLifter::new(camera)),
         }
     }
 }

@@ -2,7 +2,7 @@
 
 use super::{projection::true_pixels, Frame, Observation, ObserveTimings, Observer};
 use crate::board::Board;
-use crate::camera::UnifiedCamera;
+use crate::camera::Camera;
 use crate::detect::{observe_tags, CornerRefinement, TagDetector};
 use crate::geometry::Pose;
 use crate::render::Renderer;
@@ -16,8 +16,8 @@ pub struct ImagesObserver {
     renderer: Box<dyn Renderer>,
     detector: Box<dyn TagDetector>,
     refinement: CornerRefinement,
-    camera: UnifiedCamera,
-    controller: UnifiedCamera,
+    camera: Camera,
+    controller: Camera,
     board: Board,
 }
 
@@ -27,8 +27,8 @@ impl ImagesObserver {
         renderer: Box<dyn Renderer>,
         detector: Box<dyn TagDetector>,
         refinement: CornerRefinement,
-        camera: UnifiedCamera,
-        controller: UnifiedCamera,
+        camera: Camera,
+        controller: Camera,
         board: Board,
     ) -> Self {
         Self {
@@ -54,7 +54,7 @@ impl Observer for ImagesObserver {
             &detections,
             self.refinement,
             &image,
-            &self.controller,
+            self.controller.as_ref(),
         );
         observation.timings = Some(ObserveTimings {
             render,
@@ -63,7 +63,7 @@ impl Observer for ImagesObserver {
         });
         observation.frame = Some(Frame {
             image: Arc::new(image),
-            truth: true_pixels(&self.camera, &self.board, current_from_board),
+            truth: true_pixels(self.camera.as_ref(), &self.board, current_from_board),
         });
         observation
     }

@@ -9,7 +9,7 @@ pub use images::ImagesObserver;
 pub use projection::{true_pixels, ProjectionObserver};
 
 use crate::board::{Board, PointName};
-use crate::camera::{Pixel, UnifiedCamera};
+use crate::camera::{Camera, Pixel};
 use crate::detect::{DetectorConfig, DetectorError, DropCounts};
 use crate::geometry::Pose;
 use crate::render::{GrayImage, InvalidRendererParameter, RendererConfig};
@@ -159,8 +159,8 @@ impl ObserverConfig {
     /// `controller` model and `detector` serve the image observer.
     pub fn build(
         &self,
-        camera: UnifiedCamera,
-        controller: UnifiedCamera,
+        camera: Camera,
+        controller: Camera,
         board: Board,
         detector: &DetectorConfig,
     ) -> Result<Box<dyn Observer>, ObserverBuildError> {
@@ -177,7 +177,7 @@ impl ObserverConfig {
             ))),
             ObserverConfig::Images { renderer } => Ok(Box::new(ImagesObserver::new(
                 renderer
-                    .build(camera, &board)
+                    .build(camera.clone(), &board)
                     .map_err(InvalidObserverParameter::from)?,
                 detector.build()?,
                 detector.refinement(),

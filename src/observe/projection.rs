@@ -2,7 +2,7 @@
 
 use super::{ImagePoint, Observation, Observer};
 use crate::board::Board;
-use crate::camera::{CentralCamera, Pixel, UnifiedCamera};
+use crate::camera::{Camera, CentralCamera, Pixel};
 use crate::geometry::Pose;
 use nalgebra::Point3;
 use rand::{Rng, SeedableRng};
@@ -10,7 +10,7 @@ use rand_chacha::ChaCha8Rng;
 
 /// The exact pixels of every visible board point seen from `current_from_board`.
 pub fn true_pixels(
-    camera: &UnifiedCamera,
+    camera: &dyn CentralCamera,
     board: &Board,
     current_from_board: &Pose,
 ) -> Vec<ImagePoint> {
@@ -35,7 +35,7 @@ pub fn true_pixels(
 /// are not visible, or fall outside the image after noise, are not seen.
 #[derive(Debug, Clone)]
 pub struct ProjectionObserver {
-    camera: UnifiedCamera,
+    camera: Camera,
     board: Board,
     half_width: f64,
     rng: ChaCha8Rng,
@@ -43,7 +43,7 @@ pub struct ProjectionObserver {
 
 impl ProjectionObserver {
     /// An observer with noise of variance `noise_variance_px2` (px²), seeded.
-    pub fn new(camera: UnifiedCamera, board: Board, noise_variance_px2: f64, seed: u64) -> Self {
+    pub fn new(camera: Camera, board: Board, noise_variance_px2: f64, seed: u64) -> Self {
         Self {
             camera,
             board,

@@ -8,7 +8,7 @@ pub use raycast::RaycastRenderer;
 pub use texture::{BoardTexture, Region, BACKGROUND, BLACK, NO_RAY, WHITE};
 
 use crate::board::Board;
-use crate::camera::UnifiedCamera;
+use crate::camera::Camera;
 use crate::geometry::Pose;
 use serde::{Deserialize, Serialize};
 
@@ -118,7 +118,7 @@ impl RendererConfig {
     /// Build the renderer for the true `camera` and `board`.
     pub fn build(
         &self,
-        camera: UnifiedCamera,
+        camera: Camera,
         board: &Board,
     ) -> Result<Box<dyn Renderer>, InvalidRendererParameter> {
         self.validate()?;

@@ -1,9 +1,10 @@
-//! Ray casting through the unified model.
+//! Ray casting through any central camera: the renderer asks the camera for
+//! the ray through each sample ([`RayLayout`]).
 
 use super::texture::{BoardTexture, Region, BACKGROUND, NO_RAY};
 use super::{GrayImage, RaycastConfig, Renderer};
 use crate::board::Board;
-use crate::camera::{CentralCamera, Pixel, PixelWindow as Window, UnifiedCamera};
+use crate::camera::{Camera, Pixel, PixelWindow as Window, RayLayout};
 use crate::geometry::Pose;
 use nalgebra::{Matrix3, Vector3};
 use opencv::prelude::*;
@@ -30,17 +31,23 @@ use rayon::prelude::*;
 /// pixels near the board's projected outline are cast at all; the rest copy
 /// a blank frame cast once (`windowed_render_equals_the_full_image_render`).
 pub struct RaycastRenderer {
-    camera: UnifiedCamera,
+    camera: Camera,
+    /// How the camera's rays depend on image points.
+    layout: RayLayout,
     texture: BoardTexture,
     config: RaycastConfig,
     rng: ChaCha8Rng,
-    /// The rays through the pixel corners, (W + 1) × (H + 1), row-major, as
-    /// the one coordinate of each that is not affine in the corner's column
-    /// and row: the ray through corner (col − ½, row − ½) is (x, y, z) with
-    /// (x, y) its normalised coordinates (eq. 2) and z this table's entry
-    /// ([`UnifiedCamera::ray_z`]), NaN where the corner cannot be lifted.
-    /// 8 bytes a corner instead of a whole ray's 32.
+    /// The rays through the pixel corners, (W + 1) × (H + 1), row-major, in
+    /// [`RayBatch`]'s coordinates. For [`RayLayout::Normalised`] only the one
+    /// coordinate of each that is not affine in the corner's column and row
+    /// (the ray through corner (col − ½, row − ½) is (x, y, z) with (x, y)
+    /// its normalised coordinates and z this table's entry,
+    /// [`crate::camera::CentralCamera::ray_z`]): 8 bytes a corner instead
+    /// of a whole ray's 24. NaN where the corner cannot be lifted.
     corner_ray_z: Vec<f64>,
+    /// For [`RayLayout::General`], the first two coordinates of those rays
+    /// (empty otherwise).
+    corner_ray_xy: Vec<[f64; 2]>,
     /// The frame without the board, cast once.
     blank: Vec<f32>,
     /// `blank` rounded to bytes (made with `scratch`).
@@ -140,7 +147,7 @@ const CULL_BLOCK: usize = 8;
 /// A batch of rays through image points (u[i], v[i]) (px): the ray
 /// through (u, v) is (x, y, z[i]) in the camera frame, (x, y) the point's
 /// normalised coordinates (eq. 2, affine in u and v) and z[i] =
-/// [`UnifiedCamera::ray_z`] (1 for a perspective camera), NaN for a point
+/// [`crate::camera::CentralCamera::ray_z`] (1 for a perspective camera), NaN for a point
 /// that has no ray; and the shader's scratch. Made once per rayon job:
 /// zeroing one per call cost a quarter of the render.
 struct RayBatch {
@@ -257,12 +264,21 @@ impl Shade for BoardView<'_> {
     }
 }
 
-/// The third coordinate of the ray through `pixel` as [`RayBatch`] holds
-/// it: [`UnifiedCamera::ray_z`] of its normalised coordinates (eq. 2), NaN
-/// where the pixel cannot be lifted.
-fn ray_z_at(camera: &UnifiedCamera, pixel: &Pixel) -> f64 {
-    let (x, y) = camera.normalised_from_pixel(pixel);
-    camera.ray_z(x, y).unwrap_or(f64::NAN)
+/// The ray through image point (u, v) in [`RayBatch`]'s coordinates for
+/// `layout`: (u, v, ray_z) for [`RayLayout::Normalised`], the lifted ray
+/// for [`RayLayout::General`]; z is NaN where the point cannot be lifted.
+#[inline]
+fn batch_ray(camera: &Camera, layout: &RayLayout, u: f64, v: f64) -> (f64, f64, f64) {
+    match layout {
+        RayLayout::Normalised {
+            perspective: true, ..
+        } => (u, v, 1.0),
+        RayLayout::Normalised { .. } => (u, v, camera.ray_z(&Pixel::new(u, v)).unwrap_or(f64::NAN)),
+        RayLayout::General => match camera.lift(&Pixel::new(u, v)) {
+            Ok(ray) => (ray.x, ray.y, ray.z),
+            Err(_) => (0.0, 0.0, f64::NAN),
+        },
+    }
 }
 
 /// Pixels beyond the projected board outline by more than this keep the
@@ -274,25 +290,44 @@ const OUTLINE_SAMPLES: usize = 128;
 
 impl RaycastRenderer {
     /// A renderer of `board` through `camera`.
-    pub fn new(camera: UnifiedCamera, board: &Board, config: RaycastConfig) -> Self {
+    pub fn new(camera: Camera, board: &Board, config: RaycastConfig) -> Self {
         let size = camera.size();
+        let layout = camera.ray_layout();
+        let general = layout == RayLayout::General;
         let (w, h) = (size.width as usize + 1, size.height as usize + 1);
         let mut corner_ray_z = vec![f64::NAN; w * h];
+        let mut corner_ray_xy = if general {
+            vec![[0.0; 2]; w * h]
+        } else {
+            Vec::new()
+        };
+        let xy_rows: Vec<&mut [[f64; 2]]> = if general {
+            corner_ray_xy.chunks_mut(w).collect()
+        } else {
+            (0..h).map(|_| &mut [][..]).collect()
+        };
         corner_ray_z
             .par_chunks_mut(w)
+            .zip(xy_rows)
             .enumerate()
-            .for_each(|(row, line)| {
+            .for_each(|(row, (line, xy))| {
                 for (col, z) in line.iter_mut().enumerate() {
-                    let corner = Pixel::new(col as f64 - 0.5, row as f64 - 0.5);
-                    *z = ray_z_at(&camera, &corner);
+                    let (u, v) = (col as f64 - 0.5, row as f64 - 0.5);
+                    let (x, y, ray_z) = batch_ray(&camera, &layout, u, v);
+                    *z = ray_z;
+                    if general {
+                        xy[col] = [x, y];
+                    }
                 }
             });
         let mut renderer = Self {
             camera,
+            layout,
             texture: BoardTexture::new(board),
             config,
             rng: ChaCha8Rng::seed_from_u64(config.seed),
             corner_ray_z,
+            corner_ray_xy,
             blank: Vec::new(),
             blank_bytes: Vec::new(),
             scratch: Vec::new(),
@@ -396,9 +431,13 @@ impl RaycastRenderer {
             .rotation
             .to_rotation_matrix()
             .into_inner();
+        let k_inverse = match self.layout {
+            RayLayout::Normalised { k_inverse, .. } => k_inverse,
+            RayLayout::General => Matrix3::identity(),
+        };
         BoardView {
             texture: &self.texture,
-            board_from_pixel: rotation * self.camera.k_inverse(),
+            board_from_pixel: rotation * k_inverse,
             board_z: rotation.column(2).into_owned(),
             origin: board_from_current.translation.vector,
         }
@@ -541,7 +580,14 @@ impl RaycastRenderer {
         w: usize,
         h: usize,
     ) -> Option<Vec<Option<f32>>> {
-        if self.camera.params().xi != 0.0 || w == 0 || h == 0 {
+        let perspective = matches!(
+            self.layout,
+            RayLayout::Normalised {
+                perspective: true,
+                ..
+            }
+        );
+        if !perspective || w == 0 || h == 0 {
             return None;
         }
         let (rows, cols) = (h.div_ceil(CULL_BLOCK), w.div_ceil(CULL_BLOCK));
@@ -550,9 +596,9 @@ impl RaycastRenderer {
             .flat_map(|i| (0..=cols).map(move |j| (i, j)))
             .map(|(i, j)| {
                 let (r, c) = ((i * CULL_BLOCK).min(h), (j * CULL_BLOCK).min(w));
-                let corner = Pixel::new((x0 + c) as f64 - 0.5, (y0 + r) as f64 - 0.5);
-                let z = ray_z_at(&self.camera, &corner);
-                view.locate(corner.x, corner.y, z)
+                let (u, v) = ((x0 + c) as f64 - 0.5, (y0 + r) as f64 - 0.5);
+                let (u, v, z) = batch_ray(&self.camera, &self.layout, u, v);
+                view.locate(u, v, z)
             })
             .collect();
         let at = |i: usize, j: usize| vertices[i * (cols + 1) + j];
@@ -580,14 +626,27 @@ impl RaycastRenderer {
     ) {
         let width = self.camera.size().width as usize;
         let v = row as f64 - 0.5;
-        let zs = &self.corner_ray_z[row * (width + 1) + first_col..][..line.len()];
+        let first = row * (width + 1) + first_col;
+        let zs = &self.corner_ray_z[first..][..line.len()];
+        let xys = self.corner_ray_xy.get(first..first + line.len());
         let mut cast = |from: usize, to: usize, line: &mut [f32]| {
             for start in (from..to).step_by(BATCH) {
                 let end = (start + BATCH).min(to);
-                for (i, col) in (start..end).enumerate() {
-                    rays.u[i] = (first_col + col) as f64 - 0.5;
-                    rays.v[i] = v;
-                    rays.z[i] = zs[col];
+                match xys {
+                    // General rays: the table holds them whole.
+                    Some(xys) => {
+                        for (i, col) in (start..end).enumerate() {
+                            [rays.u[i], rays.v[i]] = xys[col];
+                            rays.z[i] = zs[col];
+                        }
+                    }
+                    None => {
+                        for (i, col) in (start..end).enumerate() {
+                            rays.u[i] = (first_col + col) as f64 - 0.5;
+                            rays.v[i] = v;
+                            rays.z[i] = zs[col];
+                        }
+                    }
                 }
                 view.shade(rays, &mut line[start..end]);
             }
@@ -640,20 +699,12 @@ impl RaycastRenderer {
         line: &mut [f32],
     ) {
         let k = self.config.supersampling as usize;
-        let perspective = self.camera.xi() == 0.0;
         let mut n = 0;
         for &c in columns {
             let col = first_col + c;
             for (dx, dy) in sample_offsets(col, row, k) {
                 let (u, v) = (col as f64 + dx, row as f64 + dy);
-                rays.u[n] = u;
-                rays.v[n] = v;
-                // ray_z is 1 for a perspective camera (u and v are finite).
-                rays.z[n] = if perspective {
-                    1.0
-                } else {
-                    ray_z_at(&self.camera, &Pixel::new(u, v))
-                };
+                (rays.u[n], rays.v[n], rays.z[n]) = batch_ray(&self.camera, &self.layout, u, v);
                 n += 1;
             }
         }
@@ -875,10 +926,16 @@ mod tests {
             seed: 5,
             blur_sigma: 0.0,
         };
-        let mut a =
-            RaycastRenderer::new(clean.camera, &crate::testing::paper_board(), noisy_config);
-        let mut b =
-            RaycastRenderer::new(clean.camera, &crate::testing::paper_board(), noisy_config);
+        let mut a = RaycastRenderer::new(
+            clean.camera.clone(),
+            &crate::testing::paper_board(),
+            noisy_config,
+        );
+        let mut b = RaycastRenderer::new(
+            clean.camera.clone(),
+            &crate::testing::paper_board(),
+            noisy_config,
+        );
         let (ia, ib) = (a.render(&pose), b.render(&pose));
         assert_eq!(ia, ib, "same seed, same noise");
         assert_ne!(a.render(&pose), ia, "fresh noise on every frame");
@@ -900,7 +957,7 @@ mod tests {
         let board = crate::testing::paper_board();
         let pose = Pose::translation(0.0, 0.0, 2.0);
         let mut sharp = RaycastRenderer::new(
-            camera,
+            camera.clone(),
             &board,
             RaycastConfig {
                 supersampling: 1,

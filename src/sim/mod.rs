@@ -9,7 +9,6 @@ pub use output::{
     write_distance_figure, write_run, LogRow, PointRow, RunError, RunFiles, RunOptions, RunSummary,
 };
 
-use crate::camera::CentralCamera;
 use crate::config::Scenario;
 use crate::geometry::{se3, so3, Pose};
 use crate::observe::{Observation, Observer};
@@ -202,8 +201,8 @@ impl<'a> Simulation<'a> {
         let mut observer = scenario
             .observer
             .build(
-                scenario.true_camera,
-                scenario.controller_camera,
+                scenario.true_camera.clone(),
+                scenario.controller_camera.clone(),
                 scenario.board.clone(),
                 &scenario.stages.detector,
             )
@@ -216,7 +215,7 @@ impl<'a> Simulation<'a> {
         let desired = observer.observe(&scenario.desired_from_board());
         let pipeline = Pipeline::new(
             &scenario.stages,
-            scenario.controller_camera,
+            scenario.controller_camera.clone(),
             &scenario.board,
             &desired,
         )

@@ -1,0 +1,294 @@
+//! Radial–tangential (Brown–Conrady) distortion of the normalised plane,
+//! shared by [`super::PinholeRadtanCamera`] and
+//! [`super::UnifiedRadtanCamera`]:
+//!
+//! ```text
+//! r² = x² + y²,  R = 1 + k1 r² + k2 r⁴ + k3 r⁶
+//! x_d = x R + 2 p1 x y + p2 (r² + 2 x²)
+//! y_d = y R + p1 (r² + 2 y²) + 2 p2 x y
+//! ```
+//!
+//! Valid region: r² < r²_max, the first positive root of
+//! d(r R)/dr = 1 + 3 k1 r² + 5 k2 r⁴ + 7 k3 r⁶ (∞ when it has none), and a
+//! positive Jacobian determinant: there the map folds nowhere radially and
+//! keeps orientation, and its inverse is Newton's from (x_d, y_d).
+
+use nalgebra::{Matrix2, Matrix2x5, Vector2};
+
+/// Newton steps the inverse may take.
+pub(crate) const MAX_ITERATIONS: usize = 100;
+/// The inverse's convergence test: |distort(x, y) − (x_d, y_d)| ≤ this
+/// times max(1, |(x_d, y_d)|), in normalised units (relative beyond a unit
+/// radius, where doubles no longer resolve 1e-12).
+pub(crate) const TOLERANCE: f64 = 1e-12;
+/// r² beyond which the monotonicity search stops (r = 1000: 89.94° on a
+/// pinhole); a model monotonic up to there counts as monotonic everywhere.
+const R2_SEARCH_LIMIT: f64 = 1e6;
+
+/// Why (x_d, y_d) has no undistorted point.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) enum Undistort {
+    /// The solution is outside the valid region, or there is none.
+    Outside,
+    /// Newton did not meet [`TOLERANCE`].
+    NotConverged { iterations: usize, residual: f64 },
+}
+
+/// The coefficients (k1, k2, p1, p2, k3) and their valid region.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct Radtan {
+    k1: f64,
+    k2: f64,
+    p1: f64,
+    p2: f64,
+    k3: f64,
+    r2_max: f64,
+}
+
+impl Radtan {
+    pub(crate) fn new(k1: f64, k2: f64, p1: f64, p2: f64, k3: f64) -> Self {
+        let slope = |s: f64| 1.0 + s * (3.0 * k1 + s * (5.0 * k2 + s * 7.0 * k3));
+        // Geometric scan for the first sign change, then bisection.
+        let mut r2_max = f64::INFINITY;
+        let (mut lo, mut s) = (0.0, 1e-6);
+        while s <= R2_SEARCH_LIMIT {
+            if slope(s) <= 0.0 {
+                let mut hi = s;
+                for _ in 0..200 {
+                    let mid = 0.5 * (lo + hi);
+                    if slope(mid) > 0.0 {
+                        lo = mid;
+                    } else {
+                        hi = mid;
+                    }
+                }
+                r2_max = lo;
+                break;
+            }
+            lo = s;
+            s *= 1.02;
+        }
+        Self {
+            k1,
+            k2,
+            p1,
+            p2,
+            k3,
+            r2_max,
+        }
+    }
+
+    /// r²_max of the valid region.
+    #[cfg(test)]
+    pub(crate) fn r2_max(&self) -> f64 {
+        self.r2_max
+    }
+
+    /// (x_d, y_d).
+    pub(crate) fn distort(&self, x: f64, y: f64) -> (f64, f64) {
+        let s = x * x + y * y;
+        let radial = 1.0 + s * (self.k1 + s * (self.k2 + s * self.k3));
+        (
+            x * radial + 2.0 * self.p1 * x * y + self.p2 * (s + 2.0 * x * x),
+            y * radial + self.p1 * (s + 2.0 * y * y) + 2.0 * self.p2 * x * y,
+        )
+    }
+
+    /// ∂(x_d, y_d)/∂(x, y).
+    pub(crate) fn d_point(&self, x: f64, y: f64) -> Matrix2<f64> {
+        let s = x * x + y * y;
+        let radial = 1.0 + s * (self.k1 + s * (self.k2 + s * self.k3));
+        let d_radial = self.k1 + s * (2.0 * self.k2 + s * 3.0 * self.k3);
+        let (p1, p2) = (self.p1, self.p2);
+        Matrix2::new(
+            radial + 2.0 * x * x * d_radial + 2.0 * p1 * y + 6.0 * p2 * x,
+            2.0 * x * y * d_radial + 2.0 * p1 * x + 2.0 * p2 * y,
+            2.0 * x * y * d_radial + 2.0 * p1 * x + 2.0 * p2 * y,
+            radial + 2.0 * y * y * d_radial + 6.0 * p1 * y + 2.0 * p2 * x,
+        )
+    }
+
+    /// ∂(x_d, y_d)/∂(k1, k2, p1, p2, k3).
+    pub(crate) fn d_coefficients(x: f64, y: f64) -> Matrix2x5<f64> {
+        let s = x * x + y * y;
+        Matrix2x5::new(
+            x * s,
+            x * s * s,
+            2.0 * x * y,
+            s + 2.0 * x * x,
+            x * s * s * s,
+            y * s,
+            y * s * s,
+            s + 2.0 * y * y,
+            2.0 * x * y,
+            y * s * s * s,
+        )
+    }
+
+    /// Whether (x, y) is in the valid region.
+    pub(crate) fn in_region(&self, x: f64, y: f64) -> bool {
+        x * x + y * y < self.r2_max && self.d_point(x, y).determinant() > 0.0
+    }
+
+    /// Up to two more Newton steps from a converged `p`, each kept only if
+    /// it lowers the residual: near the region's edge the map is flat, and a
+    /// residual of 1e-12 there is a larger error in (x, y).
+    fn polish(
+        &self,
+        mut p: Vector2<f64>,
+        mut residual: Vector2<f64>,
+        residual_at: &impl Fn(&Vector2<f64>) -> Vector2<f64>,
+    ) -> (f64, f64) {
+        for _ in 0..2 {
+            let Some(inverse) = self.d_point(p.x, p.y).try_inverse() else {
+                break;
+            };
+            let trial = p - inverse * residual;
+            let r = residual_at(&trial);
+            if !(r.norm() < residual.norm() && self.in_region(trial.x, trial.y)) {
+                break;
+            }
+            (p, residual) = (trial, r);
+        }
+        (p.x, p.y)
+    }
+
+    /// The (x, y) of the valid region with distort(x, y) = (x_d, y_d):
+    /// Newton from (x_d, y_d), halving a step that would leave the region
+    /// or grow the residual, until the residual is ≤ [`TOLERANCE`] (relative
+    /// beyond a unit radius).
+    pub(crate) fn undistort(&self, xd: f64, yd: f64) -> Result<(f64, f64), Undistort> {
+        let target = Vector2::new(xd, yd);
+        let tolerance = TOLERANCE * target.norm().max(1.0);
+        let residual_at = |p: &Vector2<f64>| {
+            let (a, b) = self.distort(p.x, p.y);
+            Vector2::new(a, b) - target
+        };
+        let mut p = target;
+        if !self.in_region(p.x, p.y) {
+            // Start from the distorted point pulled inside the region.
+            let scale = (0.5 * self.r2_max / p.norm_squared()).sqrt();
+            p *= scale.min(1.0);
+            if !self.in_region(p.x, p.y) {
+                p = Vector2::zeros();
+            }
+        }
+        let mut residual = residual_at(&p);
+        for iteration in 0..MAX_ITERATIONS {
+            if residual.norm() <= tolerance {
+                return Ok(self.polish(p, residual, &residual_at));
+            }
+            let Some(inverse) = self.d_point(p.x, p.y).try_inverse() else {
+                return Err(Undistort::Outside);
+            };
+            let step = inverse * residual;
+            let mut t = 1.0;
+            loop {
+                let trial = p - step * t;
+                if self.in_region(trial.x, trial.y) {
+                    let r = residual_at(&trial);
+                    if r.norm() < residual.norm() {
+                        p = trial;
+                        residual = r;
+                        break;
+                    }
+                }
+                t *= 0.5;
+                if t < 1e-12 {
+                    // No step inside the region reduces the residual: the
+                    // point's preimage lies outside it (or nowhere).
+                    return if residual.norm() <= 1e3 * tolerance {
+                        Err(Undistort::NotConverged {
+                            iterations: iteration,
+                            residual: residual.norm(),
+                        })
+                    } else {
+                        Err(Undistort::Outside)
+                    };
+                }
+            }
+        }
+        if residual.norm() <= tolerance {
+            Ok(self.polish(p, residual, &residual_at))
+        } else {
+            Err(Undistort::NotConverged {
+                iterations: MAX_ITERATIONS,
+                residual: residual.norm(),
+            })
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_region_ends_where_the_radial_map_stops_growing() {
+        // 1 + 3 k1 s = 0 at s = 1/0.6 for k1 = −0.2 (k2 = k3 = 0).
+        let d = Radtan::new(-0.2, 0.0, 0.0, 0.0, 0.0);
+        assert!((d.r2_max() - 1.0 / 0.6).abs() < 1e-12, "{}", d.r2_max());
+        // r R(r²) has its maximum there.
+        let radius = |s: f64| s.sqrt() * (1.0 - 0.2 * s);
+        let s = d.r2_max();
+        assert!(radius(s) > radius(s * 0.99) && radius(s) > radius(s * 1.01));
+        assert_eq!(
+            Radtan::new(0.1, 0.01, 0.0, 0.0, 0.0).r2_max(),
+            f64::INFINITY
+        );
+    }
+
+    #[test]
+    fn undistort_inverts_distort_in_the_region_and_refuses_outside() {
+        let d = Radtan::new(-0.28, 0.07, 1e-3, -2e-3, -0.01);
+        let mut inverted = 0;
+        for i in -20..=20 {
+            for j in -20..=20 {
+                let (x, y) = (i as f64 * 0.06, j as f64 * 0.05);
+                if !d.in_region(x, y) {
+                    continue;
+                }
+                let (xd, yd) = d.distort(x, y);
+                let (a, b) = d.undistort(xd, yd).unwrap_or_else(|e| {
+                    panic!("({x}, {y}) → ({xd}, {yd}): {e:?}, r2_max {}", d.r2_max())
+                });
+                assert!(
+                    (a - x).abs() < 1e-11 && (b - y).abs() < 1e-11,
+                    "({x}, {y}): ({a}, {b})"
+                );
+                inverted += 1;
+            }
+        }
+        assert!(inverted > 800, "{inverted}");
+        // Beyond the largest distorted radius there is no preimage.
+        let s = d.r2_max();
+        let (xd, _) = d.distort(s.sqrt(), 0.0);
+        assert_eq!(d.undistort(xd * 1.05, 0.0), Err(Undistort::Outside));
+    }
+
+    #[test]
+    fn jacobians_match_finite_differences() {
+        let d = Radtan::new(-0.28, 0.07, 1e-3, -2e-3, -0.01);
+        let (x, y, h) = (0.31, -0.22, 1e-6);
+        let j = d.d_point(x, y);
+        let fd = |dx: f64, dy: f64| {
+            let (a, b) = d.distort(x + dx, y + dy);
+            let (c, e) = d.distort(x - dx, y - dy);
+            Vector2::new(a - c, b - e) / (2.0 * h)
+        };
+        assert!((j.column(0) - fd(h, 0.0)).norm() < 1e-8);
+        assert!((j.column(1) - fd(0.0, h)).norm() < 1e-8);
+        let jc = Radtan::d_coefficients(x, y);
+        let k = [-0.28, 0.07, 1e-3, -2e-3, -0.01];
+        for c in 0..5 {
+            let (mut plus, mut minus) = (k, k);
+            plus[c] += h;
+            minus[c] -= h;
+            let (a, b) = Radtan::new(plus[0], plus[1], plus[2], plus[3], plus[4]).distort(x, y);
+            let (e, f) =
+                Radtan::new(minus[0], minus[1], minus[2], minus[3], minus[4]).distort(x, y);
+            let numeric = Vector2::new(a - e, b - f) / (2.0 * h);
+            assert!((jc.column(c) - numeric).norm() < 1e-8, "coefficient {c}");
+        }
+    }
+}
