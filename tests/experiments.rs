@@ -39,8 +39,16 @@ fn run(path: &Path, overrides: &[&str]) -> (Stop, Vec<IterationRecord>) {
 
 #[test]
 fn every_paper_experiment_has_an_ideal_and_a_paper_variant() {
-    let ideal = scenarios("ideal");
-    let paper = scenarios("paper");
+    let experiments = |variant| -> Vec<PathBuf> {
+        scenarios(variant)
+            .into_iter()
+            .filter(|p| {
+                p.file_name()
+                    .is_some_and(|n| n.to_string_lossy().starts_with("exp"))
+            })
+            .collect()
+    };
+    let (ideal, paper) = (experiments("ideal"), experiments("paper"));
     // exp1, exp2, exp3 × 2 cameras, exp4 × 2 cameras × 2 pairings.
     assert_eq!(ideal.len(), 8, "{ideal:?}");
     assert_eq!(paper.len(), 8, "{paper:?}");

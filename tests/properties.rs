@@ -210,3 +210,99 @@ fn the_control_step_fuzz_seeds_give_errors_or_finite_steps() {
     }
     assert!(seeds >= 8, "{seeds} seeds decoded");
 }
+
+/// A camera of `model` with parameters drawn from the ranges of real lenses
+/// (`unit` values in [0, 1) pick each one), on a 1304 × 1022 image.
+fn real_lens(model: usize, unit: [f64; 6]) -> vsphere::camera::Camera {
+    use vsphere::camera::*;
+    let lerp = |i: usize, lo: f64, hi: f64| lo + (hi - lo) * unit[i];
+    let (width, height) = (1304, 1022);
+    let (u0, v0) = (lerp(4, 640.0, 664.0), lerp(5, 500.0, 522.0));
+    let config = match model {
+        0 => CameraConfig::Unified(UnifiedParams {
+            fu: lerp(0, 250.0, 1200.0),
+            fv: lerp(0, 250.0, 1200.0) * 1.002,
+            skew: 0.0,
+            u0,
+            v0,
+            xi: lerp(1, 0.0, 1.8),
+            width,
+            height,
+        }),
+        1 => CameraConfig::UnifiedRadtan(UnifiedRadtanParams {
+            fu: lerp(0, 300.0, 700.0),
+            fv: lerp(0, 300.0, 700.0),
+            skew: 0.0,
+            u0,
+            v0,
+            xi: lerp(1, 0.5, 1.2),
+            k1: lerp(2, -0.3, 0.1),
+            k2: lerp(3, -0.02, 0.08),
+            p1: 1e-3 * (unit[2] - 0.5),
+            p2: 1e-3 * (unit[3] - 0.5),
+            width,
+            height,
+        }),
+        2 => CameraConfig::PinholeRadtan(PinholeRadtanParams {
+            fu: lerp(0, 500.0, 1500.0),
+            fv: lerp(0, 500.0, 1500.0),
+            u0,
+            v0,
+            k1: lerp(1, -0.35, 0.1),
+            k2: lerp(2, -0.05, 0.15),
+            p1: 1e-3 * (unit[3] - 0.5),
+            p2: 1e-3 * (unit[1] - 0.5),
+            k3: lerp(3, -0.03, 0.01),
+            width,
+            height,
+        }),
+        3 => CameraConfig::KannalaBrandt(KannalaBrandtParams {
+            fu: lerp(0, 250.0, 500.0),
+            fv: lerp(0, 250.0, 500.0),
+            u0,
+            v0,
+            k1: lerp(1, -0.05, 0.05),
+            k2: lerp(2, -0.01, 0.01),
+            k3: lerp(3, -0.002, 0.002),
+            k4: 0.0,
+            width,
+            height,
+        }),
+        4 => CameraConfig::DoubleSphere(DoubleSphereParams {
+            fu: lerp(0, 200.0, 450.0),
+            fv: lerp(0, 200.0, 450.0),
+            u0,
+            v0,
+            xi: lerp(1, -0.3, 0.3),
+            alpha: lerp(2, 0.45, 0.7),
+            width,
+            height,
+        }),
+        _ => CameraConfig::Eucm(EucmParams {
+            fu: lerp(0, 250.0, 500.0),
+            fv: lerp(0, 250.0, 500.0),
+            u0,
+            v0,
+            alpha: lerp(1, 0.4, 0.7),
+            beta: lerp(2, 0.8, 1.3),
+            width,
+            height,
+        }),
+    };
+    config.build().expect("real-lens parameters are valid")
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(24))]
+
+    /// The conformance kit (round trips, Jacobians, no NaN) on every model
+    /// over the parameter ranges of real lenses.
+    #[test]
+    fn every_model_passes_the_conformance_kit_over_real_lens_ranges(
+        model in 0usize..6,
+        unit in prop::array::uniform6(0.0f64..1.0),
+    ) {
+        let camera = real_lens(model, unit);
+        vsphere::camera::conformance::check(camera.as_ref());
+    }
+}

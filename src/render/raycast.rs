@@ -749,6 +749,98 @@ mod tests {
 
     use crate::render::{BLACK, WHITE};
 
+    /// Every model renders through its own rays: in the middle of each
+    /// tag's black ring (0.875 of the way from its centre to a corner) the
+    /// image is black, just outside the black square (1.2) white, at the
+    /// pixels the camera's
+    /// own projection gives, for every example camera and three poses, one
+    /// of them with the board more than 90° off the axis for the fisheyes.
+    #[test]
+    fn every_model_renders_the_board_where_it_projects_it() {
+        use crate::board::PointName;
+        let board = crate::testing::paper_board();
+        for camera in crate::camera::conformance::examples() {
+            let mut renderer =
+                RaycastRenderer::new(camera.clone(), &board, RaycastConfig::default());
+            let wide = !camera.sees_only_ahead();
+            let poses = [
+                Pose::translation(0.0, 0.0, 0.8),
+                Pose::translation(0.05, 0.0, 0.35),
+                crate::geometry::se3::exp(&nalgebra::Vector6::new(0.1, -0.1, 0.1, 0.2, 0.3, 0.4))
+                    * Pose::translation(0.0, 0.0, 0.9),
+                // Beside the camera, tilted to face it: 100° off the axis.
+                Pose::from_parts(
+                    nalgebra::Translation3::new(1.0, 0.0, -0.18),
+                    nalgebra::UnitQuaternion::from_euler_angles(0.0, -1.75, 0.0),
+                ),
+            ];
+            let mut checked = 0;
+            let mut beyond_90 = 0;
+            for (n, pose) in poses.iter().enumerate() {
+                if n == 3 && !wide {
+                    continue;
+                }
+                let image = renderer.render(pose);
+                let size = camera.size();
+                let pixel_of = |p: Vector3<f64>| {
+                    camera
+                        .project(&(pose * nalgebra::Point3::from(p)).coords)
+                        .ok()
+                };
+                // The grey level at c + t (k − c) (per axis), the point
+                // with tag coordinates t of its corner's quadrant, when it is
+                // at least 1.5 px in the image from the edges of its band
+                // [lo, hi] along both axes (else the pixel may be mixed).
+                let level = |c: Vector3<f64>, k: Vector3<f64>, t: f64, lo: f64, hi: f64| {
+                    let at = |sx: f64, sy: f64| {
+                        let d = k - c;
+                        pixel_of(c + Vector3::new(d.x * sx, d.y * sy, 0.0))
+                    };
+                    let pixel = at(t, t)?;
+                    let edges = [at(lo, t)?, at(hi, t)?, at(t, lo)?, at(t, hi)?];
+                    let clear = edges.iter().all(|e| (pixel - e).norm() >= 1.5);
+                    (clear && size.border_distance(&pixel) > 3.0)
+                        .then(|| image.get_pixel(pixel.x.round() as u32, pixel.y.round() as u32)[0])
+                };
+                for p in board.points() {
+                    let PointName::Corner(id, _) = p.name else {
+                        continue;
+                    };
+                    let Some(centre) = board.point(PointName::Centre(id)) else {
+                        continue;
+                    };
+                    let (c, k) = (centre.p_board, p.p_board);
+                    if let (Some(inside), Some(outside)) =
+                        (level(c, k, 0.875, 0.75, 1.0), level(c, k, 1.2, 1.0, 1.4))
+                    {
+                        assert!(
+                            f32::from(inside) < BLACK + 20.0 && f32::from(outside) > WHITE - 20.0,
+                            "{} pose {n}, {}: inside {inside}, outside {outside}",
+                            camera.model(),
+                            p.name
+                        );
+                        checked += 1;
+                        beyond_90 += usize::from(n == 3);
+                    }
+                }
+            }
+            assert!(
+                checked >= 24,
+                "{}: {checked} corners checked",
+                camera.model()
+            );
+            // The fisheye examples (190°–200°) resolve the board at 100°.
+            let fisheye = ["unified-radtan", "kannala-brandt", "double-sphere", "eucm"];
+            if fisheye.contains(&camera.model()) {
+                assert!(
+                    beyond_90 >= 8,
+                    "{}: {beyond_90} corners at 100°",
+                    camera.model()
+                );
+            }
+        }
+    }
+
     fn setup(xi: f64, f: f64, k: u32) -> RaycastRenderer {
         let camera = crate::testing::camera(xi, f);
         let board = crate::testing::paper_board();
