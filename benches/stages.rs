@@ -305,6 +305,165 @@ fn median_ns(id: &str) -> Option<f64> {
     v["median"]["point_estimate"].as_f64()
 }
 
+/// Points per camera benchmark: pixels spread over the image where the
+/// camera can lift, and their rays at 1.5 m.
+const CAMERA_POINTS: usize = 1000;
+
+/// The example camera of every model: `project` and `lift` of
+/// [`CAMERA_POINTS`] points, beside OpenCV's projection (and, where
+/// OpenCV has one, its undistortion) of the same points.
+fn cameras(c: &mut Criterion) {
+    use opencv::core::{Vec2d, Vec3d};
+    // The first example of each model (the unified model has three).
+    let mut seen = Vec::new();
+    for camera in vsphere::camera::conformance::examples() {
+        let model = camera.model();
+        if seen.contains(&model) {
+            continue;
+        }
+        seen.push(model);
+        let size = camera.size();
+        // An 80 × 50 grid over the image, its liftable pixels, thinned
+        // evenly to exactly CAMERA_POINTS.
+        let liftable: Vec<Point2<f64>> = (0..80)
+            .flat_map(|i| (0..50).map(move |j| (i, j)))
+            .map(|(i, j)| {
+                Point2::new(
+                    (i as f64 + 0.5) * size.width as f64 / 80.0,
+                    (j as f64 + 0.5) * size.height as f64 / 50.0,
+                )
+            })
+            .filter(|p| camera.lift(p).is_ok())
+            .collect();
+        assert!(liftable.len() >= CAMERA_POINTS, "{model}: {} liftable", liftable.len());
+        let pixels: Vec<Point2<f64>> = (0..CAMERA_POINTS)
+            .map(|k| liftable[k * liftable.len() / CAMERA_POINTS])
+            .collect();
+        let points: Vec<Vector3<f64>> = pixels
+            .iter()
+            .map(|p| camera.lift(p).unwrap() * 1.5)
+            .collect();
+        c.bench_function(&format!("camera/{model} project {CAMERA_POINTS}"), |b| {
+            b.iter(|| {
+                points
+                    .iter()
+                    .map(|p| camera.project(black_box(p)).map_or(0.0, |q| q.x))
+                    .sum::<f64>()
+            })
+        });
+        c.bench_function(&format!("camera/{model} lift {CAMERA_POINTS}"), |b| {
+            b.iter(|| {
+                pixels
+                    .iter()
+                    .map(|p| camera.lift(black_box(p)).map_or(0.0, |s| s.x))
+                    .sum::<f64>()
+            })
+        });
+        // OpenCV's counterparts, on the points ahead of the camera (its
+        // pinhole and fisheye models divide by Z).
+        let ahead: Vec<Vec3d> = points
+            .iter()
+            .filter(|p| p.z > 0.05)
+            .map(|p| Vec3d::from([p.x, p.y, p.z]))
+            .collect();
+        let object = Mat::from_slice(&ahead).unwrap().try_clone().unwrap();
+        let image: Vec<Vec2d> = pixels.iter().map(|p| Vec2d::from([p.x, p.y])).collect();
+        let image = Mat::from_slice(&image).unwrap().try_clone().unwrap();
+        let zero = Mat::from_slice(&[0.0f64, 0.0, 0.0]).unwrap().try_clone().unwrap();
+        let k_of = |fu: f64, skew: f64, u0: f64, fv: f64, v0: f64| {
+            Mat::from_slice_2d(&[[fu, skew, u0], [0.0, fv, v0], [0.0, 0.0, 1.0]]).unwrap()
+        };
+        let row = |v: &[f64]| Mat::from_slice(v).unwrap().try_clone().unwrap();
+        use vsphere::camera::CameraConfig as C;
+        match camera.config() {
+            C::UnifiedRadtan(p) => {
+                let (k, d) = (k_of(p.fu, p.skew, p.u0, p.fv, p.v0), row(&[p.k1, p.k2, p.p1, p.p2]));
+                let all: Vec<Vec3d> = points.iter().map(|q| Vec3d::from([q.x, q.y, q.z])).collect();
+                let all = Mat::from_slice(&all).unwrap().try_clone().unwrap();
+                c.bench_function(&format!("camera/OpenCV omnidir::projectPoints {model}"), |b| {
+                    b.iter(|| {
+                        let mut out = Mat::default();
+                        opencv::ccalib::project_points(&all, &mut out, &zero, &zero, &k, p.xi, &d, &mut opencv::core::no_array()).unwrap();
+                        out
+                    })
+                });
+                c.bench_function(&format!("camera/OpenCV omnidir::undistortPoints {model}"), |b| {
+                    let eye = Mat::from_slice_2d(&[[1.0f64, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]).unwrap();
+                    let xi = Mat::from_slice(&[p.xi]).unwrap().try_clone().unwrap();
+                    b.iter(|| {
+                        let mut out = Mat::default();
+                        opencv::ccalib::undistort_points(&image, &mut out, &k, &d, &xi, &eye).unwrap();
+                        out
+                    })
+                });
+            }
+            C::PinholeRadtan(p) => {
+                let (k, d) = (k_of(p.fu, 0.0, p.u0, p.fv, p.v0), row(&[p.k1, p.k2, p.p1, p.p2, p.k3]));
+                c.bench_function(&format!("camera/OpenCV projectPoints {model}"), |b| {
+                    b.iter(|| {
+                        let mut out = Mat::default();
+                        opencv::calib3d::project_points_def(&object, &zero, &zero, &k, &d, &mut out).unwrap();
+                        out
+                    })
+                });
+                c.bench_function(&format!("camera/OpenCV undistortPoints {model}"), |b| {
+                    b.iter(|| {
+                        let mut out = Mat::default();
+                        opencv::calib3d::undistort_points_def(&image, &mut out, &k, &d).unwrap();
+                        out
+                    })
+                });
+            }
+            C::KannalaBrandt(p) => {
+                let (k, d) = (k_of(p.fu, 0.0, p.u0, p.fv, p.v0), row(&[p.k1, p.k2, p.k3, p.k4]));
+                c.bench_function(&format!("camera/OpenCV fisheye::projectPoints {model}"), |b| {
+                    b.iter(|| {
+                        let mut out = Mat::default();
+                        opencv::calib3d::fisheye_project_points_vec_def(&object, &mut out, &zero, &zero, &k, &d).unwrap();
+                        out
+                    })
+                });
+                c.bench_function(&format!("camera/OpenCV fisheye::undistortPoints {model}"), |b| {
+                    b.iter(|| {
+                        let mut out = Mat::default();
+                        opencv::calib3d::fisheye_undistort_points_def(&image, &mut out, &k, &d).unwrap();
+                        out
+                    })
+                });
+            }
+            _ => {}
+        }
+    }
+}
+
+/// The camera rows of the table: each model's project and lift, beside
+/// OpenCV's where it has the model.
+fn camera_rows() -> Vec<(String, Option<String>, &'static str)> {
+    let mut rows = Vec::new();
+    for model in vsphere::camera::MODELS {
+        let baseline = |what: &str| -> Option<String> {
+            let name = match (model, what) {
+                ("unified-radtan", "project") => "omnidir::projectPoints",
+                ("unified-radtan", "lift") => "omnidir::undistortPoints",
+                ("pinhole-radtan", "project") => "projectPoints",
+                ("pinhole-radtan", "lift") => "undistortPoints",
+                ("kannala-brandt", "project") => "fisheye::projectPoints",
+                ("kannala-brandt", "lift") => "fisheye::undistortPoints",
+                _ => return None,
+            };
+            Some(format!("camera/OpenCV {name} {model}"))
+        };
+        for what in ["project", "lift"] {
+            rows.push((
+                format!("camera/{model} {what} {CAMERA_POINTS}"),
+                baseline(what),
+                "report ns/point",
+            ));
+        }
+    }
+    rows
+}
+
 fn table() {
     let rows: [(&str, Option<&str>, Option<f64>, &str); 13] = [
         ("lift/45 points", None, None, "report ns/point"),
@@ -390,6 +549,12 @@ fn table() {
         }
     };
     let mut summary = Vec::new();
+    let camera_rows = camera_rows();
+    let rows = rows.into_iter().chain(
+        camera_rows
+            .iter()
+            .map(|(ours, baseline, target)| (ours.as_str(), baseline.as_deref(), None, *target)),
+    );
     for (ours, baseline, quoted, target) in rows {
         let Some(m) = median_ns(ours) else { continue };
         let base = baseline.and_then(median_ns).or(quoted);
@@ -436,6 +601,7 @@ fn main() {
     geometry(&mut c);
     render(&mut c);
     detect(&mut c);
+    cameras(&mut c);
     c.final_summary();
     table();
 }

@@ -231,11 +231,22 @@ impl CheckReport {
         match &self.opencv {
             Ok(o) => {
                 s += &format!(
-                    ", {:.4} px (OpenCV, {} of {} views used)\n\n",
+                    ", {:.4} px (OpenCV, {} of {} views used)",
                     o.rms_px,
                     o.used.len(),
                     self.calibration.views.len()
-                )
+                );
+                if let Some(why) = &o.held_back {
+                    s += &format!("; not given to OpenCV: {why}");
+                }
+                if o.used.len() < c.views.len() {
+                    s += &format!(
+                        "\n\n**OpenCV used {} of the {} views vsphere used: its estimate rests on fewer views.**",
+                        o.used.len(),
+                        c.views.len()
+                    );
+                }
+                s += "\n\n";
             }
             Err(e) => s += &format!("; OpenCV failed: {e}\n\n"),
         }
@@ -261,7 +272,7 @@ impl CheckReport {
                 if r.relative {
                     format!("< {}%", 100.0 * r.target)
                 } else {
-                    format!("< {}", r.target)
+                    format!("< {:.3e}", r.target)
                 },
                 if r.met() { "yes" } else { "**no**" },
             );
@@ -285,14 +296,8 @@ impl CheckReport {
     }
 }
 
-/// Relative focal error allowed: 0.2% for a pinhole, 0.3% otherwise.
-fn focal_target(model: CameraModel) -> f64 {
-    if model == CameraModel::PINHOLE {
-        0.002
-    } else {
-        0.003
-    }
-}
+/// Relative focal error allowed, for every model.
+const FOCAL_TARGET: f64 = 0.002;
 /// Principal point error allowed (px).
 const CENTRE_TARGET_PX: f64 = 1.0;
 /// ξ error allowed for the unified models.
@@ -301,7 +306,7 @@ const XI_TARGET: f64 = 0.01;
 const OTHER_TARGET_SIGMAS: f64 = 3.0;
 
 /// One row per calibrated (not held) parameter of `truth`, with its target:
-/// the focal lengths relative ([`focal_target`]), the principal point
+/// the focal lengths relative ([`FOCAL_TARGET`]), the principal point
 /// within [`CENTRE_TARGET_PX`], the unified models' ξ within [`XI_TARGET`],
 /// every other parameter within [`OTHER_TARGET_SIGMAS`] σ.
 fn parameter_rows(
@@ -325,7 +330,7 @@ fn parameter_rows(
         .map(|(i, (p, value))| {
             let std_dev = calibration.std_dev.get(p.name);
             let (target, relative) = match p.start {
-                crate::camera::Start::Focal => (focal_target(model), true),
+                crate::camera::Start::Focal => (FOCAL_TARGET, true),
                 crate::camera::Start::CentreU | crate::camera::Start::CentreV => {
                     (CENTRE_TARGET_PX, false)
                 }
@@ -405,7 +410,13 @@ pub fn check_calibration(
         size,
     )?;
     let opencv =
-        opencv_calibration::calibrate(&calibration.views, model, size).map_err(|e| e.to_string());
+        opencv_calibration::calibrate(
+            &calibration.views,
+            model,
+            size,
+            Some(calibration.calibration.camera.as_ref()),
+        )
+        .map_err(|e| e.to_string());
     let rows = parameter_rows(
         truth.as_ref(),
         &calibration.calibration,

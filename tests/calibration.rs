@@ -230,7 +230,16 @@ fn unusable_calibration_inputs_are_clear_errors() {
 
 #[test]
 fn check_calibration_meets_its_targets_and_servos_with_the_result() {
-    for scenario in ["exp1-images-ideal.toml", "exp2-images-ideal.toml"] {
+    // The paper's two cameras, and one scenario per other model OpenCV or
+    // the targets can judge (the double sphere misses them: docs/cameras.md).
+    for scenario in [
+        "exp1-images-ideal.toml",
+        "exp2-images-ideal.toml",
+        "catadioptric-radtan-images-ideal.toml",
+        "wide-pinhole-radtan-images-ideal.toml",
+        "fisheye-kb4-images-ideal.toml",
+        "fisheye-eucm-images-ideal.toml",
+    ] {
         let dir = tempfile::tempdir().unwrap();
         let path = root().join("datasets/scenarios").join(scenario);
         let run = vsphere(
@@ -257,15 +266,15 @@ fn check_calibration_meets_its_targets_and_servos_with_the_result() {
         assert_eq!(report["servo"]["converged"], true);
         for p in report["parameters"].as_array().unwrap() {
             assert_eq!(p["met"], true, "{p}");
-            // No worse than OpenCV on the same corners (to 1e-6 of the value).
-            let (ours, theirs) = (
-                p["vsphere_error"].as_f64().unwrap(),
-                p["opencv_error"].as_f64().unwrap(),
-            );
-            assert!(
-                ours <= theirs + 1e-6 * p["truth"].as_f64().unwrap().abs().max(1.0),
-                "{p}"
-            );
+            // No worse than OpenCV on the same corners (to 1e-6 of the
+            // value), where OpenCV has the model.
+            let ours = p["vsphere_error"].as_f64().unwrap();
+            if let Some(theirs) = p["opencv_error"].as_f64() {
+                assert!(
+                    ours <= theirs + 1e-6 * p["truth"].as_f64().unwrap().abs().max(1.0),
+                    "{scenario}: {p}"
+                );
+            }
         }
         assert_no_non_finite(dir.path());
         let calibrated = load_calibration(&dir.path().join("calibration.toml")).unwrap();
@@ -306,4 +315,105 @@ fn check_calibration_rejects_bad_options() {
         assert_eq!(run.status.code(), Some(2));
         assert!(text(&run.stderr).contains(expect), "{}", text(&run.stderr));
     }
+}
+
+/// `--corners`: corners projected by OpenCV (`cv::projectPoints` with
+/// k1, k2, p1, p2, k3) for a wide-angle pinhole-radtan lens calibrate back
+/// to it, and a bad row is a usage error that names the file and line.
+#[test]
+fn corners_projected_by_opencv_calibrate_back_to_the_lens() {
+    use opencv::core::{Mat, Vec2d, Vec3d};
+    use opencv::prelude::*;
+    let truth = load_calibration(&root().join("calib/wide-pinhole-radtan.toml")).unwrap();
+    let vsphere::camera::CameraConfig::PinholeRadtan(p) = truth.config() else {
+        unreachable!()
+    };
+    let board_path = root().join("datasets/boards/paper-3x3.toml");
+    let board = vsphere::config::load_board(&board_path).unwrap();
+    let poses = vsphere::calibrate::calibration_poses(truth.as_ref(), &board, 12, 5);
+    assert_eq!(poses.len(), 12);
+    let k = Mat::from_slice_2d(&[[p.fu, 0.0, p.u0], [0.0, p.fv, p.v0], [0.0, 0.0, 1.0]]).unwrap();
+    let d = Mat::from_slice(&[p.k1, p.k2, p.p1, p.p2, p.k3]).unwrap().try_clone().unwrap();
+    let object: Vec<Vec3d> = board
+        .points()
+        .iter()
+        .map(|b| Vec3d::from([b.p_board.x, b.p_board.y, b.p_board.z]))
+        .collect();
+    let object = Mat::from_slice(&object).unwrap().try_clone().unwrap();
+    let mut csv = String::from("view,point,u,v\n");
+    for (i, pose) in poses.iter().enumerate() {
+        let rvec = pose.rotation.scaled_axis();
+        let t = pose.translation.vector;
+        let rvec = Mat::from_slice(&[rvec.x, rvec.y, rvec.z]).unwrap().try_clone().unwrap();
+        let tvec = Mat::from_slice(&[t.x, t.y, t.z]).unwrap().try_clone().unwrap();
+        let mut pixels = Mat::default();
+        opencv::calib3d::project_points_def(&object, &rvec, &tvec, &k, &d, &mut pixels).unwrap();
+        for (n, b) in board.points().iter().enumerate() {
+            let px = pixels.at::<Vec2d>(n as i32).unwrap();
+            csv += &format!("shot-{i},{},{},{}\n", b.name, px[0], px[1]);
+        }
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let corners = dir.path().join("corners.csv");
+    std::fs::write(&corners, &csv).unwrap();
+    let out = dir.path().join("cal.yaml");
+    let run = vsphere(
+        &[
+            "calibrate",
+            "--corners",
+            corners.to_str().unwrap(),
+            "--size",
+            "1304x1022",
+            "--board",
+            board_path.to_str().unwrap(),
+            "--model",
+            "pinhole-radtan",
+            "--format",
+            "ros",
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        &root(),
+    );
+    let stdout = text(&run.stdout);
+    assert!(run.status.success(), "{stdout}{}", text(&run.stderr));
+    assert!(stdout.contains("12 of 12 views used"), "{stdout}");
+    let got = load_calibration(&out).unwrap();
+    assert_eq!(got.model(), "pinhole-radtan");
+    for ((param, a), b) in truth.parameters().iter().zip(got.values()).zip(truth.values()) {
+        let tolerance = if param.name.starts_with('f') || param.name.ends_with('0') {
+            1e-6 * b.abs()
+        } else {
+            1e-7
+        };
+        assert!((a - b).abs() <= tolerance, "{}: {a} vs {b}", param.name);
+    }
+
+    // A point the board does not have: exit 2, file and line named.
+    let bad = dir.path().join("bad.csv");
+    std::fs::write(&bad, "view,point,u,v\nshot-0,t0k1,10.5,20.5\nshot-0,t42k0,11.0,21.0\n").unwrap();
+    let run = vsphere(
+        &[
+            "calibrate",
+            "--corners",
+            bad.to_str().unwrap(),
+            "--size",
+            "1304x1022",
+            "--board",
+            board_path.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        &root(),
+    );
+    let stderr = text(&run.stderr);
+    assert_eq!(run.status.code(), Some(2), "{stderr}");
+    assert!(stderr.contains("bad.csv, line 3") && stderr.contains("t42k0"), "{stderr}");
+    // --corners needs --size, and not with --images.
+    let run = vsphere(
+        &["calibrate", "--corners", bad.to_str().unwrap(), "--board", board_path.to_str().unwrap(), "--out", out.to_str().unwrap()],
+        &root(),
+    );
+    assert_eq!(run.status.code(), Some(2));
+    assert!(text(&run.stderr).contains("--size"), "{}", text(&run.stderr));
 }

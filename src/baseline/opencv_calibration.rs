@@ -20,21 +20,30 @@
 use super::opencv::{cv, matrix3, vector3, OpenCvError};
 use crate::calibrate::{CameraModel, View};
 use crate::camera::{
-    Camera, CameraConfig, ImageSize, KannalaBrandtParams, PinholeRadtanParams, UnifiedParams,
-    UnifiedRadtanParams,
+    Camera, CameraConfig, CentralCamera, ImageSize, KannalaBrandtParams, PinholeRadtanParams,
+    UnifiedParams, UnifiedRadtanParams,
 };
 use crate::geometry::Pose;
 use nalgebra::{Translation3, UnitQuaternion};
 use opencv::core::{Mat, Size, TermCriteria, TermCriteria_Type, Vec2d, Vec3d, Vector};
 use opencv::prelude::*;
 
+/// OpenCV's fisheye model divides by Z: views with a point this far (°) or
+/// more off the optical axis are not given to `cv::fisheye::calibrate`
+/// (whose initialisation then fails, `InitExtrinsics: fabs(norm_u1) > 0`).
+pub const FISHEYE_MAX_ANGLE_DEG: f64 = 85.0;
+
 /// What OpenCV found.
 #[derive(Debug, Clone)]
 pub struct OpenCvCalibration {
     /// The camera.
     pub camera: Camera,
+    /// Indices (into the input) of the views OpenCV was given.
+    pub offered: Vec<usize>,
     /// Indices (into the input) of the views OpenCV used.
     pub used: Vec<usize>,
+    /// Why views were held back from OpenCV, when some were.
+    pub held_back: Option<String>,
     /// RMS reprojection distance (px) over the used views, recomputed with
     /// vsphere's projection from OpenCV's poses, so that it compares with
     /// [`crate::calibrate::Calibration::rms_px`].
@@ -93,19 +102,53 @@ fn coefficients(call: &'static str, d: &Mat) -> Result<Vec<f64>, OpenCvError> {
 }
 
 /// Calibrate with OpenCV the model vsphere fits as `model` (see the
-/// module's table).
+/// module's table). `reference` (vsphere's calibration) judges which views
+/// OpenCV's fisheye model can hold ([`FISHEYE_MAX_ANGLE_DEG`]); without it
+/// every view is given.
 pub fn calibrate(
-    views: &[View],
+    all_views: &[View],
     model: CameraModel,
     size: ImageSize,
+    reference: Option<&dyn CentralCamera>,
 ) -> Result<OpenCvCalibration, OpenCvError> {
+    let label = model.label();
+    let max_cos = FISHEYE_MAX_ANGLE_DEG.to_radians().cos();
+    let holds = |view: &View| {
+        label != "kannala-brandt"
+            || reference.is_none_or(|camera| {
+                view.points
+                    .iter()
+                    .all(|c| camera.lift(&c.pixel).is_ok_and(|ray| ray.z > max_cos))
+            })
+    };
+    let offered: Vec<usize> = (0..all_views.len())
+        .filter(|&i| holds(&all_views[i]))
+        .collect();
+    let held_back = (offered.len() < all_views.len()).then(|| {
+        format!(
+            "{} of {} views have points {FISHEYE_MAX_ANGLE_DEG}° or more off the axis, which OpenCV's fisheye model (it divides by Z) cannot hold",
+            all_views.len() - offered.len(),
+            all_views.len()
+        )
+    });
+    if offered.len() < crate::calibrate::MIN_VIEWS {
+        return Err(OpenCvError {
+            call: "fisheye::calibrate",
+            message: format!(
+                "not run: {}; {} views left",
+                held_back.unwrap_or_default(),
+                offered.len()
+            ),
+        });
+    }
+    let views: Vec<View> = offered.iter().map(|&i| all_views[i].clone()).collect();
+    let views = views.as_slice();
     let cv_size = Size::new(size.width as i32, size.height as i32);
     let (width, height) = (size.width, size.height);
     let mut k = Mat::default();
     let mut d = Mat::default();
     let mut rvecs = Vector::<Mat>::new();
     let mut tvecs = Vector::<Mat>::new();
-    let label = model.label();
     let (call, config, used) = match label {
         "unified" | "unified-radtan" => {
             let call = "omnidir::calibrate";
@@ -314,7 +357,9 @@ pub fn calibrate(
     }
     Ok(OpenCvCalibration {
         camera,
-        used,
+        used: used.iter().map(|&i| offered[i]).collect(),
+        offered,
+        held_back,
         rms_px: (sum.0 / sum.1.max(1) as f64).sqrt(),
         residuals,
     })
@@ -355,7 +400,7 @@ mod tests {
         for truth in cases {
             let model = CameraModel::of(truth.as_ref());
             let views = crate::calibrate::synthetic::paper_views(truth.as_ref(), 15, 3);
-            let theirs = calibrate(&views, model, truth.size())
+            let theirs = calibrate(&views, model, truth.size(), None)
                 .unwrap_or_else(|e| panic!("{}: {e}", model.label()));
             let mine = ours(
                 &views,
@@ -393,7 +438,7 @@ mod tests {
         let size = camera(0.0, 900.0).size();
         for name in ["double-sphere", "eucm"] {
             let model = CameraModel::from_name(name).unwrap();
-            let err = calibrate(&views, model, size).unwrap_err().to_string();
+            let err = calibrate(&views, model, size, None).unwrap_err().to_string();
             assert!(err.contains(name) && err.contains("OpenCV has no"), "{err}");
         }
     }
@@ -407,7 +452,26 @@ mod tests {
         for (i, v) in views.iter_mut().enumerate() {
             v.points.truncate(v.points.len() - 3 * (i % 4));
         }
-        let theirs = calibrate(&views, CameraModel::UNIFIED, truth.size()).unwrap();
+        let theirs = calibrate(&views, CameraModel::UNIFIED, truth.size(), None).unwrap();
         assert!((theirs.camera.values()[0] - 303.0).abs() / 303.0 < 1e-3);
+    }
+
+    /// A 197° fisheye: views reaching 85° or more off the axis are held
+    /// back from OpenCV, and the result says so; without a reference camera
+    /// OpenCV's own initialisation fails on them.
+    #[test]
+    fn fisheye_views_beyond_85_degrees_are_held_back_and_named() {
+        let truth = crate::camera::conformance::examples()
+            .into_iter()
+            .find(|c| c.model() == "kannala-brandt")
+            .unwrap();
+        let views = crate::calibrate::synthetic::paper_views(truth.as_ref(), 20, 3);
+        let model = CameraModel::of(truth.as_ref());
+        let theirs = calibrate(&views, model, truth.size(), Some(truth.as_ref())).unwrap();
+        let note = theirs.held_back.as_deref().unwrap();
+        assert!(note.contains("85°") && note.contains("of 20 views"), "{note}");
+        assert!(theirs.offered.len() >= 3 && theirs.offered.len() < 20);
+        assert!(theirs.used.iter().all(|i| theirs.offered.contains(i)));
+        assert!((theirs.camera.values()[0] - truth.values()[0]).abs() / truth.values()[0] < 1e-3);
     }
 }

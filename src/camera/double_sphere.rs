@@ -5,7 +5,7 @@
 use super::{
     centre_u, centre_v, check_size, check_values, focal, Camera, CameraConfig, CentralCamera,
     ImageSize, InvalidCameraParameter, LiftError, NotVisible, Parameter, Pixel, Projection, Start,
-    ALPHA_SEARCH,
+    ALPHA_SEARCH, DS_XI_SEARCH,
 };
 use nalgebra::{Dyn, Matrix2x3, OMatrix, RowVector3, Vector2, Vector3, U2};
 use serde::{Deserialize, Serialize};
@@ -44,7 +44,7 @@ const PARAMETERS: [Parameter; 6] = [
         min: -1.0 + 1e-9,
         max: 1.0 - 1e-9,
         expected: "a finite ξ in (−1, 1)",
-        start: Start::Value(0.0),
+        start: Start::Search(&DS_XI_SEARCH),
     },
     Parameter {
         name: "alpha",

@@ -286,6 +286,10 @@ pub(crate) const fn coefficient(name: &'static str) -> Parameter {
 pub(crate) const XI_SEARCH: [f64; 9] = [0.0, 0.2, 0.4, 0.6, 0.8, 1.0, 1.2, 1.5, 2.0];
 /// α tried by calibration (α = 0 is a pinhole, ½ a parabolic mirror).
 pub(crate) const ALPHA_SEARCH: [f64; 8] = [0.0, 0.2, 0.4, 0.5, 0.55, 0.6, 0.65, 0.7];
+/// The double sphere's ξ tried by calibration with each α: ξ and α trade
+/// against each other and the focal length, and a start at ξ = 0 alone can
+/// end in the wrong one of two nearly equal fits.
+pub(crate) const DS_XI_SEARCH: [f64; 5] = [-0.4, -0.2, 0.0, 0.2, 0.4];
 
 /// A camera of model `model` (one of [`MODELS`]) on an image of `size`,
 /// every parameter at its [`Parameter::start`] (focal lengths at the image

@@ -316,7 +316,7 @@ pub fn calibrate(args: CalibrateArgs) -> Result<ExitCode, Failure> {
     };
     let c = &result.calibration;
     let size = c.camera.size();
-    let opencv = opencv_calibration::calibrate(&result.views, model, size);
+    let opencv = opencv_calibration::calibrate(&result.views, model, size, Some(c.camera.as_ref()));
     let mut skipped = c.skipped.clone();
     skipped.append(&mut unread);
 
