@@ -335,7 +335,11 @@ fn cameras(c: &mut Criterion) {
             })
             .filter(|p| camera.lift(p).is_ok())
             .collect();
-        assert!(liftable.len() >= CAMERA_POINTS, "{model}: {} liftable", liftable.len());
+        assert!(
+            liftable.len() >= CAMERA_POINTS,
+            "{model}: {} liftable",
+            liftable.len()
+        );
         let pixels: Vec<Point2<f64>> = (0..CAMERA_POINTS)
             .map(|k| liftable[k * liftable.len() / CAMERA_POINTS])
             .collect();
@@ -369,7 +373,10 @@ fn cameras(c: &mut Criterion) {
         let object = Mat::from_slice(&ahead).unwrap().try_clone().unwrap();
         let image: Vec<Vec2d> = pixels.iter().map(|p| Vec2d::from([p.x, p.y])).collect();
         let image = Mat::from_slice(&image).unwrap().try_clone().unwrap();
-        let zero = Mat::from_slice(&[0.0f64, 0.0, 0.0]).unwrap().try_clone().unwrap();
+        let zero = Mat::from_slice(&[0.0f64, 0.0, 0.0])
+            .unwrap()
+            .try_clone()
+            .unwrap();
         let k_of = |fu: f64, skew: f64, u0: f64, fv: f64, v0: f64| {
             Mat::from_slice_2d(&[[fu, skew, u0], [0.0, fv, v0], [0.0, 0.0, 1.0]]).unwrap()
         };
@@ -377,32 +384,66 @@ fn cameras(c: &mut Criterion) {
         use vsphere::camera::CameraConfig as C;
         match camera.config() {
             C::UnifiedRadtan(p) => {
-                let (k, d) = (k_of(p.fu, p.skew, p.u0, p.fv, p.v0), row(&[p.k1, p.k2, p.p1, p.p2]));
-                let all: Vec<Vec3d> = points.iter().map(|q| Vec3d::from([q.x, q.y, q.z])).collect();
+                let (k, d) = (
+                    k_of(p.fu, p.skew, p.u0, p.fv, p.v0),
+                    row(&[p.k1, p.k2, p.p1, p.p2]),
+                );
+                let all: Vec<Vec3d> = points
+                    .iter()
+                    .map(|q| Vec3d::from([q.x, q.y, q.z]))
+                    .collect();
                 let all = Mat::from_slice(&all).unwrap().try_clone().unwrap();
-                c.bench_function(&format!("camera/OpenCV omnidir::projectPoints {model}"), |b| {
-                    b.iter(|| {
-                        let mut out = Mat::default();
-                        opencv::ccalib::project_points(&all, &mut out, &zero, &zero, &k, p.xi, &d, &mut opencv::core::no_array()).unwrap();
-                        out
-                    })
-                });
-                c.bench_function(&format!("camera/OpenCV omnidir::undistortPoints {model}"), |b| {
-                    let eye = Mat::from_slice_2d(&[[1.0f64, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]).unwrap();
-                    let xi = Mat::from_slice(&[p.xi]).unwrap().try_clone().unwrap();
-                    b.iter(|| {
-                        let mut out = Mat::default();
-                        opencv::ccalib::undistort_points(&image, &mut out, &k, &d, &xi, &eye).unwrap();
-                        out
-                    })
-                });
+                c.bench_function(
+                    &format!("camera/OpenCV omnidir::projectPoints {model}"),
+                    |b| {
+                        b.iter(|| {
+                            let mut out = Mat::default();
+                            opencv::ccalib::project_points(
+                                &all,
+                                &mut out,
+                                &zero,
+                                &zero,
+                                &k,
+                                p.xi,
+                                &d,
+                                &mut opencv::core::no_array(),
+                            )
+                            .unwrap();
+                            out
+                        })
+                    },
+                );
+                c.bench_function(
+                    &format!("camera/OpenCV omnidir::undistortPoints {model}"),
+                    |b| {
+                        let eye = Mat::from_slice_2d(&[
+                            [1.0f64, 0.0, 0.0],
+                            [0.0, 1.0, 0.0],
+                            [0.0, 0.0, 1.0],
+                        ])
+                        .unwrap();
+                        let xi = Mat::from_slice(&[p.xi]).unwrap().try_clone().unwrap();
+                        b.iter(|| {
+                            let mut out = Mat::default();
+                            opencv::ccalib::undistort_points(&image, &mut out, &k, &d, &xi, &eye)
+                                .unwrap();
+                            out
+                        })
+                    },
+                );
             }
             C::PinholeRadtan(p) => {
-                let (k, d) = (k_of(p.fu, 0.0, p.u0, p.fv, p.v0), row(&[p.k1, p.k2, p.p1, p.p2, p.k3]));
+                let (k, d) = (
+                    k_of(p.fu, 0.0, p.u0, p.fv, p.v0),
+                    row(&[p.k1, p.k2, p.p1, p.p2, p.k3]),
+                );
                 c.bench_function(&format!("camera/OpenCV projectPoints {model}"), |b| {
                     b.iter(|| {
                         let mut out = Mat::default();
-                        opencv::calib3d::project_points_def(&object, &zero, &zero, &k, &d, &mut out).unwrap();
+                        opencv::calib3d::project_points_def(
+                            &object, &zero, &zero, &k, &d, &mut out,
+                        )
+                        .unwrap();
                         out
                     })
                 });
@@ -415,21 +456,34 @@ fn cameras(c: &mut Criterion) {
                 });
             }
             C::KannalaBrandt(p) => {
-                let (k, d) = (k_of(p.fu, 0.0, p.u0, p.fv, p.v0), row(&[p.k1, p.k2, p.k3, p.k4]));
-                c.bench_function(&format!("camera/OpenCV fisheye::projectPoints {model}"), |b| {
-                    b.iter(|| {
-                        let mut out = Mat::default();
-                        opencv::calib3d::fisheye_project_points_vec_def(&object, &mut out, &zero, &zero, &k, &d).unwrap();
-                        out
-                    })
-                });
-                c.bench_function(&format!("camera/OpenCV fisheye::undistortPoints {model}"), |b| {
-                    b.iter(|| {
-                        let mut out = Mat::default();
-                        opencv::calib3d::fisheye_undistort_points_def(&image, &mut out, &k, &d).unwrap();
-                        out
-                    })
-                });
+                let (k, d) = (
+                    k_of(p.fu, 0.0, p.u0, p.fv, p.v0),
+                    row(&[p.k1, p.k2, p.k3, p.k4]),
+                );
+                c.bench_function(
+                    &format!("camera/OpenCV fisheye::projectPoints {model}"),
+                    |b| {
+                        b.iter(|| {
+                            let mut out = Mat::default();
+                            opencv::calib3d::fisheye_project_points_vec_def(
+                                &object, &mut out, &zero, &zero, &k, &d,
+                            )
+                            .unwrap();
+                            out
+                        })
+                    },
+                );
+                c.bench_function(
+                    &format!("camera/OpenCV fisheye::undistortPoints {model}"),
+                    |b| {
+                        b.iter(|| {
+                            let mut out = Mat::default();
+                            opencv::calib3d::fisheye_undistort_points_def(&image, &mut out, &k, &d)
+                                .unwrap();
+                            out
+                        })
+                    },
+                );
             }
             _ => {}
         }

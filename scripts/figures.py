@@ -155,10 +155,20 @@ def corners():
 
 
 def calibration():
-    for camera, scenario in [("perspective", "exp1-images-ideal"), ("catadioptric", "exp2-images-ideal")]:
+    cameras = [
+        ("perspective", "exp1-images-ideal"),
+        ("catadioptric", "exp2-images-ideal"),
+        ("unified-radtan", "catadioptric-radtan-images-ideal"),
+        ("pinhole-radtan", "wide-pinhole-radtan-images-ideal"),
+        ("kannala-brandt", "fisheye-kb4-images-ideal"),
+        ("double-sphere", "fisheye-ds-images-ideal"),
+        ("eucm", "fisheye-eucm-images-ideal"),
+    ]
+    for camera, scenario in cameras:
         out = OUT / "check" / camera
         cmd = ["vsphere", "check-calibration", f"datasets/scenarios/{scenario}.toml", "--views", "20", "--out", str(out.relative_to(ROOT))]
-        run(cmd)
+        # A missed target exits 1 and is reported, not hidden.
+        run(cmd, check=False)
         report = json.loads((out / "report.json").read_text())
         errors = {p["name"]: p for p in report["parameters"]}
         c = " ".join(cmd).replace(str(out.relative_to(ROOT)), f"runs/check-{camera}")
@@ -166,11 +176,16 @@ def calibration():
         pp_err = max(abs(errors[k]["vsphere_error"]) for k in ("u0", "v0") if k in errors)
         add("calibration", f"{camera} (20 views, σ = 2): largest fu, fv error (%)", f"{100 * f_err:.4f}", c)
         add("calibration", f"{camera}: largest u0, v0 error (px)", f"{pp_err:.3f}", c)
-        if "xi" in errors:
+        if "xi" in errors and camera in ("catadioptric", "unified-radtan"):
             add("calibration", f"{camera}: |Δξ|", sci(abs(errors["xi"]["vsphere_error"])), c)
+        others = [p for p in report["parameters"] if p["name"] not in ("fu", "fv", "u0", "v0") and not (p["name"] == "xi" and camera in ("catadioptric", "unified-radtan"))]
+        if others:
+            worst = max(abs(p["vsphere_error"]) / p["std_dev"] for p in others)
+            add("calibration", f"{camera}: other parameters, largest error in σ", f"{worst:.2f}", c)
         opencv = [abs(p["opencv"] - p["vsphere"]) / max(abs(p["vsphere"]), 1.0) for p in report["parameters"] if "opencv" in p]
         if opencv:
             add("calibration", f"{camera}: OpenCV on the same corners, largest relative difference", sci(max(opencv)), c)
+        add("calibration", f"{camera}: every target met", "yes" if report["passed"] else "**no**", c)
         add("calibration", f"{camera}: servo with the calibrated model", report["servo"]["status"], c)
 
 

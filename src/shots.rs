@@ -409,14 +409,13 @@ pub fn check_calibration(
         model,
         size,
     )?;
-    let opencv =
-        opencv_calibration::calibrate(
-            &calibration.views,
-            model,
-            size,
-            Some(calibration.calibration.camera.as_ref()),
-        )
-        .map_err(|e| e.to_string());
+    let opencv = opencv_calibration::calibrate(
+        &calibration.views,
+        model,
+        size,
+        Some(calibration.calibration.camera.as_ref()),
+    )
+    .map_err(|e| e.to_string());
     let rows = parameter_rows(
         truth.as_ref(),
         &calibration.calibration,

@@ -317,23 +317,26 @@ fn check_calibration_rejects_bad_options() {
     }
 }
 
-/// `--corners`: corners projected by OpenCV (`cv::projectPoints` with
-/// k1, k2, p1, p2, k3) for a wide-angle pinhole-radtan lens calibrate back
-/// to it, and a bad row is a usage error that names the file and line.
-#[test]
-fn corners_projected_by_opencv_calibrate_back_to_the_lens() {
+/// The corners of `datasets/calibration/corners-wide-pinhole.csv`: the
+/// board at 12 calibration poses through `calib/wide-pinhole-radtan.toml`,
+/// projected by OpenCV (`cv::projectPoints` with k1, k2, p1, p2, k3), as
+/// `view,point,u,v`.
+fn opencv_corners_csv() -> String {
     use opencv::core::{Mat, Vec2d, Vec3d};
     use opencv::prelude::*;
     let truth = load_calibration(&root().join("calib/wide-pinhole-radtan.toml")).unwrap();
     let vsphere::camera::CameraConfig::PinholeRadtan(p) = truth.config() else {
         unreachable!()
     };
-    let board_path = root().join("datasets/boards/paper-3x3.toml");
-    let board = vsphere::config::load_board(&board_path).unwrap();
+    let board =
+        vsphere::config::load_board(&root().join("datasets/boards/paper-3x3.toml")).unwrap();
     let poses = vsphere::calibrate::calibration_poses(truth.as_ref(), &board, 12, 5);
     assert_eq!(poses.len(), 12);
     let k = Mat::from_slice_2d(&[[p.fu, 0.0, p.u0], [0.0, p.fv, p.v0], [0.0, 0.0, 1.0]]).unwrap();
-    let d = Mat::from_slice(&[p.k1, p.k2, p.p1, p.p2, p.k3]).unwrap().try_clone().unwrap();
+    let d = Mat::from_slice(&[p.k1, p.k2, p.p1, p.p2, p.k3])
+        .unwrap()
+        .try_clone()
+        .unwrap();
     let object: Vec<Vec3d> = board
         .points()
         .iter()
@@ -344,18 +347,66 @@ fn corners_projected_by_opencv_calibrate_back_to_the_lens() {
     for (i, pose) in poses.iter().enumerate() {
         let rvec = pose.rotation.scaled_axis();
         let t = pose.translation.vector;
-        let rvec = Mat::from_slice(&[rvec.x, rvec.y, rvec.z]).unwrap().try_clone().unwrap();
-        let tvec = Mat::from_slice(&[t.x, t.y, t.z]).unwrap().try_clone().unwrap();
+        let rvec = Mat::from_slice(&[rvec.x, rvec.y, rvec.z])
+            .unwrap()
+            .try_clone()
+            .unwrap();
+        let tvec = Mat::from_slice(&[t.x, t.y, t.z])
+            .unwrap()
+            .try_clone()
+            .unwrap();
         let mut pixels = Mat::default();
         opencv::calib3d::project_points_def(&object, &rvec, &tvec, &k, &d, &mut pixels).unwrap();
         for (n, b) in board.points().iter().enumerate() {
             let px = pixels.at::<Vec2d>(n as i32).unwrap();
-            csv += &format!("shot-{i},{},{},{}\n", b.name, px[0], px[1]);
+            csv += &format!("shot-{i:02},{},{},{}\n", b.name, px[0], px[1]);
         }
     }
+    csv
+}
+
+/// `--corners`: corners projected by OpenCV for a wide-angle
+/// pinhole-radtan lens calibrate back to it, and a bad row is a usage error
+/// that names the file and line. The committed corners file is OpenCV's
+/// projection, to 1e-9 px (`REGENERATE=1` rewrites it).
+#[test]
+fn corners_projected_by_opencv_calibrate_back_to_the_lens() {
+    let truth = load_calibration(&root().join("calib/wide-pinhole-radtan.toml")).unwrap();
+    let board_path = root().join("datasets/boards/paper-3x3.toml");
+    let committed = root().join("datasets/calibration/corners-wide-pinhole.csv");
+    let csv = opencv_corners_csv();
+    if std::env::var_os("REGENERATE").is_some() {
+        std::fs::write(&committed, &csv).unwrap();
+    }
+    let parse = |text: &str| -> Vec<(String, String, f64, f64)> {
+        text.lines()
+            .skip(1)
+            .map(|l| {
+                let f: Vec<&str> = l.split(',').collect();
+                assert_eq!(f.len(), 4, "{l}");
+                (
+                    f[0].into(),
+                    f[1].into(),
+                    f[2].parse().unwrap(),
+                    f[3].parse().unwrap(),
+                )
+            })
+            .collect()
+    };
+    let (ours, theirs) = (
+        parse(&std::fs::read_to_string(&committed).unwrap()),
+        parse(&csv),
+    );
+    assert_eq!(ours.len(), theirs.len());
+    assert_eq!(ours.len(), 12 * 45);
+    for (a, b) in ours.iter().zip(&theirs) {
+        assert!(
+            a.0 == b.0 && a.1 == b.1 && (a.2 - b.2).abs() < 1e-9 && (a.3 - b.3).abs() < 1e-9,
+            "{a:?} vs {b:?}"
+        );
+    }
     let dir = tempfile::tempdir().unwrap();
-    let corners = dir.path().join("corners.csv");
-    std::fs::write(&corners, &csv).unwrap();
+    let corners = committed;
     let out = dir.path().join("cal.yaml");
     let run = vsphere(
         &[
@@ -380,7 +431,12 @@ fn corners_projected_by_opencv_calibrate_back_to_the_lens() {
     assert!(stdout.contains("12 of 12 views used"), "{stdout}");
     let got = load_calibration(&out).unwrap();
     assert_eq!(got.model(), "pinhole-radtan");
-    for ((param, a), b) in truth.parameters().iter().zip(got.values()).zip(truth.values()) {
+    for ((param, a), b) in truth
+        .parameters()
+        .iter()
+        .zip(got.values())
+        .zip(truth.values())
+    {
         let tolerance = if param.name.starts_with('f') || param.name.ends_with('0') {
             1e-6 * b.abs()
         } else {
@@ -391,7 +447,11 @@ fn corners_projected_by_opencv_calibrate_back_to_the_lens() {
 
     // A point the board does not have: exit 2, file and line named.
     let bad = dir.path().join("bad.csv");
-    std::fs::write(&bad, "view,point,u,v\nshot-0,t0k1,10.5,20.5\nshot-0,t42k0,11.0,21.0\n").unwrap();
+    std::fs::write(
+        &bad,
+        "view,point,u,v\nshot-0,t0k1,10.5,20.5\nshot-0,t42k0,11.0,21.0\n",
+    )
+    .unwrap();
     let run = vsphere(
         &[
             "calibrate",
@@ -408,12 +468,27 @@ fn corners_projected_by_opencv_calibrate_back_to_the_lens() {
     );
     let stderr = text(&run.stderr);
     assert_eq!(run.status.code(), Some(2), "{stderr}");
-    assert!(stderr.contains("bad.csv, line 3") && stderr.contains("t42k0"), "{stderr}");
+    assert!(
+        stderr.contains("bad.csv, line 3") && stderr.contains("t42k0"),
+        "{stderr}"
+    );
     // --corners needs --size, and not with --images.
     let run = vsphere(
-        &["calibrate", "--corners", bad.to_str().unwrap(), "--board", board_path.to_str().unwrap(), "--out", out.to_str().unwrap()],
+        &[
+            "calibrate",
+            "--corners",
+            bad.to_str().unwrap(),
+            "--board",
+            board_path.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ],
         &root(),
     );
     assert_eq!(run.status.code(), Some(2));
-    assert!(text(&run.stderr).contains("--size"), "{}", text(&run.stderr));
+    assert!(
+        text(&run.stderr).contains("--size"),
+        "{}",
+        text(&run.stderr)
+    );
 }

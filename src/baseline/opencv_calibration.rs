@@ -438,7 +438,9 @@ mod tests {
         let size = camera(0.0, 900.0).size();
         for name in ["double-sphere", "eucm"] {
             let model = CameraModel::from_name(name).unwrap();
-            let err = calibrate(&views, model, size, None).unwrap_err().to_string();
+            let err = calibrate(&views, model, size, None)
+                .unwrap_err()
+                .to_string();
             assert!(err.contains(name) && err.contains("OpenCV has no"), "{err}");
         }
     }
@@ -469,7 +471,10 @@ mod tests {
         let model = CameraModel::of(truth.as_ref());
         let theirs = calibrate(&views, model, truth.size(), Some(truth.as_ref())).unwrap();
         let note = theirs.held_back.as_deref().unwrap();
-        assert!(note.contains("85°") && note.contains("of 20 views"), "{note}");
+        assert!(
+            note.contains("85°") && note.contains("of 20 views"),
+            "{note}"
+        );
         assert!(theirs.offered.len() >= 3 && theirs.offered.len() < 20);
         assert!(theirs.used.iter().all(|i| theirs.offered.contains(i)));
         assert!((theirs.camera.values()[0] - truth.values()[0]).abs() / truth.values()[0] < 1e-3);

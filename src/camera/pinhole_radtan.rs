@@ -59,7 +59,7 @@ const PARAMETERS: [Parameter; 9] = [
     coefficient("k3"),
 ];
 
-const REGION: &str = "Z > 0, r² = (X² + Y²)/Z² below the first root of 1 + 3 k1 r² + 5 k2 r⁴ + 7 k3 r⁶, and a positive distortion Jacobian";
+const REGION: &str = "Z > 0, r² = (X² + Y²)/Z² below the first root of 1 + 3 k1 r² + 5 k2 r⁴ + 7 k3 r⁶ and below 1e6, and a positive distortion Jacobian";
 
 /// A validated pinhole-radtan camera.
 #[derive(Debug, Clone, Copy, PartialEq)]

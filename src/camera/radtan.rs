@@ -9,9 +9,10 @@
 //! ```
 //!
 //! Valid region: r² < r²_max, the first positive root of
-//! d(r R)/dr = 1 + 3 k1 r² + 5 k2 r⁴ + 7 k3 r⁶ (∞ when it has none), and a
-//! positive Jacobian determinant: there the map folds nowhere radially and
-//! keeps orientation, and its inverse is Newton's from (x_d, y_d).
+//! d(r R)/dr = 1 + 3 k1 r² + 5 k2 r⁴ + 7 k3 r⁶, or 10⁶ (89.94° off a
+//! pinhole's axis) when it has none below, and a positive Jacobian
+//! determinant: there the map folds nowhere radially and keeps orientation,
+//! and its inverse is Newton's from (x_d, y_d).
 
 use nalgebra::{Matrix2, Matrix2x5, Vector2};
 
@@ -21,9 +22,10 @@ pub(crate) const MAX_ITERATIONS: usize = 100;
 /// times max(1, |(x_d, y_d)|), in normalised units (relative beyond a unit
 /// radius, where doubles no longer resolve 1e-12).
 pub(crate) const TOLERANCE: f64 = 1e-12;
-/// r² beyond which the monotonicity search stops (r = 1000: 89.94° on a
-/// pinhole); a model monotonic up to there counts as monotonic everywhere.
-const R2_SEARCH_LIMIT: f64 = 1e6;
+/// The largest r² of the valid region (r = 1000: 89.94° on a pinhole),
+/// where the monotonicity search stops: beyond it a polynomial of degree 7
+/// reaches 10⁴² and its inverse is no longer resolvable in doubles.
+const R2_LIMIT: f64 = 1e6;
 
 /// Why (x_d, y_d) has no undistorted point.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -49,9 +51,9 @@ impl Radtan {
     pub(crate) fn new(k1: f64, k2: f64, p1: f64, p2: f64, k3: f64) -> Self {
         let slope = |s: f64| 1.0 + s * (3.0 * k1 + s * (5.0 * k2 + s * 7.0 * k3));
         // Geometric scan for the first sign change, then bisection.
-        let mut r2_max = f64::INFINITY;
+        let mut r2_max = R2_LIMIT;
         let (mut lo, mut s) = (0.0, 1e-6);
-        while s <= R2_SEARCH_LIMIT {
+        while s <= R2_LIMIT {
             if slope(s) <= 0.0 {
                 let mut hi = s;
                 for _ in 0..200 {
@@ -232,10 +234,7 @@ mod tests {
         let radius = |s: f64| s.sqrt() * (1.0 - 0.2 * s);
         let s = d.r2_max();
         assert!(radius(s) > radius(s * 0.99) && radius(s) > radius(s * 1.01));
-        assert_eq!(
-            Radtan::new(0.1, 0.01, 0.0, 0.0, 0.0).r2_max(),
-            f64::INFINITY
-        );
+        assert_eq!(Radtan::new(0.1, 0.01, 0.0, 0.0, 0.0).r2_max(), R2_LIMIT);
     }
 
     #[test]
