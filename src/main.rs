@@ -766,6 +766,7 @@ fn process(args: ProcessArgs) -> Result<ExitCode, Failure> {
         summary.join(", "),
         args.out.display()
     );
+    println!("detector: {}", detector.settings());
     if dropped.0 + dropped.1 > 0 {
         eprintln!(
             "warning: {} detections were dropped for duplicated ids and {} for ids not on the board (columns dropped_duplicates, dropped_unknown)",

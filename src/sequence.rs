@@ -246,7 +246,7 @@ pub fn observe_image(
     board: &Board,
     camera: &dyn CentralCamera,
 ) -> Observation {
-    let detections = detector.detect(image);
+    let detections = detector.detect_board(image, board.tag_ids().count());
     observe_tags(board, &detections, refinement, image, camera)
 }
 

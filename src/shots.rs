@@ -67,6 +67,8 @@ pub struct ImageCalibration {
     pub views: Vec<View>,
     /// Whether the corners were refined through a first calibration.
     pub refined: bool,
+    /// The detector's settings as used ([`crate::detect::TagDetector::settings`]).
+    pub detector: String,
 }
 
 fn view_from(board: &Board, name: &str, points: &[crate::observe::ImagePoint]) -> View {
@@ -102,7 +104,7 @@ pub fn calibrate_shots(
     let mut tag_detector = detector.build()?;
     let detections: Vec<Vec<TagDetection>> = shots
         .iter()
-        .map(|s| tag_detector.detect(&s.image))
+        .map(|s| tag_detector.detect_board(&s.image, board.tag_ids().count()))
         .collect();
     let options = CalibrationOptions { model, size };
     // observe_tags needs a camera only to refine; none is refined here.
@@ -127,6 +129,7 @@ pub fn calibrate_shots(
             calibration: first,
             views: raw,
             refined: false,
+            detector: tag_detector.settings(),
         });
     }
     let refined = views_with(CornerRefinement::GreatCircle, first.camera.as_ref());
@@ -134,6 +137,7 @@ pub fn calibrate_shots(
         calibration: calibrate(&refined, &options)?,
         views: refined,
         refined: true,
+        detector: tag_detector.settings(),
     })
 }
 

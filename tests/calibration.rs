@@ -492,3 +492,35 @@ fn corners_projected_by_opencv_calibrate_back_to_the_lens() {
         text(&run.stderr)
     );
 }
+
+/// Regression: `calibrate` without `--config` used the scenario detector's
+/// defaults (decimate 2, no refinement), lost small tags and came out far
+/// off in f on catadioptric views. Its defaults now find every tag (a
+/// second search at full resolution, reported) and refine the corners on
+/// the sphere.
+#[test]
+fn calibrate_without_a_config_finds_small_tags_and_refines() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("cal.toml");
+    let images = root().join("datasets/calibration/catadioptric");
+    let board = root().join("datasets/boards/paper-3x3.toml");
+    let run = vsphere(
+        &[
+            "calibrate",
+            "--images",
+            images.to_str().unwrap(),
+            "--board",
+            board.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        &root(),
+    );
+    let stdout = text(&run.stdout);
+    assert!(run.status.success(), "{stdout}{}", text(&run.stderr));
+    assert!(stdout.contains("12 of 12 views used"), "{stdout}");
+    assert!(stdout.contains("searched again at decimate 1"), "{stdout}");
+    let got = unified(&out);
+    assert!((got.fu - 303.0).abs() / 303.0 < 5e-4, "{got:?}");
+    assert!((got.fv - 303.0).abs() / 303.0 < 5e-4, "{got:?}");
+}

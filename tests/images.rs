@@ -187,13 +187,15 @@ fn save_frames_writes_images_and_ground_truth_and_loss_keeps_them() {
     let tmp = tempfile::tempdir().unwrap();
     let scenario_path =
         PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("datasets/scenarios/exp2-images-ideal.toml");
-    // At decimate 2 AprilTag finds no tag at exp2's start: the run stops at
-    // iteration 0 with the desired frame kept.
+    // At decimate 2, without the search again at full resolution, AprilTag
+    // finds no tag at exp2's start: the run stops at iteration 0 with the
+    // desired frame kept.
     let out = common::run(
         common::command(tmp.path())
             .args(["simulate", scenario_path.to_str().unwrap(), "--out"])
             .arg(tmp.path().join("lost"))
-            .args(["--save-frames", "--set", "stages.detector.decimate=2"]),
+            .args(["--save-frames", "--set", "stages.detector.decimate=2"])
+            .args(["--set", "stages.detector.retry_full_resolution=false"]),
     );
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(1), "{err}");

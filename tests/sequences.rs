@@ -370,3 +370,48 @@ fn duplicated_and_unknown_ids_are_dropped_counted_and_warned() {
         assert_eq!(row, ["8", "1"]);
     }
 }
+
+/// Regression: without `--config`, `process` lost 8 of exp2's 40 frames
+/// (its 12 px tags vanish at the default decimate 2) and counted
+/// `desired.png`, which sits in the same folder, as a frame. Now the
+/// detector searches again at full resolution where tags are missing, says
+/// so, and the desired image is not a frame.
+#[test]
+fn process_without_a_config_finds_the_small_tags_and_reports_its_settings() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = root().join("datasets/sequences/exp2-catadioptric");
+    let o = vsphere(
+        &[
+            "process",
+            "--calib",
+            root()
+                .join("calib/paper-catadioptric.toml")
+                .to_str()
+                .unwrap(),
+            "--board",
+            root()
+                .join("datasets/boards/paper-3x3.toml")
+                .to_str()
+                .unwrap(),
+            "--desired",
+            dir.join("desired.png").to_str().unwrap(),
+            "--frames",
+            dir.to_str().unwrap(),
+            "--out",
+            "v.csv",
+        ],
+        tmp.path(),
+    );
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        o.status.success(),
+        "{stdout}{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    assert!(stdout.contains("40 frames: 40 ok, 0 lost"), "{stdout}");
+    assert!(
+        stdout.contains("detector: AprilTag decimate 2")
+            && stdout.contains("searched again at decimate 1"),
+        "{stdout}"
+    );
+}

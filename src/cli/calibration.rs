@@ -97,7 +97,8 @@ pub struct CalibrateArgs {
     format: FormatArg,
     /// The detector: a file with a [stages] table (a scenario works) or a
     /// [detector] table; with refine = "great-circle" the corners are
-    /// refined through a first calibration and calibrated again.
+    /// refined through a first calibration and calibrated again. Without
+    /// it: AprilTag's defaults with that refinement.
     #[arg(long, value_name = "STAGES.toml")]
     config: Option<PathBuf>,
     /// Whose result is written; the other is printed beside it.
@@ -280,7 +281,16 @@ pub fn calibrate(args: CalibrateArgs) -> Result<ExitCode, Failure> {
     let board = vsphere::config::load_board(&args.board)?;
     let stages = match &args.config {
         Some(path) => vsphere::config::load_stages(path)?,
-        None => vsphere::pipeline::StagesConfig::default(),
+        // Without a configuration, the most accurate corners: the
+        // great-circle refinement through a first calibration (the
+        // detector's other defaults find small tags by themselves).
+        None => vsphere::pipeline::StagesConfig {
+            detector: vsphere::detect::DetectorConfig::Apriltag(vsphere::detect::ApriltagConfig {
+                refine: vsphere::detect::CornerRefinement::GreatCircle,
+                ..Default::default()
+            }),
+            ..Default::default()
+        },
     };
     let model = args.model;
     let (result, source, mut unread, offered) = match (&args.images, &args.corners, args.size) {
@@ -305,6 +315,7 @@ pub fn calibrate(args: CalibrateArgs) -> Result<ExitCode, Failure> {
                 calibration,
                 views,
                 refined: false,
+                detector: "none: corners from the file".into(),
             };
             (result, path.display().to_string(), Vec::new(), offered)
         }
@@ -355,6 +366,7 @@ pub fn calibrate(args: CalibrateArgs) -> Result<ExitCode, Failure> {
         }
         Err(e) => println!("OpenCV: {e}"),
     }
+    println!("detector: {}", result.detector);
     println!("per view (px):");
     for v in &c.views {
         println!(
@@ -384,6 +396,7 @@ pub fn calibrate(args: CalibrateArgs) -> Result<ExitCode, Failure> {
             "source": source,
             "model": model,
             "refined_corners": result.refined,
+            "detector": result.detector,
             "vsphere": {
                 "camera": camera_json(c.camera.as_ref()),
                 "std_dev": c.std_dev,

@@ -96,6 +96,14 @@ pub struct ApriltagDetector {
     last: Vec<TagDetection>,
     /// How many calls searched the whole image.
     whole_searches: usize,
+    /// The configuration, for [`TagDetector::settings`].
+    config: ApriltagConfig,
+    /// The full-resolution detector of
+    /// [`ApriltagConfig::retry_full_resolution`], made on first need.
+    full_resolution: Option<Box<ApriltagDetector>>,
+    /// Images searched again at full resolution, and those where that
+    /// found more tags.
+    retries: (usize, usize),
 }
 
 impl ApriltagDetector {
@@ -129,6 +137,9 @@ impl ApriltagDetector {
             track: config.track,
             last: Vec::new(),
             whole_searches: 0,
+            config: *config,
+            full_resolution: None,
+            retries: (0, 0),
         })
     }
 
@@ -191,6 +202,57 @@ impl TagDetector for ApriltagDetector {
         };
         self.last = detections.clone();
         detections
+    }
+
+    /// [`TagDetector::detect`], then, with
+    /// [`ApriltagConfig::retry_full_resolution`] and fewer than `expected`
+    /// tags found, the whole image again at decimate 1 without pre-blur,
+    /// kept when it finds more.
+    fn detect_board(&mut self, image: &GrayImage, expected: usize) -> Vec<TagDetection> {
+        let found = self.detect(image);
+        let c = &self.config;
+        let coarse = c.decimate > 1.0 || c.quad_sigma > 0.0;
+        if found.len() >= expected || !c.retry_full_resolution || !coarse {
+            return found;
+        }
+        let fine_config = ApriltagConfig {
+            decimate: 1.0,
+            quad_sigma: 0.0,
+            track: false,
+            retry_full_resolution: false,
+            ..*c
+        };
+        let fine = match &mut self.full_resolution {
+            Some(fine) => fine,
+            None => match ApriltagDetector::new(&fine_config) {
+                Ok(fine) => self.full_resolution.insert(Box::new(fine)),
+                Err(_) => return found,
+            },
+        };
+        self.retries.0 += 1;
+        let more = fine.detect(image);
+        if more.len() > found.len() {
+            self.retries.1 += 1;
+            self.last = more.clone();
+            more
+        } else {
+            found
+        }
+    }
+
+    fn settings(&self) -> String {
+        let c = &self.config;
+        let mut s = format!(
+            "AprilTag decimate {}, quad_sigma {}",
+            c.decimate, c.quad_sigma
+        );
+        if c.retry_full_resolution && (c.decimate > 1.0 || c.quad_sigma > 0.0) {
+            s += &format!(
+                "; searched again at decimate 1, quad_sigma 0 on {} image(s) with missing tags, {} of them found more",
+                self.retries.0, self.retries.1
+            );
+        }
+        s
     }
 }
 

@@ -39,6 +39,17 @@ pub struct TagDetection {
 pub trait TagDetector {
     /// Every tag found in `image`, unfiltered.
     fn detect(&mut self, image: &GrayImage) -> Vec<TagDetection>;
+
+    /// Every tag found in `image` of a board with `expected` tags: a
+    /// detector may search harder when it finds fewer (by default it does
+    /// not).
+    fn detect_board(&mut self, image: &GrayImage, _expected: usize) -> Vec<TagDetection> {
+        self.detect(image)
+    }
+
+    /// The settings the detections used, for reports: the configured ones,
+    /// and how often a harder search was made and helped.
+    fn settings(&self) -> String;
 }
 
 /// How detected corners are refined.
@@ -81,6 +92,13 @@ pub struct ApriltagConfig {
     /// images are alike; off by default.
     #[serde(default)]
     pub track: bool,
+    /// When an image shows fewer of the board's tags than it has, search it
+    /// again at full resolution (decimate 1, no pre-blur) and keep that
+    /// result when it finds more: small tags need it (a 12 px tag is lost at
+    /// decimate 2). On by default; off only where a fixed cost per image
+    /// matters more than the tags.
+    #[serde(default = "default_true")]
+    pub retry_full_resolution: bool,
 }
 
 fn default_decimate() -> f32 {
@@ -105,6 +123,7 @@ impl Default for ApriltagConfig {
             refine_edges: true,
             refine: CornerRefinement::None,
             track: false,
+            retry_full_resolution: true,
         }
     }
 }

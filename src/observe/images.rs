@@ -47,7 +47,9 @@ impl Observer for ImagesObserver {
         let clock = Instant::now();
         let image = self.renderer.render(current_from_board);
         let render = clock.elapsed();
-        let detections = self.detector.detect(&image);
+        let detections = self
+            .detector
+            .detect_board(&image, self.board.tag_ids().count());
         let detect = clock.elapsed() - render;
         let mut observation = observe_tags(
             &self.board,
