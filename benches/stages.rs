@@ -124,6 +124,7 @@ fn observation(board: &Board, pixels: &[Point2<f64>]) -> Observation {
             })
             .collect(),
         hidden: 0,
+        raw: Vec::new(),
         dropped: Default::default(),
         frame: None,
         timings: None,

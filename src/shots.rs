@@ -67,6 +67,9 @@ pub struct ImageCalibration {
     pub views: Vec<View>,
     /// Whether the corners were refined through a first calibration.
     pub refined: bool,
+    /// Corners the refinement left as detected, left out of the final
+    /// calibration ([`crate::observe::Observation::raw`]).
+    pub left_raw: usize,
     /// The detector's settings as used ([`crate::detect::TagDetector::settings`]).
     pub detector: String,
 }
@@ -112,31 +115,43 @@ pub fn calibrate_shots(
         crate::camera::prototype("unified", size).ok_or(CalibrationError::UnknownModel {
             name: "unified".into(),
         })?;
-    let views_with = |refinement: CornerRefinement, camera: &dyn CentralCamera| -> Vec<View> {
-        shots
+    // The views, and how many points the refinement left as detected (left
+    // out: a calibration from refined corners uses refined corners only).
+    let views_with = |refinement: CornerRefinement, camera: &dyn CentralCamera| {
+        let mut left_raw = 0;
+        let views: Vec<View> = shots
             .iter()
             .zip(&detections)
             .map(|(shot, found)| {
-                let observation = observe_tags(board, found, refinement, &shot.image, camera);
+                let mut observation = observe_tags(board, found, refinement, &shot.image, camera);
+                let raw = std::mem::take(&mut observation.raw);
+                observation.points.retain(|p| {
+                    let keep = !raw.contains(&p.name);
+                    left_raw += usize::from(!keep && matches!(p.name, PointName::Corner(..)));
+                    keep
+                });
                 view_from(board, &shot.name, &observation.points)
             })
-            .collect()
+            .collect();
+        (views, left_raw)
     };
-    let raw = views_with(CornerRefinement::None, placeholder.as_ref());
+    let (raw, _) = views_with(CornerRefinement::None, placeholder.as_ref());
     let first = calibrate(&raw, &options)?;
     if detector.refinement() != CornerRefinement::GreatCircle {
         return Ok(ImageCalibration {
             calibration: first,
             views: raw,
             refined: false,
+            left_raw: 0,
             detector: tag_detector.settings(),
         });
     }
-    let refined = views_with(CornerRefinement::GreatCircle, first.camera.as_ref());
+    let (refined, left_raw) = views_with(CornerRefinement::GreatCircle, first.camera.as_ref());
     Ok(ImageCalibration {
         calibration: calibrate(&refined, &options)?,
         views: refined,
         refined: true,
+        left_raw,
         detector: tag_detector.settings(),
     })
 }
@@ -229,7 +244,16 @@ impl CheckReport {
             self.servo.scenario,
             c.views.len(),
             c.skipped.len(),
-            if self.calibration.refined { "refined on the sphere" } else { "as detected" },
+            if !self.calibration.refined {
+                "as detected".to_string()
+            } else if self.calibration.left_raw == 0 {
+                "refined on the sphere".to_string()
+            } else {
+                format!(
+                    "refined on the sphere, but for {} the refinement could not place (left out)",
+                    self.calibration.left_raw
+                )
+            },
             c.rms_px,
         );
         match &self.opencv {

@@ -524,3 +524,62 @@ fn calibrate_without_a_config_finds_small_tags_and_refines() {
     assert!((got.fu - 303.0).abs() / 303.0 < 5e-4, "{got:?}");
     assert!((got.fv - 303.0).abs() / 303.0 < 5e-4, "{got:?}");
 }
+
+/// Regression: on a 2 × 2 board seen by the paper's catadioptric camera
+/// (tag 0.12 m, pitch 0.25 m, decimate 1, great-circle refinement, 12
+/// noise-free views) calibration was 0.68% off in fu and 2.8 px in v0: the
+/// refinement refused to move AprilTag's corners by more than 4 px, the
+/// raw ones (4–5 px off on the large tags) were used anyway, and the report
+/// still said "refined". The bound now scales with the tag, and corners the
+/// refinement cannot place are left out and counted.
+#[test]
+fn a_two_by_two_board_calibrates_from_refined_corners() {
+    let dir = tempfile::tempdir().unwrap();
+    let calib = root().join("calib/paper-catadioptric.toml");
+    let toml = format!(
+        "[board]\nfamily = \"tag36h11\"\nrows = 2\ncols = 2\nfirst_id = 0\ntag_size = 0.12\npitch = 0.25\n\
+         [camera]\ncalib = \"{}\"\n[poses]\ndesired_depth = 0.8\n\
+         desired_in_start = {{ t = [0.0, 0.3, 0.0], theta_u_deg = [0.0, 20.0, 30.0] }}\n\
+         [observer]\nkind = \"images\"\n[observer.renderer]\nkind = \"raycast\"\n\
+         [stages.detector]\nkind = \"apriltag\"\ndecimate = 1.0\nrefine = \"great-circle\"\n\
+         [stages.control]\nkind = \"virtual-sphere\"\npair = {{ p1 = \"c0\", p2 = \"c3\" }}\n\
+         [sim]\ndt = 1.0\nmax_iterations = 300\ntol = 1e-3\n",
+        calib.display()
+    );
+    let scenario = dir.path().join("board-2x2.toml");
+    std::fs::write(&scenario, toml).unwrap();
+    let out = dir.path().join("check");
+    let run = vsphere(
+        &[
+            "check-calibration",
+            scenario.to_str().unwrap(),
+            "--views",
+            "12",
+            "--noise",
+            "0",
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        &root(),
+    );
+    let stdout = text(&run.stdout);
+    assert!(run.status.success(), "{stdout}{}", text(&run.stderr));
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap()).unwrap();
+    let error = |name: &str| {
+        report["parameters"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|p| p["name"] == name)
+            .unwrap()["vsphere_error"]
+            .as_f64()
+            .unwrap()
+    };
+    assert!(error("fu") < 5e-4 && error("fv") < 5e-4, "{stdout}");
+    assert!(error("u0") < 0.3 && error("v0") < 0.3, "{stdout}");
+    assert!(
+        report["vsphere"]["rms_px"].as_f64().unwrap() < 0.1,
+        "{stdout}"
+    );
+}

@@ -305,3 +305,46 @@ fn exp3_catadioptric_start_is_too_small_to_detect() {
         other => panic!("expected the target to be lost, got {other:?}"),
     }
 }
+
+/// Regression: with tags that nearly fill the pitch (tag 0.225 m, pitch
+/// 0.25 m) the great-circle refinement made corners worse than AprilTag's
+/// (raw 0.238 px RMS, 1.14 max; refined 0.397, 2.76): its edge profiles
+/// reached past the white gap into the next tag or beyond the board. They
+/// now stop where the white ends.
+#[test]
+fn refinement_beats_raw_corners_when_tags_nearly_fill_the_pitch() {
+    let dir = tempfile::tempdir().unwrap();
+    let calib = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("calib/paper-catadioptric.toml");
+    let text = format!(
+        "[board]\nfamily = \"tag36h11\"\nrows = 3\ncols = 3\nfirst_id = 0\ntag_size = 0.225\npitch = 0.25\n\
+         [camera]\ncalib = \"{}\"\n[poses]\ndesired_depth = 0.8\n\
+         desired_in_start = {{ t = [0.0, 0.3, 0.0], theta_u_deg = [0.0, 20.0, 30.0] }}\n\
+         [observer]\nkind = \"images\"\n[observer.renderer]\nkind = \"raycast\"\n\
+         [stages.detector]\nkind = \"apriltag\"\ndecimate = 1.0\nrefine = \"great-circle\"\n",
+        calib.display()
+    );
+    let path = dir.path().join("full-pitch.toml");
+    std::fs::write(&path, text).unwrap();
+    let s = Scenario::load(&path, &[]).unwrap();
+    let poses = random_poses(s.true_camera.as_ref(), &s.board, s.desired_depth, 30, 1);
+    assert_eq!(poses.len(), 30);
+    let runs = measure(
+        &s.true_camera,
+        &s.board,
+        &poses,
+        &[0.0],
+        &s.stages.detector,
+        1,
+    )
+    .unwrap();
+    let raw = run_of(&runs, 0.0, CornerRefinement::None);
+    let refined = run_of(&runs, 0.0, CornerRefinement::GreatCircle);
+    let (r, q) = (raw.rms(false).unwrap(), refined.rms(false).unwrap());
+    assert!(q < 0.6 * r, "refined RMS {q} vs raw {r}");
+    assert!(
+        refined.max() < raw.max(),
+        "refined max {} vs raw {}",
+        refined.max(),
+        raw.max()
+    );
+}

@@ -315,6 +315,7 @@ pub fn calibrate(args: CalibrateArgs) -> Result<ExitCode, Failure> {
                 calibration,
                 views,
                 refined: false,
+                left_raw: 0,
                 detector: "none: corners from the file".into(),
             };
             (result, path.display().to_string(), Vec::new(), offered)
@@ -367,6 +368,12 @@ pub fn calibrate(args: CalibrateArgs) -> Result<ExitCode, Failure> {
         Err(e) => println!("OpenCV: {e}"),
     }
     println!("detector: {}", result.detector);
+    if result.left_raw > 0 {
+        println!(
+            "corners: {} the great-circle refinement could not place were left out",
+            result.left_raw
+        );
+    }
     println!("per view (px):");
     for v in &c.views {
         println!(
@@ -396,6 +403,7 @@ pub fn calibrate(args: CalibrateArgs) -> Result<ExitCode, Failure> {
             "source": source,
             "model": model,
             "refined_corners": result.refined,
+            "corners_left_raw": result.left_raw,
             "detector": result.detector,
             "vsphere": {
                 "camera": camera_json(c.camera.as_ref()),

@@ -11,8 +11,14 @@ use nalgebra::{Matrix3, SymmetricEigen, Vector2, Vector3};
 
 /// Step (px) between samples of an intensity profile.
 const PROFILE_STEP: f64 = 0.25;
-/// How far (px) a profile reaches outside the tag, into its white border.
+/// How far (px) a profile reaches outside the tag, into its white border, at
+/// most: it stops earlier where the white ends ([`RETURN_SHARE`]).
 const OUTER_REACH: f64 = 3.0;
+/// A profile's white side ends where it falls back from its peak by this
+/// share of its rise ([`edge_offset`]): on a board whose tags nearly fill
+/// the pitch, 3 px outside a tag can be the next tag's black ring or the
+/// grey beyond the board.
+const RETURN_SHARE: f64 = 0.25;
 /// How far a profile reaches inside the tag, in cells: the black ring is
 /// one cell wide, and data cells beyond it may be white.
 const INNER_REACH_CELLS: f64 = 0.7;
@@ -26,8 +32,14 @@ const END_MARGIN: f64 = 0.12;
 const MIN_EDGE_POINTS: usize = 4;
 /// Refinement passes: the second re-centres the profiles on the fitted arcs.
 const PASSES: usize = 2;
-/// A refined corner further than this (px) from the detected one is refused.
+/// A refined corner may move this far (px) from the detected one, or
+/// [`MAX_CORNER_SHIFT_SIDES`] of its sides' mean length if more: AprilTag
+/// fits straight lines to sides that a wide lens curves, and its corners of
+/// large tags can be several pixels off. A corner that moves further is
+/// kept as detected ([`Refined::kept_raw`]).
 const MAX_CORNER_SHIFT: f64 = 4.0;
+/// The shift bound in side lengths.
+const MAX_CORNER_SHIFT_SIDES: f64 = 0.15;
 
 /// Grey level at `p` by bilinear interpolation, pixel centres at integers
 /// ([`crate::conventions::pixel_centre`]).
@@ -67,7 +79,34 @@ fn edge_offset(image: &GrayImage, p: &Pixel, outward: &Vector2<f64>, inner: f64)
     }
     let ends = (1.0 / PROFILE_STEP) as usize; // one pixel's worth at each end
     let inside = values[..2].iter().sum::<f64>() / 2.0;
-    let outside = values[n - ends..].iter().sum::<f64>() / ends as f64;
+    // The white side ends where the profile falls back from its peak by more
+    // than a quarter of its rise: the next tag's black ring, or the grey
+    // beyond the board, on boards whose tags nearly fill the pitch. The
+    // profile stops at its peak there.
+    let mut peak = 0;
+    let mut cut = false;
+    for (i, &v) in values.iter().enumerate() {
+        if v > values[peak] {
+            peak = i;
+        }
+        let rise = values[peak] - inside;
+        if rise > MIN_CONTRAST && v < values[peak] - RETURN_SHARE * rise {
+            values.truncate(peak + 1);
+            cut = true;
+            break;
+        }
+    }
+    let n = values.len();
+    if n < 2 * ends + 2 {
+        return None;
+    }
+    // The white level: the last pixel's worth, or the peak of a cut profile
+    // (which ends where the white does, without a plateau to average).
+    let outside = if cut {
+        values[n - 1]
+    } else {
+        values[n - ends..].iter().sum::<f64>() / ends as f64
+    };
     let contrast = outside - inside;
     if contrast < MIN_CONTRAST {
         return None;
@@ -76,8 +115,10 @@ fn edge_offset(image: &GrayImage, p: &Pixel, outward: &Vector2<f64>, inner: f64)
         .windows(2)
         .map(|w| 0.5 * (w[0] + w[1] - 2.0 * inside) / contrast * PROFILE_STEP)
         .sum();
-    let edge = (n - 1) as f64 * PROFILE_STEP - inner - area;
-    (edge > -inner && edge < OUTER_REACH).then_some(edge)
+    let end = (n - 1) as f64 * PROFILE_STEP - inner;
+    let edge = end - area;
+    // The profile must reach half a pixel beyond the edge into the white.
+    (edge > -inner && edge < end - 0.5).then_some(edge)
 }
 
 /// The unit normal of the plane through the sphere centre that best fits
@@ -105,12 +146,14 @@ fn outward_normal(v: &Vector2<f64>, at: &Pixel, centre: &Pixel) -> Option<Vector
 /// circles, the centre the intersection of the diagonals' circles (exact
 /// for any central projection of a planar square). A second pass re-centres
 /// the profiles on the fitted arcs. Returns `None` when a side has too few
-/// edge points or a corner moves more than 4 px (`MAX_CORNER_SHIFT`).
+/// edge points; a corner that would move further than its bound
+/// ([`MAX_CORNER_SHIFT`], [`MAX_CORNER_SHIFT_SIDES`]) is kept as detected,
+/// and said so.
 pub fn refine_tag(
     image: &GrayImage,
     camera: &dyn CentralCamera,
     tag: &TagDetection,
-) -> Option<TagDetection> {
+) -> Option<Refined> {
     let raw: Vec<Vector3<f64>> = tag
         .corners
         .iter()
@@ -168,12 +211,18 @@ pub fn refine_tag(
             corners_pixel[k] = camera.project(&corners_sphere[k]).ok()?;
         }
     }
-    if corners_pixel
-        .iter()
-        .zip(&tag.corners)
-        .any(|(a, b)| (a - b).norm() > MAX_CORNER_SHIFT)
-    {
-        return None;
+    // Per corner: one that moved beyond its bound keeps its detected
+    // position (and its detected ray).
+    let side = |a: usize, b: usize| (tag.corners[b] - tag.corners[a]).norm();
+    let mut kept_raw = [false; 4];
+    for k in 0..4 {
+        let sides = 0.5 * (side(k, (k + 1) % 4) + side((k + 3) % 4, k));
+        let bound = MAX_CORNER_SHIFT.max(MAX_CORNER_SHIFT_SIDES * sides);
+        if (corners_pixel[k] - tag.corners[k]).norm() > bound {
+            kept_raw[k] = true;
+            corners_pixel[k] = tag.corners[k];
+            corners_sphere[k] = raw[k];
+        }
     }
     let diagonal_a = corners_sphere[0].cross(&corners_sphere[2]);
     let diagonal_b = corners_sphere[1].cross(&corners_sphere[3]);
@@ -184,11 +233,23 @@ pub fn refine_tag(
     } else {
         centre
     };
-    Some(TagDetection {
-        corners: corners_pixel,
-        centre: camera.project(&centre).ok()?,
-        ..*tag
+    Some(Refined {
+        tag: TagDetection {
+            corners: corners_pixel,
+            centre: camera.project(&centre).ok()?,
+            ..*tag
+        },
+        kept_raw,
     })
+}
+
+/// A refined tag.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Refined {
+    /// The tag, its corners and centre refined but for those `kept_raw`.
+    pub tag: TagDetection,
+    /// Corners kept as detected: the refined one moved beyond its bound.
+    pub kept_raw: [bool; 4],
 }
 
 #[cfg(test)]
@@ -205,6 +266,22 @@ mod tests {
         }
         let e = edge_offset(&image, &Pixel::new(9.0, 5.0), &Vector2::x(), 3.0).unwrap();
         assert!((9.0 + e - 10.3).abs() < 0.01, "edge at {}", 9.0 + e);
+    }
+
+    /// Regression (tags that nearly fill the pitch): a white gap of 1.6 px
+    /// and then the next tag's black, within the profile's 3 px reach. Cut
+    /// where the white ends, the edge is exact.
+    #[test]
+    fn a_narrow_white_gap_does_not_pull_the_edge() {
+        let mut image = GrayImage::new(30, 10);
+        for (x, _, p) in image.enumerate_pixels_mut() {
+            let centre = x as f64 + 0.5;
+            // White on [10, 11.6], black elsewhere, pixel-area averaged.
+            let white = (centre - 10.0).clamp(0.0, 1.0) - (centre - 11.6).clamp(0.0, 1.0);
+            p.0[0] = (30.0 + 195.0 * white).round() as u8;
+        }
+        let e = edge_offset(&image, &Pixel::new(9.0, 5.0), &Vector2::x(), 3.0).unwrap();
+        assert!((9.0 + e - 10.0).abs() < 0.02, "edge at {}", 9.0 + e);
     }
 
     #[test]

@@ -206,6 +206,9 @@ pub struct DropCounts {
     pub unknown: usize,
     /// Tags whose great-circle refinement failed (raw corners kept).
     pub unrefined: usize,
+    /// Corners of refined tags kept as detected: their refinement moved
+    /// them beyond its bound ([`great_circle::Refined::kept_raw`]).
+    pub raw_corners: usize,
 }
 
 /// Map detections to named board points: each tag's centre `c{id}` and
@@ -238,8 +241,24 @@ pub fn observe_tags(
         let mut tag = *found[0];
         if refinement == CornerRefinement::GreatCircle {
             match refine_tag(image, camera, &tag) {
-                Some(refined) => tag = refined,
-                None => counts.unrefined += 1,
+                Some(refined) => {
+                    tag = refined.tag;
+                    let kept = refined.kept_raw.iter().filter(|&&k| k).count();
+                    counts.raw_corners += kept;
+                    for (k, _) in refined.kept_raw.iter().enumerate().filter(|(_, &raw)| raw) {
+                        observation.raw.push(PointName::Corner(id, k as u8));
+                    }
+                    if kept > 0 {
+                        observation.raw.push(PointName::Centre(id));
+                    }
+                }
+                None => {
+                    counts.unrefined += 1;
+                    observation.raw.push(PointName::Centre(id));
+                    observation
+                        .raw
+                        .extend((0..4).map(|k| PointName::Corner(id, k as u8)));
+                }
             }
         }
         observation.points.push(ImagePoint {
@@ -291,7 +310,8 @@ mod tests {
             DropCounts {
                 duplicates: 2,
                 unknown: 1,
-                unrefined: 0
+                unrefined: 0,
+                raw_corners: 0,
             }
         );
         let names: Vec<String> = obs.points.iter().map(|p| p.name.to_string()).collect();
