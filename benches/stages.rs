@@ -16,7 +16,7 @@ use vsphere::decompose::{Decomposer, SvdDecomposer};
 use vsphere::detect::{refine_tag, ApriltagConfig, ApriltagDetector, TagDetector};
 use vsphere::geometry::{se3, Pose};
 use vsphere::homography::{HomographyEstimator, SphereDlt};
-use vsphere::lift::{CameraLifter, Lifter, SphereView};
+use vsphere::lift::{LifterConfig, SphereView};
 use vsphere::observe::{ImagePoint, Observation};
 use vsphere::pipeline::{Pipeline, StagesConfig};
 use vsphere::render::{RaycastConfig, RaycastRenderer, Renderer};
@@ -37,7 +37,7 @@ fn current_from_board(depth: f64) -> Pose {
 
 fn views(cam: &Camera) -> (SphereView, SphereView, Vec<nalgebra::Point2<f64>>) {
     let b = board();
-    let lifter = CameraLifter::new(cam.clone());
+    let lifter = LifterConfig::default().build(cam.clone());
     let mut desired = SphereView::new();
     let mut current = SphereView::new();
     let mut pixels = Vec::new();
@@ -54,7 +54,7 @@ fn views(cam: &Camera) -> (SphereView, SphereView, Vec<nalgebra::Point2<f64>>) {
 fn geometry(c: &mut Criterion) {
     let cam = camera(0.0, 900.0);
     let (desired, current, pixels) = views(&cam);
-    let lifter = CameraLifter::new(cam.clone());
+    let lifter = LifterConfig::default().build(cam.clone());
     let d: Vec<Vector3<f64>> = desired.values().copied().collect();
     let s: Vec<Vector3<f64>> = current.values().copied().collect();
     let pinhole = |v: &[Vector3<f64>]| -> Vec<Point2<f64>> {
@@ -299,8 +299,8 @@ fn criterion_home() -> PathBuf {
 
 /// The median (ns) criterion stored for `id`.
 fn median_ns(id: &str) -> Option<f64> {
-    // Criterion names the folder after the id, with '/' made '_'.
-    let dir: PathBuf = criterion_home().join(id.replace('/', "_"));
+    // Criterion names the folder after the id, with '/' and ':' made '_'.
+    let dir: PathBuf = criterion_home().join(id.replace(['/', ':'], "_"));
     let text = std::fs::read_to_string(dir.join("new/estimates.json")).ok()?;
     let v: serde_json::Value = serde_json::from_str(&text).ok()?;
     v["median"]["point_estimate"].as_f64()

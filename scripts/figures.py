@@ -72,7 +72,8 @@ def scenarios(pattern):
 
 
 def geometry():
-    ideal = [s for s in scenarios("*-ideal.toml") if "images" not in s]
+    # The paper's experiments; the other cameras' scenarios are in models().
+    ideal = [s for s in scenarios("exp*-ideal.toml") if "images" not in s]
     its, t, r, w_exp3 = [], [], [], []
     for name in ideal:
         out = OUT / "tol" / name
@@ -92,7 +93,7 @@ def geometry():
     add("geometry", "final rotation error (deg), largest", sci(max(r)), cmd)
     add("geometry", "exp3 (pure translation): largest |ω| over the run (rad/s)", sci(max(w_exp3)), cmd)
 
-    paper = [s for s in scenarios("*-paper.toml") if "images" not in s]
+    paper = [s for s in scenarios("exp*-paper.toml") if "images" not in s]
     t, r, its = [], [], []
     for name in paper:
         out = OUT / "paper" / name
@@ -112,8 +113,8 @@ def images():
     cmd = ["vsphere", "simulate", "--all", "datasets/scenarios", "--out", str(out.relative_to(ROOT))]
     run(cmd)
     c = "vsphere simulate --all datasets/scenarios --out runs"
-    ideal = [n for n in scenarios("*-images-ideal.toml")]
-    paper = [n for n in scenarios("*-images-paper.toml")]
+    ideal = [n for n in scenarios("exp*-images-ideal.toml")]
+    paper = [n for n in scenarios("exp*-images-paper.toml")]
     converged = [n for n in ideal if summary(out / n)["status"] == "converged"]
     budget = [n for n in ideal if summary(out / n)["status"] == "max-iterations"]
     expected = [n for n in ideal + paper if summary(out / n)["status"] == "target-lost"]
@@ -152,6 +153,18 @@ def corners():
         if (0.0, "GreatCircle") in large and (0.0, "None") in large:
             gain = rms(large[(0.0, "None")]) / rms(large[(0.0, "GreatCircle")])
             add("corners", f"{camera}, σ = 0, frames whose tags all exceed 30 px: raw RMS / refined RMS", f"{gain:.2f}×", c)
+
+
+def models():
+    """The cameras the paper does not model: their scenarios' outcomes, from
+    the `simulate --all` run of images()."""
+    out = OUT / "all"
+    c = "vsphere simulate --all datasets/scenarios --out runs"
+    names = [n for n in scenarios("*.toml") if not n.startswith("exp")]
+    for n in names:
+        s = summary(out / n)
+        seen = "every point seen" if s.get("board_always_seen") else "**points lost**"
+        add("models", f"{n}: {s['status']} after {s['iterations']} iterations", f"{s['final_t_err_m'] * 1e3:.3f} mm, {s['final_r_err_deg']:.4f}°, {seen}", c)
 
 
 def calibration():
@@ -242,6 +255,7 @@ def summary_text(rows):
     names = {
         "geometry": "Geometry",
         "images": "Images in the loop",
+        "models": "Cameras the paper does not model (exp2's or exp1's motion)",
         "corners": "Corners",
         "calibration": "Calibration (`check-calibration`)",
         "robustness": "Robustness",
@@ -267,6 +281,7 @@ def main():
     OUT.mkdir(parents=True, exist_ok=True)
     geometry()
     images()
+    models()
     corners()
     calibration()
     robustness()

@@ -1,26 +1,30 @@
 //! Lifting through the controller's camera model, whatever it is.
 
 use super::Lifter;
-use crate::camera::{Camera, LiftError, Pixel};
+use crate::camera::{CentralCamera, LiftError, Pixel};
 use nalgebra::Vector3;
+use std::sync::Arc;
 
 /// Lifts with [`CentralCamera::lift`] of the controller's camera (for the
 /// unified model eqs. (2)–(3)), whose points are unit vectors to within a
 /// few ulps (`lifted_points_are_unit_vectors_to_rounding`): no
-/// renormalisation (it cost 40% of the lift).
-#[derive(Debug, Clone)]
-pub struct CameraLifter {
-    camera: Camera,
+/// renormalisation (it cost 40% of the lift). Generic over the camera:
+/// `CameraLifter<dyn CentralCamera>` lifts through any model,
+/// `CameraLifter<UnifiedCamera>` inlines the paper's (a virtual call a point
+/// cost the 45-point lift 2.3×).
+#[derive(Debug)]
+pub struct CameraLifter<C: CentralCamera + ?Sized = dyn CentralCamera> {
+    camera: Arc<C>,
 }
 
-impl CameraLifter {
+impl<C: CentralCamera + ?Sized> CameraLifter<C> {
     /// A lifter for `camera`.
-    pub fn new(camera: Camera) -> Self {
+    pub fn new(camera: Arc<C>) -> Self {
         Self { camera }
     }
 }
 
-impl Lifter for CameraLifter {
+impl<C: CentralCamera + ?Sized> Lifter for CameraLifter<C> {
     fn lift(&self, pixel: &Pixel) -> Result<Vector3<f64>, LiftError> {
         self.camera.lift(pixel)
     }

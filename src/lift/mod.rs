@@ -6,7 +6,7 @@ mod camera;
 pub use camera::CameraLifter;
 
 use crate::board::PointName;
-use crate::camera::{Camera, LiftError, Pixel};
+use crate::camera::{Camera, CameraConfig, LiftError, Pixel, UnifiedCamera};
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
@@ -125,7 +125,15 @@ impl LifterConfig {
     /// Build the lifter for `camera`, the model the controller believes in.
     pub fn build(&self, camera: Camera) -> Box<dyn Lifter> {
         match self {
-            LifterConfig::Camera => Box::new(CameraLifter::new(camera)),
+            // The paper's model through its concrete type, so that its lift
+            // inlines; every other model through the trait object.
+            LifterConfig::Camera => match camera.config() {
+                CameraConfig::Unified(params) => match UnifiedCamera::new(params) {
+                    Ok(unified) => Box::new(CameraLifter::new(std::sync::Arc::new(unified))),
+                    Err(_) => Box::new(CameraLifter::new(camera)),
+                },
+                _ => Box::new(CameraLifter::new(camera)),
+            },
         }
     }
 }
