@@ -37,7 +37,7 @@ pub use pinhole_radtan::{PinholeRadtanCamera, PinholeRadtanParams};
 pub use unified::{UnifiedCamera, UnifiedParams};
 pub use unified_radtan::{UnifiedRadtanCamera, UnifiedRadtanParams};
 
-use nalgebra::{Dyn, Matrix2x3, Matrix3, OMatrix, Point2, Vector3, U2};
+use nalgebra::{Dyn, Matrix2x3, OMatrix, Point2, Vector3, U2};
 use serde::{Deserialize, Serialize};
 use std::sync::Arc;
 
@@ -424,16 +424,13 @@ pub struct Projection {
 /// that cast a ray per sample.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum RayLayout {
-    /// The ray through (u, v) is (x, y, z) with (x, y, 1)ᵀ = K⁻¹ (u, v, 1)ᵀ
-    /// (affine in the pixel) and z = [`CentralCamera::ray_z`]; z ≡ 1
-    /// when `perspective`, and then the rays through a convex set of pixels
-    /// are the cone of its vertices' rays.
-    Normalised {
-        /// K⁻¹.
-        k_inverse: Matrix3<f64>,
-        /// Whether z ≡ 1.
-        perspective: bool,
-    },
+    /// The camera is (equivalent to) this unified one: the ray through
+    /// (u, v) is (x, y, z) with (x, y, 1)ᵀ = K⁻¹ (u, v, 1)ᵀ (affine in the
+    /// pixel) and z = [`UnifiedCamera::ray_z`]`(x, y)`, 1 for ξ = 0, where
+    /// the rays through a convex set of pixels are the cone of its
+    /// vertices' rays. A concrete camera, so that renderers compute z
+    /// without a virtual call a sample.
+    Unified(UnifiedCamera),
     /// No such structure: the ray through each sample is
     /// [`CentralCamera::lift`].
     General,
@@ -480,13 +477,6 @@ pub trait CentralCamera: Send + Sync + std::fmt::Debug {
     /// How rays depend on image points ([`RayLayout`]).
     fn ray_layout(&self) -> RayLayout {
         RayLayout::General
-    }
-
-    /// For [`RayLayout::Normalised`], the third coordinate of the ray
-    /// through `pixel` when its first two are the pixel's normalised
-    /// coordinates (K⁻¹); `None` where [`CentralCamera::lift`] fails.
-    fn ray_z(&self, _pixel: &Pixel) -> Option<f64> {
-        None
     }
 }
 

@@ -8,7 +8,7 @@ use super::{
     CentralCamera, ImageSize, InvalidCameraParameter, LiftError, NotVisible, Parameter, Pixel,
     Projection, RayLayout,
 };
-use nalgebra::{Dyn, Matrix2, Matrix2x3, Matrix3, OMatrix, Vector3, U2};
+use nalgebra::{Dyn, Matrix2, Matrix2x3, OMatrix, Vector3, U2};
 use serde::{Deserialize, Serialize};
 use std::sync::Arc;
 
@@ -234,30 +234,25 @@ impl CentralCamera for PinholeRadtanCamera {
         true
     }
 
-    /// Without distortion, a perspective camera.
+    /// Without distortion, the unified model with ξ = 0.
     fn ray_layout(&self) -> RayLayout {
-        if self.is_distortion_free() {
-            let p = &self.params;
-            RayLayout::Normalised {
-                k_inverse: Matrix3::new(
-                    1.0 / p.fu,
-                    0.0,
-                    -p.u0 / p.fu,
-                    0.0,
-                    1.0 / p.fv,
-                    -p.v0 / p.fv,
-                    0.0,
-                    0.0,
-                    1.0,
-                ),
-                perspective: true,
-            }
-        } else {
-            RayLayout::General
+        let p = &self.params;
+        let perspective = super::UnifiedParams {
+            fu: p.fu,
+            fv: p.fv,
+            skew: 0.0,
+            u0: p.u0,
+            v0: p.v0,
+            xi: 0.0,
+            width: p.width,
+            height: p.height,
+        };
+        match (
+            self.is_distortion_free(),
+            super::UnifiedCamera::new(perspective),
+        ) {
+            (true, Ok(camera)) => RayLayout::Unified(camera),
+            _ => RayLayout::General,
         }
-    }
-
-    fn ray_z(&self, pixel: &Pixel) -> Option<f64> {
-        (self.is_distortion_free() && pixel.x.is_finite() && pixel.y.is_finite()).then_some(1.0)
     }
 }

@@ -335,15 +335,7 @@ impl CentralCamera for UnifiedCamera {
     }
 
     fn ray_layout(&self) -> RayLayout {
-        RayLayout::Normalised {
-            k_inverse: self.k_inverse(),
-            perspective: self.params.xi == 0.0,
-        }
-    }
-
-    fn ray_z(&self, pixel: &Pixel) -> Option<f64> {
-        let (x, y) = self.normalised_from_pixel(pixel);
-        UnifiedCamera::ray_z(self, x, y)
+        RayLayout::Unified(*self)
     }
 }
 

@@ -38,11 +38,11 @@ pub struct RaycastRenderer {
     config: RaycastConfig,
     rng: ChaCha8Rng,
     /// The rays through the pixel corners, (W + 1) × (H + 1), row-major, in
-    /// [`RayBatch`]'s coordinates. For [`RayLayout::Normalised`] only the one
+    /// [`RayBatch`]'s coordinates. For [`RayLayout::Unified`] only the one
     /// coordinate of each that is not affine in the corner's column and row
     /// (the ray through corner (col − ½, row − ½) is (x, y, z) with (x, y)
     /// its normalised coordinates and z this table's entry,
-    /// [`crate::camera::CentralCamera::ray_z`]): 8 bytes a corner instead
+    /// [`crate::camera::UnifiedCamera::ray_z`]): 8 bytes a corner instead
     /// of a whole ray's 24. NaN where the corner cannot be lifted.
     corner_ray_z: Vec<f64>,
     /// For [`RayLayout::General`], the first two coordinates of those rays
@@ -147,7 +147,7 @@ const CULL_BLOCK: usize = 8;
 /// A batch of rays through image points (u[i], v[i]) (px): the ray
 /// through (u, v) is (x, y, z[i]) in the camera frame, (x, y) the point's
 /// normalised coordinates (eq. 2, affine in u and v) and z[i] =
-/// [`crate::camera::CentralCamera::ray_z`] (1 for a perspective camera), NaN for a point
+/// [`crate::camera::UnifiedCamera::ray_z`] (1 for a perspective camera), NaN for a point
 /// that has no ray; and the shader's scratch. Made once per rayon job:
 /// zeroing one per call cost a quarter of the render.
 struct RayBatch {
@@ -265,15 +265,17 @@ impl Shade for BoardView<'_> {
 }
 
 /// The ray through image point (u, v) in [`RayBatch`]'s coordinates for
-/// `layout`: (u, v, ray_z) for [`RayLayout::Normalised`], the lifted ray
+/// `layout`: (u, v, ray_z) for [`RayLayout::Unified`], the lifted ray
 /// for [`RayLayout::General`]; z is NaN where the point cannot be lifted.
 #[inline]
 fn batch_ray(camera: &Camera, layout: &RayLayout, u: f64, v: f64) -> (f64, f64, f64) {
     match layout {
-        RayLayout::Normalised {
-            perspective: true, ..
-        } => (u, v, 1.0),
-        RayLayout::Normalised { .. } => (u, v, camera.ray_z(&Pixel::new(u, v)).unwrap_or(f64::NAN)),
+        // ray_z is 1 for a perspective camera (u and v are finite).
+        RayLayout::Unified(unified) if unified.xi() == 0.0 => (u, v, 1.0),
+        RayLayout::Unified(unified) => {
+            let (x, y) = unified.normalised_from_pixel(&Pixel::new(u, v));
+            (u, v, unified.ray_z(x, y).unwrap_or(f64::NAN))
+        }
         RayLayout::General => match camera.lift(&Pixel::new(u, v)) {
             Ok(ray) => (ray.x, ray.y, ray.z),
             Err(_) => (0.0, 0.0, f64::NAN),
@@ -432,7 +434,7 @@ impl RaycastRenderer {
             .to_rotation_matrix()
             .into_inner();
         let k_inverse = match self.layout {
-            RayLayout::Normalised { k_inverse, .. } => k_inverse,
+            RayLayout::Unified(unified) => unified.k_inverse(),
             RayLayout::General => Matrix3::identity(),
         };
         BoardView {
@@ -580,13 +582,7 @@ impl RaycastRenderer {
         w: usize,
         h: usize,
     ) -> Option<Vec<Option<f32>>> {
-        let perspective = matches!(
-            self.layout,
-            RayLayout::Normalised {
-                perspective: true,
-                ..
-            }
-        );
+        let perspective = matches!(self.layout, RayLayout::Unified(c) if c.xi() == 0.0);
         if !perspective || w == 0 || h == 0 {
             return None;
         }
