@@ -198,7 +198,7 @@ def calibration():
         opencv = [abs(p["opencv"] - p["vsphere"]) / max(abs(p["vsphere"]), 1.0) for p in report["parameters"] if "opencv" in p]
         if opencv:
             add("calibration", f"{camera}: OpenCV on the same corners, largest relative difference", sci(max(opencv)), c)
-        add("calibration", f"{camera}: every target met", "yes" if report["passed"] else "**no**", c)
+        add("calibration", f"{camera}: every target met", "yes" if report["passed"] else "no", c)
         add("calibration", f"{camera}: servo with the calibrated model", report["servo"]["status"], c)
 
 
