@@ -270,7 +270,7 @@ impl CentralCamera for UnifiedCamera {
     }
 
     /// With m = (x, y) of eq. (1) and its derivatives from
-    /// [`normalised_jacobians`]:
+    /// `normalised_jacobians`:
     ///
     /// ```text
     /// ∂u/∂P = fu ∂x/∂P + s ∂y/∂P,  ∂v/∂P = fv ∂y/∂P

@@ -147,7 +147,7 @@ fn outward_normal(v: &Vector2<f64>, at: &Pixel, centre: &Pixel) -> Option<Vector
 /// for any central projection of a planar square). A second pass re-centres
 /// the profiles on the fitted arcs. Returns `None` when a side has too few
 /// edge points; a corner that would move further than its bound
-/// ([`MAX_CORNER_SHIFT`], [`MAX_CORNER_SHIFT_SIDES`]) is kept as detected,
+/// (4 px, or 0.15 of its sides' mean length if more) is kept as detected,
 /// and said so.
 pub fn refine_tag(
     image: &GrayImage,

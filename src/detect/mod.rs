@@ -11,7 +11,7 @@ mod great_circle;
 pub use self::apriltag::{
     pixel_from_apriltag, track_window, ApriltagDetector, TRACK_ALIGN, TRACK_MARGIN,
 };
-pub use great_circle::refine_tag;
+pub use great_circle::{refine_tag, Refined};
 
 use crate::board::{Board, PointName};
 use crate::camera::{CentralCamera, Pixel};
@@ -207,7 +207,7 @@ pub struct DropCounts {
     /// Tags whose great-circle refinement failed (raw corners kept).
     pub unrefined: usize,
     /// Corners of refined tags kept as detected: their refinement moved
-    /// them beyond its bound ([`great_circle::Refined::kept_raw`]).
+    /// them beyond its bound ([`Refined::kept_raw`]).
     pub raw_corners: usize,
 }
 
