@@ -2,7 +2,7 @@
 //! OpenCV `calibrateCamera` with k1, k2, p1, p2, k3; ROS `plumb_bob`;
 //! Kalibr `pinhole` + `radtan`).
 
-use super::radtan::{Radtan, Undistort};
+use super::radtan::Radtan;
 use super::{
     centre_u, centre_v, check_size, check_values, coefficient, focal, Camera, CameraConfig,
     CentralCamera, ImageSize, InvalidCameraParameter, LiftError, NotVisible, Parameter, Pixel,
@@ -209,24 +209,10 @@ impl CentralCamera for PinholeRadtanCamera {
         }
         let p = &self.params;
         let (xd, yd) = ((u - p.u0) / p.fu, (v - p.v0) / p.fv);
-        let (x, y) = self.distortion.undistort(xd, yd).map_err(|e| match e {
-            Undistort::Outside => LiftError::OutsideModel {
-                u,
-                v,
-                model: "pinhole-radtan",
-                condition: REGION,
-            },
-            Undistort::NotConverged {
-                iterations,
-                residual,
-            } => LiftError::NotConverged {
-                u,
-                v,
-                model: "pinhole-radtan",
-                iterations,
-                residual,
-            },
-        })?;
+        let (x, y) = self
+            .distortion
+            .undistort(xd, yd)
+            .map_err(|e| e.lift_error(u, v, "pinhole-radtan", REGION))?;
         Ok(Vector3::new(x, y, 1.0).normalize())
     }
 

@@ -14,6 +14,7 @@
 //! determinant: there the map folds nowhere radially and keeps orientation,
 //! and its inverse is Newton's from (x_d, y_d).
 
+use super::LiftError;
 use nalgebra::{Matrix2, Matrix2x5, Vector2};
 
 /// Newton steps the inverse may take.
@@ -34,6 +35,37 @@ pub(crate) enum Undistort {
     Outside,
     /// Newton did not meet [`TOLERANCE`].
     NotConverged { iterations: usize, residual: f64 },
+}
+
+impl Undistort {
+    /// The [`LiftError`] of pixel (u, v) of the `model` camera whose region
+    /// is `condition`.
+    pub(crate) fn lift_error(
+        self,
+        u: f64,
+        v: f64,
+        model: &'static str,
+        condition: &'static str,
+    ) -> LiftError {
+        match self {
+            Undistort::Outside => LiftError::OutsideModel {
+                u,
+                v,
+                model,
+                condition,
+            },
+            Undistort::NotConverged {
+                iterations,
+                residual,
+            } => LiftError::NotConverged {
+                u,
+                v,
+                model,
+                iterations,
+                residual,
+            },
+        }
+    }
 }
 
 /// The coefficients (k1, k2, p1, p2, k3) and their valid region.

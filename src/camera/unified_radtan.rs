@@ -2,7 +2,7 @@
 //! plane (Mei and Rives 2007; Kalibr `omni` + `radtan`; OpenCV `omnidir`
 //! with K, ξ, D = (k1, k2, p1, p2)).
 
-use super::radtan::{Radtan, Undistort};
+use super::radtan::Radtan;
 use super::unified::{lambda, normalised_from_point, normalised_jacobians};
 use super::{
     centre_u, centre_v, check_size, check_values, coefficient, focal, skew, Camera, CameraConfig,
@@ -207,24 +207,10 @@ impl CentralCamera for UnifiedRadtanCamera {
         let p = &self.params;
         let yd = (v - p.v0) / p.fv;
         let xd = (u - p.u0 - p.skew * yd) / p.fu;
-        let (x, y) = self.distortion.undistort(xd, yd).map_err(|e| match e {
-            Undistort::Outside => LiftError::OutsideModel {
-                u,
-                v,
-                model: "unified-radtan",
-                condition: REGION,
-            },
-            Undistort::NotConverged {
-                iterations,
-                residual,
-            } => LiftError::NotConverged {
-                u,
-                v,
-                model: "unified-radtan",
-                iterations,
-                residual,
-            },
-        })?;
+        let (x, y) = self
+            .distortion
+            .undistort(xd, yd)
+            .map_err(|e| e.lift_error(u, v, "unified-radtan", REGION))?;
         let r2 = x * x + y * y;
         let l = lambda(p.xi, r2).ok_or(LiftError::Unliftable { u, v, r2, xi: p.xi })?;
         Ok(Vector3::new(l * x, l * y, l - p.xi))
