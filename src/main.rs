@@ -298,6 +298,12 @@ fn print_summary(summary: &RunSummary, dir: &Path) {
             summary.dropped_duplicate_ids, summary.dropped_unknown_ids, summary.unrefined_tags
         );
     }
+    if summary.raw_corners_poor_fit + summary.raw_corners_far_shift > 0 {
+        eprintln!(
+            "note: over the run, {} corners of refined tags were used as detected (a side off its great circle) and {} (refined beyond the shift bound)",
+            summary.raw_corners_poor_fit, summary.raw_corners_far_shift
+        );
+    }
 }
 
 fn simulate_all(

@@ -11,12 +11,14 @@
 use crate::baseline::opencv_calibration::{self, OpenCvCalibration};
 use crate::board::{Board, PointName};
 use crate::calibrate::{
-    calibrate, calibration_poses, Calibration, CalibrationError, CalibrationOptions, CameraModel,
-    Correspondence, View,
+    calibrate, calibrate_from, calibration_poses, Calibration, CalibrationError,
+    CalibrationOptions, CameraModel, Correspondence, View,
 };
 use crate::camera::{Camera, CentralCamera, ImageSize};
 use crate::config::Scenario;
-use crate::detect::{observe_tags, CornerRefinement, DetectorConfig, DetectorError, TagDetection};
+use crate::detect::{
+    observe_tags, CornerRefinement, DetectorConfig, DetectorError, DropCounts, TagDetection,
+};
 use crate::observe::ObserverConfig;
 use crate::render::{RaycastConfig, RaycastRenderer, Renderer, RendererConfig};
 use crate::sim::{write_run, RunError, RunOptions, RunSummary};
@@ -67,9 +69,10 @@ pub struct ImageCalibration {
     pub views: Vec<View>,
     /// Whether the corners were refined through a first calibration.
     pub refined: bool,
-    /// Corners the refinement left as detected, left out of the final
-    /// calibration ([`crate::observe::Observation::raw`]).
-    pub left_raw: usize,
+    /// What the refinement left as detected over every view, left out of
+    /// the final calibration ([`crate::observe::Observation::raw`]), by
+    /// reason ([`DropCounts::raw_corners`] corners in all).
+    pub left_raw: DropCounts,
     /// The detector's settings as used ([`crate::detect::TagDetector::settings`]).
     pub detector: String,
 }
@@ -118,18 +121,15 @@ pub fn calibrate_shots(
     // The views, and how many points the refinement left as detected (left
     // out: a calibration from refined corners uses refined corners only).
     let views_with = |refinement: CornerRefinement, camera: &dyn CentralCamera| {
-        let mut left_raw = 0;
+        let mut left_raw = DropCounts::default();
         let views: Vec<View> = shots
             .iter()
             .zip(&detections)
             .map(|(shot, found)| {
                 let mut observation = observe_tags(board, found, refinement, &shot.image, camera);
+                left_raw += observation.dropped;
                 let raw = std::mem::take(&mut observation.raw);
-                observation.points.retain(|p| {
-                    let keep = !raw.contains(&p.name);
-                    left_raw += usize::from(!keep && matches!(p.name, PointName::Corner(..)));
-                    keep
-                });
+                observation.points.retain(|p| !raw.contains(&p.name));
                 view_from(board, &shot.name, &observation.points)
             })
             .collect();
@@ -142,13 +142,13 @@ pub fn calibrate_shots(
             calibration: first,
             views: raw,
             refined: false,
-            left_raw: 0,
+            left_raw: DropCounts::default(),
             detector: tag_detector.settings(),
         });
     }
     let (refined, left_raw) = views_with(CornerRefinement::GreatCircle, first.camera.as_ref());
     Ok(ImageCalibration {
-        calibration: calibrate(&refined, &options)?,
+        calibration: calibrate_from(&refined, &options, &first.camera)?,
         views: refined,
         refined: true,
         left_raw,
@@ -246,12 +246,12 @@ impl CheckReport {
             c.skipped.len(),
             if !self.calibration.refined {
                 "as detected".to_string()
-            } else if self.calibration.left_raw == 0 {
+            } else if self.calibration.left_raw.raw_corners() == 0 {
                 "refined on the sphere".to_string()
             } else {
                 format!(
-                    "refined on the sphere, but for {} the refinement could not place (left out)",
-                    self.calibration.left_raw
+                    "refined on the sphere, but {}, left out",
+                    self.calibration.left_raw.describe_raw_corners()
                 )
             },
             c.rms_px,

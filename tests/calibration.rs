@@ -230,8 +230,10 @@ fn unusable_calibration_inputs_are_clear_errors() {
 
 #[test]
 fn check_calibration_meets_its_targets_and_servos_with_the_result() {
-    // The paper's two cameras, and one scenario per other model OpenCV or
-    // the targets can judge (the double sphere misses them: docs/cameras.md).
+    // The paper's two cameras, and one scenario per other model. Regression
+    // (double sphere): its (f, ξ, α) has a second minimum that the single
+    // start found (f 368 against 230); it now runs from every searched
+    // shape and keeps the lowest cost.
     for scenario in [
         "exp1-images-ideal.toml",
         "exp2-images-ideal.toml",
@@ -239,6 +241,7 @@ fn check_calibration_meets_its_targets_and_servos_with_the_result() {
         "wide-pinhole-radtan-images-ideal.toml",
         "fisheye-kb4-images-ideal.toml",
         "fisheye-eucm-images-ideal.toml",
+        "fisheye-ds-images-ideal.toml",
     ] {
         let dir = tempfile::tempdir().unwrap();
         let path = root().join("datasets/scenarios").join(scenario);

@@ -348,3 +348,77 @@ fn refinement_beats_raw_corners_when_tags_nearly_fill_the_pitch() {
         raw.max()
     );
 }
+
+/// Refinement never makes the largest corner error worse than AprilTag's,
+/// through every camera model: noise-free, 30 random poses of each model's
+/// shipped image scenario.
+#[test]
+fn refined_corners_are_never_worse_than_raw_at_their_worst_for_any_model() {
+    for name in [
+        "exp1-images-ideal",
+        "exp2-images-ideal",
+        "catadioptric-radtan-images-ideal",
+        "wide-pinhole-radtan-images-ideal",
+        "fisheye-kb4-images-ideal",
+        "fisheye-ds-images-ideal",
+        "fisheye-eucm-images-ideal",
+    ] {
+        let s = scenario(name);
+        let poses = random_poses(s.true_camera.as_ref(), &s.board, s.desired_depth, 30, 1);
+        assert_eq!(poses.len(), 30, "{name}");
+        let runs = measure(
+            &s.true_camera,
+            &s.board,
+            &poses,
+            &[0.0],
+            &s.stages.detector,
+            1,
+        )
+        .unwrap();
+        let raw = run_of(&runs, 0.0, CornerRefinement::None);
+        let refined = run_of(&runs, 0.0, CornerRefinement::GreatCircle);
+        assert_eq!(raw.errors.len(), refined.errors.len(), "{name}");
+        assert!(
+            refined.max() < raw.max(),
+            "{name}: refined max {} vs raw {}",
+            refined.max(),
+            raw.max()
+        );
+        assert!(
+            refined.rms(false).unwrap() < raw.rms(false).unwrap(),
+            "{name}"
+        );
+    }
+}
+
+/// Regression: on calibration views that reach the double-sphere image's
+/// rim, where tags are a few pixels deep, the edge profiles reached past the
+/// black ring (its width was taken from the side's own length) and sides
+/// missed their great circles by 1–2 px: refined corners were up to 2.3 px
+/// off where AprilTag's were at most 1.7. The ring width now comes from the
+/// adjacent sides, and a side off its circle keeps its corners as detected.
+#[test]
+fn refinement_is_no_worse_than_raw_at_the_rim_of_a_fisheye() {
+    let s = scenario("fisheye-ds-images-ideal");
+    let poses = vsphere::calibrate::calibration_poses(s.true_camera.as_ref(), &s.board, 100, 1);
+    assert_eq!(poses.len(), 100);
+    let runs = measure(
+        &s.true_camera,
+        &s.board,
+        &poses,
+        &[0.0],
+        &s.stages.detector,
+        1,
+    )
+    .unwrap();
+    let raw = run_of(&runs, 0.0, CornerRefinement::None);
+    let refined = run_of(&runs, 0.0, CornerRefinement::GreatCircle);
+    assert!(
+        refined.max() < raw.max(),
+        "refined max {} vs raw {}",
+        refined.max(),
+        raw.max()
+    );
+    let (r, q) = (raw.rms(false).unwrap(), refined.rms(false).unwrap());
+    assert!(q < 0.35 * r, "refined RMS {q} vs raw {r}");
+}

@@ -276,6 +276,17 @@ fn solve_stage(problem: Bundle<'_>) -> Result<Solution, CalibrationError> {
     })
 }
 
+/// The objective at `camera` and `poses`: the sum of squared residuals
+/// (px²), a point that does not project at [`MISS_RESIDUAL`] on each axis.
+pub(super) fn cost(views: &[&View], camera: &dyn CentralCamera, poses: &[Pose]) -> f64 {
+    views
+        .iter()
+        .zip(poses)
+        .flat_map(|(view, pose)| view.residuals(camera, pose))
+        .map(|r| r.map_or(2.0 * MISS_RESIDUAL * MISS_RESIDUAL, |r| r.norm_squared()))
+        .sum()
+}
+
 /// RMS reprojection distance (px) over all points, and per view. Points
 /// that do not project count as missing from the mean.
 pub(super) fn reprojection_rms(

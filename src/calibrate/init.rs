@@ -27,6 +27,17 @@ pub(super) struct InitialGuess {
     pub poses: Vec<Result<Pose, String>>,
 }
 
+impl InitialGuess {
+    /// `camera`, with each view's pose from its sphere homography.
+    pub(super) fn from_camera(camera: Camera, views: &[&View]) -> Self {
+        let poses = views
+            .iter()
+            .map(|v| pose_from_view(camera.as_ref(), v))
+            .collect();
+        Self { camera, poses }
+    }
+}
+
 /// Pose of one view under `camera`, from the sphere homography
 /// ([`crate::homography::plane_pose`]).
 pub(super) fn pose_from_view(camera: &dyn CentralCamera, view: &View) -> Result<Pose, String> {
@@ -101,15 +112,27 @@ fn shapes(camera: &dyn CentralCamera, options: &CalibrationOptions) -> Vec<Vec<f
     all
 }
 
-/// Search the focal length and the shape for the lowest median per-view
-/// cost. `None` when the model is unknown.
-pub(super) fn initial_guess(views: &[&View], options: &CalibrationOptions) -> Option<InitialGuess> {
+/// Search the focal length for each combination of the searched shape
+/// parameters: one start per shape, its best focal length, ordered by the
+/// median per-view cost (best first). `None` when the model is unknown.
+///
+/// The bundle adjustment runs from several of them because some models
+/// have more than one minimum on ordinary views: the double sphere's
+/// (f, ξ, α) = (230, −0.2, 0.59) and (357, 0.25, 0.72) give the same
+/// image radius to 0.3 px up to 90° off the axis, and a start from the
+/// wrong side of that valley stops at its bottom (0.08 px RMS on exact
+/// views, against 0 at the truth).
+pub(super) fn initial_guesses(
+    views: &[&View],
+    options: &CalibrationOptions,
+) -> Option<Vec<InitialGuess>> {
     let size = options.size;
     let base = prototype(options.model.name, size)?;
     let diagonal = f64::from(size.width).hypot(f64::from(size.height));
     let ratio = (FOCAL_RANGE.1 / FOCAL_RANGE.0).powf(1.0 / (FOCAL_STEPS - 1) as f64);
-    let mut best: Option<(f64, Camera)> = None;
+    let mut starts: Vec<(f64, Camera)> = Vec::new();
     for shape in shapes(base.as_ref(), options) {
+        let mut best: Option<(f64, Camera)> = None;
         for step in 0..FOCAL_STEPS {
             let f = diagonal * FOCAL_RANGE.0 * ratio.powi(step as i32);
             let Ok(camera) = base.with_values(&start_values(base.as_ref(), options, f, &shape))
@@ -130,13 +153,19 @@ pub(super) fn initial_guess(views: &[&View], options: &CalibrationOptions) -> Op
                 best = Some((cost, camera));
             }
         }
+        starts.extend(best);
     }
-    let camera = best.map_or(base, |(_, c)| c);
-    let poses = views
-        .iter()
-        .map(|v| pose_from_view(camera.as_ref(), v))
-        .collect();
-    Some(InitialGuess { camera, poses })
+    // Stable: among equal costs the earlier shape stays first.
+    starts.sort_by(|a, b| a.0.total_cmp(&b.0));
+    if starts.is_empty() {
+        starts.push((f64::INFINITY, base));
+    }
+    Some(
+        starts
+            .into_iter()
+            .map(|(_, camera)| InitialGuess::from_camera(camera, views))
+            .collect(),
+    )
 }
 
 #[cfg(test)]
@@ -170,7 +199,7 @@ mod tests {
             let truth = camera(xi, f);
             let views = paper_views(truth.as_ref(), 10, 9);
             let refs: Vec<&View> = views.iter().collect();
-            let guess = initial_guess(
+            let guesses = initial_guesses(
                 &refs,
                 &CalibrationOptions {
                     model,
@@ -178,6 +207,7 @@ mod tests {
                 },
             )
             .unwrap();
+            let guess = &guesses[0];
             // The generalised focal f(1 + ξ) is what the grid pins down.
             let v = guess.camera.values();
             let gamma = v[0] * (1.0 + v[5]);

@@ -23,6 +23,7 @@ pub use poses::calibration_poses;
 use crate::camera::{Camera, CentralCamera, ImageSize, InvalidCameraParameter, Pixel, MODELS};
 use crate::geometry::{so3, Pose};
 use nalgebra::{DMatrix, DVector, Point2, Translation3, UnitQuaternion, Vector3};
+use rayon::prelude::*;
 use serde::Serialize;
 
 /// Fewest board points a view needs to count.
@@ -202,8 +203,11 @@ impl Serialize for ParameterStdDev {
 pub struct Calibration {
     /// The calibrated camera.
     pub camera: Camera,
-    /// The initial guess it started from.
+    /// The initial guess the kept solution started from.
     pub initial: Camera,
+    /// Starts the solver ran from (one per searched shape whose poses
+    /// exist, [`Calibration::initial`] the one with the lowest final cost).
+    pub starts: usize,
     /// Standard deviations of the intrinsics.
     pub std_dev: ParameterStdDev,
     /// RMS reprojection error over all points (px).
@@ -283,6 +287,14 @@ pub enum CalibrationError {
         /// The name given.
         name: String,
     },
+    /// [`calibrate_from`] was given a start of another model.
+    #[error("the start is a `{start}` camera, but the model to fit is `{model}`")]
+    StartOfAnotherModel {
+        /// The start's model.
+        start: String,
+        /// The model to fit.
+        model: String,
+    },
     /// JᵀJ is singular: the views do not determine the parameters.
     #[error("the views do not determine the parameters (JᵀJ is singular); add views with more varied tilt")]
     Undetermined,
@@ -298,10 +310,31 @@ pub(crate) fn pose_from_parts(theta_u: &Vector3<f64>, t: &Vector3<f64>) -> Pose 
 
 /// Calibrate from `views`: views with fewer than [`MIN_POINTS_PER_VIEW`]
 /// points, or whose initial pose cannot be recovered, are skipped and
-/// reported; at least [`MIN_VIEWS`] must remain.
+/// reported; at least [`MIN_VIEWS`] must remain. The start needs no hint:
+/// the solver runs from the best focal length of every searched shape
+/// ([`crate::camera::Start::Search`]) and keeps the lowest cost.
 pub fn calibrate(
     views: &[View],
     options: &CalibrationOptions,
+) -> Result<Calibration, CalibrationError> {
+    calibrate_with(views, options, None)
+}
+
+/// [`calibrate`] from one start, `start` (of `options.model`'s model),
+/// instead of the search: for views close to an earlier calibration's,
+/// such as the same views with refined corners.
+pub fn calibrate_from(
+    views: &[View],
+    options: &CalibrationOptions,
+    start: &Camera,
+) -> Result<Calibration, CalibrationError> {
+    calibrate_with(views, options, Some(start))
+}
+
+fn calibrate_with(
+    views: &[View],
+    options: &CalibrationOptions,
+    start: Option<&Camera>,
 ) -> Result<Calibration, CalibrationError> {
     for view in views {
         for (index, c) in view.points.iter().enumerate() {
@@ -351,11 +384,23 @@ pub fn calibrate(
     if candidates.len() < MIN_VIEWS {
         return Err(too_few(candidates.len(), &skipped));
     }
-    let guess = init::initial_guess(&candidates, options).ok_or_else(|| {
-        CalibrationError::UnknownModel {
-            name: options.model.name.to_string(),
+    let guesses = match start {
+        Some(camera) if camera.model() == options.model.name => {
+            vec![init::InitialGuess::from_camera(camera.clone(), &candidates)]
         }
-    })?;
+        Some(camera) => {
+            return Err(CalibrationError::StartOfAnotherModel {
+                start: camera.model().to_string(),
+                model: options.model.name.to_string(),
+            })
+        }
+        None => init::initial_guesses(&candidates, options).ok_or_else(|| {
+            CalibrationError::UnknownModel {
+                name: options.model.name.to_string(),
+            }
+        })?,
+    };
+    let guess = &guesses[0];
     let mut used = Vec::new();
     let mut poses = Vec::new();
     for (view, pose) in candidates.iter().zip(&guess.poses) {
@@ -376,7 +421,43 @@ pub fn calibrate(
     // Keep the skipped list in input order.
     skipped.sort_by_key(|s| views.iter().position(|v| v.name == s.name));
 
-    let solution = bundle::solve(&used, options, &guess.camera, &poses)?;
+    // The best start first; every other one whose poses exist for the same
+    // views runs too, and the lowest cost wins (by more than rounding, so
+    // that a single-minimum model keeps the best start's answer exactly).
+    let first = bundle::solve(&used, options, &guess.camera, &poses)?;
+    let first_cost = bundle::cost(&used, first.camera.as_ref(), &first.poses);
+    // The other starts, in parallel; the ones without a pose for every
+    // used view are not run.
+    let others: Vec<(usize, Option<(f64, bundle::Solution)>)> = guesses[1..]
+        .par_iter()
+        .enumerate()
+        .filter_map(|(i, other)| {
+            let poses: Option<Vec<Pose>> = candidates
+                .iter()
+                .zip(&other.poses)
+                .filter(|(view, _)| used.iter().any(|u| std::ptr::eq(*u, **view)))
+                .map(|(_, pose)| pose.as_ref().ok().copied())
+                .collect();
+            let poses = poses?;
+            let solution = bundle::solve(&used, options, &other.camera, &poses).ok();
+            Some((
+                i + 1,
+                solution.map(|s| (bundle::cost(&used, s.camera.as_ref(), &s.poses), s)),
+            ))
+        })
+        .collect();
+    let starts = 1 + others.len();
+    let mut best = (first_cost, first, 0);
+    for (i, solution) in others {
+        if let Some((cost, solution)) = solution {
+            if cost < best.0 * (1.0 - 1e-9) {
+                best = (cost, solution, i);
+            }
+        }
+    }
+    let (_, best, from) = best;
+    let initial = guesses[from].camera.clone();
+    let solution = best;
     let camera = solution.camera;
     let (rms_px, per_view) = bundle::reprojection_rms(&used, camera.as_ref(), &solution.poses);
     let views = used
@@ -393,7 +474,8 @@ pub fn calibrate(
         .collect();
     Ok(Calibration {
         camera,
-        initial: guess.camera,
+        initial,
+        starts,
         std_dev: solution.std_dev,
         rms_px,
         views,
@@ -438,6 +520,41 @@ mod tests {
             model,
             size: camera.size(),
         }
+    }
+
+    /// Regression: exact views of the shipped double-sphere lens used to
+    /// calibrate to f = 357.2, ξ = 0.248, α = 0.716 (0.078 px RMS, a true
+    /// local minimum) from the single best start; every searched shape now
+    /// runs and the lowest cost wins.
+    #[test]
+    fn the_double_sphere_calibrates_to_its_global_minimum() {
+        let truth = crate::camera::CameraConfig::DoubleSphere(crate::camera::DoubleSphereParams {
+            fu: 230.0,
+            fv: 230.0,
+            u0: 652.0,
+            v0: 511.0,
+            xi: -0.2,
+            alpha: 0.59,
+            width: 1304,
+            height: 1022,
+        })
+        .build()
+        .unwrap();
+        let views = paper_views(truth.as_ref(), 20, 7);
+        let result = calibrate(
+            &views,
+            &options(CameraModel::of(truth.as_ref()), truth.as_ref()),
+        )
+        .unwrap();
+        for (got, want) in result.camera.values().iter().zip(truth.values()) {
+            assert!(
+                (got - want).abs() < 1e-8 * want.abs().max(1.0),
+                "{:?}",
+                result.camera.values()
+            );
+        }
+        assert!(result.rms_px < 1e-9, "{}", result.rms_px);
+        assert!(result.starts > 1);
     }
 
     #[test]

@@ -315,7 +315,7 @@ pub fn calibrate(args: CalibrateArgs) -> Result<ExitCode, Failure> {
                 calibration,
                 views,
                 refined: false,
-                left_raw: 0,
+                left_raw: Default::default(),
                 detector: "none: corners from the file".into(),
             };
             (result, path.display().to_string(), Vec::new(), offered)
@@ -333,13 +333,14 @@ pub fn calibrate(args: CalibrateArgs) -> Result<ExitCode, Failure> {
     skipped.append(&mut unread);
 
     println!(
-        "vsphere ({}): {} of {} views used, RMS {:.4} px ({}; {} evaluations)",
+        "vsphere ({}): {} of {} views used, RMS {:.4} px ({}; {} evaluations; best of {} start(s))",
         model.label(),
         c.views.len(),
         offered + skipped.len() - c.skipped.len(),
         c.rms_px,
         c.termination,
-        c.evaluations
+        c.evaluations,
+        c.starts
     );
     for (p, v) in c.camera.parameters().iter().zip(c.camera.values()) {
         let sd = c.std_dev.get(p.name);
@@ -368,10 +369,10 @@ pub fn calibrate(args: CalibrateArgs) -> Result<ExitCode, Failure> {
         Err(e) => println!("OpenCV: {e}"),
     }
     println!("detector: {}", result.detector);
-    if result.left_raw > 0 {
+    if result.left_raw.raw_corners() > 0 {
         println!(
-            "corners: {} the great-circle refinement could not place were left out",
-            result.left_raw
+            "corners: {}, left out",
+            result.left_raw.describe_raw_corners()
         );
     }
     println!("per view (px):");
@@ -403,7 +404,12 @@ pub fn calibrate(args: CalibrateArgs) -> Result<ExitCode, Failure> {
             "source": source,
             "model": model,
             "refined_corners": result.refined,
-            "corners_left_raw": result.left_raw,
+            "corners_left_raw": {
+                "total": result.left_raw.raw_corners(),
+                "unrefined_tags": result.left_raw.unrefined,
+                "poor_edge_fit": result.left_raw.raw_poor_fit,
+                "far_shift": result.left_raw.raw_far_shift,
+            },
             "detector": result.detector,
             "vsphere": {
                 "camera": camera_json(c.camera.as_ref()),
@@ -411,6 +417,7 @@ pub fn calibrate(args: CalibrateArgs) -> Result<ExitCode, Failure> {
                 "rms_px": c.rms_px,
                 "views": c.views,
                 "termination": c.termination,
+                "starts": c.starts,
             },
             "skipped": skipped,
             "opencv": match &opencv {

@@ -30,6 +30,18 @@ const MIN_CONTRAST: f64 = 20.0;
 const END_MARGIN: f64 = 0.12;
 /// Fewest edge points for a side's fit.
 const MIN_EDGE_POINTS: usize = 4;
+/// Edge points further than this many robust deviations (1.4826 × the
+/// median residual) from a side's fit to its better half are left out of
+/// its final fit ([`fit_side`]).
+const TRIM_MADS: f64 = 3.0;
+/// ... but never those within this distance (px) of it.
+const MIN_TRIM_PX: f64 = 0.05;
+/// A side whose trimmed edge points lie further than this (px, RMS) from
+/// their fitted great circle does not refine its corners: through the true
+/// camera a straight side's edge is a great circle, and on rendered views
+/// of every model the sides that miss it by more are the ones whose
+/// corners refinement would make worse than AprilTag's.
+pub const MAX_EDGE_FIT_RMS: f64 = 0.2;
 /// Refinement passes: the second re-centres the profiles on the fitted arcs.
 const PASSES: usize = 2;
 /// A refined corner may move this far (px) from the detected one, or
@@ -133,6 +145,70 @@ fn fit_great_circle(points: &[Vector3<f64>]) -> Option<Vector3<f64>> {
     Some(eigen.eigenvectors.column(i).into_owned())
 }
 
+/// Pixel distance of each edge point from the projection of the great
+/// circle `normal`: the point's ray moved onto the circle, projected.
+fn pixel_residuals(
+    camera: &dyn CentralCamera,
+    normal: &Vector3<f64>,
+    rays: &[Vector3<f64>],
+    pixels: &[Pixel],
+) -> Vec<f64> {
+    rays.iter()
+        .zip(pixels)
+        .map(|(s, p)| {
+            (s - normal * normal.dot(s))
+                .try_normalize(1e-12)
+                .and_then(|on| camera.project(&on).ok())
+                .map_or(f64::INFINITY, |q| (q - p).norm())
+        })
+        .collect()
+}
+
+/// Fit a side's great circle, trimmed: a first fit to all points, a second
+/// to the better half of them, then the final fit to every point within
+/// [`TRIM_MADS`] robust deviations of the second (a few stray profiles, such
+/// as one that crossed into a neighbour, pull a plain fit aside).
+/// Returns the normal and the RMS pixel residual of the points kept.
+fn fit_side(
+    camera: &dyn CentralCamera,
+    rays: &[Vector3<f64>],
+    pixels: &[Pixel],
+) -> Option<(Vector3<f64>, f64)> {
+    let rms = |r: &[f64]| (r.iter().map(|r| r * r).sum::<f64>() / r.len() as f64).sqrt();
+    let first = fit_great_circle(rays)?;
+    let residuals = pixel_residuals(camera, &first, rays, pixels);
+    let mut sorted = residuals.clone();
+    sorted.sort_by(f64::total_cmp);
+    let half = sorted[(sorted.len() - 1) / 2];
+    let better: Vec<Vector3<f64>> = rays
+        .iter()
+        .zip(&residuals)
+        .filter(|(_, &r)| r <= half)
+        .map(|(s, _)| *s)
+        .collect();
+    let Some(second) = fit_great_circle(&better) else {
+        return Some((first, rms(&residuals)));
+    };
+    let residuals = pixel_residuals(camera, &second, rays, pixels);
+    let mut sorted = residuals.clone();
+    sorted.sort_by(f64::total_cmp);
+    let limit = (TRIM_MADS * 1.4826 * sorted[sorted.len() / 2]).max(MIN_TRIM_PX);
+    let (kept_rays, kept_pixels): (Vec<_>, Vec<_>) = rays
+        .iter()
+        .zip(pixels)
+        .zip(&residuals)
+        .filter(|(_, &r)| r <= limit)
+        .map(|((s, p), _)| (*s, *p))
+        .unzip();
+    let Some(normal) = fit_great_circle(&kept_rays) else {
+        return Some((second, rms(&residuals)));
+    };
+    Some((
+        normal,
+        rms(&pixel_residuals(camera, &normal, &kept_rays, &kept_pixels)),
+    ))
+}
+
 /// Perpendicular of `v`, pointing away from `centre` as seen from `at`.
 fn outward_normal(v: &Vector2<f64>, at: &Pixel, centre: &Pixel) -> Option<Vector2<f64>> {
     let n = Vector2::new(-v.y, v.x).try_normalize(1e-9)?;
@@ -162,6 +238,7 @@ pub fn refine_tag(
     let mut corners_sphere = raw.clone();
     let mut corners_pixel = tag.corners;
     let mut normals = [Vector3::zeros(); 4];
+    let mut fit_rms = [0.0; 4];
     for pass in 0..PASSES {
         let centre_pixel =
             Pixel::from(corners_pixel.iter().map(|c| c.coords).sum::<Vector2<f64>>() / 4.0);
@@ -170,9 +247,17 @@ pub fn refine_tag(
         for side in 0..4 {
             let (a, b) = (side, (side + 1) % 4);
             let length = (corners_pixel[b] - corners_pixel[a]).norm();
-            let inner = (INNER_REACH_CELLS * length / 8.0).min(MAX_INNER_REACH);
+            // The black ring's width along this side's normal is a cell of
+            // the tag's extent across the side: the mean of the two
+            // adjacent sides, which differ from this one on a foreshortened
+            // or strongly distorted tag.
+            let across = 0.5
+                * ((corners_pixel[(b + 1) % 4] - corners_pixel[b]).norm()
+                    + (corners_pixel[a] - corners_pixel[(a + 3) % 4]).norm());
+            let inner = (INNER_REACH_CELLS * across / 8.0).min(MAX_INNER_REACH);
             let count = ((length / 1.5).round() as usize).clamp(6, 60);
             let mut edge_points = Vec::with_capacity(count);
+            let mut edge_pixels: Vec<Pixel> = Vec::with_capacity(count);
             for i in 0..count {
                 let t = END_MARGIN + (1.0 - 2.0 * END_MARGIN) * i as f64 / (count - 1) as f64;
                 // The expected edge: the straight side, then the fitted arc.
@@ -200,9 +285,12 @@ pub fn refine_tag(
                 };
                 if let Ok(s) = camera.lift(&(at + outward * offset)) {
                     edge_points.push(s);
+                    edge_pixels.push(at + outward * offset);
                 }
             }
-            normals[side] = fit_great_circle(&edge_points)?;
+            let (normal, rms) = fit_side(camera, &edge_points, &edge_pixels)?;
+            normals[side] = normal;
+            fit_rms[side] = rms;
         }
         for k in 0..4 {
             let previous = (k + 3) % 4;
@@ -211,15 +299,28 @@ pub fn refine_tag(
             corners_pixel[k] = camera.project(&corners_sphere[k]).ok()?;
         }
     }
-    // Per corner: one that moved beyond its bound keeps its detected
-    // position (and its detected ray).
+    // Per corner: one on a side whose edge points stray from a great circle,
+    // or one that moved beyond its bound, keeps its detected position (and
+    // its detected ray).
     let side = |a: usize, b: usize| (tag.corners[b] - tag.corners[a]).norm();
-    let mut kept_raw = [false; 4];
+    let mut kept_raw = [None; 4];
     for k in 0..4 {
-        let sides = 0.5 * (side(k, (k + 1) % 4) + side((k + 3) % 4, k));
+        let previous = (k + 3) % 4;
+        let sides = 0.5 * (side(k, (k + 1) % 4) + side(previous, k));
         let bound = MAX_CORNER_SHIFT.max(MAX_CORNER_SHIFT_SIDES * sides);
-        if (corners_pixel[k] - tag.corners[k]).norm() > bound {
-            kept_raw[k] = true;
+        let worst_fit = crate::finite::max_or_nan(fit_rms[k], fit_rms[previous]);
+        // A NaN fit is a poor one.
+        let reason = if worst_fit.is_nan() || worst_fit > MAX_EDGE_FIT_RMS {
+            Some(KeptRaw::PoorEdgeFit { rms_px: worst_fit })
+        } else {
+            let shift = (corners_pixel[k] - tag.corners[k]).norm();
+            (shift > bound).then_some(KeptRaw::FarShift {
+                shift_px: shift,
+                bound_px: bound,
+            })
+        };
+        if reason.is_some() {
+            kept_raw[k] = reason;
             corners_pixel[k] = tag.corners[k];
             corners_sphere[k] = raw[k];
         }
@@ -248,8 +349,29 @@ pub fn refine_tag(
 pub struct Refined {
     /// The tag, its corners and centre refined but for those `kept_raw`.
     pub tag: TagDetection,
-    /// Corners kept as detected: the refined one moved beyond its bound.
-    pub kept_raw: [bool; 4],
+    /// Per corner, why it was kept as detected, or `None` if refined.
+    pub kept_raw: [Option<KeptRaw>; 4],
+}
+
+/// Why [`refine_tag`] kept a corner as AprilTag detected it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum KeptRaw {
+    /// One of its two sides' edge points lie further from their great
+    /// circle than [`MAX_EDGE_FIT_RMS`] px (RMS): the profiles measured
+    /// something other than the side (a neighbour, the image's rim, a
+    /// data cell), and the intersection would be wrong.
+    PoorEdgeFit {
+        /// The worse side's RMS residual (px).
+        rms_px: f64,
+    },
+    /// The refined corner moved further from the detected one than its
+    /// bound (4 px, or 0.15 of its sides' mean length if more).
+    FarShift {
+        /// The move (px).
+        shift_px: f64,
+        /// The bound (px).
+        bound_px: f64,
+    },
 }
 
 #[cfg(test)]
@@ -294,5 +416,105 @@ mod tests {
             .collect();
         let fit = fit_great_circle(&points).unwrap();
         assert!((fit.dot(&n).abs() - 1.0).abs() < 1e-12);
+    }
+
+    /// A black quadrilateral on white, pixel-area averaged (8 × 8 samples),
+    /// with corners at (100, 100), (180, 100), (180, 180), (100, 180) and its
+    /// top side bent down by `sag` px at its middle (a V).
+    fn square(sag: f64) -> GrayImage {
+        let mut image = GrayImage::new(280, 280);
+        let black = |x: f64, y: f64| {
+            let top = 100.0 + sag * (1.0 - (x - 140.0).abs() / 40.0);
+            (100.0..180.0).contains(&x) && y >= top && y < 180.0
+        };
+        for (x, y, p) in image.enumerate_pixels_mut() {
+            let mut covered = 0;
+            for i in 0..8 {
+                for j in 0..8 {
+                    let (sx, sy) = (
+                        x as f64 - 0.5 + (i as f64 + 0.5) / 8.0,
+                        y as f64 - 0.5 + (j as f64 + 0.5) / 8.0,
+                    );
+                    covered += usize::from(black(sx, sy));
+                }
+            }
+            p.0[0] = (220.0 - 190.0 * covered as f64 / 64.0).round() as u8;
+        }
+        image
+    }
+
+    fn detection() -> TagDetection {
+        // AprilTag's corners, 0.6 px off the true ones.
+        let c = |x: f64, y: f64| Pixel::new(x, y);
+        TagDetection {
+            id: 0,
+            corners: [
+                c(100.6, 99.6),
+                c(179.4, 100.5),
+                c(180.5, 179.5),
+                c(99.5, 180.4),
+            ],
+            centre: c(140.0, 140.0),
+            decision_margin: 100.0,
+            hamming: 0,
+        }
+    }
+
+    #[test]
+    fn straight_sides_refine_every_corner_to_the_truth() {
+        let camera = crate::testing::camera(0.0, 900.0);
+        let refined = refine_tag(&square(0.0), camera.as_ref(), &detection()).unwrap();
+        assert_eq!(refined.kept_raw, [None; 4]);
+        // The square's edges lie at 100 and 180 (pixel x covers
+        // [x − ½, x + ½], crate::conventions::pixel_centre).
+        let truth = [
+            (100.0, 100.0),
+            (180.0, 100.0),
+            (180.0, 180.0),
+            (100.0, 180.0),
+        ];
+        for (got, (x, y)) in refined.tag.corners.iter().zip(truth) {
+            assert!(
+                (got - Pixel::new(x, y)).norm() < 0.02,
+                "{got} vs ({x}, {y})"
+            );
+        }
+    }
+
+    /// A side that is not a great circle (through a pinhole: not a line)
+    /// leaves its two corners as detected, with the reason and its size.
+    #[test]
+    fn a_side_off_its_great_circle_keeps_its_corners_as_detected() {
+        let camera = crate::testing::camera(0.0, 900.0);
+        let tag = detection();
+        let refined = refine_tag(&square(2.0), camera.as_ref(), &tag).unwrap();
+        for k in [0, 1] {
+            let Some(KeptRaw::PoorEdgeFit { rms_px }) = refined.kept_raw[k] else {
+                panic!("corner {k}: {:?}", refined.kept_raw[k]);
+            };
+            assert!(rms_px > MAX_EDGE_FIT_RMS && rms_px < 2.0, "{rms_px}");
+            assert_eq!(refined.tag.corners[k], tag.corners[k]);
+        }
+        assert_eq!(refined.kept_raw[2..], [None, None]);
+        assert!((refined.tag.corners[2] - Pixel::new(180.0, 180.0)).norm() < 0.02);
+    }
+
+    #[test]
+    fn the_trimmed_fit_ignores_a_few_stray_edge_points() {
+        let camera = crate::testing::camera(0.0, 900.0);
+        // Edge points on the image line y = 300, four of twenty 3 px off.
+        let pixels: Vec<Pixel> = (0..20)
+            .map(|i| {
+                Pixel::new(
+                    500.0 + 10.0 * i as f64,
+                    if i % 5 == 2 { 303.0 } else { 300.0 },
+                )
+            })
+            .collect();
+        let rays: Vec<Vector3<f64>> = pixels.iter().map(|p| camera.lift(p).unwrap()).collect();
+        let (normal, rms) = fit_side(camera.as_ref(), &rays, &pixels).unwrap();
+        assert!(rms < 1e-9, "{rms}");
+        let on_line = camera.lift(&Pixel::new(777.0, 300.0)).unwrap();
+        assert!(normal.dot(&on_line).abs() < 1e-12);
     }
 }

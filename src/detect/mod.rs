@@ -11,7 +11,7 @@ mod great_circle;
 pub use self::apriltag::{
     pixel_from_apriltag, track_window, ApriltagDetector, TRACK_ALIGN, TRACK_MARGIN,
 };
-pub use great_circle::{refine_tag, Refined};
+pub use great_circle::{refine_tag, KeptRaw, Refined, MAX_EDGE_FIT_RMS};
 
 use crate::board::{Board, PointName};
 use crate::camera::{CentralCamera, Pixel};
@@ -206,9 +206,62 @@ pub struct DropCounts {
     pub unknown: usize,
     /// Tags whose great-circle refinement failed (raw corners kept).
     pub unrefined: usize,
-    /// Corners of refined tags kept as detected: their refinement moved
-    /// them beyond its bound ([`Refined::kept_raw`]).
-    pub raw_corners: usize,
+    /// Corners of refined tags kept as detected because a side's edge
+    /// points strayed from their great circle ([`KeptRaw::PoorEdgeFit`]).
+    pub raw_poor_fit: usize,
+    /// Corners of refined tags kept as detected because their refinement
+    /// moved them beyond its bound ([`KeptRaw::FarShift`]).
+    pub raw_far_shift: usize,
+}
+
+impl std::ops::AddAssign for DropCounts {
+    fn add_assign(&mut self, other: Self) {
+        self.duplicates += other.duplicates;
+        self.unknown += other.unknown;
+        self.unrefined += other.unrefined;
+        self.raw_poor_fit += other.raw_poor_fit;
+        self.raw_far_shift += other.raw_far_shift;
+    }
+}
+
+impl DropCounts {
+    /// Corners kept as detected by the refinement: every corner of an
+    /// unrefined tag, and each one refused by [`KeptRaw`].
+    pub fn raw_corners(&self) -> usize {
+        4 * self.unrefined + self.raw_poor_fit + self.raw_far_shift
+    }
+
+    /// "N corners kept as detected (…)", naming each reason that occurred;
+    /// empty when none was.
+    pub fn describe_raw_corners(&self) -> String {
+        let mut reasons = Vec::new();
+        if self.unrefined > 0 {
+            reasons.push(format!(
+                "{} tag(s) the refinement could not fit",
+                self.unrefined
+            ));
+        }
+        if self.raw_poor_fit > 0 {
+            reasons.push(format!(
+                "{} on a side whose edge strays from its great circle by more than {MAX_EDGE_FIT_RMS} px RMS",
+                self.raw_poor_fit
+            ));
+        }
+        if self.raw_far_shift > 0 {
+            reasons.push(format!(
+                "{} that moved beyond the shift bound",
+                self.raw_far_shift
+            ));
+        }
+        if reasons.is_empty() {
+            return String::new();
+        }
+        format!(
+            "{} corner(s) kept as detected ({})",
+            self.raw_corners(),
+            reasons.join("; ")
+        )
+    }
 }
 
 /// Map detections to named board points: each tag's centre `c{id}` and
@@ -243,9 +296,14 @@ pub fn observe_tags(
             match refine_tag(image, camera, &tag) {
                 Some(refined) => {
                     tag = refined.tag;
-                    let kept = refined.kept_raw.iter().filter(|&&k| k).count();
-                    counts.raw_corners += kept;
-                    for (k, _) in refined.kept_raw.iter().enumerate().filter(|(_, &raw)| raw) {
+                    let mut kept = 0;
+                    for (k, reason) in refined.kept_raw.iter().enumerate() {
+                        match reason {
+                            None => continue,
+                            Some(KeptRaw::PoorEdgeFit { .. }) => counts.raw_poor_fit += 1,
+                            Some(KeptRaw::FarShift { .. }) => counts.raw_far_shift += 1,
+                        }
+                        kept += 1;
                         observation.raw.push(PointName::Corner(id, k as u8));
                     }
                     if kept > 0 {
@@ -311,7 +369,8 @@ mod tests {
                 duplicates: 2,
                 unknown: 1,
                 unrefined: 0,
-                raw_corners: 0,
+                raw_poor_fit: 0,
+                raw_far_shift: 0,
             }
         );
         let names: Vec<String> = obs.points.iter().map(|p| p.name.to_string()).collect();

@@ -94,6 +94,12 @@ pub struct RunSummary {
     pub dropped_unknown_ids: usize,
     /// Tags whose corner refinement failed over the run (raw corners used).
     pub unrefined_tags: usize,
+    /// Corners of refined tags kept as detected over the run: a side's edge
+    /// strayed from its great circle ([`crate::detect::KeptRaw::PoorEdgeFit`]).
+    pub raw_corners_poor_fit: usize,
+    /// ... or the refined corner moved beyond its bound
+    /// ([`crate::detect::KeptRaw::FarShift`]).
+    pub raw_corners_far_shift: usize,
     /// Figures written, relative to the run folder.
     pub figures: Vec<String>,
 }
@@ -117,6 +123,8 @@ impl RunSummary {
             dropped_duplicate_ids: 0,
             dropped_unknown_ids: 0,
             unrefined_tags: 0,
+            raw_corners_poor_fit: 0,
+            raw_corners_far_shift: 0,
             figures: Vec::new(),
         }
     }
@@ -252,6 +260,8 @@ struct Tally {
     dropped_duplicate_ids: usize,
     dropped_unknown_ids: usize,
     unrefined_tags: usize,
+    raw_corners_poor_fit: usize,
+    raw_corners_far_shift: usize,
 }
 
 #[derive(Clone, Copy)]
@@ -273,6 +283,8 @@ impl Default for Tally {
             dropped_duplicate_ids: 0,
             dropped_unknown_ids: 0,
             unrefined_tags: 0,
+            raw_corners_poor_fit: 0,
+            raw_corners_far_shift: 0,
         }
     }
 }
@@ -296,6 +308,8 @@ impl Tally {
         self.dropped_duplicate_ids += dropped.duplicates;
         self.dropped_unknown_ids += dropped.unknown;
         self.unrefined_tags += dropped.unrefined;
+        self.raw_corners_poor_fit += dropped.raw_poor_fit;
+        self.raw_corners_far_shift += dropped.raw_far_shift;
     }
 }
 
@@ -439,6 +453,8 @@ pub fn write_run(
         dropped_duplicate_ids: tally.dropped_duplicate_ids,
         dropped_unknown_ids: tally.dropped_unknown_ids,
         unrefined_tags: tally.unrefined_tags,
+        raw_corners_poor_fit: tally.raw_corners_poor_fit,
+        raw_corners_far_shift: tally.raw_corners_far_shift,
         pair,
         figures: figures
             .iter()
