@@ -3,11 +3,12 @@
 //! onto a second one, then through a pinhole shifted by α/(1 − α).
 
 use super::{
-    centre_u, centre_v, check_size, check_values, focal, Camera, CameraConfig, CentralCamera,
-    ImageSize, InvalidCameraParameter, LiftError, NotVisible, Parameter, Pixel, Projection, Start,
+    centre_u, centre_v, check_size, check_values, d_parameters_through_focal,
+    d_point_through_focal, focal, Camera, CameraConfig, CentralCamera, ImageSize,
+    InvalidCameraParameter, LiftError, NotVisible, Parameter, Pixel, Projection, Start,
     ALPHA_SEARCH, DS_XI_SEARCH,
 };
-use nalgebra::{Dyn, Matrix2x3, OMatrix, RowVector3, Vector2, Vector3, U2};
+use nalgebra::{Matrix2, Matrix2x3, RowVector3, Vector2, Vector3};
 use serde::{Deserialize, Serialize};
 use std::sync::Arc;
 
@@ -180,18 +181,15 @@ impl CentralCamera for DoubleSphereCamera {
         let d_d2 = RowVector3::new(x, y, 0.0) / d2 + d_zeta * (zeta / d2);
         let d_den = d_d2 * p.alpha + d_zeta * (1.0 - p.alpha);
         let dm_dp = (Matrix2x3::new(1.0, 0.0, 0.0, 0.0, 1.0, 0.0) - m * d_den) / den;
-        let d_point = Matrix2x3::from_rows(&[dm_dp.row(0) * p.fu, dm_dp.row(1) * p.fv]);
+        let d_point = d_point_through_focal(&dm_dp, p.fu, p.fv);
         let dm_dxi = -m * (d1 * (p.alpha * zeta / d2 + 1.0 - p.alpha)) / den;
         let dm_dalpha = -m * (d2 - zeta) / den;
-        let mut d_parameters = OMatrix::<f64, U2, Dyn>::zeros(6);
-        d_parameters[(0, 0)] = m.x;
-        d_parameters[(1, 1)] = m.y;
-        d_parameters[(0, 2)] = 1.0;
-        d_parameters[(1, 3)] = 1.0;
-        for (col, dm) in [(4, dm_dxi), (5, dm_dalpha)] {
-            d_parameters[(0, col)] = p.fu * dm.x;
-            d_parameters[(1, col)] = p.fv * dm.y;
-        }
+        let d_parameters = d_parameters_through_focal(
+            (m.x, m.y),
+            p.fu,
+            p.fv,
+            &Matrix2::from_columns(&[dm_dxi, dm_dalpha]),
+        );
         Ok(Projection {
             pixel,
             d_point,

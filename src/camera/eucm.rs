@@ -3,11 +3,12 @@
 //! stretched into an ellipsoid by β.
 
 use super::{
-    centre_u, centre_v, check_size, check_values, focal, Camera, CameraConfig, CentralCamera,
-    ImageSize, InvalidCameraParameter, LiftError, NotVisible, Parameter, Pixel, Projection, Start,
+    centre_u, centre_v, check_size, check_values, d_parameters_through_focal,
+    d_point_through_focal, focal, Camera, CameraConfig, CentralCamera, ImageSize,
+    InvalidCameraParameter, LiftError, NotVisible, Parameter, Pixel, Projection, Start,
     ALPHA_SEARCH,
 };
-use nalgebra::{Dyn, Matrix2x3, OMatrix, RowVector3, Vector2, Vector3, U2};
+use nalgebra::{Matrix2, Matrix2x3, RowVector3, Vector2, Vector3};
 use serde::{Deserialize, Serialize};
 use std::sync::Arc;
 
@@ -175,18 +176,15 @@ impl CentralCamera for EucmCamera {
         let d_d = RowVector3::new(p.beta * x, p.beta * y, z) / d;
         let d_den = d_d * p.alpha + RowVector3::new(0.0, 0.0, 1.0 - p.alpha);
         let dm_dp = (Matrix2x3::new(1.0, 0.0, 0.0, 0.0, 1.0, 0.0) - m * d_den) / den;
-        let d_point = Matrix2x3::from_rows(&[dm_dp.row(0) * p.fu, dm_dp.row(1) * p.fv]);
+        let d_point = d_point_through_focal(&dm_dp, p.fu, p.fv);
         let dm_dalpha = -m * (d - z) / den;
         let dm_dbeta = -m * (p.alpha * (x * x + y * y) / (2.0 * d)) / den;
-        let mut d_parameters = OMatrix::<f64, U2, Dyn>::zeros(6);
-        d_parameters[(0, 0)] = m.x;
-        d_parameters[(1, 1)] = m.y;
-        d_parameters[(0, 2)] = 1.0;
-        d_parameters[(1, 3)] = 1.0;
-        for (col, dm) in [(4, dm_dalpha), (5, dm_dbeta)] {
-            d_parameters[(0, col)] = p.fu * dm.x;
-            d_parameters[(1, col)] = p.fv * dm.y;
-        }
+        let d_parameters = d_parameters_through_focal(
+            (m.x, m.y),
+            p.fu,
+            p.fv,
+            &Matrix2::from_columns(&[dm_dalpha, dm_dbeta]),
+        );
         Ok(Projection {
             pixel,
             d_point,

@@ -3,11 +3,11 @@
 //! `kb4`), valid beyond 90° from the optical axis.
 
 use super::{
-    centre_u, centre_v, check_size, check_values, coefficient, focal, Camera, CameraConfig,
-    CentralCamera, ImageSize, InvalidCameraParameter, LiftError, NotVisible, Parameter, Pixel,
-    Projection,
+    centre_u, centre_v, check_size, check_values, coefficient, d_parameters_through_focal,
+    d_point_through_focal, focal, Camera, CameraConfig, CentralCamera, ImageSize,
+    InvalidCameraParameter, LiftError, NotVisible, Parameter, Pixel, Projection,
 };
-use nalgebra::{Dyn, Matrix2x3, OMatrix, RowVector3, Vector3, U2};
+use nalgebra::{Matrix2x3, Matrix2x4, RowVector3, Vector3};
 use serde::{Deserialize, Serialize};
 use std::f64::consts::{FRAC_PI_2, PI};
 use std::sync::Arc;
@@ -245,16 +245,10 @@ impl CentralCamera for KannalaBrandtCamera {
             let dm = Matrix2x3::new(1.0 / z, 0.0, -x / (z * z), 0.0, 1.0 / z, -y / (z * z));
             ((x / z, y / z), dm, [0.0; 4])
         };
-        let mut d_parameters = OMatrix::<f64, U2, Dyn>::zeros(8);
-        d_parameters[(0, 0)] = m.0;
-        d_parameters[(1, 1)] = m.1;
-        d_parameters[(0, 2)] = 1.0;
-        d_parameters[(1, 3)] = 1.0;
-        for (i, power) in powers.iter().enumerate() {
-            d_parameters[(0, 4 + i)] = p.fu * x * power;
-            d_parameters[(1, 4 + i)] = p.fv * y * power;
-        }
-        let d_point = Matrix2x3::from_rows(&[dm_dp.row(0) * p.fu, dm_dp.row(1) * p.fv]);
+        // ∂m/∂k_i = (X, Y) θ^(2i+3)/r.
+        let dm_dk = Matrix2x4::from_fn(|row, i| [x, y][row] * powers[i]);
+        let d_parameters = d_parameters_through_focal(m, p.fu, p.fv, &dm_dk);
+        let d_point = d_point_through_focal(&dm_dp, p.fu, p.fv);
         Ok(Projection {
             pixel,
             d_point,

@@ -37,7 +37,7 @@ pub use pinhole_radtan::{PinholeRadtanCamera, PinholeRadtanParams};
 pub use unified::{UnifiedCamera, UnifiedParams};
 pub use unified_radtan::{UnifiedRadtanCamera, UnifiedRadtanParams};
 
-use nalgebra::{Dyn, Matrix2x3, OMatrix, Point2, Vector3, U2};
+use nalgebra::{Dim, Dyn, Matrix, Matrix2x3, OMatrix, Point2, RawStorage, Vector3, U2};
 use serde::{Deserialize, Serialize};
 use std::sync::Arc;
 
@@ -406,6 +406,34 @@ pub(crate) fn check_size(width: u32, height: u32) -> Result<ImageSize, InvalidCa
         }
     }
     Ok(ImageSize { width, height })
+}
+
+/// ∂pixel/∂P of a model without skew, pixel = (fu m_x + u0, fv m_y + v0),
+/// from ∂m/∂P.
+pub(crate) fn d_point_through_focal(dm_dp: &Matrix2x3<f64>, fu: f64, fv: f64) -> Matrix2x3<f64> {
+    Matrix2x3::from_rows(&[dm_dp.row(0) * fu, dm_dp.row(1) * fv])
+}
+
+/// ∂pixel/∂(fu, fv, u0, v0, own parameters…) of a model without skew,
+/// pixel = (fu m_x + u0, fv m_y + v0), from the normalised point `m` and
+/// its derivatives in the model's own parameters, `dm_d_own` (2 × k).
+pub(crate) fn d_parameters_through_focal<C: Dim, S: RawStorage<f64, U2, C>>(
+    m: (f64, f64),
+    fu: f64,
+    fv: f64,
+    dm_d_own: &Matrix<f64, U2, C, S>,
+) -> OMatrix<f64, U2, Dyn> {
+    let own = dm_d_own.ncols();
+    let mut d = OMatrix::<f64, U2, Dyn>::zeros(4 + own);
+    d[(0, 0)] = m.0;
+    d[(1, 1)] = m.1;
+    d[(0, 2)] = 1.0;
+    d[(1, 3)] = 1.0;
+    for col in 0..own {
+        d[(0, 4 + col)] = fu * dm_d_own[(0, col)];
+        d[(1, 4 + col)] = fv * dm_d_own[(1, col)];
+    }
+    d
 }
 
 /// A projection and its Jacobians.

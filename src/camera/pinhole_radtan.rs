@@ -4,11 +4,11 @@
 
 use super::radtan::Radtan;
 use super::{
-    centre_u, centre_v, check_size, check_values, coefficient, focal, Camera, CameraConfig,
-    CentralCamera, ImageSize, InvalidCameraParameter, LiftError, NotVisible, Parameter, Pixel,
-    Projection, RayLayout,
+    centre_u, centre_v, check_size, check_values, coefficient, d_parameters_through_focal, focal,
+    Camera, CameraConfig, CentralCamera, ImageSize, InvalidCameraParameter, LiftError, NotVisible,
+    Parameter, Pixel, Projection, RayLayout,
 };
-use nalgebra::{Dyn, Matrix2, Matrix2x3, OMatrix, Vector3, U2};
+use nalgebra::{Matrix2, Matrix2x3, Vector3};
 use serde::{Deserialize, Serialize};
 use std::sync::Arc;
 
@@ -185,13 +185,8 @@ impl CentralCamera for PinholeRadtanCamera {
         let dm_dp = Matrix2x3::new(1.0 / z, 0.0, -x / z, 0.0, 1.0 / z, -y / z);
         let k = Matrix2::new(p.fu, 0.0, 0.0, p.fv);
         let d_point = k * self.distortion.d_point(x, y) * dm_dp;
-        let mut d_parameters = OMatrix::<f64, U2, Dyn>::zeros(9);
-        d_parameters[(0, 0)] = xd;
-        d_parameters[(1, 1)] = yd;
-        d_parameters[(0, 2)] = 1.0;
-        d_parameters[(1, 3)] = 1.0;
-        let dk = k * Radtan::d_coefficients(x, y);
-        d_parameters.columns_mut(4, 5).copy_from(&dk);
+        let d_parameters =
+            d_parameters_through_focal((xd, yd), p.fu, p.fv, &Radtan::d_coefficients(x, y));
         Ok(Projection {
             pixel,
             d_point,
