@@ -63,6 +63,36 @@ fn run_of(runs: &[AccuracyRun], sigma: f64, refinement: CornerRefinement) -> &Ac
         .unwrap()
 }
 
+/// Noise-free corners of `s` at `poses`: the refined ones' largest error
+/// below the raw ones', and their RMS below `rms_share` of the raw RMS.
+fn refinement_beats_raw(
+    s: &Scenario,
+    poses: &[vsphere::geometry::Pose],
+    rms_share: f64,
+    what: &str,
+) {
+    let runs = measure(
+        &s.true_camera,
+        &s.board,
+        poses,
+        &[0.0],
+        &s.stages.detector,
+        1,
+    )
+    .unwrap();
+    let raw = run_of(&runs, 0.0, CornerRefinement::None);
+    let refined = run_of(&runs, 0.0, CornerRefinement::GreatCircle);
+    assert_eq!(raw.errors.len(), refined.errors.len(), "{what}");
+    let (r, q) = (raw.rms(false).unwrap(), refined.rms(false).unwrap());
+    assert!(q < rms_share * r, "{what}: refined RMS {q} vs raw {r}");
+    assert!(
+        refined.max() < raw.max(),
+        "{what}: refined max {} vs raw {}",
+        refined.max(),
+        raw.max()
+    );
+}
+
 #[test]
 fn apriltag_pixel_convention_is_converted_once() {
     // Raw AprilTag corners, converted by pixel_from_apriltag, are centred on
@@ -328,25 +358,7 @@ fn refinement_beats_raw_corners_when_tags_nearly_fill_the_pitch() {
     let s = Scenario::load(&path, &[]).unwrap();
     let poses = random_poses(s.true_camera.as_ref(), &s.board, s.desired_depth, 30, 1);
     assert_eq!(poses.len(), 30);
-    let runs = measure(
-        &s.true_camera,
-        &s.board,
-        &poses,
-        &[0.0],
-        &s.stages.detector,
-        1,
-    )
-    .unwrap();
-    let raw = run_of(&runs, 0.0, CornerRefinement::None);
-    let refined = run_of(&runs, 0.0, CornerRefinement::GreatCircle);
-    let (r, q) = (raw.rms(false).unwrap(), refined.rms(false).unwrap());
-    assert!(q < 0.6 * r, "refined RMS {q} vs raw {r}");
-    assert!(
-        refined.max() < raw.max(),
-        "refined max {} vs raw {}",
-        refined.max(),
-        raw.max()
-    );
+    refinement_beats_raw(&s, &poses, 0.6, "full pitch");
 }
 
 /// Refinement never makes the largest corner error worse than AprilTag's,
@@ -366,28 +378,7 @@ fn refined_corners_are_never_worse_than_raw_at_their_worst_for_any_model() {
         let s = scenario(name);
         let poses = random_poses(s.true_camera.as_ref(), &s.board, s.desired_depth, 30, 1);
         assert_eq!(poses.len(), 30, "{name}");
-        let runs = measure(
-            &s.true_camera,
-            &s.board,
-            &poses,
-            &[0.0],
-            &s.stages.detector,
-            1,
-        )
-        .unwrap();
-        let raw = run_of(&runs, 0.0, CornerRefinement::None);
-        let refined = run_of(&runs, 0.0, CornerRefinement::GreatCircle);
-        assert_eq!(raw.errors.len(), refined.errors.len(), "{name}");
-        assert!(
-            refined.max() < raw.max(),
-            "{name}: refined max {} vs raw {}",
-            refined.max(),
-            raw.max()
-        );
-        assert!(
-            refined.rms(false).unwrap() < raw.rms(false).unwrap(),
-            "{name}"
-        );
+        refinement_beats_raw(&s, &poses, 1.0, name);
     }
 }
 
@@ -402,23 +393,5 @@ fn refinement_is_no_worse_than_raw_at_the_rim_of_a_fisheye() {
     let s = scenario("fisheye-ds-images-ideal");
     let poses = vsphere::calibrate::calibration_poses(s.true_camera.as_ref(), &s.board, 100, 1);
     assert_eq!(poses.len(), 100);
-    let runs = measure(
-        &s.true_camera,
-        &s.board,
-        &poses,
-        &[0.0],
-        &s.stages.detector,
-        1,
-    )
-    .unwrap();
-    let raw = run_of(&runs, 0.0, CornerRefinement::None);
-    let refined = run_of(&runs, 0.0, CornerRefinement::GreatCircle);
-    assert!(
-        refined.max() < raw.max(),
-        "refined max {} vs raw {}",
-        refined.max(),
-        raw.max()
-    );
-    let (r, q) = (raw.rms(false).unwrap(), refined.rms(false).unwrap());
-    assert!(q < 0.35 * r, "refined RMS {q} vs raw {r}");
+    refinement_beats_raw(&s, &poses, 0.35, "double-sphere rim");
 }
