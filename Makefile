@@ -27,6 +27,7 @@ build: deps
 demo: build
 	./target/release/vsphere simulate datasets/scenarios/exp1-paper.toml --out $(DEMO_OUT)
 	@echo "figures: $(DEMO_OUT)/{image_trajectories,errors,translational_velocity,rotational_velocity}.{png,svg}"
+	@echo "(the paper's setting, 2 px² noise and 10% model error: the run ends 'settled' at its noise floor, printed above, not 'converged')"
 
 demo-all: build
 	./target/release/vsphere simulate --all datasets/scenarios --out runs

@@ -94,11 +94,15 @@ def geometry():
     add("geometry", "exp3 (pure translation): largest |ω| over the run (rad/s)", sci(max(w_exp3)), cmd)
 
     paper = [s for s in scenarios("exp*-paper.toml") if "images" not in s]
-    t, r, its = [], [], []
+    t, r, its, settled = [], [], [], []
     for name in paper:
         out = OUT / "paper" / name
         run(["vsphere", "simulate", f"datasets/scenarios/{name}.toml", "--out", str(out.relative_to(ROOT))])
         s = summary(out)
+        if s["status"] == "settled":
+            settled.append(name)
+        if name == "exp1-paper":
+            floor = s["floor"]
         t.append(s["final_t_err_m"])
         r.append(s["final_r_err_deg"])
         its.append(s["iterations"])
@@ -106,6 +110,8 @@ def geometry():
     cmd = "vsphere simulate datasets/scenarios/<exp>-paper.toml --out runs/x"
     add("geometry", f"paper variants (2 px² noise, +10% model): final translation error after {max(its)} iterations (m)", f"{min(t):.3f}–{max(t):.3f}", cmd)
     add("geometry", "paper variants: final rotation error (deg)", f"{min(r):.2f}–{max(r):.2f}", cmd)
+    add("geometry", f"paper variants that end settled at their noise floor (of {len(paper)})", str(len(settled)), cmd)
+    add("geometry", "exp1-paper (make demo): floor, mean pose error over the last 50 iterations", f"{floor['t_err_m_mean'] * 1e3:.1f} mm, {floor['r_err_deg_mean']:.2f}° (median ‖e‖ {floor['e_norm_median']:.3f})", "make demo")
 
 
 def images():
@@ -116,12 +122,12 @@ def images():
     ideal = [n for n in scenarios("exp*-images-ideal.toml")]
     paper = [n for n in scenarios("exp*-images-paper.toml")]
     converged = [n for n in ideal if summary(out / n)["status"] == "converged"]
-    budget = [n for n in ideal if summary(out / n)["status"] == "max-iterations"]
+    budget = [n for n in ideal if summary(out / n)["status"] in ("max-iterations", "settled")]
     expected = [n for n in ideal + paper if summary(out / n)["status"] == "target-lost"]
     add("images", f"image-in-the-loop ideal variants that converge (of {len(ideal)})", str(len(converged)), c)
     for n in budget:
         s = summary(out / n)
-        add("images", f"{n}: ends at its budget of {s['iterations']} iterations", f"{s['final_t_err_m'] * 1e3:.2f} mm, {s['final_r_err_deg']:.3f}°", c)
+        add("images", f"{n}: ends at its budget of {s['iterations']} iterations ({s['status']})", f"{s['final_t_err_m'] * 1e3:.2f} mm, {s['final_r_err_deg']:.3f}°", c)
     fast = summary(out / "exp1-images-fast")
     add("images", f"exp1-images-fast (decimate 2, no refinement): after its {fast['iterations']} iterations", f"{fast['final_t_err_m'] * 1e3:.2f} mm, {fast['final_r_err_deg']:.3f}°", c)
     kept = [n for n in paper if n not in expected]

@@ -280,10 +280,16 @@ fn yes_no(flag: Option<bool>) -> &'static str {
 
 fn print_summary(summary: &RunSummary, dir: &Path) {
     let fmt = |x: Option<f64>| x.map(|v| format!("{v:.3e}")).unwrap_or_else(|| "-".into());
+    let status = match &summary.stop {
+        vsphere::sim::Stop::Converged => "converged (‖e‖ < tol)",
+        vsphere::sim::Stop::Settled { .. } => "settled at its noise floor",
+        vsphere::sim::Stop::MaxIterations => "not converged, ‖e‖ still falling,",
+        _ => "stopped",
+    };
     println!(
         "{}: {} after {} iterations; ‖e‖ = {}, translation error {} m, rotation error {} deg, max |ω| = {:.3e} rad/s, every board point seen at every iteration: {}",
         summary.scenario,
-        if summary.converged { "converged" } else { "not converged" },
+        status,
         summary.iterations,
         fmt(summary.final_e_norm),
         fmt(summary.final_t_err_m),
@@ -291,6 +297,12 @@ fn print_summary(summary: &RunSummary, dir: &Path) {
         summary.max_abs_w,
         yes_no(summary.board_always_seen),
     );
+    if let Some(floor) = &summary.floor {
+        println!(
+            "floor over the last {} iterations: median ‖e‖ = {:.3e}, mean translation error {:.3e} m, mean rotation error {:.3e} deg",
+            floor.window, floor.e_norm_median, floor.t_err_m_mean, floor.r_err_deg_mean
+        );
+    }
     println!("figures (PNG and SVG) and logs in {}", dir.display());
     if summary.dropped_duplicate_ids + summary.dropped_unknown_ids + summary.unrefined_tags > 0 {
         eprintln!(

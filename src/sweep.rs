@@ -326,7 +326,7 @@ fn run_one(sweep: &Sweep, run: usize, desired_from_start: &Pose) -> RunRow {
     let near = row.final_t_m < sweep.converged_t_m && row.final_r_deg < sweep.converged_r_deg;
     row.outcome = match stop {
         Ok(Stop::Converged) => Outcome::Converged,
-        Ok(Stop::MaxIterations) if near => Outcome::Converged,
+        Ok(Stop::MaxIterations | Stop::Settled { .. }) if near => Outcome::Converged,
         Ok(Stop::TargetLost { .. }) => Outcome::TargetLost,
         Ok(Stop::Failed { .. }) => Outcome::Degenerate,
         // ‖e‖ fell to a tenth of its start, or the screw died out, with the

@@ -724,3 +724,106 @@ fn process_reads_neither_desired_as_a_frame_nor_misnames_a_scenario_field() {
     let o = run(&seq.join("desired.png"), &path, "x.csv");
     assert_clean_failure(&o, 2, &["stages.control.pair.p1"]);
 }
+
+fn median(values: &[f64]) -> f64 {
+    let mut v = values.to_vec();
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        0.5 * (v[n / 2 - 1] + v[n / 2])
+    }
+}
+
+/// The noise floor of the paper's experiment 1 (2 px² noise, 10% model
+/// error): `settled`, exit 0, with the floor recomputed here from
+/// `log.csv` (the median ‖e‖ of the last 50 iterations fell by less than
+/// 10% from the 50 before) and printed as the demo prints it. The same run
+/// cut short while ‖e‖ still falls ends `max-iterations`; an ideal run
+/// still ends `converged`.
+#[test]
+fn exp1_paper_settles_at_its_noise_floor_and_says_where() {
+    let tmp = tempfile::tempdir().unwrap();
+    let o = vsphere(
+        &["simulate", &scenario("exp1-paper"), "--out", "run"],
+        tmp.path(),
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let summary: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(tmp.path().join("run/summary.json")).unwrap(),
+    )
+    .unwrap();
+    assert_eq!(summary["status"], "settled", "{summary}");
+    assert_eq!(summary["converged"], false);
+    let log = common::read_table(&tmp.path().join("run/log.csv"));
+    let e: Vec<Vec<f64>> = (0..6).map(|i| log.numbers(&format!("e{i}"))).collect();
+    let norms: Vec<f64> = (0..e[0].len())
+        .map(|row| (0..6).map(|i| e[i][row].powi(2)).sum::<f64>().sqrt())
+        .collect();
+    assert_eq!(norms.len(), 300);
+    let (last, before) = (median(&norms[250..]), median(&norms[200..250]));
+    assert!(last >= 0.9 * before, "{last} vs {before}");
+    let floor = &summary["floor"];
+    assert_eq!(floor["window"], 50);
+    let e_floor = floor["e_norm_median"].as_f64().unwrap();
+    assert!(
+        (e_floor - last).abs() <= 1e-12 * last,
+        "{e_floor} vs {last}"
+    );
+    let t = log.numbers("t_err_m");
+    let t_mean = t[250..].iter().sum::<f64>() / 50.0;
+    let t_floor = floor["t_err_m_mean"].as_f64().unwrap();
+    assert!((t_floor - t_mean).abs() <= 1e-12, "{t_floor} vs {t_mean}");
+    // The paper's setting rests centimetres and degrees from the goal.
+    assert!((0.01..0.15).contains(&t_floor), "{t_floor}");
+    let r_floor = floor["r_err_deg_mean"].as_f64().unwrap();
+    assert!((0.2..5.0).contains(&r_floor), "{r_floor}");
+    let out = stdout(&o);
+    assert!(
+        out.contains("exp1-paper: settled at its noise floor after 300 iterations"),
+        "{out}"
+    );
+    assert!(
+        out.contains(&format!(
+            "floor over the last 50 iterations: median ‖e‖ = {e_floor:.3e}"
+        )),
+        "{out}"
+    );
+
+    // Cut at 120 iterations, the error is still falling (the median of
+    // iterations 70–119 is below 0.9 of 20–69).
+    let o = vsphere(
+        &[
+            "simulate",
+            &scenario("exp1-paper"),
+            "--set",
+            "sim.max_iterations=120",
+            "--out",
+            "short",
+        ],
+        tmp.path(),
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let short: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(tmp.path().join("short/summary.json")).unwrap(),
+    )
+    .unwrap();
+    assert!(
+        median(&norms[70..120]) < 0.9 * median(&norms[20..70]),
+        "the fixture must still be falling at 120"
+    );
+    assert_eq!(short["status"], "max-iterations", "{short}");
+    assert!(short.get("floor").is_none());
+
+    let o = vsphere(
+        &["simulate", &scenario("exp1-ideal"), "--out", "ideal"],
+        tmp.path(),
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let ideal: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(tmp.path().join("ideal/summary.json")).unwrap(),
+    )
+    .unwrap();
+    assert_eq!(ideal["status"], "converged");
+}

@@ -82,7 +82,7 @@ fn random_start_poses_converge_without_nan() {
             Stop::DesiredUnusable { message } => {
                 unreachable!("Simulation::run starts from a usable desired view: {message}")
             }
-            Stop::Converged | Stop::MaxIterations => match last {
+            Stop::Converged | Stop::Settled { .. } | Stop::MaxIterations => match last {
                 Some((t, r)) if t < CONVERGED_T_M && r < CONVERGED_R_DEG => converged += 1,
                 _ => {
                     stalled += 1;

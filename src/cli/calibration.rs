@@ -520,7 +520,10 @@ pub fn check_calibration(args: CheckCalibrationArgs) -> Result<ExitCode, Failure
             .filter(|r| !r.met())
             .map(|r| r.name.to_string())
             .chain((!report.servo.converged).then(|| {
-                if report.servo.stop == vsphere::sim::Stop::MaxIterations {
+                if matches!(
+                    report.servo.stop,
+                    vsphere::sim::Stop::MaxIterations | vsphere::sim::Stop::Settled { .. }
+                ) {
                     format!(
                         "servo convergence (‖e‖ < sim.tol = {} not reached in {} iterations; the scenario's observation noise keeps ‖e‖ above a small tol: use an -ideal scenario or a larger --set sim.tol=…)",
                         scenario.sim.tol, report.servo.iterations

@@ -1,12 +1,15 @@
 //! Stage `simulate`: the closed loop. Observe the board from the current
 //! pose, run the pipeline, move the camera by exp(τ dt)
 //! ([`crate::conventions::frames`]), repeat until ‖e‖ < tol or the
-//! iteration budget is spent.
+//! iteration budget is spent; a run whose budget is spent with its error
+//! at a floor ends `settled` ([`settle`]).
 
 mod output;
+pub mod settle;
 
 pub use output::{
-    write_distance_figure, write_run, LogRow, PointRow, RunError, RunFiles, RunOptions, RunSummary,
+    write_distance_figure, write_run, Floor, LogRow, PointRow, RunError, RunFiles, RunOptions,
+    RunSummary,
 };
 
 use crate::config::Scenario;
@@ -43,7 +46,15 @@ pub struct IterationRecord {
 pub enum Stop {
     /// ‖e‖ < tol.
     Converged,
-    /// The iteration budget was spent.
+    /// The iteration budget was spent with ‖e‖ at a floor: its running
+    /// median had stopped falling ([`settle::settled_floor`]).
+    Settled {
+        /// The median ‖e‖ of the last [`settle::SETTLE_WINDOW`] iterations
+        /// (in `summary.json` under `floor`, with the pose error there).
+        #[serde(skip_serializing)]
+        floor_e_norm: f64,
+    },
+    /// The iteration budget was spent while ‖e‖ was still falling.
     MaxIterations,
     /// Too few board points, or a pair point, left the view.
     TargetLost {
@@ -75,7 +86,10 @@ pub enum Stop {
 impl Stop {
     /// Whether the run ended in a fault (exit code 1).
     pub fn is_fault(&self) -> bool {
-        !matches!(self, Stop::Converged | Stop::MaxIterations)
+        !matches!(
+            self,
+            Stop::Converged | Stop::Settled { .. } | Stop::MaxIterations
+        )
     }
 
     /// Whether this is the fault `expect` declares (`[sim] expect`).
@@ -96,6 +110,7 @@ impl Stop {
     pub fn name(&self) -> &'static str {
         match self {
             Stop::Converged => "converged",
+            Stop::Settled { .. } => "settled",
             Stop::MaxIterations => "max-iterations",
             Stop::TargetLost { .. } => "target-lost",
             Stop::Interrupted { .. } => "interrupted",
@@ -108,7 +123,14 @@ impl Stop {
     pub fn message(&self) -> String {
         match self {
             Stop::Converged => "converged".into(),
-            Stop::MaxIterations => "the iteration budget was spent".into(),
+            Stop::Settled { floor_e_norm } => format!(
+                "settled: over the last {} iterations the median ‖e‖ ({floor_e_norm:.3e}) fell by less than {:.0}%",
+                settle::SETTLE_WINDOW,
+                100.0 * settle::SETTLE_DROP
+            ),
+            Stop::MaxIterations => {
+                "the iteration budget was spent while ‖e‖ was still falling".into()
+            }
             Stop::TargetLost { message, .. }
             | Stop::Failed { message, .. }
             | Stop::DesiredUnusable { message } => message.clone(),
@@ -274,6 +296,7 @@ impl<'a> Simulation<'a> {
         let sim = self.scenario.sim;
         let desired_from_board = self.scenario.desired_from_board();
         let mut desired_from_current = self.scenario.desired_from_start;
+        let mut e_norms = Vec::with_capacity(sim.max_iterations as usize);
         for iteration in 0..sim.max_iterations {
             let clock = std::time::Instant::now();
             let current_from_board = desired_from_current.inverse() * desired_from_board;
@@ -306,12 +329,17 @@ impl<'a> Simulation<'a> {
                 report,
             };
             visit(&record)?;
-            if record.report.law.error.norm() < sim.tol {
+            let e_norm = record.report.law.error.norm();
+            if e_norm < sim.tol {
                 return Ok(Stop::Converged);
             }
+            e_norms.push(e_norm);
             desired_from_current = next;
         }
-        Ok(Stop::MaxIterations)
+        Ok(match settle::settled_floor(&e_norms) {
+            Some(floor_e_norm) => Stop::Settled { floor_e_norm },
+            None => Stop::MaxIterations,
+        })
     }
 }
 

@@ -2,6 +2,7 @@
 //! figures. Rows are written and flushed as each iteration completes, whole
 //! rows at a time, so a run that stops early leaves valid files behind.
 
+use super::settle::SETTLE_WINDOW;
 use super::{IterationRecord, Simulation, StartError, Stop};
 use crate::config::Scenario;
 use crate::finite::max_or_nan;
@@ -52,6 +53,21 @@ pub enum RunError {
     },
 }
 
+/// Where a settled run rests: over its last `window` iterations
+/// ([`super::settle::SETTLE_WINDOW`]), the median ‖e‖ and the mean pose
+/// error.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Floor {
+    /// Iterations it is measured over.
+    pub window: usize,
+    /// Median ‖e‖.
+    pub e_norm_median: f64,
+    /// Mean ‖c*tc‖ (m).
+    pub t_err_m_mean: f64,
+    /// Mean angle of c*Rc (degrees).
+    pub r_err_deg_mean: f64,
+}
+
 /// What `summary.json` holds.
 #[derive(Debug, Clone, Serialize)]
 pub struct RunSummary {
@@ -67,6 +83,9 @@ pub struct RunSummary {
     /// ‖e‖ at the last logged iteration.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub final_e_norm: Option<f64>,
+    /// For a settled run ([`Stop::Settled`]), the floor it settled at.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub floor: Option<Floor>,
     /// ‖c*tc‖ (m) at the last logged iteration.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub final_t_err_m: Option<f64>,
@@ -113,6 +132,7 @@ impl RunSummary {
             stop,
             iterations: 0,
             final_e_norm: None,
+            floor: None,
             final_t_err_m: None,
             final_r_err_deg: None,
             max_abs_w: 0.0,
@@ -262,6 +282,8 @@ struct Tally {
     unrefined_tags: usize,
     raw_corners_poor_fit: usize,
     raw_corners_far_shift: usize,
+    /// The pose errors (m, degrees) of the last [`SETTLE_WINDOW`] iterations.
+    recent: std::collections::VecDeque<(f64, f64)>,
 }
 
 #[derive(Clone, Copy)]
@@ -285,11 +307,27 @@ impl Default for Tally {
             unrefined_tags: 0,
             raw_corners_poor_fit: 0,
             raw_corners_far_shift: 0,
+            recent: std::collections::VecDeque::with_capacity(SETTLE_WINDOW + 1),
         }
     }
 }
 
 impl Tally {
+    /// The floor of a settled run: `stop`'s median ‖e‖ and the mean pose
+    /// error of the same window.
+    fn floor(&self, stop: &Stop) -> Option<Floor> {
+        let Stop::Settled { floor_e_norm } = stop else {
+            return None;
+        };
+        let n = self.recent.len() as f64;
+        Some(Floor {
+            window: self.recent.len(),
+            e_norm_median: *floor_e_norm,
+            t_err_m_mean: self.recent.iter().map(|r| r.0).sum::<f64>() / n,
+            r_err_deg_mean: self.recent.iter().map(|r| r.1).sum::<f64>() / n,
+        })
+    }
+
     fn push(&mut self, record: &IterationRecord) {
         let velocity = &record.report.law.velocity;
         let max_abs =
@@ -310,6 +348,10 @@ impl Tally {
         self.unrefined_tags += dropped.unrefined;
         self.raw_corners_poor_fit += dropped.raw_poor_fit;
         self.raw_corners_far_shift += dropped.raw_far_shift;
+        self.recent.push_back((record.t_err_m, record.r_err_deg));
+        if self.recent.len() > SETTLE_WINDOW {
+            self.recent.pop_front();
+        }
     }
 }
 
@@ -438,12 +480,14 @@ pub fn write_run(
 
     let figures = plot::write_figures(dir, scenario, &desired, &trace)
         .map_err(|(path, message)| RunError::Figure { path, message })?;
+    let floor = tally.floor(&stop);
     let summary = RunSummary {
         scenario: scenario.name.clone(),
         converged: stop == Stop::Converged,
         stop,
         iterations: tally.iterations,
         final_e_norm: tally.last.map(|l| l.e_norm),
+        floor,
         final_t_err_m: tally.last.map(|l| l.t_err_m),
         final_r_err_deg: tally.last.map(|l| l.r_err_deg),
         max_abs_w: tally.max_abs_w,
