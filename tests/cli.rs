@@ -739,7 +739,7 @@ fn median(values: &[f64]) -> f64 {
 /// The noise floor of the paper's experiment 1 (2 px² noise, 10% model
 /// error): `settled`, exit 0, with the floor recomputed here from
 /// `log.csv` (the median ‖e‖ of the last 50 iterations fell by less than
-/// 10% from the 50 before) and printed as the demo prints it. The same run
+/// 30% from the 50 before) and printed as the demo prints it. The same run
 /// cut short while ‖e‖ still falls ends `max-iterations`; an ideal run
 /// still ends `converged`.
 #[test]
@@ -763,7 +763,7 @@ fn exp1_paper_settles_at_its_noise_floor_and_says_where() {
         .collect();
     assert_eq!(norms.len(), 300);
     let (last, before) = (median(&norms[250..]), median(&norms[200..250]));
-    assert!(last >= 0.9 * before, "{last} vs {before}");
+    assert!(last >= 0.7 * before, "{last} vs {before}");
     let floor = &summary["floor"];
     assert_eq!(floor["window"], 50);
     let e_floor = floor["e_norm_median"].as_f64().unwrap();
@@ -792,7 +792,7 @@ fn exp1_paper_settles_at_its_noise_floor_and_says_where() {
     );
 
     // Cut at 120 iterations, the error is still falling (the median of
-    // iterations 70–119 is below 0.9 of 20–69).
+    // iterations 70–119 is below 0.7 of 20–69).
     let o = vsphere(
         &[
             "simulate",
@@ -810,7 +810,7 @@ fn exp1_paper_settles_at_its_noise_floor_and_says_where() {
     )
     .unwrap();
     assert!(
-        median(&norms[70..120]) < 0.9 * median(&norms[20..70]),
+        median(&norms[70..120]) < 0.7 * median(&norms[20..70]),
         "the fixture must still be falling at 120"
     );
     assert_eq!(short["status"], "max-iterations", "{short}");

@@ -14,8 +14,11 @@
 /// W: iterations per window of the rule.
 pub const SETTLE_WINDOW: usize = 50;
 /// δ: the smallest relative drop of the median that still counts as
-/// falling.
-pub const SETTLE_DROP: f64 = 0.1;
+/// falling: 30% in 50 iterations, 0.7% per iteration. On the geometry
+/// paper variants (2 px² noise, 10% model error) the floor's 50-iteration
+/// median wanders by up to 26% between windows after iteration 200; a
+/// run converging at the law's λ = 0.1 falls by 99% per window.
+pub const SETTLE_DROP: f64 = 0.3;
 
 /// The median of `values` (the mean of the middle two for an even count);
 /// NaN when a value is NaN or there is none.
@@ -67,7 +70,8 @@ mod tests {
 
     #[test]
     fn an_error_still_falling_is_not_settled() {
-        // 1% per iteration: the last window's median is 0.61 of the one before.
+        // 1% per iteration: the last window's median is 0.61 of the one
+        // before, below 1 − δ = 0.7.
         let e: Vec<f64> = (0..300).map(|i| (-0.01 * i as f64).exp()).collect();
         assert_eq!(settled_floor(&e), None);
         // ... and with noise on it.
@@ -84,9 +88,9 @@ mod tests {
         // A geometric fall by a factor q per window: settled exactly when
         // q ≥ 1 − δ.
         for (q, settles) in [
-            (0.85, false),
-            (0.89, false),
-            (0.91, true),
+            (0.5, false),
+            (0.69, false),
+            (0.71, true),
             (1.0, true),
             (1.2, true),
         ] {
