@@ -211,8 +211,7 @@ impl TagDetector for ApriltagDetector {
     fn detect_board(&mut self, image: &GrayImage, expected: usize) -> Vec<TagDetection> {
         let found = self.detect(image);
         let c = &self.config;
-        let coarse = c.decimate > 1.0 || c.quad_sigma > 0.0;
-        if found.len() >= expected || !c.retry_full_resolution || !coarse {
+        if found.len() >= expected || !c.retries_at_full_resolution() {
             return found;
         }
         let fine_config = ApriltagConfig {
@@ -246,7 +245,7 @@ impl TagDetector for ApriltagDetector {
             "AprilTag decimate {}, quad_sigma {}",
             c.decimate, c.quad_sigma
         );
-        if c.retry_full_resolution && (c.decimate > 1.0 || c.quad_sigma > 0.0) {
+        if c.retries_at_full_resolution() {
             s += &format!(
                 "; searched again at decimate 1, quad_sigma 0 on {} image(s) with missing tags, {} of them found more",
                 self.retries.0, self.retries.1

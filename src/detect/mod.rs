@@ -101,6 +101,14 @@ pub struct ApriltagConfig {
     pub retry_full_resolution: bool,
 }
 
+impl ApriltagConfig {
+    /// Whether [`ApriltagConfig::retry_full_resolution`] can search harder:
+    /// it is on and the settings decimate or blur.
+    pub fn retries_at_full_resolution(&self) -> bool {
+        self.retry_full_resolution && (self.decimate > 1.0 || self.quad_sigma > 0.0)
+    }
+}
+
 fn default_decimate() -> f32 {
     2.0
 }

@@ -44,9 +44,10 @@ pub struct Observation {
     pub hidden: usize,
     /// Detections dropped as duplicate or unknown ids, or left unrefined.
     pub dropped: DropCounts,
-    /// With a corner refinement, the points it left as detected (a tag
-    /// whose refinement failed, a corner beyond its shift bound and its
-    /// tag's centre): users that need refined points leave them out.
+    /// With a corner refinement, the points it left as detected (every
+    /// point of a tag whose refinement failed; a corner it refused,
+    /// [`crate::detect::KeptRaw`], and its tag's centre): users that need
+    /// refined points leave them out.
     pub raw: Vec<crate::board::PointName>,
     /// The image the points were detected in, for image observers.
     pub frame: Option<Frame>,
