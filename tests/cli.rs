@@ -750,10 +750,7 @@ fn exp1_paper_settles_at_its_noise_floor_and_says_where() {
         tmp.path(),
     );
     assert!(o.status.success(), "{}", stderr(&o));
-    let summary: serde_json::Value = serde_json::from_str(
-        &std::fs::read_to_string(tmp.path().join("run/summary.json")).unwrap(),
-    )
-    .unwrap();
+    let summary = summary_of(&tmp.path().join("run"));
     assert_eq!(summary["status"], "settled", "{summary}");
     assert_eq!(summary["converged"], false);
     let log = common::read_table(&tmp.path().join("run/log.csv"));
@@ -805,10 +802,7 @@ fn exp1_paper_settles_at_its_noise_floor_and_says_where() {
         tmp.path(),
     );
     assert!(o.status.success(), "{}", stderr(&o));
-    let short: serde_json::Value = serde_json::from_str(
-        &std::fs::read_to_string(tmp.path().join("short/summary.json")).unwrap(),
-    )
-    .unwrap();
+    let short = summary_of(&tmp.path().join("short"));
     assert!(
         median(&norms[70..120]) < 0.7 * median(&norms[20..70]),
         "the fixture must still be falling at 120"
@@ -821,9 +815,6 @@ fn exp1_paper_settles_at_its_noise_floor_and_says_where() {
         tmp.path(),
     );
     assert!(o.status.success(), "{}", stderr(&o));
-    let ideal: serde_json::Value = serde_json::from_str(
-        &std::fs::read_to_string(tmp.path().join("ideal/summary.json")).unwrap(),
-    )
-    .unwrap();
+    let ideal = summary_of(&tmp.path().join("ideal"));
     assert_eq!(ideal["status"], "converged");
 }
