@@ -28,9 +28,12 @@ pub const DIRECTION_TOLERANCE: f64 = 1e-10;
 /// central finite difference.
 pub const JACOBIAN_TOLERANCE: f64 = 1e-6;
 /// Below this size (px per unit of the variable) a Jacobian column is
-/// compared absolutely, to [`JACOBIAN_TOLERANCE`] times it: the finite
-/// difference's rounding error is about 1e-8 px per unit.
+/// compared absolutely, to [`JACOBIAN_TOLERANCE`] times it.
 pub const JACOBIAN_FLOOR: f64 = 1.0;
+/// The rounding error of one projection, in units in the last place of the
+/// pixel: a central difference with step h is also allowed this many ulps
+/// over 2h (about 1e-6 px per unit for a 600 px pixel and h = 3e-7).
+pub const PROJECTION_ULPS: f64 = 16.0;
 
 /// Run both round trips on a dense grid; panics with the first failure.
 /// Each direction must have at least 100 valid samples.
@@ -121,10 +124,43 @@ fn directions(n: usize) -> impl Iterator<Item = Vector3<f64>> {
     })
 }
 
-/// Whether `a` equals the finite difference `n` to [`JACOBIAN_TOLERANCE`]
-/// relative to the larger of |n| and [`JACOBIAN_FLOOR`].
-fn close(a: nalgebra::Vector2<f64>, n: nalgebra::Vector2<f64>) -> bool {
-    (a - n).norm() <= JACOBIAN_TOLERANCE * n.norm().max(JACOBIAN_FLOOR)
+/// The derivative at 0 of `f`, whose value there is `f0`, and the step it
+/// was taken with: the five-point central difference (error O(h⁴): near the
+/// edge of a distortion's region the third derivative reaches 1e5 px per
+/// unit³, too much for the three-point difference's O(h²)) with the largest
+/// of h, h/2, h/4 whose ±2 steps are valid; else the three-point one with
+/// step h; at a bound of the region (ξ = 0, α = 0), a one-sided difference
+/// of second order; `None` where neither side has two valid steps.
+fn derivative(
+    f: impl Fn(f64) -> Option<nalgebra::Vector2<f64>>,
+    f0: nalgebra::Vector2<f64>,
+    h: f64,
+) -> Option<(nalgebra::Vector2<f64>, f64)> {
+    for scale in [1.0, 0.5, 0.25] {
+        if let (Some(a), Some(b), Some(a2), Some(b2)) =
+            (f(scale), f(-scale), f(2.0 * scale), f(-2.0 * scale))
+        {
+            let step = scale * h;
+            return Some(((8.0 * (a - b) - (a2 - b2)) / (12.0 * step), step));
+        }
+    }
+    let numeric = match (f(1.0), f(-1.0)) {
+        (Some(a), Some(b)) => (a - b) / (2.0 * h),
+        (Some(a), None) => (4.0 * a - 3.0 * f0 - f(2.0)?) / (2.0 * h),
+        (None, Some(b)) => (3.0 * f0 - 4.0 * b + f(-2.0)?) / (2.0 * h),
+        (None, None) => return None,
+    };
+    Some((numeric, h))
+}
+
+/// Whether `a` equals the finite difference `n`, taken with step `h` at
+/// `pixel`, to [`JACOBIAN_TOLERANCE`] relative to the larger of |n| and
+/// [`JACOBIAN_FLOOR`], plus the difference's rounding error
+/// ([`PROJECTION_ULPS`] ulps of the pixel over 2h).
+fn close(a: nalgebra::Vector2<f64>, n: nalgebra::Vector2<f64>, pixel: &Pixel, h: f64) -> bool {
+    let ulp = f64::EPSILON * pixel.x.abs().max(pixel.y.abs()).max(1.0);
+    let rounding = PROJECTION_ULPS * ulp / (2.0 * h);
+    (a - n).norm() <= JACOBIAN_TOLERANCE * n.norm().max(JACOBIAN_FLOOR) + rounding
 }
 
 /// The Jacobians of `project` against central finite differences, at points
@@ -164,56 +200,38 @@ pub fn check_jacobians(camera: &dyn CentralCamera) {
         let h = 1e-6 * p.norm();
         let mut all = true;
         for c in 0..3 {
-            let mut step = Vector3::zeros();
-            step[c] = h;
-            let (Ok(plus), Ok(minus)) = (camera.project(&(p + step)), camera.project(&(p - step)))
-            else {
+            let pixel_at = |offset: f64| {
+                let mut q = p;
+                q[c] += offset * h;
+                camera.project(&q).ok().map(|pixel| pixel.coords)
+            };
+            let Some((numeric, step)) = derivative(pixel_at, projection.pixel.coords, h) else {
                 all = false;
                 continue;
             };
-            let numeric = (plus - minus) / (2.0 * h);
             let analytic = projection.d_point.column(c).into_owned();
             assert!(
-                close(analytic, numeric),
+                close(analytic, numeric, &projection.pixel, step),
                 "{}: ∂pixel/∂P[{c}] at {p}: analytic {analytic}, numeric {numeric}",
                 camera.model()
             );
         }
-        // ∂/∂θ: a step of 1e-5 max(|θ|, 1); at a bound of the parameter's
-        // range (ξ = 0, α = 0), a one-sided difference of the same order.
+        // ∂/∂θ: a step of 1e-5 max(|θ|, 1).
         for (c, value) in values.iter().enumerate() {
             let h = 1e-5 * value.abs().max(1.0);
             let pixel_at = |offset: f64| {
                 let mut v = values.clone();
                 v[c] += offset * h;
-                camera.with_values(&v).ok()?.project(&p).ok()
+                let pixel = camera.with_values(&v).ok()?.project(&p).ok()?;
+                Some(pixel.coords)
             };
-            let numeric = match (pixel_at(1.0), pixel_at(-1.0)) {
-                (Some(a), Some(b)) => (a - b) / (2.0 * h),
-                (Some(a), None) => match pixel_at(2.0) {
-                    Some(a2) => (4.0 * a - 3.0 * projection.pixel - a2.coords) / (2.0 * h),
-                    None => {
-                        all = false;
-                        continue;
-                    }
-                },
-                (None, Some(b)) => match pixel_at(-2.0) {
-                    Some(b2) => {
-                        (3.0 * projection.pixel.coords - 4.0 * b.coords + b2.coords) / (2.0 * h)
-                    }
-                    None => {
-                        all = false;
-                        continue;
-                    }
-                },
-                (None, None) => {
-                    all = false;
-                    continue;
-                }
+            let Some((numeric, step)) = derivative(pixel_at, projection.pixel.coords, h) else {
+                all = false;
+                continue;
             };
             let analytic = projection.d_parameters.column(c).into_owned();
             assert!(
-                close(analytic, numeric),
+                close(analytic, numeric, &projection.pixel, step),
                 "{}: ∂pixel/∂{} at {p}: analytic {analytic}, numeric {numeric}",
                 camera.model(),
                 camera.parameters()[c].name

@@ -5,7 +5,7 @@
 use super::{
     centre_u, centre_v, check_size, check_values, coefficient, d_parameters_through_focal,
     d_point_through_focal, focal, Camera, CameraConfig, CentralCamera, ImageSize,
-    InvalidCameraParameter, LiftError, NotVisible, Parameter, Pixel, Projection,
+    InvalidCameraParameter, LiftError, NotVisible, Parameter, Pixel, Projection, MIN_RADIAL_SLOPE,
 };
 use nalgebra::{Matrix2x3, Matrix2x4, RowVector3, Vector3};
 use serde::{Deserialize, Serialize};
@@ -55,12 +55,13 @@ const PARAMETERS: [Parameter; 8] = [
     coefficient("k4"),
 ];
 
-const REGION: &str =
-    "θ = atan2(√(X² + Y²), Z) below θ_max, the first zero of r'(θ) in (0, π], and below π";
+const REGION: &str = "θ = atan2(√(X² + Y²), Z) below θ_max, the first θ in (0, π] where \
+     r'(θ) falls to 1e-4, and below π";
 
 /// Newton steps the inverse of r(θ) may take.
 const MAX_ITERATIONS: usize = 100;
-/// Its convergence test: |r(θ) − r_d| ≤ this, in normalised units.
+/// Its convergence test: the Newton step |r(θ) − r_d| / r'(θ) ≤ this (rad),
+/// or the residual at the rounding floor of r_d.
 const TOLERANCE: f64 = 1e-12;
 /// Below this share of ρ, √(X² + Y²) is treated as the optical axis in the
 /// Jacobian (its terms cancel there; the limit is exact to O(r²)).
@@ -87,15 +88,15 @@ impl KannalaBrandtCamera {
             params,
             theta_max: PI,
         };
-        // The first zero of r'(θ): a scan, then bisection.
+        // The first θ where r'(θ) falls to MIN_RADIAL_SLOPE: a scan, then bisection.
         let steps = 4096;
         for i in 1..=steps {
             let theta = PI * i as f64 / steps as f64;
-            if camera.d_radius(theta) <= 0.0 {
+            if camera.d_radius(theta) <= MIN_RADIAL_SLOPE {
                 let (mut lo, mut hi) = (PI * (i - 1) as f64 / steps as f64, theta);
                 for _ in 0..100 {
                     let mid = 0.5 * (lo + hi);
-                    if camera.d_radius(mid) > 0.0 {
+                    if camera.d_radius(mid) > MIN_RADIAL_SLOPE {
                         lo = mid;
                     } else {
                         hi = mid;
@@ -200,7 +201,8 @@ impl CentralCamera for KannalaBrandtCamera {
     /// u = fu r(θ) X/√(X² + Y²) + u0,  v = fv r(θ) Y/√(X² + Y²) + v0
     /// ```
     ///
-    /// Valid for θ < θ_max: the first zero of r'(θ) in (0, π], or π.
+    /// Valid for θ < θ_max: the first θ in (0, π] where r'(θ) falls to
+    /// 1e-4 (`MIN_RADIAL_SLOPE`), or π.
     fn project(&self, p_camera: &Vector3<f64>) -> Result<Pixel, NotVisible> {
         let (theta, r) = self.angle(p_camera)?;
         let p = &self.params;
@@ -258,7 +260,8 @@ impl CentralCamera for KannalaBrandtCamera {
 
     /// (m_x, m_y) = K⁻¹ (u, v), r_d = |m|, θ with r(θ) = r_d by Newton
     /// safeguarded by bisection on [0, θ_max) (r is increasing there),
-    /// converged to |r(θ) − r_d| ≤ 1e-12; then (sin θ m/r_d, cos θ).
+    /// converged when the Newton step is at most 1e-12 rad or the residual
+    /// is at the rounding floor of r_d; then (sin θ m/r_d, cos θ).
     /// Pixels with r_d ≥ r(θ_max) are outside the model.
     fn lift(&self, pixel: &Pixel) -> Result<Vector3<f64>, LiftError> {
         let (u, v) = (pixel.x, pixel.y);
@@ -285,7 +288,8 @@ impl CentralCamera for KannalaBrandtCamera {
         let mut residual = f64::INFINITY;
         for _ in 0..MAX_ITERATIONS {
             residual = self.radius(theta) - rd;
-            if residual.abs() <= TOLERANCE {
+            let slope = self.d_radius(theta);
+            if residual.abs() <= TOLERANCE * slope || residual.abs() <= 4.0 * f64::EPSILON * rd {
                 let (sin, cos) = theta.sin_cos();
                 return Ok(Vector3::new(sin * mx / rd, sin * my / rd, cos));
             }
@@ -294,7 +298,7 @@ impl CentralCamera for KannalaBrandtCamera {
             } else {
                 lo = theta;
             }
-            let newton = theta - residual / self.d_radius(theta);
+            let newton = theta - residual / slope;
             theta = if newton > lo && newton < hi {
                 newton
             } else {

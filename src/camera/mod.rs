@@ -283,6 +283,14 @@ pub(crate) const fn coefficient(name: &'static str) -> Parameter {
 /// The shapes calibration tries for a model's main shape parameter
 /// (ξ of the unified model, α of the double sphere and EUCM), with every
 /// focal length.
+/// The least slope of a lens's radial map (r_d against r for radial-
+/// tangential distortion, r against θ for Kannala–Brandt) inside a model's
+/// valid region. Where a lens squeezes radii harder than this a pixel no
+/// longer fixes a direction: a rounding error of 1e-15 in r_d moves the
+/// lifted ray by more than 1e-11, and at the map's fold (slope 0) two
+/// directions share a pixel.
+pub(crate) const MIN_RADIAL_SLOPE: f64 = 1e-4;
+
 pub(crate) const XI_SEARCH: [f64; 9] = [0.0, 0.2, 0.4, 0.6, 0.8, 1.0, 1.2, 1.5, 2.0];
 /// α tried by calibration (α = 0 is a pinhole, ½ a parabolic mirror).
 pub(crate) const ALPHA_SEARCH: [f64; 8] = [0.0, 0.2, 0.4, 0.5, 0.55, 0.6, 0.65, 0.7];

@@ -59,7 +59,7 @@ const PARAMETERS: [Parameter; 9] = [
     coefficient("k3"),
 ];
 
-const REGION: &str = "Z > 0, r² = (X² + Y²)/Z² below the first root of 1 + 3 k1 r² + 5 k2 r⁴ + 7 k3 r⁶ and below 1e6, and a positive distortion Jacobian";
+const REGION: &str = "Z > 0, r² = (X² + Y²)/Z² below the first r² where R = 1 + k1 r² + k2 r⁴ + k3 r⁶ or d(r R)/dr falls to 1e-4 + 6 r (|p1| + |p2|), and below 1e6";
 
 /// A validated pinhole-radtan camera.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -167,8 +167,8 @@ impl CentralCamera for PinholeRadtanCamera {
     /// ```
     ///
     /// Valid where Z > 0 and (x, y) is in the distortion's valid region
-    /// (r² below the first root of 1 + 3 k1 r² + 5 k2 r⁴ + 7 k3 r⁶, and a
-    /// positive Jacobian of the distortion).
+    /// (the disc of `radtan`'s module doc, on which the distortion is one-to-
+    /// one with singular values ≥ 1e-4).
     fn project(&self, p_camera: &Vector3<f64>) -> Result<Pixel, NotVisible> {
         let (x, y) = self.normalised(p_camera)?;
         let (xd, yd) = self.distortion.distort(x, y);

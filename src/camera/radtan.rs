@@ -8,13 +8,17 @@
 //! y_d = y R + p1 (r² + 2 y²) + 2 p2 x y
 //! ```
 //!
-//! Valid region: r² < r²_max, the first positive root of
-//! d(r R)/dr = 1 + 3 k1 r² + 5 k2 r⁴ + 7 k3 r⁶, or 10⁶ (89.94° off a
-//! pinhole's axis) when it has none below, and a positive Jacobian
-//! determinant: there the map folds nowhere radially and keeps orientation,
-//! and its inverse is Newton's from (x_d, y_d).
+//! Valid region: the disc r² < r²_max, where r²_max is the first r² at
+//! which the radial map's two slopes, R and d(r R)/dr = 1 + 3 k1 r² +
+//! 5 k2 r⁴ + 7 k3 r⁶, fall to [`MIN_RADIAL_SLOPE`] (10⁻⁴) plus the largest
+//! slope of the tangential terms there, 6 r (|p1| + |p2|); or 10⁶ (89.94°
+//! off a pinhole's axis) when they do not below it. On that disc the
+//! Jacobian's singular values are at least 10⁻⁴ (the radial part's are R
+//! and d(r R)/dr; Weyl's inequality bounds what the tangential part takes),
+//! and J + Jᵀ is positive definite, so the map is one-to-one on the disc
+//! (Gale–Nikaidô) and resolvable in doubles; its inverse is Newton's.
 
-use super::LiftError;
+use super::{LiftError, MIN_RADIAL_SLOPE};
 use nalgebra::{Matrix2, Matrix2x5, Vector2};
 
 /// Newton steps the inverse may take.
@@ -81,16 +85,24 @@ pub(crate) struct Radtan {
 
 impl Radtan {
     pub(crate) fn new(k1: f64, k2: f64, p1: f64, p2: f64, k3: f64) -> Self {
-        let slope = |s: f64| 1.0 + s * (3.0 * k1 + s * (5.0 * k2 + s * 7.0 * k3));
-        // Geometric scan for the first sign change, then bisection.
+        // The margin of the radial slopes R and d(r R)/dr over the least
+        // slope plus the tangential terms' largest (the spectral norm of
+        // their Jacobian is at most 6 r (|p1| + |p2|)).
+        let margin = |s: f64| {
+            let radial = 1.0 + s * (k1 + s * (k2 + s * k3));
+            let slope = 1.0 + s * (3.0 * k1 + s * (5.0 * k2 + s * 7.0 * k3));
+            radial.min(slope) - MIN_RADIAL_SLOPE - 6.0 * s.sqrt() * (p1.abs() + p2.abs())
+        };
+        // Geometric scan for the first r² where the margin vanishes, then
+        // bisection.
         let mut r2_max = R2_LIMIT;
         let (mut lo, mut s) = (0.0, 1e-6);
         while s <= R2_LIMIT {
-            if slope(s) <= 0.0 {
+            if margin(s) <= 0.0 {
                 let mut hi = s;
                 for _ in 0..200 {
                     let mid = 0.5 * (lo + hi);
-                    if slope(mid) > 0.0 {
+                    if margin(mid) > 0.0 {
                         lo = mid;
                     } else {
                         hi = mid;
@@ -159,38 +171,46 @@ impl Radtan {
         )
     }
 
-    /// Whether (x, y) is in the valid region.
+    /// Whether (x, y) is in the valid region, the disc r² < r²_max.
     pub(crate) fn in_region(&self, x: f64, y: f64) -> bool {
-        x * x + y * y < self.r2_max && self.d_point(x, y).determinant() > 0.0
+        x * x + y * y < self.r2_max
     }
 
-    /// Up to two more Newton steps from a converged `p`, each kept only if
-    /// it lowers the residual: near the region's edge the map is flat, and a
-    /// residual of 1e-12 there is a larger error in (x, y).
-    fn polish(
-        &self,
-        mut p: Vector2<f64>,
-        mut residual: Vector2<f64>,
-        residual_at: &impl Fn(&Vector2<f64>) -> Vector2<f64>,
-    ) -> (f64, f64) {
-        for _ in 0..2 {
-            let Some(inverse) = self.d_point(p.x, p.y).try_inverse() else {
-                break;
-            };
-            let trial = p - inverse * residual;
-            let r = residual_at(&trial);
-            if !(r.norm() < residual.norm() && self.in_region(trial.x, trial.y)) {
-                break;
-            }
-            (p, residual) = (trial, r);
+    /// The start of [`Self::undistort`]: the inverse of the radial part
+    /// alone, r R(r²) = |(x_d, y_d)| on [0, r_max) (increasing there), by
+    /// bisection; the tangential terms (10⁻³ on real lenses) are left to
+    /// Newton. A radius beyond r_max R(r²_max) starts just inside r_max.
+    fn radial_start(&self, target: &Vector2<f64>) -> Vector2<f64> {
+        let rd = target.norm();
+        if rd == 0.0 {
+            return *target;
         }
-        (p.x, p.y)
+        let radial = |r: f64| {
+            let s = r * r;
+            r * (1.0 + s * (self.k1 + s * (self.k2 + s * self.k3)))
+        };
+        let (mut lo, mut hi) = (0.0, self.r2_max.sqrt());
+        if radial(hi) <= rd {
+            return target * (0.999 * hi / rd);
+        }
+        for _ in 0..60 {
+            let mid = 0.5 * (lo + hi);
+            if radial(mid) < rd {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        target * (0.5 * (lo + hi) / rd)
     }
 
     /// The (x, y) of the valid region with distort(x, y) = (x_d, y_d):
-    /// Newton from (x_d, y_d), halving a step that would leave the region
-    /// or grow the residual, until the residual is ≤ [`TOLERANCE`] (relative
-    /// beyond a unit radius).
+    /// Newton from the radial inverse ([`Self::radial_start`]), halving a step that would leave the region
+    /// or grow the residual. Converged once the residual is ≤ [`TOLERANCE`]
+    /// (relative beyond a unit radius) and the next step is ≤ it too, or
+    /// no longer lowers the residual (its rounding floor): near the
+    /// region's edge the map is flat, and a residual of 1e-12 there is a
+    /// larger error in (x, y).
     pub(crate) fn undistort(&self, xd: f64, yd: f64) -> Result<(f64, f64), Undistort> {
         let target = Vector2::new(xd, yd);
         let tolerance = TOLERANCE * target.norm().max(1.0);
@@ -198,24 +218,30 @@ impl Radtan {
             let (a, b) = self.distort(p.x, p.y);
             Vector2::new(a, b) - target
         };
-        let mut p = target;
+        let mut p = self.radial_start(&target);
         if !self.in_region(p.x, p.y) {
-            // Start from the distorted point pulled inside the region.
-            let scale = (0.5 * self.r2_max / p.norm_squared()).sqrt();
-            p *= scale.min(1.0);
-            if !self.in_region(p.x, p.y) {
-                p = Vector2::zeros();
-            }
+            p = Vector2::zeros();
         }
         let mut residual = residual_at(&p);
         for iteration in 0..MAX_ITERATIONS {
-            if residual.norm() <= tolerance {
-                return Ok(self.polish(p, residual, &residual_at));
-            }
             let Some(inverse) = self.d_point(p.x, p.y).try_inverse() else {
                 return Err(Undistort::Outside);
             };
             let step = inverse * residual;
+            if residual.norm() <= tolerance {
+                // Polishing: the full step, kept only if it helps, until
+                // it is below the tolerance too.
+                let trial = p - step;
+                let r = residual_at(&trial);
+                if !(r.norm() < residual.norm() && self.in_region(trial.x, trial.y)) {
+                    return Ok((p.x, p.y));
+                }
+                (p, residual) = (trial, r);
+                if step.norm() <= TOLERANCE * p.norm().max(1.0) {
+                    return Ok((p.x, p.y));
+                }
+                continue;
+            }
             let mut t = 1.0;
             loop {
                 let trial = p - step * t;
@@ -243,7 +269,7 @@ impl Radtan {
             }
         }
         if residual.norm() <= tolerance {
-            Ok(self.polish(p, residual, &residual_at))
+            Ok((p.x, p.y))
         } else {
             Err(Undistort::NotConverged {
                 iterations: MAX_ITERATIONS,
@@ -259,14 +285,52 @@ mod tests {
 
     #[test]
     fn the_region_ends_where_the_radial_map_stops_growing() {
-        // 1 + 3 k1 s = 0 at s = 1/0.6 for k1 = −0.2 (k2 = k3 = 0).
+        // 1 + 3 k1 s = 1e-4 at s = (1 − 1e-4)/0.6 for k1 = −0.2 (k2 = k3 = 0),
+        // just inside the fold at s = 1/0.6.
         let d = Radtan::new(-0.2, 0.0, 0.0, 0.0, 0.0);
-        assert!((d.r2_max() - 1.0 / 0.6).abs() < 1e-12, "{}", d.r2_max());
+        let expected = (1.0 - MIN_RADIAL_SLOPE) / 0.6;
+        assert!((d.r2_max() - expected).abs() < 1e-12, "{}", d.r2_max());
         // r R(r²) has its maximum there.
         let radius = |s: f64| s.sqrt() * (1.0 - 0.2 * s);
         let s = d.r2_max();
         assert!(radius(s) > radius(s * 0.99) && radius(s) > radius(s * 1.01));
         assert_eq!(Radtan::new(0.1, 0.01, 0.0, 0.0, 0.0).r2_max(), R2_LIMIT);
+    }
+
+    #[test]
+    fn on_the_region_the_map_is_steep_and_one_to_one_whatever_the_tangential_terms() {
+        // Real-lens coefficients and a lens whose radial slope dips to
+        // 0.0035 (no fold: 1 + 3 k1 s + 5 k2 s² has no root), where
+        // tangential terms of 1e-3 would otherwise fold the map.
+        for (k1, k2, p1, p2, k3) in [
+            (-0.28, 0.07, 1e-3, -2e-3, -0.01),
+            (-0.278, 0.0349, -4.45e-4, 4.9e-5, 0.0),
+            (-0.35, -0.05, -5e-4, 5e-4, -0.03),
+        ] {
+            let d = Radtan::new(k1, k2, p1, p2, k3);
+            let r_max = d.r2_max().sqrt();
+            let mut checked = 0;
+            for i in 0..=40 {
+                for j in 0..72 {
+                    let r = r_max * i as f64 / 40.0 * (1.0 - 1e-9);
+                    let angle = std::f64::consts::PI * j as f64 / 36.0;
+                    let (x, y) = (r * angle.cos(), r * angle.sin());
+                    assert!(d.in_region(x, y));
+                    let jacobian = d.d_point(x, y);
+                    let singular = jacobian.singular_values();
+                    assert!(
+                        singular.min() >= MIN_RADIAL_SLOPE,
+                        "{k1}: {singular} at r {r}"
+                    );
+                    let symmetric = jacobian + jacobian.transpose();
+                    assert!(symmetric.symmetric_eigenvalues().min() > 0.0);
+                    checked += 1;
+                }
+            }
+            assert_eq!(checked, 41 * 72);
+            // The region is the disc: it ends at its edge.
+            assert!(!d.in_region(r_max * (1.0 + 1e-9), 0.0));
+        }
     }
 
     #[test]

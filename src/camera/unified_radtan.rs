@@ -69,7 +69,7 @@ const PARAMETERS: [Parameter; 10] = [
     coefficient("p2"),
 ];
 
-const REGION: &str = "the unified model's (Z + ξρ > 0, and Z/ρ ≥ −1/ξ for ξ > 1), and (x, y) of eq. (1) in the distortion's region (r² below the first root of 1 + 3 k1 r² + 5 k2 r⁴ and below 1e6, positive Jacobian)";
+const REGION: &str = "the unified model's (Z + ξρ > 0, and Z/ρ ≥ −1/ξ for ξ > 1), and (x, y) of eq. (1) in the distortion's region (r² below the first r² where R = 1 + k1 r² + k2 r⁴ or d(r R)/dr falls to 1e-4 + 6 r (|p1| + |p2|), and below 1e6)";
 
 /// A validated unified-radtan camera.
 #[derive(Debug, Clone, Copy, PartialEq)]
