@@ -9,7 +9,7 @@ CARGO ?= cargo
 DEB_PACKAGES := libopencv-dev libopencv-contrib-dev clang libclang-dev pkg-config
 DEMO_OUT := runs/exp1-paper
 
-.PHONY: deps build demo demo-all test bench figures figures-quick mutants fuzz-smoke fuzz test-slurm clean
+.PHONY: deps build demo demo-all test bench figures figures-quick accuracy mutants fuzz-smoke fuzz test-slurm clean
 
 deps:
 	@if pkg-config --exists opencv4 2>/dev/null && command -v clang >/dev/null; then \
@@ -49,6 +49,14 @@ figures: build
 
 figures-quick: build
 	python3 scripts/figures.py --no-speed
+
+# docs/accuracy.md and docs/accuracy/: the estimation options against the
+# paper's law and the baselines under the paper's noise, 20 paired seeds in
+# geometry and IMAGE_SEEDS with images in the loop (5: about 14 min on 2
+# cores, most of it exp2's noisy catadioptric images at 5 Hz; 20: about an hour).
+IMAGE_SEEDS ?= 5
+accuracy: build
+	./target/release/vsphere accuracy-study --seeds 20 --image-seeds $(IMAGE_SEEDS) --out docs/accuracy --report docs/accuracy.md
 
 # Mutation testing of the math modules (cargo-mutants, installed if
 # missing), a round-robin sample: MUTANTS_SHARD=all for every mutant.

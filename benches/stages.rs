@@ -102,7 +102,7 @@ fn geometry(c: &mut Criterion) {
         &StagesConfig::default(),
         cam.clone(),
         &board(),
-        &observation(&board(), &desired_pixels(&cam)),
+        std::slice::from_ref(&observation(&board(), &desired_pixels(&cam))),
     )
     .unwrap();
     let current = observation(&board(), &pixels);

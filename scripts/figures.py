@@ -228,6 +228,29 @@ def basin():
         add("basin", f"{law}: converged starts (%), both cameras, 2000 starts up to 180°", f"{min(values):.1f}–{max(values):.1f}", c)
 
 
+def accuracy():
+    """The estimation options' study (docs/accuracy/table.csv, written by
+    `make accuracy`) and the basin of the improved setting
+    (datasets/sweeps/basin-improved.toml, run here: about 40 s)."""
+    table = ROOT / "docs/accuracy/table.csv"
+    c = "make accuracy   (its table.csv is docs/accuracy/table.csv)"
+    with open(table, newline="") as f:
+        rows = [r for r in csv.DictReader(f) if r["setting"] == "geometry"]
+    for r in rows:
+        if r["experiment"] in ("exp1", "exp2") and r["variant"] in ("paper", "all-options"):
+            t, tp = 1e3 * float(r["t_median_m"]), 1e3 * float(r["t_p95_m"])
+            a, ap = float(r["r_median_deg"]), float(r["r_p95_deg"])
+            value = f"{t:.1f} mm (p95 {tp:.1f}), {a:.2f}° (p95 {ap:.2f})"
+            if r["variant"] != "paper":
+                value += f"; {float(r['t_median_vs_paper']):.2f}× and {float(r['r_median_vs_paper']):.2f}× the paper's"
+            add("accuracy", f"{r['experiment']}, {r['variant']}: median final pose error of {r['finished']} seeds", value, c)
+    cmd = ["vsphere", "sweep", "datasets/sweeps/basin-improved.toml", "--out", str(OUT / "basin-improved")]
+    run(cmd)
+    with open(OUT / "basin-improved" / "table.csv", newline="") as f:
+        rates = [100 * float(r["success_rate"]) for r in csv.DictReader(f)]
+    add("accuracy", "virtual-sphere, every estimation option on: converged starts (%), both cameras, the basin's 2000 starts", f"{min(rates):.1f}–{max(rates):.1f}", " ".join(cmd[:3]) + " --out runs/basin-improved")
+
+
 def speed():
     run(["cargo", "bench", "--locked"])
     home = Path(os.environ.get("CRITERION_HOME") or Path(os.environ.get("CARGO_TARGET_DIR", ROOT / "target")) / "criterion")
@@ -266,6 +289,7 @@ def summary_text(rows):
         "calibration": "Calibration (`check-calibration`)",
         "robustness": "Robustness",
         "basin": "Basins",
+        "accuracy": "Accuracy under noise, estimation options (`docs/accuracy.md`)",
         "speed": "Speed and memory (2 cores; ratios against an in-process baseline in the same run)",
     }
     out = []
@@ -292,6 +316,7 @@ def main():
     calibration()
     robustness()
     basin()
+    accuracy()
     doc = ROOT / "docs/figures.md"
     if speed_too:
         speed()

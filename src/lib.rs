@@ -13,6 +13,7 @@
 //! | lift | [`lift`] | eqs. (2)–(3) |
 //! | homography | [`homography`] | §III |
 //! | decomposition | [`decompose`] | §III |
+//! | estimation options | [`estimation`] | (beyond the paper) |
 //! | features | [`features`] | eqs. (5)–(14) |
 //! | control | [`control`] | eqs. (7), (15)–(16) |
 //! | closed loop | [`sim`] | §IV |
@@ -33,6 +34,7 @@ pub mod control;
 pub mod conventions;
 pub mod decompose;
 pub mod detect;
+pub mod estimation;
 pub mod features;
 pub mod finite;
 pub mod frames;
@@ -47,5 +49,6 @@ pub mod rows;
 pub mod sequence;
 pub mod shots;
 pub mod sim;
+pub mod study;
 pub mod sweep;
 pub mod testing;

@@ -41,6 +41,9 @@ enum Command {
     Sweep(cli::sweep::SweepArgs),
     /// Merge the output folders of `sweep --shard` runs into one table.
     SweepMerge(cli::sweep::SweepMergeArgs),
+    /// Final pose error under the paper's noise: the estimation options
+    /// against the paper's law and the baselines, on paired seeds.
+    AccuracyStudy(cli::accuracy_study::AccuracyStudyArgs),
 }
 
 #[derive(Args)]
@@ -202,6 +205,7 @@ fn run(cli: Cli) -> Result<ExitCode, Failure> {
         Command::CheckCalibration(args) => cli::calibration::check_calibration(args),
         Command::Sweep(args) => cli::sweep::sweep(args),
         Command::SweepMerge(args) => cli::sweep::merge(args),
+        Command::AccuracyStudy(args) => cli::accuracy_study::accuracy_study(args),
     }
 }
 
@@ -301,6 +305,12 @@ fn print_summary(summary: &RunSummary, dir: &Path) {
         println!(
             "floor over the last {} iterations: median ‖e‖ = {:.3e}, mean translation error {:.3e} m, mean rotation error {:.3e} deg",
             floor.window, floor.e_norm_median, floor.t_err_m_mean, floor.r_err_deg_mean
+        );
+    }
+    if summary.pair_predicted_iterations > 0 {
+        println!(
+            "in {} iterations P1 or P2 was not seen and its bearing was predicted through the homography",
+            summary.pair_predicted_iterations
         );
     }
     println!("figures (PNG and SVG) and logs in {}", dir.display());
@@ -696,6 +706,16 @@ fn process(args: ProcessArgs) -> Result<ExitCode, Failure> {
         Some(path) => vsphere::config::load_stages_for_board(path, &board)?,
         None => vsphere::pipeline::StagesConfig::default(),
     };
+    if stages.estimation.desired_frames != 1 {
+        return Err(Failure {
+            code: 2,
+            error: anyhow::anyhow!(
+                "{}: [stages.estimation] desired_frames = {}: process measures the desired view from its one --desired image; desired_frames applies to simulations",
+                args.config.as_ref().map_or("<defaults>".into(), |p| p.display().to_string()),
+                stages.estimation.desired_frames
+            ),
+        });
+    }
     // The desired image is an input like the frames: missing or unreadable, it is a usage error.
     let desired_image =
         sequence::read_frame(&args.desired, camera.as_ref()).map_err(|e| Failure {
@@ -717,9 +737,14 @@ fn process(args: ProcessArgs) -> Result<ExitCode, Failure> {
         &board,
         camera.as_ref(),
     );
-    let pipeline = vsphere::pipeline::Pipeline::new(&stages, camera.clone(), &board, &desired)
-        .with_context(|| format!("desired image {}", args.desired.display()))
-        .map_err(Failure::runtime)?;
+    let pipeline = vsphere::pipeline::Pipeline::new(
+        &stages,
+        camera.clone(),
+        &board,
+        std::slice::from_ref(&desired),
+    )
+    .with_context(|| format!("desired image {}", args.desired.display()))
+    .map_err(Failure::runtime)?;
     cli::create_parent(&args.out)?;
     let write_error = |e: &dyn std::fmt::Display| {
         Failure::runtime(anyhow::anyhow!(

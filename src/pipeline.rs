@@ -1,5 +1,5 @@
 //! The stages chained: observation → lift → homography → decomposition →
-//! features and law. [`Pipeline::step`] returns one [`StepReport`] with
+//! estimation options ([`crate::estimation`]) → features and law. [`Pipeline::step`] returns one [`StepReport`] with
 //! everything it computed; logs, plots and tests read that report.
 
 use crate::board::Board;
@@ -7,6 +7,7 @@ use crate::camera::Camera;
 use crate::control::{ControlConfig, ControlError, ControlLaw, LawOutput};
 use crate::decompose::{DecomposeError, Decomposer, DecomposerConfig, Decomposition};
 use crate::detect::DetectorConfig;
+use crate::estimation::{average_views, pair_view, EstimationConfig, EstimationError};
 use crate::homography::{HomographyConfig, HomographyError, HomographyEstimator, MIN_POINTS};
 use crate::lift::{Lifter, LifterConfig, SphereView};
 use crate::observe::Observation;
@@ -30,6 +31,10 @@ pub struct StagesConfig {
     /// `[stages.decomposer]`.
     #[serde(default)]
     pub decomposer: DecomposerConfig,
+    /// `[stages.estimation]`: the options for noisy views (all off, the
+    /// paper's method, by default).
+    #[serde(default)]
+    pub estimation: EstimationConfig,
     /// `[stages.control]`.
     #[serde(default)]
     pub control: ControlConfig,
@@ -65,6 +70,9 @@ pub enum PipelineError {
     /// The control stage failed.
     #[error("control: {0}")]
     Control(#[from] ControlError),
+    /// An estimation option is invalid.
+    #[error(transparent)]
+    Estimation(#[from] EstimationError),
 }
 
 /// Everything one step computed.
@@ -81,6 +89,9 @@ pub struct StepReport {
     pub decomposition: Decomposition,
     /// Features, error, interaction and velocity.
     pub law: LawOutput,
+    /// P1 or P2 was not seen and the law used its bearing predicted
+    /// through the homography ([`crate::estimation::pair_view`]).
+    pub pair_predicted: bool,
     /// Wall time of each stage of this step.
     pub timings: StepTimings,
 }
@@ -103,21 +114,29 @@ pub struct Pipeline {
     lifter: Box<dyn Lifter>,
     homography: Box<dyn HomographyEstimator>,
     decomposer: Box<dyn Decomposer>,
+    estimation: EstimationConfig,
     law: Box<dyn ControlLaw>,
     desired: SphereView,
 }
 
 impl Pipeline {
     /// Build the stages of `config` for the controller's `camera` model and
-    /// fix the desired view from `desired`.
+    /// fix the desired view from the frames `desired` (one, or
+    /// `[stages.estimation] desired_frames`), averaged on the sphere
+    /// ([`average_views`]).
     pub fn new(
         config: &StagesConfig,
         camera: Camera,
         board: &Board,
-        desired: &Observation,
+        desired: &[Observation],
     ) -> Result<Self, PipelineError> {
+        config.estimation.validate()?;
         let lifter = config.lifter.build(camera.clone());
-        let (desired, _) = lift_all(lifter.as_ref(), desired);
+        let views: Vec<SphereView> = desired
+            .iter()
+            .map(|observation| lift_all(lifter.as_ref(), observation).0)
+            .collect();
+        let desired = average_views(&views);
         if desired.len() < MIN_POINTS {
             return Err(PipelineError::Lost {
                 seen: desired.len(),
@@ -137,6 +156,7 @@ impl Pipeline {
             lifter,
             homography: config.homography.build(),
             decomposer,
+            estimation: config.estimation,
             law,
             desired,
         })
@@ -174,7 +194,20 @@ impl Pipeline {
             self.decomposer
                 .decompose(&homography, &desired_points, &current_points)?;
         let after_decompose = clock.elapsed();
-        let law = self.law.compute(&current, decomposition.motion())?;
+        let (law, pair_predicted) = match self.law.pair() {
+            Some(pair) if self.estimation.predicts_pair() => {
+                let (view, prediction) = pair_view(
+                    &self.estimation,
+                    pair,
+                    &decomposition.homography,
+                    &self.desired,
+                    &current,
+                );
+                let law = self.law.compute(&view, decomposition.motion())?;
+                (law, prediction.lost_predicted)
+            }
+            _ => (self.law.compute(&current, decomposition.motion())?, false),
+        };
         let timings = StepTimings {
             lift,
             homography: after_homography - lift,
@@ -188,6 +221,7 @@ impl Pipeline {
             unliftable,
             decomposition,
             law,
+            pair_predicted,
         })
     }
 }

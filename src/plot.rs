@@ -517,3 +517,107 @@ where
         .draw()
         .map_err(|e| e.to_string())
 }
+
+/// Values per category, one series per group, each value a dot, on a
+/// logarithmic axis, as `stem.{png,svg}` in `dir`: the study's error
+/// distributions ([`crate::study`]), a category a variant and a group an
+/// experiment. Values that are not finite and positive are left out.
+pub fn write_strip_figure(
+    dir: &Path,
+    stem: &str,
+    labels: (&str, &str),
+    categories: &[String],
+    groups: &[(String, Vec<Vec<f64>>)],
+) -> Result<Vec<PathBuf>, FigureError> {
+    register_font();
+    let (title, y_label) = labels;
+    both_backends(
+        &dir.join(stem),
+        &StripSpec {
+            title,
+            y_label,
+            categories,
+            groups,
+        },
+    )
+}
+
+/// Dots per category and group on a log axis.
+struct StripSpec<'a> {
+    title: &'a str,
+    y_label: &'a str,
+    categories: &'a [String],
+    groups: &'a [(String, Vec<Vec<f64>>)],
+}
+
+impl Figure for StripSpec<'_> {
+    fn draw_on<DB: DrawingBackend>(&self, area: &DrawingArea<DB, Shift>) -> Result<(), String> {
+        let err = |e: DrawingAreaErrorKind<DB::ErrorType>| e.to_string();
+        area.fill(&WHITE).map_err(err)?;
+        let shown = |v: &f64| v.is_finite() && *v > 0.0;
+        let values = || {
+            self.groups
+                .iter()
+                .flat_map(|(_, per)| per.iter().flatten().copied())
+                .filter(shown)
+        };
+        let lo = values().fold(f64::INFINITY, f64::min);
+        let hi = values().fold(0.0f64, f64::max);
+        let (lo, hi) = if lo.is_finite() && hi > 0.0 {
+            (lo / 1.5, hi * 1.5)
+        } else {
+            (1e-3, 1.0)
+        };
+        let n = self.categories.len().max(1);
+        let categories = self.categories;
+        let mut chart = ChartBuilder::on(area)
+            .caption(self.title, (FONT, 22))
+            .margin(12)
+            .x_label_area_size(40)
+            .y_label_area_size(70)
+            .build_cartesian_2d(-0.5..(n as f64 - 0.5), (lo..hi).log_scale())
+            .map_err(err)?;
+        chart
+            .configure_mesh()
+            .disable_x_mesh()
+            .x_labels(n)
+            .x_label_formatter(&|x| {
+                let i = x.round();
+                if (x - i).abs() < 1e-6 && i >= 0.0 {
+                    categories.get(i as usize).cloned().unwrap_or_default()
+                } else {
+                    String::new()
+                }
+            })
+            .y_desc(self.y_label)
+            .label_style((FONT, 12))
+            .draw()
+            .map_err(err)?;
+        let width = 0.7 / self.groups.len().max(1) as f64;
+        for (g, (name, per_category)) in self.groups.iter().enumerate() {
+            let color = palette(g);
+            let offset = (g as f64 - 0.5 * (self.groups.len() as f64 - 1.0)) * width;
+            let points: Vec<(f64, f64)> = per_category
+                .iter()
+                .enumerate()
+                .flat_map(|(c, values)| {
+                    values
+                        .iter()
+                        .copied()
+                        .filter(shown)
+                        .map(move |v| (c as f64 + offset, v))
+                })
+                .collect();
+            chart
+                .draw_series(
+                    points
+                        .into_iter()
+                        .map(|p| Circle::new(p, 3, color.filled())),
+                )
+                .map_err(err)?
+                .label(name.as_str())
+                .legend(move |(x, y)| Circle::new((x + 10, y), 3, color.filled()));
+        }
+        draw_legend(&mut chart)
+    }
+}

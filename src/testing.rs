@@ -124,7 +124,12 @@ pub fn check_control_step(data: &[u8]) -> Result<(), String> {
             control,
             ..StagesConfig::default()
         };
-        let Ok(pipeline) = Pipeline::new(&stages, camera.clone(), &board, &desired) else {
+        let Ok(pipeline) = Pipeline::new(
+            &stages,
+            camera.clone(),
+            &board,
+            std::slice::from_ref(&desired),
+        ) else {
             continue;
         };
         if let Ok(report) = pipeline.step(&current) {

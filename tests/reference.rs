@@ -98,17 +98,34 @@ fn pose(t: [f64; 3], theta_u_deg: [f64; 3]) -> Matrix4<f64> {
     m
 }
 
+/// The estimation options of the `-paper-improved` scenarios, every one on
+/// (`[stages.estimation]`, the homography's angular refinement): on ideal
+/// views they must not change a run.
+const EVERY_OPTION: [&str; 4] = [
+    "stages.estimation.desired_frames=10",
+    "stages.estimation.pair_bearings=homography",
+    "stages.estimation.predict_lost_pair=true",
+    "stages.homography.refine_steps=3",
+];
+
 fn simulated_velocities(scenario: &str, dir: &Path) -> Vec<[f64; 6]> {
+    simulated_velocities_with(scenario, dir, &[])
+}
+
+fn simulated_velocities_with(scenario: &str, dir: &Path, overrides: &[&str]) -> Vec<[f64; 6]> {
     let out = dir.join(scenario);
-    let output = common::run(
-        common::command(&common::root())
-            .args([
-                "simulate",
-                &format!("datasets/scenarios/{scenario}.toml"),
-                "--out",
-            ])
-            .arg(&out),
-    );
+    let mut command = common::command(&common::root());
+    command
+        .args([
+            "simulate",
+            &format!("datasets/scenarios/{scenario}.toml"),
+            "--out",
+        ])
+        .arg(&out);
+    for o in overrides {
+        command.args(["--set", o]);
+    }
+    let output = common::run(&mut command);
     assert!(output.status.success());
     // A blank field reads as NaN, which the comparison refuses.
     common::read_table(&out.join("log.csv"))
@@ -118,11 +135,24 @@ fn simulated_velocities(scenario: &str, dir: &Path) -> Vec<[f64; 6]> {
         .collect()
 }
 
+/// The run of `scenario` as published and with every estimation option on
+/// both equal `reference` to 1e-9.
 fn compare(scenario: &str, reference: Vec<[f64; 6]>) {
     let dir = tempfile::tempdir().unwrap();
     let ours = simulated_velocities(scenario, dir.path());
     // Fails on a missing row, a blank or NaN field, or a difference.
     vsphere::testing::assert_rows_close(scenario, &ours, &reference, 1e-9);
+    let dir = tempfile::tempdir().unwrap();
+    let improved = simulated_velocities_with(scenario, dir.path(), &EVERY_OPTION);
+    let label = format!("{scenario} with every estimation option on");
+    vsphere::testing::assert_rows_close(&label, &improved, &reference, 1e-9);
+    if scenario.starts_with("exp3") {
+        // Pure translation: ω stays 0.
+        for (i, row) in improved.iter().enumerate() {
+            let w = row[3].abs().max(row[4].abs()).max(row[5].abs());
+            assert!(w <= 1e-12, "{label}: iteration {i}: |ω| = {w:e}");
+        }
+    }
 }
 
 fn inverse(m: Matrix4<f64>) -> Matrix4<f64> {

@@ -1,6 +1,7 @@
 //! Subcommands of the `vsphere` binary that have their own file, and the
 //! output helpers every subcommand shares.
 
+pub mod accuracy_study;
 pub mod calibration;
 pub mod sweep;
 

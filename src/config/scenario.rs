@@ -460,6 +460,14 @@ pub(super) fn validate_stages(
             ))
         }
     }
+    if stages.estimation.validate().is_err() {
+        return Err(invalid_at(
+            path,
+            format!("{prefix}estimation.desired_frames"),
+            stages.estimation.desired_frames.to_string(),
+            "at least 1 frame (1, the paper's method, by default)",
+        ));
+    }
     if let Err(message) = stages.decomposer.build() {
         return Err(invalid_at(
             path,

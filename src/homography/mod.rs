@@ -6,8 +6,10 @@
 //! S ∝ H S*,   H = cRc* + (ctc* / d*) n*ᵀ
 //! ```
 
+mod angular;
 mod sphere_dlt;
 
+pub use angular::{refine, AngularRefinement};
 pub use sphere_dlt::SphereDlt;
 
 use nalgebra::{Matrix3, Vector3};
@@ -70,10 +72,24 @@ pub trait HomographyEstimator {
     }
 }
 
-/// The homography estimator of a scenario, by name.
+/// The homography estimator of a scenario: the `[stages.homography]`
+/// table.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
-#[serde(tag = "kind", rename_all = "kebab-case", deny_unknown_fields)]
-pub enum HomographyConfig {
+#[serde(deny_unknown_fields)]
+pub struct HomographyConfig {
+    /// The estimator, by name.
+    #[serde(default)]
+    pub kind: HomographyKind,
+    /// Gauss–Newton steps on the angular error after the estimate
+    /// ([`AngularRefinement`]; 0, the paper's method, by default).
+    #[serde(default)]
+    pub refine_steps: u32,
+}
+
+/// The homography estimators, by name.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum HomographyKind {
     /// Normalised DLT on bearing vectors ([`SphereDlt`]).
     #[default]
     SphereDlt,
@@ -82,8 +98,9 @@ pub enum HomographyConfig {
 impl HomographyConfig {
     /// Build the estimator.
     pub fn build(&self) -> Box<dyn HomographyEstimator> {
-        match self {
-            HomographyConfig::SphereDlt => Box::new(SphereDlt),
+        match (self.kind, self.refine_steps) {
+            (HomographyKind::SphereDlt, 0) => Box::new(SphereDlt),
+            (HomographyKind::SphereDlt, steps) => Box::new(AngularRefinement { steps }),
         }
     }
 }

@@ -234,12 +234,15 @@ impl<'a> Simulation<'a> {
                     message: e.to_string(),
                 })
             })?;
-        let desired = observer.observe(&scenario.desired_from_board());
+        let desired_frames: Vec<Observation> = (0..scenario.stages.estimation.desired_frames)
+            .map(|_| observer.observe(&scenario.desired_from_board()))
+            .collect();
+        let desired = desired_frames[0].clone();
         let pipeline = Pipeline::new(
             &scenario.stages,
             scenario.controller_camera.clone(),
             &scenario.board,
-            &desired,
+            &desired_frames,
         )
         .map_err(|source| {
             let total = scenario.board.points().len();

@@ -119,6 +119,10 @@ pub struct RunSummary {
     /// ... or the refined corner moved beyond its bound
     /// ([`crate::detect::KeptRaw::FarShift`]).
     pub raw_corners_far_shift: usize,
+    /// Iterations in which P1 or P2 was not seen and the law used its
+    /// bearing predicted through the homography
+    /// ([`crate::estimation::EstimationConfig`]).
+    pub pair_predicted_iterations: u32,
     /// Figures written, relative to the run folder.
     pub figures: Vec<String>,
 }
@@ -145,6 +149,7 @@ impl RunSummary {
             unrefined_tags: 0,
             raw_corners_poor_fit: 0,
             raw_corners_far_shift: 0,
+            pair_predicted_iterations: 0,
             figures: Vec::new(),
         }
     }
@@ -282,6 +287,7 @@ struct Tally {
     unrefined_tags: usize,
     raw_corners_poor_fit: usize,
     raw_corners_far_shift: usize,
+    pair_predicted_iterations: u32,
     /// The pose errors (m, degrees) of the last [`SETTLE_WINDOW`] iterations.
     recent: std::collections::VecDeque<(f64, f64)>,
 }
@@ -307,6 +313,7 @@ impl Default for Tally {
             unrefined_tags: 0,
             raw_corners_poor_fit: 0,
             raw_corners_far_shift: 0,
+            pair_predicted_iterations: 0,
             recent: std::collections::VecDeque::with_capacity(SETTLE_WINDOW + 1),
         }
     }
@@ -348,6 +355,7 @@ impl Tally {
         self.unrefined_tags += dropped.unrefined;
         self.raw_corners_poor_fit += dropped.raw_poor_fit;
         self.raw_corners_far_shift += dropped.raw_far_shift;
+        self.pair_predicted_iterations += u32::from(record.report.pair_predicted);
         self.recent.push_back((record.t_err_m, record.r_err_deg));
         if self.recent.len() > SETTLE_WINDOW {
             self.recent.pop_front();
@@ -499,6 +507,7 @@ pub fn write_run(
         unrefined_tags: tally.unrefined_tags,
         raw_corners_poor_fit: tally.raw_corners_poor_fit,
         raw_corners_far_shift: tally.raw_corners_far_shift,
+        pair_predicted_iterations: tally.pair_predicted_iterations,
         pair,
         figures: figures
             .iter()
