@@ -818,3 +818,27 @@ fn exp1_paper_settles_at_its_noise_floor_and_says_where() {
     let ideal = summary_of(&tmp.path().join("ideal"));
     assert_eq!(ideal["status"], "converged");
 }
+
+#[cfg(unix)]
+#[test]
+fn a_closed_stdout_ends_the_run_quietly_after_its_files() {
+    // `vsphere simulate … | head -0`: the reader is gone before the
+    // summary is printed. The run ends on SIGPIPE, as Unix tools do, not
+    // with a panic, and its files are whole.
+    use std::os::unix::process::ExitStatusExt;
+    let tmp = tempfile::tempdir().unwrap();
+    let mut child = common::command(tmp.path())
+        .args(["simulate", &scenario("exp1-ideal"), "--out", "run"])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    drop(child.stdout.take());
+    let output = child.wait_with_output().unwrap();
+    let err = stderr(&output);
+    assert!(!err.contains("panicked"), "{err}");
+    // SIGPIPE is 13 on every Unix.
+    assert_eq!(output.status.signal(), Some(13), "{:?}", output.status);
+    let summary = summary_of(&tmp.path().join("run"));
+    assert_eq!(summary["status"], "converged", "{summary}");
+}
