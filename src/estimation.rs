@@ -78,11 +78,6 @@ impl EstimationConfig {
         Ok(())
     }
 
-    /// Whether any option differs from the paper's method.
-    pub fn is_paper(&self) -> bool {
-        *self == Self::default()
-    }
-
     /// Whether the law's P1 and P2 bearings may be predicted.
     pub fn predicts_pair(&self) -> bool {
         self.pair_bearings == PairBearings::Homography || self.predict_lost_pair
@@ -271,7 +266,7 @@ mod tests {
         let predicted = |n: &str| predict_bearing(&h, desired.get(&name(n)).unwrap()).unwrap();
 
         let paper = EstimationConfig::default();
-        assert!(paper.is_paper());
+        assert!(!paper.predicts_pair());
         let (view, p) = pair_view(&paper, pair, &h, &desired, &current);
         assert_eq!((view, p.lost_predicted), (current.clone(), false));
 

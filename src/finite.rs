@@ -107,6 +107,22 @@ pub fn max_or_nan(a: f64, b: f64) -> f64 {
     }
 }
 
+/// The median of `values`, the mean of the middle two for an even count;
+/// `None` when there is none or one is NaN (a NaN has no rank).
+pub fn median(values: &[f64]) -> Option<f64> {
+    if values.is_empty() || values.iter().any(|v| v.is_nan()) {
+        return None;
+    }
+    let mut sorted = values.to_vec();
+    sorted.sort_by(f64::total_cmp);
+    let n = sorted.len();
+    Some(if n % 2 == 1 {
+        sorted[n / 2]
+    } else {
+        0.5 * (sorted[n / 2 - 1] + sorted[n / 2])
+    })
+}
+
 /// The walker's error: a non-finite number, or a type's own failure.
 #[derive(Debug)]
 enum Found {
@@ -611,6 +627,14 @@ mod tests {
                 field: "run.w[1]".into()
             }
         );
+    }
+
+    #[test]
+    fn the_median_has_no_value_for_a_nan_or_nothing() {
+        assert_eq!(median(&[3.0, 1.0, 2.0]), Some(2.0));
+        assert_eq!(median(&[4.0, 1.0, 2.0, 3.0]), Some(2.5));
+        assert_eq!(median(&[1.0, f64::NAN, 3.0]), None);
+        assert_eq!(median(&[]), None);
     }
 
     #[test]

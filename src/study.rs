@@ -11,6 +11,7 @@
 //! converged, settled or at their budget.
 
 use crate::config::{ConfigError, Scenario};
+use crate::finite::median;
 use crate::sim::{Simulation, Stop};
 use serde::{Deserialize, Serialize};
 use std::collections::VecDeque;
@@ -204,19 +205,6 @@ pub fn run(scenario: &StudyScenario, variant: &Variant, seed: u64) -> Result<Stu
         )
     });
     Ok(row(&stop, iterations, errors))
-}
-
-/// The median of `values` (the mean of the middle two for an even count);
-/// `None` when empty.
-pub fn median(values: &[f64]) -> Option<f64> {
-    let mut sorted = values.to_vec();
-    sorted.sort_by(f64::total_cmp);
-    let n = sorted.len();
-    match n {
-        0 => None,
-        _ if n % 2 == 1 => Some(sorted[n / 2]),
-        _ => Some(0.5 * (sorted[n / 2 - 1] + sorted[n / 2])),
-    }
 }
 
 /// The 95th percentile of `values` by nearest rank (the ⌈0.95 n⌉-th

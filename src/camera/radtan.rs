@@ -130,10 +130,15 @@ impl Radtan {
         self.r2_max
     }
 
+    /// R(r²) = 1 + k1 r² + k2 r⁴ + k3 r⁶.
+    fn radial(&self, s: f64) -> f64 {
+        1.0 + s * (self.k1 + s * (self.k2 + s * self.k3))
+    }
+
     /// (x_d, y_d).
     pub(crate) fn distort(&self, x: f64, y: f64) -> (f64, f64) {
         let s = x * x + y * y;
-        let radial = 1.0 + s * (self.k1 + s * (self.k2 + s * self.k3));
+        let radial = self.radial(s);
         (
             x * radial + 2.0 * self.p1 * x * y + self.p2 * (s + 2.0 * x * x),
             y * radial + self.p1 * (s + 2.0 * y * y) + 2.0 * self.p2 * x * y,
@@ -143,7 +148,7 @@ impl Radtan {
     /// ∂(x_d, y_d)/∂(x, y).
     pub(crate) fn d_point(&self, x: f64, y: f64) -> Matrix2<f64> {
         let s = x * x + y * y;
-        let radial = 1.0 + s * (self.k1 + s * (self.k2 + s * self.k3));
+        let radial = self.radial(s);
         let d_radial = self.k1 + s * (2.0 * self.k2 + s * 3.0 * self.k3);
         let (p1, p2) = (self.p1, self.p2);
         Matrix2::new(
@@ -185,17 +190,14 @@ impl Radtan {
         if rd == 0.0 {
             return *target;
         }
-        let radial = |r: f64| {
-            let s = r * r;
-            r * (1.0 + s * (self.k1 + s * (self.k2 + s * self.k3)))
-        };
+        let radius = |r: f64| r * self.radial(r * r);
         let (mut lo, mut hi) = (0.0, self.r2_max.sqrt());
-        if radial(hi) <= rd {
+        if radius(hi) <= rd {
             return target * (0.999 * hi / rd);
         }
         for _ in 0..60 {
             let mid = 0.5 * (lo + hi);
-            if radial(mid) < rd {
+            if radius(mid) < rd {
                 lo = mid;
             } else {
                 hi = mid;

@@ -20,21 +20,7 @@ pub const SETTLE_WINDOW: usize = 50;
 /// run converging at the law's λ = 0.1 falls by 99% per window.
 pub const SETTLE_DROP: f64 = 0.3;
 
-/// The median of `values` (the mean of the middle two for an even count);
-/// NaN when a value is NaN or there is none.
-fn median(values: &[f64]) -> f64 {
-    if values.is_empty() || values.iter().any(|v| v.is_nan()) {
-        return f64::NAN;
-    }
-    let mut sorted = values.to_vec();
-    sorted.sort_by(f64::total_cmp);
-    let n = sorted.len();
-    if n % 2 == 1 {
-        sorted[n / 2]
-    } else {
-        0.5 * (sorted[n / 2 - 1] + sorted[n / 2])
-    }
-}
+use crate::finite::median;
 
 /// The floor, the median ‖e‖ of the last [`SETTLE_WINDOW`] iterations,
 /// when `e_norms` (one per iteration, in order) has settled by the rule of
@@ -44,8 +30,8 @@ pub fn settled_floor(e_norms: &[f64]) -> Option<f64> {
     if n < 2 * SETTLE_WINDOW {
         return None;
     }
-    let last = median(&e_norms[n - SETTLE_WINDOW..]);
-    let before = median(&e_norms[n - 2 * SETTLE_WINDOW..n - SETTLE_WINDOW]);
+    let last = median(&e_norms[n - SETTLE_WINDOW..])?;
+    let before = median(&e_norms[n - 2 * SETTLE_WINDOW..n - SETTLE_WINDOW])?;
     (last >= (1.0 - SETTLE_DROP) * before).then_some(last)
 }
 
