@@ -3,11 +3,38 @@
 //! point, [`crate::conventions::pixel_centre`]). `vsphere render` and
 //! `vsphere simulate --save-frames` write them.
 
+use crate::config::Scenario;
 use crate::geometry::{so3, Pose};
-use crate::observe::{Frame, ImagePoint};
+use crate::observe::{Frame, ImagePoint, ObserverConfig};
+use crate::render::{InvalidRendererParameter, RendererConfig};
 use serde::Serialize;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
+
+/// The view of `scenario`'s board from the camera pose
+/// `desired_from_current` (c*Mc), rendered through its true camera with its
+/// image observer's renderer (the default renderer for geometry
+/// scenarios), with the exact pixel of every visible board point.
+pub fn render_view(
+    scenario: &Scenario,
+    desired_from_current: &Pose,
+) -> Result<Frame, InvalidRendererParameter> {
+    let renderer_config = match &scenario.observer {
+        ObserverConfig::Images { renderer } => *renderer,
+        _ => RendererConfig::default(),
+    };
+    let mut renderer = renderer_config.build(scenario.true_camera.clone(), &scenario.board)?;
+    let current_from_board = desired_from_current.inverse() * scenario.desired_from_board();
+    let image = renderer.render(&current_from_board);
+    Ok(Frame {
+        image: std::sync::Arc::new(image),
+        truth: crate::observe::true_pixels(
+            scenario.true_camera.as_ref(),
+            &scenario.board,
+            &current_from_board,
+        ),
+    })
+}
 
 /// A pose as written to files: translation (m) and θu (degrees).
 #[derive(Debug, Clone, Serialize)]

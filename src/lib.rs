@@ -34,6 +34,7 @@ pub mod control;
 pub mod conventions;
 pub mod decompose;
 pub mod detect;
+pub mod errors;
 pub mod estimation;
 pub mod features;
 pub mod finite;

@@ -180,27 +180,10 @@ fn main() -> ExitCode {
     match run(cli) {
         Ok(code) => code,
         Err(failure) => {
-            eprintln!("error: {}", error_chain(&failure.error));
+            eprintln!("error: {}", vsphere::errors::chain(failure.error.as_ref()));
             ExitCode::from(failure.code)
         }
     }
-}
-
-/// The error and its causes, outermost first, each once: library errors
-/// that already quote their cause are not followed by it again.
-fn error_chain(error: &anyhow::Error) -> String {
-    let mut message = String::new();
-    for cause in error.chain() {
-        let text = cause.to_string();
-        if message.contains(&text) {
-            continue;
-        }
-        if !message.is_empty() {
-            message.push_str(": ");
-        }
-        message.push_str(&text);
-    }
-    message
 }
 
 fn run(cli: Cli) -> Result<ExitCode, Failure> {
@@ -450,36 +433,14 @@ fn render(args: RenderArgs) -> Result<ExitCode, Failure> {
         code: 2,
         error: anyhow::anyhow!(message),
     };
-    let (iteration, desired_from_current) = match args.pose.as_str() {
-        "desired" => (None, vsphere::geometry::Pose::identity()),
-        "start" => (Some(0), scenario.desired_from_start),
-        other => {
-            let n: u32 = other
-                .strip_prefix("iter:")
-                .and_then(|n| n.parse().ok())
-                .ok_or_else(|| {
-                    usage(format!("--pose {other}: expected start, desired or iter:N"))
-                })?;
-            (Some(n), pose_at_iteration(&scenario, n)?)
-        }
-    };
-    let renderer_config = match scenario.observer {
-        vsphere::observe::ObserverConfig::Images { renderer } => renderer,
-        _ => vsphere::render::RendererConfig::default(),
-    };
-    let mut renderer = renderer_config
-        .build(scenario.true_camera.clone(), &scenario.board)
+    let (iteration, desired_from_current) = vsphere::sim::named_pose(&scenario, &args.pose)
+        .map_err(|e| match e {
+            vsphere::sim::NamedPoseError::Unknown(_) => usage(format!("--{e}")),
+            run => Failure::runtime(run),
+        })?;
+    let frame = vsphere::frames::render_view(&scenario, &desired_from_current)
         .map_err(|e| usage(format!("{}: {e}", args.scenario.display())))?;
     let current_from_board = desired_from_current.inverse() * scenario.desired_from_board();
-    let image = renderer.render(&current_from_board);
-    let frame = vsphere::observe::Frame {
-        image: std::sync::Arc::new(image),
-        truth: vsphere::observe::true_pixels(
-            scenario.true_camera.as_ref(),
-            &scenario.board,
-            &current_from_board,
-        ),
-    };
     let truth = vsphere::frames::FrameTruth::new(
         iteration,
         &desired_from_current,
@@ -496,31 +457,6 @@ fn render(args: RenderArgs) -> Result<ExitCode, Failure> {
         stem.with_extension("json").display()
     );
     Ok(ExitCode::SUCCESS)
-}
-
-/// c*Mc at iteration `n` of the scenario's closed loop.
-fn pose_at_iteration(scenario: &Scenario, n: u32) -> Result<vsphere::geometry::Pose, Failure> {
-    let mut simulation = vsphere::sim::Simulation::new(scenario).map_err(Failure::runtime)?;
-    let mut pose = None;
-    let stop = simulation.run(|record| {
-        if record.iteration == n {
-            pose = Some(record.desired_from_current);
-            return Err(());
-        }
-        Ok(())
-    });
-    match (pose, stop) {
-        (Some(p), _) => Ok(p),
-        (None, Ok(stop)) => Err(Failure::runtime(anyhow::anyhow!(
-            "the run of `{}` ended before iteration {n} ({}): {}",
-            scenario.name,
-            stop.name(),
-            stop.message()
-        ))),
-        (None, Err(())) => Err(Failure::runtime(anyhow::anyhow!(
-            "iteration {n} not reached"
-        ))),
-    }
 }
 
 fn corners(args: CornersArgs) -> Result<ExitCode, Failure> {
@@ -709,51 +645,17 @@ impl FrameRows {
 
 fn process(args: ProcessArgs) -> Result<ExitCode, Failure> {
     use vsphere::sequence::{self, FrameStatus};
-    let camera = vsphere::config::load_calibration(&args.calib)?;
-    let board = vsphere::config::load_board(&args.board)?;
-    let stages = match &args.config {
-        Some(path) => vsphere::config::load_stages_for_board(path, &board)?,
-        None => vsphere::pipeline::StagesConfig::default(),
-    };
-    if stages.estimation.desired_frames != 1 {
-        return Err(Failure {
-            code: 2,
-            error: anyhow::anyhow!(
-                "{}: [stages.estimation] desired_frames = {}: process measures the desired view from its one --desired image; desired_frames applies to simulations",
-                args.config.as_ref().map_or("<defaults>".into(), |p| p.display().to_string()),
-                stages.estimation.desired_frames
-            ),
-        });
-    }
-    // The desired image is an input like the frames: missing or unreadable, it is a usage error.
-    let desired_image =
-        sequence::read_frame(&args.desired, camera.as_ref()).map_err(|e| Failure {
-            code: 2,
-            error: anyhow::Error::from(e).context("--desired"),
-        })?;
-    // The desired image is not a frame, even in the frames' folder.
-    let frames =
-        sequence::list_frames_except(&args.frames, &args.desired).map_err(|e| Failure {
-            code: 2,
-            error: e.into(),
-        })?;
-    let mut detector = stages.detector.build().map_err(Failure::runtime)?;
-    let refinement = stages.detector.refinement();
-    let desired = sequence::observe_image(
-        &desired_image,
-        detector.as_mut(),
-        refinement,
-        &board,
-        camera.as_ref(),
-    );
-    let pipeline = vsphere::pipeline::Pipeline::new(
-        &stages,
-        camera.clone(),
-        &board,
-        std::slice::from_ref(&desired),
-    )
-    .with_context(|| format!("desired image {}", args.desired.display()))
-    .map_err(Failure::runtime)?;
+    let mut frames = sequence::Sequence::open(&sequence::SequenceInputs {
+        calibration: args.calib.clone(),
+        board: args.board.clone(),
+        desired: args.desired.clone(),
+        frames: args.frames.clone(),
+        stages: args.config.clone(),
+    })
+    .map_err(|e| Failure {
+        code: if e.is_usage() { 2 } else { 1 },
+        error: e.into(),
+    })?;
     cli::create_parent(&args.out)?;
     let write_error = |e: &dyn std::fmt::Display| {
         Failure::runtime(anyhow::anyhow!(
@@ -770,24 +672,15 @@ fn process(args: ProcessArgs) -> Result<ExitCode, Failure> {
             .map(FrameRows::Csv)
             .map_err(|e| write_error(&e))?
     };
-    let bar = progress_bar(frames.len() as u64, "frames");
+    let total = frames.frames().len();
+    let bar = progress_bar(total as u64, "frames");
     let mut counts = std::collections::BTreeMap::<&str, usize>::new();
     let interrupt = interrupt_flag();
     let mut processed = 0;
     let mut dropped = (0, 0);
-    for path in &frames {
-        if interrupt.load(std::sync::atomic::Ordering::SeqCst) {
-            break;
-        }
+    while !interrupt.load(std::sync::atomic::Ordering::SeqCst) {
+        let Some(result) = frames.next() else { break };
         processed += 1;
-        let result = sequence::process_frame(
-            path,
-            &pipeline,
-            detector.as_mut(),
-            refinement,
-            &board,
-            camera.as_ref(),
-        );
         // A whole row at a time, so an interrupted or failed run leaves valid rows.
         out.append(&result).map_err(|e| write_error(&e))?;
         *counts.entry(result.status.as_str()).or_default() += 1;
@@ -818,17 +711,16 @@ fn process(args: ProcessArgs) -> Result<ExitCode, Failure> {
         summary.join(", "),
         args.out.display()
     );
-    println!("detector: {}", detector.settings());
+    println!("detector: {}", frames.detector_settings());
     if dropped.0 + dropped.1 > 0 {
         eprintln!(
             "warning: {} detections were dropped for duplicated ids and {} for ids not on the board (columns dropped_duplicates, dropped_unknown)",
             dropped.0, dropped.1
         );
     }
-    if processed < frames.len() {
+    if processed < total {
         return Err(Failure::runtime(anyhow::anyhow!(
-            "interrupted after {processed} of {} frames; the rows written are complete",
-            frames.len()
+            "interrupted after {processed} of {total} frames; the rows written are complete"
         )));
     }
     Ok(ExitCode::SUCCESS)

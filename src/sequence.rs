@@ -302,6 +302,157 @@ pub fn process_frame(
     }
 }
 
+/// What a sequence run reads: the paths `vsphere process` takes.
+#[derive(Debug, Clone)]
+pub struct SequenceInputs {
+    /// The calibration, in any format [`crate::config::load_calibration`] reads.
+    pub calibration: PathBuf,
+    /// The board file.
+    pub board: PathBuf,
+    /// The image taken at the desired pose.
+    pub desired: PathBuf,
+    /// A folder of frames, or a glob.
+    pub frames: String,
+    /// The stages file; the defaults without one.
+    pub stages: Option<PathBuf>,
+}
+
+/// Why a sequence run could not start. [`OpenError::is_usage`] tells the
+/// errors of the inputs (exit 2) from the others (exit 1).
+#[derive(Debug, thiserror::Error)]
+pub enum OpenError {
+    /// A calibration, board or stages file is invalid.
+    #[error(transparent)]
+    Config(#[from] crate::config::ConfigError),
+    /// The stages ask for several desired frames, which a sequence does not have.
+    #[error("{origin}: [stages.estimation] desired_frames = {value}: process measures the desired view from its one --desired image; desired_frames applies to simulations")]
+    DesiredFrames {
+        /// The stages file, or `<defaults>`.
+        origin: String,
+        /// The value given.
+        value: u32,
+    },
+    /// The desired image cannot be read.
+    #[error("--desired: {0}")]
+    Desired(#[source] SequenceError),
+    /// The frames cannot be listed.
+    #[error(transparent)]
+    Frames(SequenceError),
+    /// The detector cannot be built.
+    #[error(transparent)]
+    Detector(#[from] crate::detect::DetectorError),
+    /// The desired view is unusable.
+    #[error("desired image {path}: {source}")]
+    Pipeline {
+        /// The desired image.
+        path: PathBuf,
+        /// Why.
+        source: PipelineError,
+    },
+}
+
+impl OpenError {
+    /// Whether the inputs are at fault (a usage or configuration error).
+    pub fn is_usage(&self) -> bool {
+        !matches!(self, OpenError::Detector(_) | OpenError::Pipeline { .. })
+    }
+}
+
+/// An image sequence being processed: the stages built on the desired
+/// image, and the frames still to come. Each [`Iterator::next`] processes
+/// one frame ([`process_frame`]).
+pub struct Sequence {
+    camera: crate::camera::Camera,
+    board: Board,
+    pipeline: Pipeline,
+    detector: Box<dyn TagDetector>,
+    refinement: CornerRefinement,
+    frames: Vec<PathBuf>,
+    next: usize,
+}
+
+impl Sequence {
+    /// Load the inputs, detect the board in the desired image and build
+    /// the stages on it.
+    pub fn open(inputs: &SequenceInputs) -> Result<Self, OpenError> {
+        let camera = crate::config::load_calibration(&inputs.calibration)?;
+        let board = crate::config::load_board(&inputs.board)?;
+        let stages = match &inputs.stages {
+            Some(path) => crate::config::load_stages_for_board(path, &board)?,
+            None => crate::pipeline::StagesConfig::default(),
+        };
+        if stages.estimation.desired_frames != 1 {
+            return Err(OpenError::DesiredFrames {
+                origin: inputs
+                    .stages
+                    .as_ref()
+                    .map_or("<defaults>".into(), |p| p.display().to_string()),
+                value: stages.estimation.desired_frames,
+            });
+        }
+        let desired_image =
+            read_frame(&inputs.desired, camera.as_ref()).map_err(OpenError::Desired)?;
+        // The desired image is not a frame, even in the frames' folder.
+        let frames =
+            list_frames_except(&inputs.frames, &inputs.desired).map_err(OpenError::Frames)?;
+        let mut detector = stages.detector.build()?;
+        let refinement = stages.detector.refinement();
+        let desired = observe_image(
+            &desired_image,
+            detector.as_mut(),
+            refinement,
+            &board,
+            camera.as_ref(),
+        );
+        let pipeline = Pipeline::new(
+            &stages,
+            camera.clone(),
+            &board,
+            std::slice::from_ref(&desired),
+        )
+        .map_err(|source| OpenError::Pipeline {
+            path: inputs.desired.clone(),
+            source,
+        })?;
+        Ok(Self {
+            camera,
+            board,
+            pipeline,
+            detector,
+            refinement,
+            frames,
+            next: 0,
+        })
+    }
+
+    /// Every frame of the sequence, in the order processed.
+    pub fn frames(&self) -> &[PathBuf] {
+        &self.frames
+    }
+
+    /// The detector's settings ([`TagDetector::settings`]).
+    pub fn detector_settings(&self) -> String {
+        self.detector.settings()
+    }
+}
+
+impl Iterator for Sequence {
+    type Item = FrameResult;
+
+    fn next(&mut self) -> Option<FrameResult> {
+        let path = self.frames.get(self.next)?;
+        self.next += 1;
+        Some(process_frame(
+            path,
+            &self.pipeline,
+            self.detector.as_mut(),
+            self.refinement,
+            &self.board,
+            self.camera.as_ref(),
+        ))
+    }
+}
+
 /// One CSV row of `vsphere process`: the frame, its status, the tags seen,
 /// e and the screw, the features s, the chosen rotation (θu of cRc*), n*,
 /// the decomposition margin, the condition number of L̂, the detections

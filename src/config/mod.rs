@@ -70,6 +70,21 @@ fn load_stages_with_prefix(
     scenario::validate_stages(path, &stages, prefix)?;
     Ok((stages, prefix))
 }
+
+/// The stages of a `[stages]` table given as data rather than as a file
+/// (the Python package's `Pipeline(config)`), validated as
+/// [`load_stages_for_board`] validates a file; errors name `origin` where
+/// they would name the file.
+pub fn stages_from_table(
+    origin: &Path,
+    table: toml::Table,
+    board: &crate::board::Board,
+) -> Result<crate::pipeline::StagesConfig, ConfigError> {
+    let stages: crate::pipeline::StagesConfig = parse_table(origin, table)?;
+    scenario::validate_stages(origin, &stages, "")?;
+    check_pair_on_board(origin, &stages, board, "")?;
+    Ok(stages)
+}
 pub use scenario::{check_pair_on_board, ExpectedFault, PoseSpec, Scenario, SimConfig};
 pub use sweep::{Sweep, SweepBase};
 

@@ -156,7 +156,7 @@ pub enum ControlError {
 }
 
 /// A visual servoing control law.
-pub trait ControlLaw {
+pub trait ControlLaw: Send + Sync {
     /// The screw for the current view, given the motion chosen from the
     /// homography's decomposition (cRc*, ctc*/d*, n*); laws take what they
     /// need of it (the 2½D laws the rotation, position-based laws all).

@@ -98,7 +98,7 @@ pub enum DecomposeError {
 }
 
 /// Decomposes a homography.
-pub trait Decomposer {
+pub trait Decomposer: Send + Sync {
     /// All motions of `h` and the chosen one. `desired` and `current` are
     /// the sphere points H was estimated from; `h` is rescaled and signed
     /// with [`crate::homography::normalise`] first, so any estimator's output

@@ -174,6 +174,13 @@ impl ApriltagDetector {
     }
 }
 
+// SAFETY: the detector and the family it points to are owned by this
+// value alone and move together; AprilTag keeps no thread-local state (its
+// worker threads are its own, woken through the detector's mutex), so the
+// detector may be used from whichever one thread holds it. It is not
+// `Sync`: `detect` takes `&mut self`.
+unsafe impl Send for ApriltagDetector {}
+
 impl TagDetector for ApriltagDetector {
     /// Images smaller than `MIN_SIDE` (16 px) or larger than `MAX_SIDE` (32767 px) a side
     /// give no detections: the C library divides by a zero stride on empty

@@ -36,7 +36,10 @@ pub struct TagDetection {
 }
 
 /// Detects tags.
-pub trait TagDetector {
+///
+/// `Send`, so that a detector can move to the thread that runs it (a
+/// worker, or a caller that released Python's GIL).
+pub trait TagDetector: Send {
     /// Every tag found in `image`, unfiltered.
     fn detect(&mut self, image: &GrayImage) -> Vec<TagDetection>;
 

@@ -49,7 +49,7 @@ pub enum HomographyError {
 }
 
 /// Estimates H from matched unit vectors.
-pub trait HomographyEstimator {
+pub trait HomographyEstimator: Send + Sync {
     /// H with S ∝ H S* for each pair (`desired[i]`, `current[i]`), up to
     /// scale and sign. The decomposer normalises it (as [`normalise`]), so
     /// the pipeline asks for this.

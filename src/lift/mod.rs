@@ -104,7 +104,7 @@ impl FromIterator<(PointName, Vector3<f64>)> for SphereView {
 }
 
 /// Lifts pixels to unit vectors in the camera frame.
-pub trait Lifter {
+pub trait Lifter: Send + Sync {
     /// The unit vector of the ray through `pixel`.
     fn lift(&self, pixel: &Pixel) -> Result<Vector3<f64>, LiftError>;
 }

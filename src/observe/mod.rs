@@ -68,7 +68,7 @@ pub struct ObserveTimings {
 }
 
 /// Produces observations of the board.
-pub trait Observer {
+pub trait Observer: Send {
     /// Observe the board from the camera pose `current_from_board`.
     fn observe(&mut self, current_from_board: &Pose) -> Observation;
 }

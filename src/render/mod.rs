@@ -16,7 +16,7 @@ use serde::{Deserialize, Serialize};
 pub type GrayImage = image::GrayImage;
 
 /// Renders the board seen from a camera pose.
-pub trait Renderer {
+pub trait Renderer: Send {
     /// The image of the board from `current_from_board`. Noise, if any, is
     /// drawn afresh for every call from the renderer's seeded generator.
     fn render(&mut self, current_from_board: &Pose) -> GrayImage;

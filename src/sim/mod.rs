@@ -8,8 +8,8 @@ mod output;
 pub mod settle;
 
 pub use output::{
-    write_distance_figure, write_run, Floor, LogRow, PointRow, RunError, RunFiles, RunOptions,
-    RunSummary,
+    run_in_memory, write_distance_figure, write_run, write_run_log, Floor, LogRow, PointRow,
+    RunError, RunFiles, RunLog, RunOptions, RunSummary,
 };
 
 use crate::config::Scenario;
@@ -289,6 +289,12 @@ impl<'a> Simulation<'a> {
         &self.pipeline
     }
 
+    /// The pipeline built on the desired view, and that view, for a caller
+    /// that closes the loop itself.
+    pub fn into_pipeline(self) -> (Pipeline, Observation) {
+        (self.pipeline, self.desired)
+    }
+
     /// Run the loop, handing each iteration to `visit` as soon as it is
     /// computed (so a fault later keeps what came before). `visit` may stop
     /// the run by returning an error, which is passed through.
@@ -343,6 +349,74 @@ impl<'a> Simulation<'a> {
             Some(floor_e_norm) => Stop::Settled { floor_e_norm },
             None => Stop::MaxIterations,
         })
+    }
+}
+
+/// Why [`pose_at_iteration`] has no pose.
+#[derive(Debug, Clone, thiserror::Error)]
+pub enum PoseAtError {
+    /// The loop could not start.
+    #[error(transparent)]
+    Start(#[from] StartError),
+    /// The loop ended before the iteration.
+    #[error("the run of `{scenario}` ended before iteration {iteration} ({status}): {message}")]
+    Ended {
+        /// The scenario.
+        scenario: String,
+        /// The iteration asked for.
+        iteration: u32,
+        /// How the run ended ([`Stop::name`]).
+        status: &'static str,
+        /// Why ([`Stop::message`]).
+        message: String,
+    },
+}
+
+/// Why [`named_pose`] has no pose.
+#[derive(Debug, Clone, thiserror::Error)]
+pub enum NamedPoseError {
+    /// The name is none of `desired`, `start`, `iter:N`.
+    #[error("pose `{0}`: expected start, desired or iter:N")]
+    Unknown(String),
+    /// The run did not reach the iteration.
+    #[error(transparent)]
+    Run(#[from] PoseAtError),
+}
+
+/// A pose of `scenario` by name, as `vsphere render --pose` takes it:
+/// `desired` (the identity), `start`, or `iter:N` (iteration N of the closed
+/// loop); with the iteration it is at (none for `desired`).
+pub fn named_pose(scenario: &Scenario, name: &str) -> Result<(Option<u32>, Pose), NamedPoseError> {
+    match name {
+        "desired" => Ok((None, Pose::identity())),
+        "start" => Ok((Some(0), scenario.desired_from_start)),
+        other => {
+            let n: u32 = other
+                .strip_prefix("iter:")
+                .and_then(|n| n.parse().ok())
+                .ok_or_else(|| NamedPoseError::Unknown(other.to_string()))?;
+            Ok((Some(n), pose_at_iteration(scenario, n)?))
+        }
+    }
+}
+
+/// The camera pose c*Mc at iteration `iteration` of `scenario`'s closed
+/// loop (0 is the start pose).
+pub fn pose_at_iteration(scenario: &Scenario, iteration: u32) -> Result<Pose, PoseAtError> {
+    let mut simulation = Simulation::new(scenario)?;
+    // The visit stops the run with the pose it was asked for.
+    let stop = simulation.run(|record| match record.iteration == iteration {
+        true => Err(record.desired_from_current),
+        false => Ok(()),
+    });
+    match stop {
+        Err(pose) => Ok(pose),
+        Ok(stop) => Err(PoseAtError::Ended {
+            scenario: scenario.name.clone(),
+            iteration,
+            status: stop.name(),
+            message: stop.message(),
+        }),
     }
 }
 

@@ -335,6 +335,39 @@ impl Tally {
         })
     }
 
+    /// The summary of a run that ended on `stop` after the iterations
+    /// pushed.
+    fn summary(
+        &self,
+        scenario: &Scenario,
+        stop: Stop,
+        pair: Option<[String; 2]>,
+        figures: Vec<String>,
+    ) -> RunSummary {
+        RunSummary {
+            scenario: scenario.name.clone(),
+            converged: stop == Stop::Converged,
+            floor: self.floor(&stop),
+            stop,
+            iterations: self.iterations,
+            final_e_norm: self.last.map(|l| l.e_norm),
+            final_t_err_m: self.last.map(|l| l.t_err_m),
+            final_r_err_deg: self.last.map(|l| l.r_err_deg),
+            max_abs_w: self.max_abs_w,
+            max_abs_v: self.max_abs_v,
+            min_border_px: Some(self.min_border_px).filter(|d| d.is_finite()),
+            board_always_seen: (self.iterations > 0).then_some(self.board_always_seen),
+            dropped_duplicate_ids: self.dropped_duplicate_ids,
+            dropped_unknown_ids: self.dropped_unknown_ids,
+            unrefined_tags: self.unrefined_tags,
+            raw_corners_poor_fit: self.raw_corners_poor_fit,
+            raw_corners_far_shift: self.raw_corners_far_shift,
+            pair_predicted_iterations: self.pair_predicted_iterations,
+            pair,
+            figures,
+        }
+    }
+
     fn push(&mut self, record: &IterationRecord) {
         let velocity = &record.report.law.velocity;
         let max_abs =
@@ -425,6 +458,16 @@ pub fn write_run(
     progress: &indicatif::ProgressBar,
     options: RunOptions<'_>,
 ) -> Result<RunSummary, RunError> {
+    write_run_log(scenario, dir, progress, options).map(|run| run.summary)
+}
+
+/// [`write_run`], returning the rows of `log.csv` too.
+pub fn write_run_log(
+    scenario: &Scenario,
+    dir: &Path,
+    progress: &indicatif::ProgressBar,
+    options: RunOptions<'_>,
+) -> Result<RunLog, RunError> {
     let mut files = RunFiles::create(dir)?;
     let mut simulation = match Simulation::new(scenario) {
         Ok(simulation) => simulation,
@@ -436,7 +479,10 @@ pub fn write_run(
             };
             let summary = RunSummary::without_iterations(scenario, stop);
             write_summary(dir, &summary)?;
-            return Ok(summary);
+            return Ok(RunLog {
+                log: Vec::new(),
+                summary,
+            });
         }
     };
     if options.save_frames {
@@ -450,16 +496,15 @@ pub fn write_run(
             &desired,
         )?;
     }
-    let pair = simulation
-        .pipeline()
-        .pair()
-        .map(|(a, b)| [a.to_string(), b.to_string()]);
+    let pair = pair_names(&simulation);
     let mut desired = simulation.desired().clone();
     desired.frame = None;
     let mut trace = plot::FigureTrace::default();
     let mut tally = Tally::default();
+    let mut log = Vec::new();
     let result = simulation.run(|record| {
         files.append(record)?;
+        log.push(LogRow::new(record));
         if options.save_frames {
             let stem = format!("{:06}", record.iteration);
             save_frame(
@@ -488,34 +533,70 @@ pub fn write_run(
 
     let figures = plot::write_figures(dir, scenario, &desired, &trace)
         .map_err(|(path, message)| RunError::Figure { path, message })?;
-    let floor = tally.floor(&stop);
-    let summary = RunSummary {
-        scenario: scenario.name.clone(),
-        converged: stop == Stop::Converged,
-        stop,
-        iterations: tally.iterations,
-        final_e_norm: tally.last.map(|l| l.e_norm),
-        floor,
-        final_t_err_m: tally.last.map(|l| l.t_err_m),
-        final_r_err_deg: tally.last.map(|l| l.r_err_deg),
-        max_abs_w: tally.max_abs_w,
-        max_abs_v: tally.max_abs_v,
-        min_border_px: Some(tally.min_border_px).filter(|d| d.is_finite()),
-        board_always_seen: (tally.iterations > 0).then_some(tally.board_always_seen),
-        dropped_duplicate_ids: tally.dropped_duplicate_ids,
-        dropped_unknown_ids: tally.dropped_unknown_ids,
-        unrefined_tags: tally.unrefined_tags,
-        raw_corners_poor_fit: tally.raw_corners_poor_fit,
-        raw_corners_far_shift: tally.raw_corners_far_shift,
-        pair_predicted_iterations: tally.pair_predicted_iterations,
-        pair,
-        figures: figures
-            .iter()
-            .filter_map(|p| p.file_name().map(|n| n.to_string_lossy().into_owned()))
-            .collect(),
-    };
+    let figures = figures
+        .iter()
+        .filter_map(|p| p.file_name().map(|n| n.to_string_lossy().into_owned()))
+        .collect();
+    let summary = tally.summary(scenario, stop, pair, figures);
     write_summary(dir, &summary)?;
-    Ok(summary)
+    Ok(RunLog { log, summary })
+}
+
+/// A run kept in memory: its `log.csv` rows and its summary (which lists
+/// no figures), with no file written.
+#[derive(Debug, Clone)]
+pub struct RunLog {
+    /// One row per iteration, as `log.csv` has them.
+    pub log: Vec<LogRow>,
+    /// What `summary.json` would hold.
+    pub summary: RunSummary,
+}
+
+/// Run `scenario` without writing anything: the rows and summary that
+/// [`write_run`] would write, for callers that want the numbers (the
+/// Python package). `interrupt` stops the run as in [`RunOptions`].
+pub fn run_in_memory(
+    scenario: &Scenario,
+    interrupt: Option<&std::sync::atomic::AtomicBool>,
+) -> RunLog {
+    let mut simulation = match Simulation::new(scenario) {
+        Ok(simulation) => simulation,
+        Err(e) => {
+            let stop = Stop::DesiredUnusable {
+                message: e.to_string(),
+            };
+            return RunLog {
+                log: Vec::new(),
+                summary: RunSummary::without_iterations(scenario, stop),
+            };
+        }
+    };
+    let pair = pair_names(&simulation);
+    let mut log = Vec::new();
+    let mut tally = Tally::default();
+    let result = simulation.run(|record| {
+        log.push(LogRow::new(record));
+        tally.push(record);
+        match interrupt {
+            Some(flag) if flag.load(std::sync::atomic::Ordering::SeqCst) => Err(record.iteration),
+            _ => Ok(()),
+        }
+    });
+    let stop = match result {
+        Ok(stop) => stop,
+        Err(iteration) => Stop::Interrupted { iteration },
+    };
+    RunLog {
+        log,
+        summary: tally.summary(scenario, stop, pair, Vec::new()),
+    }
+}
+
+fn pair_names(simulation: &Simulation<'_>) -> Option<[String; 2]> {
+    simulation
+        .pipeline()
+        .pair()
+        .map(|(a, b)| [a.to_string(), b.to_string()])
 }
 
 /// Write `dir/summary.json`, whole or not at all.
