@@ -9,7 +9,7 @@ CARGO ?= cargo
 DEB_PACKAGES := libopencv-dev libopencv-contrib-dev clang libclang-dev pkg-config
 DEMO_OUT := runs/exp1-paper
 
-.PHONY: deps build demo demo-all test bench figures figures-quick accuracy mutants fuzz-smoke fuzz test-slurm clean
+.PHONY: deps build demo demo-all test python-test bench figures figures-quick accuracy mutants fuzz-smoke fuzz test-slurm clean
 
 deps:
 	@if pkg-config --exists opencv4 2>/dev/null && command -v clang >/dev/null; then \
@@ -36,6 +36,21 @@ demo-all: build
 # the closed-loop tests run hundreds of iterations.
 test: deps
 	$(CARGO) test --release --locked
+	$(MAKE) python-test
+
+# The Python package, as the README installs it: a venv, `pip install .`
+# (maturin, from PyPI into pip's build environment, builds python/ against
+# the same target folder), the example, then its pytest suite. The venv
+# takes from PyPI: numpy (the package's one dependency), pytest and pandas
+# (for Run.to_pandas) for the tests.
+PY_VENV := target/python-venv
+python-test: deps
+	$(CARGO) build --release --locked
+	[ -x $(PY_VENV)/bin/python ] || python3 -m venv $(PY_VENV)
+	$(PY_VENV)/bin/pip install --quiet --disable-pip-version-check pytest pandas
+	$(PY_VENV)/bin/pip install --quiet --disable-pip-version-check .
+	$(PY_VENV)/bin/python examples/servo_loop.py --plot target/servo_loop.png
+	cd python/tests && VSPHERE_BIN=$(CURDIR)/target/release/vsphere $(CURDIR)/$(PY_VENV)/bin/python -m pytest -q -p no:cacheprovider
 
 bench: deps
 	$(CARGO) bench --locked

@@ -8,7 +8,8 @@
 //! already has (`--set sim.max_iterations=…`, `--poses 2`): a flag given
 //! twice takes its last value, so every documented flag is still parsed and
 //! checked. Lines of `make` (this test runs inside `make test`), `cargo`,
-//! `sbatch` and Slurm are not run; a line that is none of these and not a
+//! `sbatch` and Slurm are not run, nor the Python install line, which `make
+//! python-test` runs (and whose ```python blocks `python/tests` runs); a line that is none of these and not a
 //! `vsphere` command fails the test, as does a command that exits non-zero
 //! or an ellipsis standing for a real argument.
 
@@ -75,7 +76,7 @@ const SMALLER: &[(&str, &str)] = &[
 ];
 
 /// Lines the test does not run, by their first word.
-const NOT_RUN: &[&str] = &["make", "cargo", "sbatch"];
+const NOT_RUN: &[&str] = &["make", "cargo", "sbatch", "python3"];
 
 fn smaller(command: &str) -> String {
     let words: Vec<&str> = command.split_whitespace().collect();
