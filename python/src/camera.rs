@@ -17,6 +17,23 @@ pub struct Camera {
     pub(crate) camera: CameraModel,
 }
 
+/// `f` of every row of an (N, I) array, with the GIL released; NaN rows
+/// where `f` has no value.
+fn rows_or_nan<'py, const I: usize, const O: usize>(
+    py: Python<'py>,
+    input: &PyReadonlyArray2<'py, f64>,
+    what: &str,
+    f: impl Fn([f64; I]) -> Option<[f64; O]> + Sync,
+) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    let rows = arrays::rows::<I>(input, what)?;
+    let output: Vec<[f64; O]> = py.detach(|| {
+        rows.iter()
+            .map(|&row| f(row).unwrap_or([f64::NAN; O]))
+            .collect()
+    });
+    arrays::from_rows(py, &output)
+}
+
 #[pymethods]
 impl Camera {
     /// The model's name, as `model = "…"` in a vsphere calibration file.
@@ -60,18 +77,13 @@ impl Camera {
         py: Python<'py>,
         points: PyReadonlyArray2<'py, f64>,
     ) -> PyResult<Bound<'py, PyArray2<f64>>> {
-        let points = arrays::vectors(&points, "points")?;
-        let camera = self.camera.clone();
-        let pixels: Vec<[f64; 2]> = py.detach(move || {
-            points
-                .iter()
-                .map(|p| match camera.project(p) {
-                    Ok(pixel) => [pixel.x, pixel.y],
-                    Err(_) => [f64::NAN; 2],
-                })
-                .collect()
-        });
-        arrays::from_rows(py, &pixels)
+        let camera = &self.camera;
+        rows_or_nan(py, &points, "points", |[x, y, z]| {
+            camera
+                .project(&nalgebra::Vector3::new(x, y, z))
+                .ok()
+                .map(|pixel| [pixel.x, pixel.y])
+        })
     }
 
     /// The unit rays (N, 3), in the camera frame, through pixels (N, 2)
@@ -82,18 +94,13 @@ impl Camera {
         py: Python<'py>,
         pixels: PyReadonlyArray2<'py, f64>,
     ) -> PyResult<Bound<'py, PyArray2<f64>>> {
-        let pixels = arrays::rows::<2>(&pixels, "pixels")?;
-        let camera = self.camera.clone();
-        let rays: Vec<[f64; 3]> = py.detach(move || {
-            pixels
-                .iter()
-                .map(|&[u, v]| match camera.lift(&Pixel::new(u, v)) {
-                    Ok(ray) => [ray.x, ray.y, ray.z],
-                    Err(_) => [f64::NAN; 3],
-                })
-                .collect()
-        });
-        arrays::from_rows(py, &rays)
+        let camera = &self.camera;
+        rows_or_nan(py, &pixels, "pixels", |[u, v]| {
+            camera
+                .lift(&Pixel::new(u, v))
+                .ok()
+                .map(|ray| [ray.x, ray.y, ray.z])
+        })
     }
 
     /// Whether each pixel (N, 2) has a ray: the rows `lift` does not fill

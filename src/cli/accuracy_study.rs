@@ -2,7 +2,7 @@
 //! options against the paper's law and the baselines ([`vsphere::study`]).
 
 use super::{create_parent, write_text};
-use crate::{progress_bar, Failure};
+use super::{progress_bar, Failure};
 use anyhow::Context;
 use clap::Args;
 use rayon::prelude::*;

@@ -1,13 +1,73 @@
-//! Subcommands of the `vsphere` binary that have their own file, and the
-//! output helpers every subcommand shares.
+//! The subcommands of the `vsphere` binary, one file each, and what they
+//! share: the exit-code error, Ctrl-C, progress bars, output helpers.
 
 pub mod accuracy_study;
-pub mod calibration;
+pub mod bench_loop;
+pub mod calibrate;
+pub mod check_calibration;
+pub mod corners;
+pub mod process;
+pub mod render;
+pub mod simulate;
 pub mod sweep;
+pub mod sweep_merge;
 
-use crate::Failure;
 use anyhow::Context;
+use indicatif::{ProgressBar, ProgressStyle};
 use std::path::Path;
+use vsphere::config::ConfigError;
+
+/// An error with the exit code it maps to: 2 for usage and configuration,
+/// 1 for runtime failures.
+pub struct Failure {
+    /// The exit code.
+    pub code: u8,
+    /// What went wrong.
+    pub error: anyhow::Error,
+}
+
+impl Failure {
+    fn runtime(error: impl Into<anyhow::Error>) -> Self {
+        Self {
+            code: 1,
+            error: error.into(),
+        }
+    }
+}
+
+impl From<ConfigError> for Failure {
+    fn from(e: ConfigError) -> Self {
+        Self {
+            code: 2,
+            error: e.into(),
+        }
+    }
+}
+
+/// A flag set by SIGINT (Ctrl-C): long runs stop after the row they are
+/// writing, keep their files valid and say `interrupted`.
+pub fn interrupt_flag() -> &'static std::sync::atomic::AtomicBool {
+    static FLAG: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+    static INSTALL: std::sync::Once = std::sync::Once::new();
+    INSTALL.call_once(|| {
+        // Without a handler (e.g. one already installed) Ctrl-C just kills
+        // the process; the rows written so far are still whole.
+        let _ = ctrlc::set_handler(|| FLAG.store(true, std::sync::atomic::Ordering::SeqCst));
+    });
+    &FLAG
+}
+
+pub fn progress_bar(len: u64, label: &str) -> ProgressBar {
+    // indicatif draws to stderr and hides itself when stderr is not a terminal.
+    let bar = ProgressBar::new(len);
+    bar.set_style(
+        ProgressStyle::with_template("{prefix:>18} [{bar:40}] {pos}/{len} {elapsed}")
+            .unwrap_or_else(|_| ProgressStyle::default_bar())
+            .progress_chars("=> "),
+    );
+    bar.set_prefix(label.to_string());
+    bar
+}
 
 /// Create the folder `path` goes in, if it names one.
 pub fn create_parent(path: &Path) -> Result<(), Failure> {

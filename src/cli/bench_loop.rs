@@ -1,0 +1,109 @@
+//! `vsphere bench-loop`: the time of every stage of a scenario's closed loop, iteration by iteration.
+
+use super::{progress_bar, Failure};
+use clap::Args;
+use std::path::PathBuf;
+use std::process::ExitCode;
+use vsphere::config::Scenario;
+
+#[derive(Args)]
+pub struct BenchLoopArgs {
+    /// The scenario file (an image scenario times rendering and detection too).
+    scenario: PathBuf,
+    /// Iterations to time; the run does not stop at convergence.
+    #[arg(long, default_value_t = 200)]
+    iterations: u32,
+    /// Override a scenario value (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    overrides: Vec<String>,
+}
+
+pub fn bench_loop(args: BenchLoopArgs) -> Result<ExitCode, Failure> {
+    if args.iterations == 0 {
+        return Err(Failure {
+            code: 2,
+            error: anyhow::anyhow!("--iterations must be at least 1"),
+        });
+    }
+    let mut overrides = args.overrides.clone();
+    overrides.push(format!("sim.max_iterations={}", args.iterations));
+    overrides.push("sim.tol=1e-300".into());
+    let scenario = Scenario::load(&args.scenario, &overrides)?;
+    let mut simulation = vsphere::sim::Simulation::new(&scenario).map_err(Failure::runtime)?;
+    const STAGES: [&str; 8] = [
+        "render",
+        "detect",
+        "refine",
+        "lift",
+        "homography",
+        "decompose",
+        "control",
+        "update+rest",
+    ];
+    let mut rows: Vec<[f64; 8]> = Vec::new();
+    let mut totals: Vec<f64> = Vec::new();
+    let bar = progress_bar(args.iterations as u64, &scenario.name);
+    let stop = simulation
+        .run(|r| {
+            let ms = |d: std::time::Duration| d.as_secs_f64() * 1e3;
+            let o = r.observation.timings.unwrap_or_default();
+            let p = r.report.timings;
+            let mut row = [
+                ms(o.render),
+                ms(o.detect),
+                ms(o.refine),
+                ms(p.lift),
+                ms(p.homography),
+                ms(p.decompose),
+                ms(p.control),
+                0.0,
+            ];
+            let total = ms(r.iteration_time);
+            row[7] = (total - row[..7].iter().sum::<f64>()).max(0.0);
+            rows.push(row);
+            totals.push(total);
+            bar.inc(1);
+            Ok::<(), ()>(())
+        })
+        .unwrap_or(vsphere::sim::Stop::MaxIterations);
+    bar.finish_and_clear();
+    if stop.is_fault() || totals.is_empty() {
+        return Err(Failure::runtime(anyhow::anyhow!(
+            "the loop stopped after {} iterations: {stop:?}",
+            totals.len()
+        )));
+    }
+    let quantile = |mut v: Vec<f64>, q: f64| {
+        v.sort_by(f64::total_cmp);
+        v[((v.len() - 1) as f64 * q).round() as usize]
+    };
+    let sum_total: f64 = totals.iter().sum();
+    println!(
+        "{}: {} iterations, {} rayon threads",
+        scenario.name,
+        totals.len(),
+        rayon::current_num_threads()
+    );
+    println!(
+        "{:<12} {:>11} {:>11} {:>7}",
+        "stage", "median ms", "p95 ms", "share"
+    );
+    for (i, name) in STAGES.iter().enumerate() {
+        let column: Vec<f64> = rows.iter().map(|r| r[i]).collect();
+        let share = column.iter().sum::<f64>() / sum_total * 100.0;
+        println!(
+            "{:<12} {:>11.4} {:>11.4} {:>6.1}%",
+            name,
+            quantile(column.clone(), 0.5),
+            quantile(column, 0.95),
+            share
+        );
+    }
+    let median = quantile(totals.clone(), 0.5);
+    let p95 = quantile(totals, 0.95);
+    println!(
+        "loop: median {median:.3} ms, p95 {p95:.3} ms, {:.1} Hz",
+        1e3 / median
+    );
+    Ok(ExitCode::SUCCESS)
+}
