@@ -24,6 +24,8 @@ enum Command {
     Render(cli::render::RenderArgs),
     /// Measure detected corners against ground truth over random poses.
     Corners(cli::corners::CornersArgs),
+    /// Every AprilTag in images, no board needed: JSON lines or CSV.
+    Detect(cli::detect::DetectArgs),
     /// Time every stage of a scenario's closed loop, iteration by iteration.
     BenchLoop(cli::bench_loop::BenchLoopArgs),
     /// Velocities from an image sequence on disk, one row per frame.
@@ -67,6 +69,7 @@ fn run(cli: Cli) -> Result<ExitCode, Failure> {
         Command::Simulate(args) => cli::simulate::simulate(args),
         Command::Render(args) => cli::render::render(args),
         Command::Corners(args) => cli::corners::corners(args),
+        Command::Detect(args) => cli::detect::detect(args),
         Command::BenchLoop(args) => cli::bench_loop::bench_loop(args),
         Command::Process(args) => cli::process::process(args),
         Command::Calibrate(args) => cli::calibrate::calibrate(args),

@@ -621,3 +621,58 @@ impl Figure for StripSpec<'_> {
         draw_legend(&mut chart)
     }
 }
+
+/// `image` with each tag of `tags` drawn on it: its outline, its corners
+/// k = 0..3 in red, green, blue and orange with their numbers
+/// ([`crate::conventions::tag_corner_order`]), and its id at its centre.
+/// Pixels (u, v) are drawn at column u, row v
+/// ([`crate::conventions::pixel_centre`]).
+pub fn draw_tags(
+    image: &crate::render::GrayImage,
+    tags: &[crate::detect::TagDetection],
+) -> Result<image::RgbImage, String> {
+    register_font();
+    let (width, height) = image.dimensions();
+    let mut rgb = image::DynamicImage::ImageLuma8(image.clone()).to_rgb8();
+    {
+        let root = BitMapBackend::with_buffer(rgb.as_mut(), (width, height)).into_drawing_area();
+        let at = |p: &crate::camera::Pixel| (p.x.round() as i32, p.y.round() as i32);
+        const CORNER: [RGBColor; 4] = [
+            RGBColor(230, 30, 30),
+            RGBColor(30, 180, 30),
+            RGBColor(40, 90, 240),
+            RGBColor(240, 150, 0),
+        ];
+        // Labels scale with the tag, within what stays legible.
+        for tag in tags {
+            let side = (tag.corners[0] - tag.corners[1]).norm();
+            let size = (side / 4.0).clamp(10.0, 28.0);
+            let radius = (side / 12.0).clamp(2.0, 6.0) as i32;
+            let mut outline: Vec<(i32, i32)> = tag.corners.iter().map(at).collect();
+            outline.push(outline[0]);
+            root.draw(&PathElement::new(outline, YELLOW.stroke_width(2)))
+                .map_err(|e| e.to_string())?;
+            for (k, corner) in tag.corners.iter().enumerate() {
+                let colour = CORNER[k];
+                root.draw(&Circle::new(at(corner), radius, colour.filled()))
+                    .map_err(|e| e.to_string())?;
+                let (u, v) = at(corner);
+                root.draw(&Text::new(
+                    k.to_string(),
+                    (u + 5, v + 3),
+                    (FONT, size * 0.8).into_font().color(&colour),
+                ))
+                .map_err(|e| e.to_string())?;
+            }
+            let (u, v) = at(&tag.centre);
+            root.draw(&Text::new(
+                tag.id.to_string(),
+                (u - (size * 0.3) as i32, v - (size * 0.5) as i32),
+                (FONT, size).into_font().color(&MAGENTA),
+            ))
+            .map_err(|e| e.to_string())?;
+        }
+        root.present().map_err(|e| e.to_string())?;
+    }
+    Ok(rgb)
+}

@@ -47,8 +47,14 @@ pub enum CsvError {
     },
 }
 
-/// The CSV records of `rows`, without header; `path` names the file in errors.
-fn records<T: Serialize>(path: &Path, rows: &[T], first_row: usize) -> Result<Vec<u8>, CsvError> {
+/// The CSV records of `rows`, without header, the first numbered
+/// `first_row` in errors (1 is the first after the header); `path` names
+/// the file. For rows streamed to a pipe after [`csv_header`].
+pub fn records<T: Serialize>(
+    path: &Path,
+    rows: &[T],
+    first_row: usize,
+) -> Result<Vec<u8>, CsvError> {
     let mut writer = csv::WriterBuilder::new()
         .has_headers(false)
         .from_writer(Vec::new());

@@ -169,20 +169,30 @@ pub fn read_frame(path: &Path, camera: &dyn CentralCamera) -> Result<GrayImage, 
     Ok(image)
 }
 
-/// Read an image as 8-bit grey, whatever its size: colour is converted to
-/// luma, 16-bit scaled. The format is found from the content.
+/// Read an image as 8-bit grey, whatever its size: a JPEG as its luma
+/// channel Y (the channel its encoder stored, before any colour
+/// conversion, as AprilTag's reader takes it), other colour images
+/// converted to luma, 16-bit ones scaled. The format is found from the
+/// content.
 pub fn read_grey(path: &Path) -> Result<GrayImage, SequenceError> {
     let unreadable = |message: String| SequenceError::Unreadable {
         path: path.to_path_buf(),
         message,
     };
-    let image = image::ImageReader::open(path)
+    let reader = image::ImageReader::open(path)
         .map_err(|e| unreadable(e.to_string()))?
         .with_guessed_format()
-        .map_err(|e| unreadable(e.to_string()))?
-        .decode()
-        .map_err(|e| unreadable(e.to_string()))?
-        .to_luma8();
+        .map_err(|e| unreadable(e.to_string()))?;
+    let image = match reader.format() {
+        Some(image::ImageFormat::Jpeg) => {
+            let bytes = std::fs::read(path).map_err(|e| unreadable(e.to_string()))?;
+            jpeg_luma(&bytes).map_err(unreadable)?
+        }
+        _ => reader
+            .decode()
+            .map_err(|e| unreadable(e.to_string()))?
+            .to_luma8(),
+    };
     if image.width() == 0 || image.height() == 0 {
         return Err(unreadable(format!(
             "the image is empty ({}×{} px)",
@@ -191,6 +201,24 @@ pub fn read_grey(path: &Path) -> Result<GrayImage, SequenceError> {
         )));
     }
     Ok(image)
+}
+
+/// The luma channel of a JPEG file's bytes.
+fn jpeg_luma(bytes: &[u8]) -> Result<GrayImage, String> {
+    use zune_core::colorspace::ColorSpace;
+    use zune_core::options::DecoderOptions;
+    let options = DecoderOptions::default().jpeg_set_out_colorspace(ColorSpace::Luma);
+    let mut decoder = zune_jpeg::JpegDecoder::new_with_options(
+        zune_core::bytestream::ZCursor::new(bytes),
+        options,
+    );
+    let pixels = decoder.decode().map_err(|e| e.to_string())?;
+    let (width, height) = decoder
+        .dimensions()
+        .ok_or_else(|| "no image size in the JPEG headers".to_string())?;
+    let size = |n: usize| u32::try_from(n).map_err(|_| format!("{width}×{height} px is too large"));
+    GrayImage::from_raw(size(width)?, size(height)?, pixels)
+        .ok_or_else(|| format!("the decoder gave fewer pixels than {width}×{height}"))
 }
 
 /// The status of one processed frame.

@@ -87,6 +87,7 @@ fn _vsphere(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(runs::simulate, m)?)?;
     m.add_function(wrap_pyfunction!(runs::render, m)?)?;
     m.add_function(wrap_pyfunction!(runs::detect, m)?)?;
+    m.add_function(wrap_pyfunction!(runs::read_image, m)?)?;
     m.add_class::<runs::Process>()?;
     Ok(())
 }

@@ -165,9 +165,20 @@ pub fn render<'py>(
     arrays::from_image(py, &frame.image)
 }
 
+/// The image at `path` as 8-bit grey (H, W), read as `vsphere process`
+/// and `vsphere detect` read frames (a JPEG as its luma channel).
+#[pyfunction]
+pub fn read_image<'py>(py: Python<'py>, path: PathBuf) -> PyResult<Bound<'py, PyArray2<u8>>> {
+    let image = py
+        .detach(|| vsphere::sequence::read_grey(&path))
+        .map_err(|e| crate::config_error(&e))?;
+    arrays::from_image(py, &image)
+}
+
 /// Every AprilTag in `image` (uint8, grey or colour), no board needed:
 /// id, family, the corners (4, 2) in AprilTag's order and vsphere's pixel
-/// convention, the centre, the decision margin and the bits corrected.
+/// convention, the centre, the decision margin and the bits corrected,
+/// sorted as `vsphere detect` sorts them (by id, then by the first corner).
 /// `detector_json` is the `[stages.detector]` table as JSON (the defaults
 /// when None).
 #[pyfunction]
@@ -185,7 +196,11 @@ pub fn detect<'py>(
     };
     config.validate().map_err(|e| crate::config_error(&e))?;
     let mut detector = config.build().map_err(|e| crate::config_error(&e))?;
-    let detections = py.detach(move || detector.detect(&image));
+    let detections = py.detach(move || {
+        let mut found = detector.detect(&image);
+        vsphere::detect::report::sort(&mut found);
+        found
+    });
     let list = PyList::empty(py);
     for d in detections {
         let tag = PyDict::new(py);

@@ -221,3 +221,21 @@ def test_errors_carry_the_command_lines_message(arguments, keywords, cli, tmp_pa
     finally:
         os.chdir(here)
     assert str(raised.value) == message
+
+
+def test_detect_equals_the_command_line_on_apriltags_test_photos(cli, tmp_path):
+    photos = sorted((ROOT / "tests" / "data" / "apriltag").glob("*.jpg"))
+    options = ROOT / "tests" / "data" / "apriltag" / "test-options.toml"
+    assert len(photos) == 3
+    settings = {"decimate": 1.0, "quad_sigma": 0.0, "refine_edges": False,
+                "max_hamming": 2, "retry_full_resolution": False}
+    for photo in photos:
+        out = subprocess.run([cli, "detect", photo, "--config", options],
+                             capture_output=True, text=True, check=True).stdout
+        expected = [json.loads(line) for line in out.splitlines()]
+        tags = vsphere.detect(vsphere.read_image(photo), settings)
+        assert len(tags) == len(expected) > 0
+        for tag, line in zip(tags, expected):
+            assert tag["id"] == line["id"] and tag["hamming"] == line["hamming"]
+            np.testing.assert_array_equal(tag["corners"], np.array(line["corners"]))
+            np.testing.assert_array_equal(tag["centre"], np.array(line["centre"]))

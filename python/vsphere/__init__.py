@@ -52,6 +52,7 @@ __all__ = [
     "load_camera",
     "load_scenario",
     "process",
+    "read_image",
     "render",
     "simulate",
 ]
@@ -398,7 +399,8 @@ def detect(image: Any, detector: Optional[Mapping[str, Any]] = None) -> List[Dic
     """Every AprilTag (tag36h11) in ``image`` (uint8, grey or colour), no
     board needed: ``id``, ``family``, ``corners`` (4, 2) in AprilTag's order
     and vsphere's pixel convention, ``centre``, ``decision_margin`` and
-    ``hamming``. ``detector`` is a ``[stages.detector]`` table as a dict
+    ``hamming``, sorted by id, then by the first corner, as ``vsphere
+    detect`` lists them. ``detector`` is a ``[stages.detector]`` table as a dict
     (``{"kind": "apriltag", "decimate": 1.0, ...}``)."""
     detector_json = None
     if detector is not None:
@@ -406,6 +408,13 @@ def detect(image: Any, detector: Optional[Mapping[str, Any]] = None) -> List[Dic
         settings.setdefault("kind", "apriltag")
         detector_json = json.dumps(settings, allow_nan=False)
     return _vsphere.detect(_image(image, "image"), detector_json)
+
+
+def read_image(path: PathLike) -> np.ndarray:
+    """The image at ``path`` as 8-bit grey (H, W) uint8, read as ``vsphere
+    process`` and ``vsphere detect`` read images: a JPEG as its luma
+    channel, other colour images converted to luma, 16-bit ones scaled."""
+    return _vsphere.read_image(_path(path, "path"))
 
 
 def process(

@@ -6,6 +6,7 @@ pub mod bench_loop;
 pub mod calibrate;
 pub mod check_calibration;
 pub mod corners;
+pub mod detect;
 pub mod process;
 pub mod render;
 pub mod simulate;

@@ -124,7 +124,11 @@ impl ApriltagDetector {
         // `int` to `bool` for refine_edges and debug, keeps every offset, and
         // one C library (3.4.5) is linked.
         let mut detector = unsafe {
-            apriltag_sys::apriltag_detector_add_family_bits(raw.as_ptr(), family.0.as_ptr(), 1);
+            apriltag_sys::apriltag_detector_add_family_bits(
+                raw.as_ptr(),
+                family.0.as_ptr(),
+                i32::from(config.max_hamming),
+            );
             Detector::from_raw(raw.as_ptr().cast())
         };
         detector.set_decimation(config.decimate);

@@ -7,6 +7,7 @@
 
 mod apriltag;
 mod great_circle;
+pub mod report;
 
 pub use self::apriltag::{
     pixel_from_apriltag, track_window, ApriltagDetector, TRACK_ALIGN, TRACK_MARGIN,
@@ -102,6 +103,14 @@ pub struct ApriltagConfig {
     /// matters more than the tags.
     #[serde(default = "default_true")]
     pub retry_full_resolution: bool,
+    /// The most bits a code may differ from a tag36h11 code and still be
+    /// decoded as that tag (AprilTag's `bits_corrected`), 0 to 2. vsphere's
+    /// default is 1: a board's tags are large and clean, and each bit more
+    /// lets more texture decode as a tag. AprilTag's own default, and its
+    /// test options, use 2 (one of the 25 tags of its test photo
+    /// 34085369442 decodes only with 2).
+    #[serde(default = "default_max_hamming")]
+    pub max_hamming: u8,
 }
 
 impl ApriltagConfig {
@@ -124,6 +133,9 @@ fn default_threads() -> u8 {
 fn default_true() -> bool {
     true
 }
+fn default_max_hamming() -> u8 {
+    1
+}
 
 impl Default for ApriltagConfig {
     fn default() -> Self {
@@ -135,6 +147,7 @@ impl Default for ApriltagConfig {
             refine: CornerRefinement::None,
             track: false,
             retry_full_resolution: true,
+            max_hamming: default_max_hamming(),
         }
     }
 }
@@ -190,6 +203,9 @@ impl DetectorConfig {
         }
         if c.threads == 0 {
             return bad("threads", 0.0, "at least 1 thread");
+        }
+        if c.max_hamming > 2 {
+            return bad("max_hamming", c.max_hamming as f64, "0, 1 or 2 bits");
         }
         Ok(())
     }
