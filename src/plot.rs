@@ -43,6 +43,8 @@ pub struct FigureTrace {
     error_norms: Vec<f64>,
     velocities: Vec<[f64; 6]>,
     trajectories: BTreeMap<PointName, Vec<(f64, f64)>>,
+    /// The camera centre c*tc in the desired frame, per iteration.
+    centres: Vec<[f64; 3]>,
 }
 
 impl FigureTrace {
@@ -59,6 +61,8 @@ impl FigureTrace {
         }
         self.error_norms.push(law.error.norm());
         self.velocities.push(law.velocity.into());
+        self.centres
+            .push(record.desired_from_current.translation.vector.into());
         for p in &record.observation.points {
             self.trajectories
                 .entry(p.name)
@@ -153,7 +157,199 @@ pub fn write_figures(
         };
         written.extend(both_backends(&dir.join(name), &figure)?);
     }
+    let title = format!("{}: camera trajectory in the desired frame", scenario.name);
+    let scene = CameraScene::new(scenario, &trace.centres);
+    let figure = SceneSpec {
+        title: &title,
+        scene: &scene,
+    };
+    written.extend(both_backends(&dir.join("camera_trajectory"), &figure)?);
     Ok(written)
+}
+
+/// What the camera-trajectory figure shows, in the desired camera frame
+/// (m): the camera centre's path, the board's outline, and a frustum (apex
+/// at the centre, a rectangle at `FRUSTUM_DEPTH` along the optical axis) at
+/// the start and at the goal.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CameraScene {
+    /// c*tc at each iteration.
+    pub path: Vec<[f64; 3]>,
+    /// The board's outer corners (its points' bounding box), closed.
+    pub board: Vec<[f64; 3]>,
+    /// The start camera's frustum: apex, then the rectangle's corners.
+    pub start: [[f64; 3]; 5],
+    /// The goal (desired) camera's frustum.
+    pub goal: [[f64; 3]; 5],
+}
+
+/// The frustum's depth, as a fraction of d*, and its half-width and
+/// half-height as fractions of its depth (a 4:3 symbol, not the field of
+/// view, which for catadioptric and fisheye cameras exceeds 180°).
+const FRUSTUM: (f64, f64, f64) = (0.15, 0.5, 0.375);
+
+impl CameraScene {
+    /// The scene of `scenario` with the camera centres `path`.
+    pub fn new(scenario: &Scenario, path: &[[f64; 3]]) -> Self {
+        let to_desired = scenario.desired_from_board();
+        let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+        for p in scenario.board.points() {
+            for i in 0..2 {
+                lo[i] = lo[i].min(p.p_board[i]);
+                hi[i] = hi[i].max(p.p_board[i]);
+            }
+        }
+        let board = [
+            [lo[0], lo[1]],
+            [hi[0], lo[1]],
+            [hi[0], hi[1]],
+            [lo[0], hi[1]],
+            [lo[0], lo[1]],
+        ]
+        .iter()
+        .map(|&[x, y]| {
+            (to_desired * nalgebra::Point3::new(x, y, 0.0))
+                .coords
+                .into()
+        })
+        .collect();
+        let frustum = |pose: &crate::geometry::Pose| -> [[f64; 3]; 5] {
+            let depth = FRUSTUM.0 * scenario.desired_depth;
+            let (w, h) = (FRUSTUM.1 * depth, FRUSTUM.2 * depth);
+            let at = |x: f64, y: f64, z: f64| (pose * nalgebra::Point3::new(x, y, z)).coords.into();
+            [
+                at(0.0, 0.0, 0.0),
+                at(-w, -h, depth),
+                at(w, -h, depth),
+                at(w, h, depth),
+                at(-w, h, depth),
+            ]
+        };
+        Self {
+            path: path.to_vec(),
+            board,
+            start: frustum(&scenario.desired_from_start),
+            goal: frustum(&crate::geometry::Pose::identity()),
+        }
+    }
+
+    /// Every point drawn.
+    fn points(&self) -> impl Iterator<Item = &[f64; 3]> {
+        self.path
+            .iter()
+            .chain(&self.board)
+            .chain(&self.start)
+            .chain(&self.goal)
+    }
+}
+
+/// The camera trajectory in 3D.
+struct SceneSpec<'a> {
+    title: &'a str,
+    scene: &'a CameraScene,
+}
+
+impl Figure for SceneSpec<'_> {
+    fn draw_on<DB: DrawingBackend>(&self, area: &DrawingArea<DB, Shift>) -> Result<(), String> {
+        let err = |e: DrawingAreaErrorKind<DB::ErrorType>| e.to_string();
+        area.fill(&WHITE).map_err(err)?;
+        // Drawn as (x, −y, z): the image's up is the figure's up. One span
+        // on every axis, so that the geometry is not stretched.
+        let plot = |p: &[f64; 3]| (p[0], -p[1], p[2]);
+        let (mut lo, mut hi) = ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]);
+        for p in self
+            .scene
+            .points()
+            .filter(|p| p.iter().all(|x| x.is_finite()))
+        {
+            let q = plot(p);
+            for (i, v) in [q.0, q.1, q.2].into_iter().enumerate() {
+                lo[i] = lo[i].min(v);
+                hi[i] = hi[i].max(v);
+            }
+        }
+        let span = (0..3).map(|i| hi[i] - lo[i]).fold(0.1, f64::max) * 1.1;
+        let range = |i: usize| {
+            let mid = 0.5 * (lo[i] + hi[i]);
+            (mid - span / 2.0)..(mid + span / 2.0)
+        };
+        let (_, height) = area.dim_in_pixel();
+        area.draw(&Text::new(
+            "m, in the desired camera frame: x, −y (the image's up) and z (the optical axis), one scale",
+            (12, height as i32 - 22),
+            (FONT, 13).into_font(),
+        ))
+        .map_err(err)?;
+        let mut chart = ChartBuilder::on(area)
+            .caption(self.title, (FONT, 20))
+            .margin(16)
+            .build_cartesian_3d(range(0), range(1), range(2))
+            .map_err(err)?;
+        chart.with_projection(|mut p| {
+            p.pitch = 0.3;
+            p.yaw = -0.6;
+            p.scale = 0.85;
+            p.into_matrix()
+        });
+        chart
+            .configure_axes()
+            .label_style((FONT, 12))
+            .light_grid_style(BLACK.mix(0.1))
+            .max_light_lines(3)
+            .draw()
+            .map_err(err)?;
+        let line = |points: &[[f64; 3]]| points.iter().map(plot).collect::<Vec<_>>();
+        chart
+            .draw_series(std::iter::once(PathElement::new(
+                line(&self.scene.board),
+                BLACK.stroke_width(2),
+            )))
+            .map_err(err)?
+            .label("board")
+            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK.stroke_width(2)));
+        for (frustum, colour, label) in [
+            (&self.scene.start, palette(3), "camera at the start"),
+            (&self.scene.goal, palette(2), "camera at the goal"),
+        ] {
+            let [apex, a, b, c, d] = *frustum;
+            let edges = [
+                vec![a, b, c, d, a],
+                vec![apex, a],
+                vec![apex, b],
+                vec![apex, c],
+                vec![apex, d],
+            ];
+            chart
+                .draw_series(
+                    edges
+                        .iter()
+                        .map(|e| PathElement::new(line(e), colour.stroke_width(2))),
+                )
+                .map_err(err)?
+                .label(label)
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2))
+                });
+        }
+        chart
+            .draw_series(LineSeries::new(
+                self.scene.path.iter().map(plot),
+                palette(0).stroke_width(2),
+            ))
+            .map_err(err)?
+            .label("camera centre")
+            .legend(|(x, y)| {
+                PathElement::new(vec![(x, y), (x + 20, y)], palette(0).stroke_width(2))
+            });
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::UpperLeft)
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .label_font((FONT, 14))
+            .draw()
+            .map_err(err)
+    }
 }
 
 /// The cumulative distribution of corner errors, one line per noise level
@@ -675,4 +871,46 @@ pub fn draw_tags(
         root.present().map_err(|e| e.to_string())?;
     }
     Ok(rgb)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_camera_scene_puts_the_frusta_at_the_start_and_goal_and_the_board_at_its_depth() {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("datasets/scenarios/exp1-paper.toml");
+        let scenario = Scenario::load(&path, &[]).expect("exp1-paper");
+        let centres = [[1.0, 2.0, 3.0], [0.5, 0.5, 0.5]];
+        let scene = CameraScene::new(&scenario, &centres);
+        assert_eq!(scene.path, centres);
+        let start: [f64; 3] = scenario.desired_from_start.translation.vector.into();
+        assert_eq!(scene.start[0], start);
+        assert_eq!(scene.goal[0], [0.0; 3]);
+        // The goal frustum's rectangle lies ahead of it, on +z.
+        let depth = FRUSTUM.0 * scenario.desired_depth;
+        assert!(scene.goal[1..].iter().all(|c| (c[2] - depth).abs() < 1e-15));
+        // The start frustum is the goal's moved by c*Mc at the start.
+        for (s, g) in scene.start[1..].iter().zip(&scene.goal[1..]) {
+            let moved =
+                scenario.desired_from_start * nalgebra::Point3::from(nalgebra::Vector3::from(*g));
+            for i in 0..3 {
+                assert!((s[i] - moved[i]).abs() < 1e-12);
+            }
+        }
+        // The board, fronto-parallel at d*, closed, spanning its points.
+        assert_eq!(scene.board.len(), 5);
+        assert_eq!(scene.board[0], scene.board[4]);
+        assert!(scene
+            .board
+            .iter()
+            .all(|c| (c[2] - scenario.desired_depth).abs() < 1e-15));
+        let widest = scenario
+            .board
+            .points()
+            .iter()
+            .map(|p| p.p_board.x)
+            .fold(f64::MIN, f64::max);
+        assert!((scene.board[1][0] - widest).abs() < 1e-15);
+    }
 }

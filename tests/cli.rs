@@ -101,6 +101,7 @@ fn simulate_writes_logs_summary_and_figures() {
         "errors",
         "translational_velocity",
         "rotational_velocity",
+        "camera_trajectory",
     ] {
         let png = image::open(dir.join(format!("{stem}.png"))).unwrap();
         assert_eq!((png.width(), png.height()), (800, 600));
