@@ -50,6 +50,7 @@ pub mod rows;
 pub mod sequence;
 pub mod shots;
 pub mod sim;
+pub mod source;
 pub mod study;
 pub mod sweep;
 pub mod testing;

@@ -252,8 +252,11 @@ impl FrameStatus {
 /// One processed frame.
 #[derive(Debug, Clone)]
 pub struct FrameResult {
-    /// The file.
-    pub path: PathBuf,
+    /// Its name: the file name, or the frame index of a video
+    /// ([`crate::source`]).
+    pub frame: String,
+    /// Its time stamp (s), when the source has one.
+    pub t: Option<f64>,
     /// Its status.
     pub status: FrameStatus,
     /// Tags seen.
@@ -278,9 +281,9 @@ pub fn observe_image(
     observe_tags(board, &detections, refinement, image, camera)
 }
 
-/// Run one frame through detection and the pipeline.
+/// Run one frame of a source through detection and the pipeline.
 pub fn process_frame(
-    path: &Path,
+    frame: crate::source::SourceFrame,
     pipeline: &Pipeline,
     detector: &mut dyn TagDetector,
     refinement: CornerRefinement,
@@ -288,14 +291,15 @@ pub fn process_frame(
     camera: &dyn CentralCamera,
 ) -> FrameResult {
     let result = |status, tags, report, message, dropped| FrameResult {
-        path: path.to_path_buf(),
+        frame: frame.name.clone(),
+        t: frame.t,
         status,
         tags,
         report,
         message,
         dropped,
     };
-    let image = match read_frame(path, camera) {
+    let image = match &frame.image {
         Ok(image) => image,
         Err(e) => {
             return result(
@@ -307,7 +311,7 @@ pub fn process_frame(
             )
         }
     };
-    let observation = observe_image(&image, detector, refinement, board, camera);
+    let observation = observe_image(image, detector, refinement, board, camera);
     let dropped = observation.dropped;
     let mut tags: Vec<u32> = observation.points.iter().map(|p| p.name.tag()).collect();
     tags.dedup();
@@ -395,8 +399,7 @@ pub struct Sequence {
     pipeline: Pipeline,
     detector: Box<dyn TagDetector>,
     refinement: CornerRefinement,
-    frames: Vec<PathBuf>,
-    next: usize,
+    frames: Box<dyn crate::source::FrameSource>,
 }
 
 impl Sequence {
@@ -421,8 +424,9 @@ impl Sequence {
         let desired_image =
             read_frame(&inputs.desired, camera.as_ref()).map_err(OpenError::Desired)?;
         // The desired image is not a frame, even in the frames' folder.
-        let frames =
-            list_frames_except(&inputs.frames, &inputs.desired).map_err(OpenError::Frames)?;
+        let size = camera.size();
+        let frames = crate::source::open(&inputs.frames, &inputs.desired, size.width, size.height)
+            .map_err(OpenError::Frames)?;
         let mut detector = stages.detector.build()?;
         let refinement = stages.detector.refinement();
         let desired = observe_image(
@@ -449,13 +453,13 @@ impl Sequence {
             detector,
             refinement,
             frames,
-            next: 0,
         })
     }
 
-    /// Every frame of the sequence, in the order processed.
-    pub fn frames(&self) -> &[PathBuf] {
-        &self.frames
+    /// How many frames the sequence has, when its source knows
+    /// ([`crate::source::FrameSource::len_hint`]).
+    pub fn len_hint(&self) -> Option<usize> {
+        self.frames.len_hint()
     }
 
     /// The detector's settings ([`TagDetector::settings`]).
@@ -468,10 +472,9 @@ impl Iterator for Sequence {
     type Item = FrameResult;
 
     fn next(&mut self) -> Option<FrameResult> {
-        let path = self.frames.get(self.next)?;
-        self.next += 1;
+        let frame = self.frames.next_frame()?;
         Some(process_frame(
-            path,
+            frame,
             &self.pipeline,
             self.detector.as_mut(),
             self.refinement,
@@ -491,6 +494,7 @@ impl Iterator for Sequence {
 #[allow(missing_docs)] // the columns are documented in the README
 pub struct FrameRow {
     pub frame: String,
+    pub t: Option<f64>,
     pub status: String,
     pub tags: usize,
     pub e0: Option<f64>,
@@ -524,18 +528,12 @@ pub struct FrameRow {
     pub message: String,
 }
 
-fn frame_name(r: &FrameResult) -> String {
-    r.path
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_default()
-}
-
 impl FrameRow {
     /// The row of `r`.
     pub fn new(r: &FrameResult) -> Self {
         let mut row = FrameRow {
-            frame: frame_name(r),
+            frame: r.frame.clone(),
+            t: r.t,
             status: r.status.as_str().to_string(),
             tags: r.tags,
             dropped_duplicates: r.dropped.duplicates,
@@ -570,6 +568,8 @@ impl FrameRow {
 #[allow(missing_docs)]
 pub struct FrameRecord {
     pub frame: String,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub t: Option<f64>,
     pub status: &'static str,
     pub tags: usize,
     pub dropped_duplicates: usize,
@@ -599,7 +599,8 @@ impl FrameRecord {
         let law = report.map(|report| &report.law);
         let motion = report.map(|report| report.decomposition.motion());
         Self {
-            frame: frame_name(r),
+            frame: r.frame.clone(),
+            t: r.t,
             status: r.status.as_str(),
             tags: r.tags,
             dropped_duplicates: r.dropped.duplicates,
@@ -636,7 +637,8 @@ mod tests {
     #[test]
     fn rows_without_report_have_the_header_width_and_no_nan() {
         let r = FrameResult {
-            path: "x, \"y\".png".into(),
+            frame: "x, \"y\".png".into(),
+            t: None,
             status: FrameStatus::Unreadable,
             tags: 0,
             report: None,
@@ -646,10 +648,10 @@ mod tests {
         let path = Path::new("v.csv");
         let text = crate::rows::csv_text(path, &[FrameRow::new(&r)]).unwrap();
         assert!(text.starts_with(
-            "frame,status,tags,e0,e1,e2,e3,e4,e5,vx,vy,vz,wx,wy,wz,s0,s1,s2,s3,s4,s5,tux,tuy,tuz,nx,ny,nz,margin_rad,cond,dropped_duplicates,dropped_unknown,message\n"
+            "frame,t,status,tags,e0,e1,e2,e3,e4,e5,vx,vy,vz,wx,wy,wz,s0,s1,s2,s3,s4,s5,tux,tuy,tuz,nx,ny,nz,margin_rad,cond,dropped_duplicates,dropped_unknown,message\n"
         ));
         assert!(
-            text.contains("\"x, \"\"y\"\".png\",unreadable,0,,"),
+            text.contains("\"x, \"\"y\"\".png\",,unreadable,0,,"),
             "{text}"
         );
         let back: Vec<FrameRow> = crate::rows::parse_csv(path, &text).unwrap();

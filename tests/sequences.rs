@@ -60,7 +60,7 @@ fn processing_saved_frames_reproduces_the_simulated_velocities() {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     assert!(String::from_utf8_lossy(&o.stdout).contains("6 frames: 6 ok, 0 lost"));
     let csv = std::fs::read_to_string(tmp.path().join("v.csv")).unwrap();
-    assert!(csv.starts_with("frame,status,tags,e0,e1,e2,e3,e4,e5,vx,vy,vz,wx,wy,wz"));
+    assert!(csv.starts_with("frame,t,status,tags,e0,e1,e2,e3,e4,e5,vx,vy,vz,wx,wy,wz"));
     let processed = common::parse_table(&csv).number_rows(&VELOCITY);
     let logged = common::read_table(&run.join("log.csv")).number_rows(&VELOCITY);
     assert_eq!(processed.len(), 6);

@@ -222,7 +222,7 @@ pub fn detect<'py>(
 #[pyclass(module = "vsphere._vsphere", frozen, name = "Process")]
 pub struct Process {
     sequence: Mutex<Sequence>,
-    frames: usize,
+    frames: Option<usize>,
 }
 
 #[pymethods]
@@ -252,7 +252,7 @@ impl Process {
                 false => crate::runtime_error(&e),
             })?;
         Ok(Self {
-            frames: sequence.frames().len(),
+            frames: sequence.len_hint(),
             sequence: Mutex::new(sequence),
         })
     }
@@ -277,8 +277,12 @@ impl Process {
         }
     }
 
-    fn __len__(&self) -> usize {
-        self.frames
+    /// The frame count: exact for a folder, the container's estimate for a
+    /// video.
+    fn __len__(&self) -> PyResult<usize> {
+        self.frames.ok_or_else(|| {
+            pyo3::exceptions::PyTypeError::new_err("this video does not say how many frames it has")
+        })
     }
 
     /// The detector's settings, as `process` prints them.

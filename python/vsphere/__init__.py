@@ -424,12 +424,13 @@ def process(
     frames: PathLike,
     stages: Optional[PathLike] = None,
 ) -> Iterator[Dict[str, Any]]:
-    """The frames of an image sequence (a folder, or a glob such as
-    ``'seq/*.png'``), one dict per frame, as ``vsphere process --jsonl``
-    writes its lines: ``frame``, ``status``, ``tags``, ``e``, ``velocity``,
-    ``s``, ``theta_u_current_from_desired``, ``normal_desired``, … Each
-    frame is processed as the iterator reaches it; ``len()`` gives the
-    frame count."""
+    """The frames of an image sequence (a folder, a glob such as
+    ``'seq/*.png'``, or a video file), one dict per frame, as ``vsphere
+    process --jsonl`` writes its lines: ``frame``, ``t``, ``status``,
+    ``tags``, ``e``, ``velocity``, ``s``, ``theta_u_current_from_desired``,
+    ``normal_desired``, … Each frame is processed as the iterator reaches
+    it; ``len()`` gives the frame count (a video's as its container
+    announces it)."""
     return _vsphere.Process(
         _path(calibration, "calibration"),
         _path(board, "board"),

@@ -84,13 +84,20 @@ pub fn process(args: ProcessArgs) -> Result<ExitCode, Failure> {
             .map(FrameRows::Csv)
             .map_err(|e| write_error(&e))?
     };
-    let total = frames.frames().len();
-    let bar = progress_bar(total as u64, "frames");
+    let bar = match frames.len_hint() {
+        Some(total) => progress_bar(total as u64, "frames"),
+        None => indicatif::ProgressBar::hidden(),
+    };
     let mut counts = std::collections::BTreeMap::<&str, usize>::new();
     let interrupt = interrupt_flag();
     let mut processed = 0;
     let mut dropped = (0, 0);
-    while !interrupt.load(std::sync::atomic::Ordering::SeqCst) {
+    let mut interrupted = false;
+    loop {
+        if interrupt.load(std::sync::atomic::Ordering::SeqCst) {
+            interrupted = true;
+            break;
+        }
         let Some(result) = frames.next() else { break };
         processed += 1;
         // A whole row at a time, so an interrupted or failed run leaves valid rows.
@@ -130,9 +137,17 @@ pub fn process(args: ProcessArgs) -> Result<ExitCode, Failure> {
             dropped.0, dropped.1
         );
     }
-    if processed < total {
+    if interrupted {
         return Err(Failure::runtime(anyhow::anyhow!(
-            "interrupted after {processed} of {total} frames; the rows written are complete"
+            "interrupted after {processed} frames; the rows written are complete"
+        )));
+    }
+    // A video cut short (a recording that stopped mid-write) decodes fewer
+    // frames than its container announces.
+    if let Some(total) = frames.len_hint().filter(|total| processed < *total) {
+        return Err(Failure::runtime(anyhow::anyhow!(
+            "{}: the frames end after {processed} of the {total} announced (a truncated or damaged file?); the rows written are complete",
+            args.frames
         )));
     }
     Ok(ExitCode::SUCCESS)

@@ -1,0 +1,92 @@
+//! Stage `source`: where the frames of `vsphere process` come from, one
+//! file per kind. A source hands out frames in order, each with its name
+//! (the `frame` column), its time stamp in seconds (the `t` column) and its
+//! image, or why it could not be read; the stages never see which kind it
+//! is.
+//!
+//! | kind | `--frames` | `frame` | `t` |
+//! |---|---|---|---|
+//! | [`folder`] | a folder of images, or a glob | the file name | the file's modification time (s since the Unix epoch) |
+//! | [`video`] | a video file (`.mp4`, `.mkv`, `.avi`, `.mov`, `.webm`) | the frame index | the container's presentation time (s from the start) |
+
+pub mod folder;
+pub mod video;
+
+use crate::render::GrayImage;
+use crate::sequence::SequenceError;
+use std::path::Path;
+
+/// One frame of a source.
+#[derive(Debug)]
+pub struct SourceFrame {
+    /// Its name in the output: a file name, or a frame index.
+    pub name: String,
+    /// Its time stamp (s), when the source has one.
+    pub t: Option<f64>,
+    /// The image, 8-bit grey, or why it could not be read.
+    pub image: Result<GrayImage, SequenceError>,
+}
+
+/// Frames, in order.
+pub trait FrameSource: Send {
+    /// The next frame, or `None` at the end.
+    fn next_frame(&mut self) -> Option<SourceFrame>;
+
+    /// How many frames there are, when the source knows (for progress;
+    /// a video's count is its container's estimate).
+    fn len_hint(&self) -> Option<usize>;
+}
+
+/// File endings read as videos.
+pub const VIDEO_EXTENSIONS: &[&str] = &["mp4", "mkv", "avi", "mov", "webm"];
+
+/// Whether `frames` names a video file (by its ending).
+pub fn is_video(frames: &str) -> bool {
+    let path = Path::new(frames);
+    path.is_file()
+        && path
+            .extension()
+            .and_then(|e| e.to_str())
+            .is_some_and(|e| VIDEO_EXTENSIONS.contains(&e.to_ascii_lowercase().as_str()))
+}
+
+/// The source `--frames` names: a video file, or a folder or glob of
+/// images (without the file `except`, the desired image, which may sit
+/// among them). Frames must be `width` × `height`; others are unreadable.
+pub fn open(
+    frames: &str,
+    except: &Path,
+    width: u32,
+    height: u32,
+) -> Result<Box<dyn FrameSource>, SequenceError> {
+    if is_video(frames) {
+        Ok(Box::new(video::VideoSource::open(
+            Path::new(frames),
+            width,
+            height,
+        )?))
+    } else {
+        Ok(Box::new(folder::FolderSource::open(
+            frames, except, width, height,
+        )?))
+    }
+}
+
+/// `image`, or the error that says it is not `width` × `height`.
+fn check_size(
+    path: &Path,
+    image: GrayImage,
+    width: u32,
+    height: u32,
+) -> Result<GrayImage, SequenceError> {
+    if image.dimensions() == (width, height) {
+        return Ok(image);
+    }
+    Err(SequenceError::WrongSize {
+        path: path.to_path_buf(),
+        width: image.width(),
+        height: image.height(),
+        expected_width: width,
+        expected_height: height,
+    })
+}
