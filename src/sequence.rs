@@ -257,6 +257,8 @@ pub struct FrameResult {
     pub frame: String,
     /// Its time stamp (s), when the source has one.
     pub t: Option<f64>,
+    /// When the source read it ([`crate::source::SourceFrame::arrived`]).
+    pub arrived: std::time::Instant,
     /// Its status.
     pub status: FrameStatus,
     /// Tags seen.
@@ -293,6 +295,7 @@ pub fn process_frame(
     let result = |status, tags, report, message, dropped| FrameResult {
         frame: frame.name.clone(),
         t: frame.t,
+        arrived: frame.arrived,
         status,
         tags,
         report,
@@ -343,8 +346,8 @@ pub struct SequenceInputs {
     pub board: PathBuf,
     /// The image taken at the desired pose.
     pub desired: PathBuf,
-    /// A folder of frames, or a glob.
-    pub frames: String,
+    /// Where the frames come from.
+    pub frames: crate::source::Frames,
     /// The stages file; the defaults without one.
     pub stages: Option<PathBuf>,
 }
@@ -370,6 +373,18 @@ pub enum OpenError {
     /// The frames cannot be listed.
     #[error(transparent)]
     Frames(SequenceError),
+    /// Raw frames are announced with another size than the calibration's.
+    #[error("--size {width}x{height}: the calibration is for {expected_width}x{expected_height} px frames")]
+    FrameSize {
+        /// The width given.
+        width: u32,
+        /// The height given.
+        height: u32,
+        /// The calibration's width.
+        expected_width: u32,
+        /// The calibration's height.
+        expected_height: u32,
+    },
     /// The detector cannot be built.
     #[error(transparent)]
     Detector(#[from] crate::detect::DetectorError),
@@ -425,6 +440,20 @@ impl Sequence {
             read_frame(&inputs.desired, camera.as_ref()).map_err(OpenError::Desired)?;
         // The desired image is not a frame, even in the frames' folder.
         let size = camera.size();
+        if let crate::source::Frames::Stdin {
+            size: (width, height),
+            ..
+        } = inputs.frames
+        {
+            if (width, height) != (size.width, size.height) {
+                return Err(OpenError::FrameSize {
+                    width,
+                    height,
+                    expected_width: size.width,
+                    expected_height: size.height,
+                });
+            }
+        }
         let frames = crate::source::open(&inputs.frames, &inputs.desired, size.width, size.height)
             .map_err(OpenError::Frames)?;
         let mut detector = stages.detector.build()?;
@@ -639,6 +668,7 @@ mod tests {
         let r = FrameResult {
             frame: "x, \"y\".png".into(),
             t: None,
+            arrived: std::time::Instant::now(),
             status: FrameStatus::Unreadable,
             tags: 0,
             report: None,

@@ -242,7 +242,7 @@ impl Process {
             calibration,
             board,
             desired,
-            frames,
+            frames: vsphere::source::Frames::Path(frames),
             stages,
         };
         let sequence = py

@@ -18,12 +18,30 @@ pub struct ProcessArgs {
     /// The image taken at the desired pose.
     #[arg(long, value_name = "DESIRED.png")]
     desired: PathBuf,
-    /// A folder of frames, or a glob such as 'seq/*.png'; read in natural order.
-    #[arg(long, value_name = "DIR_OR_GLOB")]
-    frames: String,
-    /// The output file (CSV, or JSON lines with --jsonl).
+    /// A folder of frames or a glob such as 'seq/*.png' (read in natural
+    /// order), or a video file (.mp4, .mkv, .avi, .mov, .webm).
+    #[arg(
+        long,
+        value_name = "DIR_OR_GLOB_OR_VIDEO",
+        required_unless_present = "stdin",
+        conflicts_with = "stdin"
+    )]
+    frames: Option<String>,
+    /// Read raw frames from standard input instead (as `ffmpeg -f rawvideo`
+    /// writes them), of --size pixels in --pixel-format; one JSON line a
+    /// frame on standard output, each as soon as its frame is processed.
+    #[arg(long, requires = "size")]
+    stdin: bool,
+    /// With --stdin: the frames' size, WIDTHxHEIGHT (the calibration's).
+    #[arg(long, value_name = "WxH", value_parser = parse_size)]
+    size: Option<(u32, u32)>,
+    /// With --stdin: the pixels' layout.
+    #[arg(long, value_enum, default_value = "gray8")]
+    pixel_format: PixelFormatArg,
+    /// The output file (CSV, or JSON lines with --jsonl); without it, JSON
+    /// lines on standard output, flushed a frame at a time.
     #[arg(long, value_name = "OUT.csv")]
-    out: PathBuf,
+    out: Option<PathBuf>,
     /// The stages: a file with a [stages] table (a scenario file works) or
     /// with [detector], [control], … at the top; defaults as in `simulate`.
     #[arg(long, value_name = "STAGES.toml")]
@@ -33,23 +51,58 @@ pub struct ProcessArgs {
     jsonl: bool,
 }
 
-/// Where `process` writes its rows: CSV, or JSON lines.
+/// `--pixel-format`.
+#[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum PixelFormatArg {
+    /// One byte of grey a pixel.
+    Gray8,
+    /// Three bytes, red, green, blue, a pixel (read as their luma).
+    Rgb8,
+}
+
+fn parse_size(text: &str) -> Result<(u32, u32), String> {
+    let bad = || format!("`{text}`: expected WIDTHxHEIGHT in pixels, e.g. 1304x1022");
+    let (w, h) = text.split_once(['x', 'X']).ok_or_else(bad)?;
+    let (w, h): (u32, u32) = (
+        w.trim().parse().map_err(|_| bad())?,
+        h.trim().parse().map_err(|_| bad())?,
+    );
+    if w == 0 || h == 0 {
+        return Err(bad());
+    }
+    Ok((w, h))
+}
+
+/// Where `process` writes its rows: CSV, JSON lines, or JSON lines on
+/// standard output.
 pub enum FrameRows {
     Csv(vsphere::rows::CsvFile<vsphere::sequence::FrameRow>),
     Jsonl(vsphere::rows::RowFile),
+    Stdout(std::io::Stdout),
 }
 
 impl FrameRows {
     fn append(&mut self, result: &vsphere::sequence::FrameResult) -> anyhow::Result<()> {
+        let line = |what: &str| {
+            let record = vsphere::sequence::FrameRecord::new(result);
+            vsphere::finite::json_text(&record, false)
+                .map(|line| line + "\n")
+                .with_context(|| format!("{what}: frame {}", record.frame))
+        };
         match self {
             FrameRows::Csv(file) => Ok(file.append(&[vsphere::sequence::FrameRow::new(result)])?),
             FrameRows::Jsonl(file) => {
-                let record = vsphere::sequence::FrameRecord::new(result);
-                let line = vsphere::finite::json_text(&record, false).with_context(|| {
-                    format!("{}: frame {}", file.path().display(), record.frame)
-                })?;
-                file.append(format!("{line}\n").as_bytes())
+                let text = line(&file.path().display().to_string())?;
+                file.append(text.as_bytes())
                     .with_context(|| format!("cannot write {}", file.path().display()))
+            }
+            FrameRows::Stdout(out) => {
+                use std::io::Write;
+                let text = line("standard output")?;
+                let mut out = out.lock();
+                out.write_all(text.as_bytes())
+                    .and_then(|_| out.flush())
+                    .context("cannot write to standard output")
             }
         }
     }
@@ -61,29 +114,52 @@ pub fn process(args: ProcessArgs) -> Result<ExitCode, Failure> {
         calibration: args.calib.clone(),
         board: args.board.clone(),
         desired: args.desired.clone(),
-        frames: args.frames.clone(),
+        frames: match (&args.frames, args.stdin) {
+            (Some(path), _) => vsphere::source::Frames::Path(path.clone()),
+            (None, _) => vsphere::source::Frames::Stdin {
+                format: match args.pixel_format {
+                    PixelFormatArg::Gray8 => vsphere::source::stdin::PixelFormat::Gray8,
+                    PixelFormatArg::Rgb8 => vsphere::source::stdin::PixelFormat::Rgb8,
+                },
+                size: args.size.unwrap_or((0, 0)),
+            },
+        },
         stages: args.config.clone(),
     })
     .map_err(|e| Failure {
         code: if e.is_usage() { 2 } else { 1 },
         error: e.into(),
     })?;
-    super::create_parent(&args.out)?;
+    let target = args
+        .out
+        .as_ref()
+        .map_or("standard output".to_string(), |p| p.display().to_string());
     let write_error = |e: &dyn std::fmt::Display| {
         Failure::runtime(anyhow::anyhow!(
-            "{e}; the rows before it in {} are complete",
-            args.out.display()
+            "{e}; the rows before it in {target} are complete"
         ))
     };
-    let mut out = if args.jsonl {
-        vsphere::rows::RowFile::create(&args.out, "")
-            .map(FrameRows::Jsonl)
-            .map_err(|e| write_error(&format!("cannot write {}: {e}", args.out.display())))?
-    } else {
-        vsphere::rows::CsvFile::create(&args.out)
-            .map(FrameRows::Csv)
-            .map_err(|e| write_error(&e))?
+    let mut out = match &args.out {
+        None => FrameRows::Stdout(std::io::stdout()),
+        Some(path) => {
+            super::create_parent(path)?;
+            if args.jsonl {
+                vsphere::rows::RowFile::create(path, "")
+                    .map(FrameRows::Jsonl)
+                    .map_err(|e| write_error(&format!("cannot write {}: {e}", path.display())))?
+            } else {
+                vsphere::rows::CsvFile::create(path)
+                    .map(FrameRows::Csv)
+                    .map_err(|e| write_error(&e))?
+            }
+        }
     };
+    // With the rows on standard output, the report goes to standard error.
+    let report = |line: String| match args.out {
+        Some(_) => println!("{line}"),
+        None => eprintln!("{line}"),
+    };
+    let mut latencies_ms = Vec::new();
     let bar = match frames.len_hint() {
         Some(total) => progress_bar(total as u64, "frames"),
         None => indicatif::ProgressBar::hidden(),
@@ -102,6 +178,7 @@ pub fn process(args: ProcessArgs) -> Result<ExitCode, Failure> {
         processed += 1;
         // A whole row at a time, so an interrupted or failed run leaves valid rows.
         out.append(&result).map_err(|e| write_error(&e))?;
+        latencies_ms.push(result.arrived.elapsed().as_secs_f64() * 1e3);
         *counts.entry(result.status.as_str()).or_default() += 1;
         dropped.0 += result.dropped.duplicates;
         dropped.1 += result.dropped.unknown;
@@ -124,13 +201,24 @@ pub fn process(args: ProcessArgs) -> Result<ExitCode, Failure> {
         )
     })
     .collect();
-    println!(
-        "{} frames: {}; rows in {}",
+    report(format!(
+        "{} frames: {}; rows in {target}",
         processed,
         summary.join(", "),
-        args.out.display()
-    );
-    println!("detector: {}", frames.detector_settings());
+    ));
+    report(format!("detector: {}", frames.detector_settings()));
+    let quantile = |q: f64| {
+        let mut sorted = latencies_ms.clone();
+        sorted.sort_by(f64::total_cmp);
+        sorted[((sorted.len() - 1) as f64 * q).round() as usize]
+    };
+    if !latencies_ms.is_empty() {
+        report(format!(
+            "latency from a frame's arrival to its row: median {:.2} ms, p95 {:.2} ms",
+            quantile(0.5),
+            quantile(0.95)
+        ));
+    }
     if dropped.0 + dropped.1 > 0 {
         eprintln!(
             "warning: {} detections were dropped for duplicated ids and {} for ids not on the board (columns dropped_duplicates, dropped_unknown)",
@@ -147,7 +235,18 @@ pub fn process(args: ProcessArgs) -> Result<ExitCode, Failure> {
     if let Some(total) = frames.len_hint().filter(|total| processed < *total) {
         return Err(Failure::runtime(anyhow::anyhow!(
             "{}: the frames end after {processed} of the {total} announced (a truncated or damaged file?); the rows written are complete",
-            args.frames
+            args.frames.as_deref().unwrap_or("the frames")
+        )));
+    }
+    if processed == 0 {
+        return Err(Failure::runtime(match &args.frames {
+            Some(frames) => anyhow::anyhow!("{frames}: no frame could be decoded"),
+            None => anyhow::anyhow!("standard input held no frame"),
+        }));
+    }
+    if counts.contains_key(FrameStatus::Unreadable.as_str()) && args.stdin {
+        return Err(Failure::runtime(anyhow::anyhow!(
+            "standard input ended inside a frame (its row says where); the rows before it are complete"
         )));
     }
     Ok(ExitCode::SUCCESS)

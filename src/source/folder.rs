@@ -50,6 +50,7 @@ impl FrameSource for FolderSource {
                 .map(|n| n.to_string_lossy().into_owned())
                 .unwrap_or_default(),
             t: modified(path),
+            arrived: std::time::Instant::now(),
             image: read_grey(path).and_then(|image| check_size(path, image, width, height)),
         })
     }

@@ -8,8 +8,10 @@
 //! |---|---|---|---|
 //! | [`folder`] | a folder of images, or a glob | the file name | the file's modification time (s since the Unix epoch) |
 //! | [`video`] | a video file (`.mp4`, `.mkv`, `.avi`, `.mov`, `.webm`) | the frame index | the container's presentation time (s from the start) |
+//! | [`stdin`] | raw frames on standard input (`--stdin`) | the frame index | its arrival (s after the first frame's) |
 
 pub mod folder;
+pub mod stdin;
 pub mod video;
 
 use crate::render::GrayImage;
@@ -23,6 +25,8 @@ pub struct SourceFrame {
     pub name: String,
     /// Its time stamp (s), when the source has one.
     pub t: Option<f64>,
+    /// When it was read, for the latency from arrival to output.
+    pub arrived: std::time::Instant,
     /// The image, 8-bit grey, or why it could not be read.
     pub image: Result<GrayImage, SequenceError>,
 }
@@ -50,25 +54,45 @@ pub fn is_video(frames: &str) -> bool {
             .is_some_and(|e| VIDEO_EXTENSIONS.contains(&e.to_ascii_lowercase().as_str()))
 }
 
-/// The source `--frames` names: a video file, or a folder or glob of
-/// images (without the file `except`, the desired image, which may sit
-/// among them). Frames must be `width` × `height`; others are unreadable.
+/// Where frames come from, as `vsphere process` is told.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Frames {
+    /// `--frames`: a video file, or a folder or glob of images.
+    Path(String),
+    /// `--stdin`: raw frames on standard input, of `size` (width, height)
+    /// pixels in `format`.
+    Stdin {
+        /// The pixels' layout.
+        format: stdin::PixelFormat,
+        /// The frames' size, (width, height).
+        size: (u32, u32),
+    },
+}
+
+/// The source of `frames` (a folder or glob without the file `except`,
+/// the desired image, which may sit among the frames). Frames must be
+/// `width` × `height`; others are unreadable.
 pub fn open(
-    frames: &str,
+    frames: &Frames,
     except: &Path,
     width: u32,
     height: u32,
 ) -> Result<Box<dyn FrameSource>, SequenceError> {
-    if is_video(frames) {
-        Ok(Box::new(video::VideoSource::open(
-            Path::new(frames),
+    match frames {
+        Frames::Path(path) if is_video(path) => Ok(Box::new(video::VideoSource::open(
+            Path::new(path),
             width,
             height,
-        )?))
-    } else {
-        Ok(Box::new(folder::FolderSource::open(
-            frames, except, width, height,
-        )?))
+        )?)),
+        Frames::Path(pattern) => Ok(Box::new(folder::FolderSource::open(
+            pattern, except, width, height,
+        )?)),
+        Frames::Stdin { format, size } => Ok(Box::new(stdin::RawSource::new(
+            std::io::stdin(),
+            size.0,
+            size.1,
+            *format,
+        ))),
     }
 }
 

@@ -115,6 +115,7 @@ impl FrameSource for VideoSource {
         Some(SourceFrame {
             name: index.to_string(),
             t,
+            arrived: std::time::Instant::now(),
             image,
         })
     }
