@@ -350,6 +350,9 @@ pub struct SequenceInputs {
     pub frames: crate::source::Frames,
     /// The stages file; the defaults without one.
     pub stages: Option<PathBuf>,
+    /// Raised to stop a source that waits for frames (`--follow`), as
+    /// Ctrl-C does.
+    pub stop: Option<&'static std::sync::atomic::AtomicBool>,
 }
 
 /// Why a sequence run could not start. [`OpenError::is_usage`] tells the
@@ -454,8 +457,14 @@ impl Sequence {
                 });
             }
         }
-        let frames = crate::source::open(&inputs.frames, &inputs.desired, size.width, size.height)
-            .map_err(OpenError::Frames)?;
+        let frames = crate::source::open(
+            &inputs.frames,
+            &inputs.desired,
+            size.width,
+            size.height,
+            inputs.stop,
+        )
+        .map_err(OpenError::Frames)?;
         let mut detector = stages.detector.build()?;
         let refinement = stages.detector.refinement();
         let desired = observe_image(

@@ -244,6 +244,7 @@ impl Process {
             desired,
             frames: vsphere::source::Frames::Path(frames),
             stages,
+            stop: None,
         };
         let sequence = py
             .detach(|| Sequence::open(&inputs))

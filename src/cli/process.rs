@@ -23,10 +23,18 @@ pub struct ProcessArgs {
     #[arg(
         long,
         value_name = "DIR_OR_GLOB_OR_VIDEO",
-        required_unless_present = "stdin",
-        conflicts_with = "stdin"
+        required_unless_present_any = ["stdin", "follow"],
+        conflicts_with_all = ["stdin", "follow"]
     )]
     frames: Option<String>,
+    /// Follow a folder instead: each new image as it is written (whole:
+    /// renamed into the folder, or its size unchanged for 10 ms), until
+    /// Ctrl-C or --idle-timeout.
+    #[arg(long, value_name = "DIR", conflicts_with = "stdin")]
+    follow: Option<PathBuf>,
+    /// With --follow: stop after this many seconds without a new frame.
+    #[arg(long, value_name = "S", requires = "follow")]
+    idle_timeout: Option<f64>,
     /// Read raw frames from standard input instead (as `ffmpeg -f rawvideo`
     /// writes them), of --size pixels in --pixel-format; one JSON line a
     /// frame on standard output, each as soon as its frame is processed.
@@ -110,13 +118,23 @@ impl FrameRows {
 
 pub fn process(args: ProcessArgs) -> Result<ExitCode, Failure> {
     use vsphere::sequence::{self, FrameStatus};
+    if let Some(s) = args.idle_timeout.filter(|s| !(s.is_finite() && *s > 0.0)) {
+        return Err(Failure {
+            code: 2,
+            error: anyhow::anyhow!("--idle-timeout {s}: expected a finite number of seconds > 0"),
+        });
+    }
     let mut frames = sequence::Sequence::open(&sequence::SequenceInputs {
         calibration: args.calib.clone(),
         board: args.board.clone(),
         desired: args.desired.clone(),
-        frames: match (&args.frames, args.stdin) {
+        frames: match (&args.frames, &args.follow) {
             (Some(path), _) => vsphere::source::Frames::Path(path.clone()),
-            (None, _) => vsphere::source::Frames::Stdin {
+            (None, Some(dir)) => vsphere::source::Frames::Follow {
+                dir: dir.clone(),
+                idle_timeout: args.idle_timeout,
+            },
+            (None, None) => vsphere::source::Frames::Stdin {
                 format: match args.pixel_format {
                     PixelFormatArg::Gray8 => vsphere::source::stdin::PixelFormat::Gray8,
                     PixelFormatArg::Rgb8 => vsphere::source::stdin::PixelFormat::Rgb8,
@@ -125,6 +143,7 @@ pub fn process(args: ProcessArgs) -> Result<ExitCode, Failure> {
             },
         },
         stages: args.config.clone(),
+        stop: Some(interrupt_flag()),
     })
     .map_err(|e| Failure {
         code: if e.is_usage() { 2 } else { 1 },
@@ -225,7 +244,8 @@ pub fn process(args: ProcessArgs) -> Result<ExitCode, Failure> {
             dropped.0, dropped.1
         );
     }
-    if interrupted {
+    // Following a folder, Ctrl-C is how a run ends.
+    if interrupted && args.follow.is_none() {
         return Err(Failure::runtime(anyhow::anyhow!(
             "interrupted after {processed} frames; the rows written are complete"
         )));
@@ -241,6 +261,9 @@ pub fn process(args: ProcessArgs) -> Result<ExitCode, Failure> {
     if processed == 0 {
         return Err(Failure::runtime(match &args.frames {
             Some(frames) => anyhow::anyhow!("{frames}: no frame could be decoded"),
+            None if args.follow.is_some() => {
+                anyhow::anyhow!("no frame was written into the followed folder")
+            }
             None => anyhow::anyhow!("standard input held no frame"),
         }));
     }

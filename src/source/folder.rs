@@ -30,7 +30,7 @@ impl FolderSource {
 }
 
 /// The modification time of `path` in seconds since the Unix epoch.
-fn modified(path: &Path) -> Option<f64> {
+pub(super) fn modified(path: &Path) -> Option<f64> {
     let time = std::fs::metadata(path).ok()?.modified().ok()?;
     Some(
         time.duration_since(std::time::UNIX_EPOCH)

@@ -9,8 +9,10 @@
 //! | [`folder`] | a folder of images, or a glob | the file name | the file's modification time (s since the Unix epoch) |
 //! | [`video`] | a video file (`.mp4`, `.mkv`, `.avi`, `.mov`, `.webm`) | the frame index | the container's presentation time (s from the start) |
 //! | [`stdin`] | raw frames on standard input (`--stdin`) | the frame index | its arrival (s after the first frame's) |
+//! | [`follow`] | a folder's new images as they are written (`--follow`) | the file name | the file's modification time |
 
 pub mod folder;
+pub mod follow;
 pub mod stdin;
 pub mod video;
 
@@ -59,6 +61,14 @@ pub fn is_video(frames: &str) -> bool {
 pub enum Frames {
     /// `--frames`: a video file, or a folder or glob of images.
     Path(String),
+    /// `--follow`: a folder's images as they are written, until
+    /// `idle_timeout` (s) passes without one, or Ctrl-C.
+    Follow {
+        /// The folder.
+        dir: std::path::PathBuf,
+        /// Seconds without a new frame after which to stop; none: never.
+        idle_timeout: Option<f64>,
+    },
     /// `--stdin`: raw frames on standard input, of `size` (width, height)
     /// pixels in `format`.
     Stdin {
@@ -71,14 +81,24 @@ pub enum Frames {
 
 /// The source of `frames` (a folder or glob without the file `except`,
 /// the desired image, which may sit among the frames). Frames must be
-/// `width` × `height`; others are unreadable.
+/// `width` × `height`; others are unreadable. Sources that wait for frames
+/// end when `stop` is raised.
 pub fn open(
     frames: &Frames,
     except: &Path,
     width: u32,
     height: u32,
+    stop: Option<&'static std::sync::atomic::AtomicBool>,
 ) -> Result<Box<dyn FrameSource>, SequenceError> {
     match frames {
+        Frames::Follow { dir, idle_timeout } => Ok(Box::new(follow::FollowSource::open(
+            dir,
+            except,
+            width,
+            height,
+            idle_timeout.map(std::time::Duration::from_secs_f64),
+            stop,
+        )?)),
         Frames::Path(path) if is_video(path) => Ok(Box::new(video::VideoSource::open(
             Path::new(path),
             width,
