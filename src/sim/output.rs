@@ -10,6 +10,7 @@ use crate::frames::{write_frame, FrameTruth};
 use crate::plot;
 use crate::rows::{CsvError, CsvFile};
 use serde::Serialize;
+use std::convert::Infallible;
 use std::path::{Path, PathBuf};
 
 /// Why a run's files could not be written.
@@ -40,9 +41,6 @@ pub enum RunError {
     /// A frame could not be written.
     #[error("{0}")]
     Frame(String),
-    /// The run was interrupted (internal: turned into [`Stop::Interrupted`]).
-    #[error("interrupted at iteration {0}")]
-    Interrupted(u32),
     /// A figure could not be drawn.
     #[error("cannot draw {path}: {message}")]
     Figure {
@@ -469,20 +467,12 @@ pub fn write_run_log(
     options: RunOptions<'_>,
 ) -> Result<RunLog, RunError> {
     let mut files = RunFiles::create(dir)?;
-    let mut simulation = match Simulation::new(scenario) {
+    let mut simulation = match start(scenario) {
         Ok(simulation) => simulation,
-        // The loop never starts; the summary says why, and the files stay
-        // (headers only), so a run folder always has its summary.
-        Err(e) => {
-            let stop = Stop::DesiredUnusable {
-                message: e.to_string(),
-            };
-            let summary = RunSummary::without_iterations(scenario, stop);
-            write_summary(dir, &summary)?;
-            return Ok(RunLog {
-                log: Vec::new(),
-                summary,
-            });
+        // The files stay (headers only), so a run folder always has its summary.
+        Err(unstarted) => {
+            write_summary(dir, &unstarted.summary)?;
+            return Ok(*unstarted);
         }
     };
     if options.save_frames {
@@ -500,11 +490,8 @@ pub fn write_run_log(
     let mut desired = simulation.desired().clone();
     desired.frame = None;
     let mut trace = plot::FigureTrace::default();
-    let mut tally = Tally::default();
-    let mut log = Vec::new();
-    let result = simulation.run(|record| {
+    let (log, tally, stop) = run_logged(&mut simulation, options.interrupt, |record| {
         files.append(record)?;
-        log.push(LogRow::new(record));
         if options.save_frames {
             let stem = format!("{:06}", record.iteration);
             save_frame(
@@ -517,20 +504,9 @@ pub fn write_run_log(
             )?;
         }
         trace.push(record);
-        tally.push(record);
         progress.inc(1);
-        match options.interrupt {
-            Some(flag) if flag.load(std::sync::atomic::Ordering::SeqCst) => {
-                Err(RunError::Interrupted(record.iteration))
-            }
-            _ => Ok(()),
-        }
-    });
-    let stop = match result {
-        Err(RunError::Interrupted(iteration)) => Stop::Interrupted { iteration },
-        other => other?,
-    };
-
+        Ok::<(), RunError>(())
+    })?;
     let figures = plot::write_figures(dir, scenario, &desired, &trace)
         .map_err(|(path, message)| RunError::Figure { path, message })?;
     let figures = figures
@@ -559,37 +535,71 @@ pub fn run_in_memory(
     scenario: &Scenario,
     interrupt: Option<&std::sync::atomic::AtomicBool>,
 ) -> RunLog {
-    let mut simulation = match Simulation::new(scenario) {
+    let mut simulation = match start(scenario) {
         Ok(simulation) => simulation,
-        Err(e) => {
-            let stop = Stop::DesiredUnusable {
-                message: e.to_string(),
-            };
-            return RunLog {
-                log: Vec::new(),
-                summary: RunSummary::without_iterations(scenario, stop),
-            };
-        }
+        Err(unstarted) => return *unstarted,
     };
     let pair = pair_names(&simulation);
+    let (log, tally, stop) =
+        match run_logged(&mut simulation, interrupt, |_| Ok::<(), Infallible>(())) {
+            Ok(run) => run,
+            Err(never) => match never {},
+        };
+    RunLog {
+        log,
+        summary: tally.summary(scenario, stop, pair, Vec::new()),
+    }
+}
+
+/// The simulation of `scenario`, or, when its desired view is unusable,
+/// the run that never started (no rows, status `desired-unusable`).
+fn start(scenario: &Scenario) -> Result<Simulation<'_>, Box<RunLog>> {
+    Simulation::new(scenario).map_err(|e| {
+        let stop = Stop::DesiredUnusable {
+            message: e.to_string(),
+        };
+        Box::new(RunLog {
+            log: Vec::new(),
+            summary: RunSummary::without_iterations(scenario, stop),
+        })
+    })
+}
+
+/// Why [`run_logged`] stopped the loop early.
+enum Halt<E> {
+    /// The interrupt flag was raised after this iteration.
+    Interrupted(u32),
+    /// `visit` failed.
+    Failed(E),
+}
+
+/// The loop of every run: `visit` each iteration (the files of a written
+/// run), then its `log.csv` row and the summary's tally, and stop after the
+/// iteration in which `interrupt` is raised (status `interrupted`).
+fn run_logged<E>(
+    simulation: &mut Simulation<'_>,
+    interrupt: Option<&std::sync::atomic::AtomicBool>,
+    mut visit: impl FnMut(&IterationRecord) -> Result<(), E>,
+) -> Result<(Vec<LogRow>, Tally, Stop), E> {
     let mut log = Vec::new();
     let mut tally = Tally::default();
     let result = simulation.run(|record| {
+        visit(record).map_err(Halt::Failed)?;
         log.push(LogRow::new(record));
         tally.push(record);
         match interrupt {
-            Some(flag) if flag.load(std::sync::atomic::Ordering::SeqCst) => Err(record.iteration),
+            Some(flag) if flag.load(std::sync::atomic::Ordering::SeqCst) => {
+                Err(Halt::Interrupted(record.iteration))
+            }
             _ => Ok(()),
         }
     });
     let stop = match result {
         Ok(stop) => stop,
-        Err(iteration) => Stop::Interrupted { iteration },
+        Err(Halt::Interrupted(iteration)) => Stop::Interrupted { iteration },
+        Err(Halt::Failed(e)) => return Err(e),
     };
-    RunLog {
-        log,
-        summary: tally.summary(scenario, stop, pair, Vec::new()),
-    }
+    Ok((log, tally, stop))
 }
 
 fn pair_names(simulation: &Simulation<'_>) -> Option<[String; 2]> {
