@@ -107,6 +107,17 @@ pub fn max_or_nan(a: f64, b: f64) -> f64 {
     }
 }
 
+/// The 95th percentile of `values` by nearest rank (the ⌈0.95 n⌉-th
+/// smallest: the 19th of 20); `None` when there is none or one is NaN.
+pub fn p95(values: &[f64]) -> Option<f64> {
+    if values.is_empty() || values.iter().any(|v| v.is_nan()) {
+        return None;
+    }
+    let mut sorted = values.to_vec();
+    sorted.sort_by(f64::total_cmp);
+    Some(sorted[(0.95 * sorted.len() as f64).ceil() as usize - 1])
+}
+
 /// The median of `values`, the mean of the middle two for an even count;
 /// `None` when there is none or one is NaN (a NaN has no rank).
 pub fn median(values: &[f64]) -> Option<f64> {
@@ -635,6 +646,15 @@ mod tests {
         assert_eq!(median(&[4.0, 1.0, 2.0, 3.0]), Some(2.5));
         assert_eq!(median(&[1.0, f64::NAN, 3.0]), None);
         assert_eq!(median(&[]), None);
+    }
+
+    #[test]
+    fn the_p95_is_the_nearest_rank_and_has_no_value_for_a_nan_or_nothing() {
+        let values: Vec<f64> = (1..=20).rev().map(f64::from).collect();
+        assert_eq!(p95(&values), Some(19.0));
+        assert_eq!(p95(&[5.0]), Some(5.0));
+        assert_eq!(p95(&[1.0, f64::NAN]), None);
+        assert_eq!(p95(&[]), None);
     }
 
     #[test]

@@ -11,7 +11,7 @@
 //! converged, settled or at their budget.
 
 use crate::config::{ConfigError, Scenario};
-use crate::finite::median;
+use crate::finite::{median, p95};
 use crate::sim::{Simulation, Stop};
 use serde::{Deserialize, Serialize};
 use std::collections::VecDeque;
@@ -205,15 +205,6 @@ pub fn run(scenario: &StudyScenario, variant: &Variant, seed: u64) -> Result<Stu
         )
     });
     Ok(row(&stop, iterations, errors))
-}
-
-/// The 95th percentile of `values` by nearest rank (the ⌈0.95 n⌉-th
-/// smallest: the 19th of 20); `None` when empty.
-pub fn p95(values: &[f64]) -> Option<f64> {
-    let mut sorted = values.to_vec();
-    sorted.sort_by(f64::total_cmp);
-    let n = sorted.len();
-    (n > 0).then(|| sorted[(0.95 * n as f64).ceil() as usize - 1])
 }
 
 /// A variant's figures on one scenario.

@@ -226,16 +226,10 @@ pub fn process(args: ProcessArgs) -> Result<ExitCode, Failure> {
         summary.join(", "),
     ));
     report(format!("detector: {}", frames.detector_settings()));
-    let quantile = |q: f64| {
-        let mut sorted = latencies_ms.clone();
-        sorted.sort_by(f64::total_cmp);
-        sorted[((sorted.len() - 1) as f64 * q).round() as usize]
-    };
-    if !latencies_ms.is_empty() {
+    let median = vsphere::finite::median(&latencies_ms);
+    if let (Some(median), Some(p95)) = (median, vsphere::finite::p95(&latencies_ms)) {
         report(format!(
-            "latency from a frame's arrival to its row: median {:.2} ms, p95 {:.2} ms",
-            quantile(0.5),
-            quantile(0.95)
+            "latency from a frame's arrival to its row: median {median:.2} ms, p95 {p95:.2} ms"
         ));
     }
     if dropped.0 + dropped.1 > 0 {
