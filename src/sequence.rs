@@ -65,6 +65,13 @@ pub enum SequenceError {
     },
 }
 
+/// Whether `path` ends in one of `extensions` (lower case), in any case.
+pub fn has_extension(path: &Path, extensions: &[&str]) -> bool {
+    path.extension()
+        .and_then(|e| e.to_str())
+        .is_some_and(|e| extensions.contains(&e.to_ascii_lowercase().as_str()))
+}
+
 /// Natural order: digit runs compare as numbers, so `f2.png` < `f10.png`.
 pub fn natural_cmp(a: &str, b: &str) -> Ordering {
     let (mut x, mut y) = (a.chars().peekable(), b.chars().peekable());
@@ -111,11 +118,7 @@ pub fn list_frames(pattern: &str) -> Result<Vec<PathBuf>, SequenceError> {
                 source,
             })?
             .filter_map(|e| e.ok().map(|e| e.path()))
-            .filter(|p| {
-                p.extension()
-                    .and_then(|e| e.to_str())
-                    .is_some_and(|e| FRAME_EXTENSIONS.contains(&e.to_ascii_lowercase().as_str()))
-            })
+            .filter(|p| has_extension(p, FRAME_EXTENSIONS))
             .collect()
     } else {
         glob::glob(pattern)

@@ -6,7 +6,7 @@
 //! passes with no new frame, or until `stop` is raised (Ctrl-C).
 
 use super::{check_size, FrameSource, SourceFrame};
-use crate::sequence::{natural_cmp, read_grey, SequenceError, FRAME_EXTENSIONS};
+use crate::sequence::{has_extension, natural_cmp, read_grey, SequenceError, FRAME_EXTENSIONS};
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -61,11 +61,7 @@ impl FollowSource {
         let mut whole = Vec::new();
         for entry in entries.filter_map(Result::ok) {
             let path = entry.path();
-            let is_frame = path
-                .extension()
-                .and_then(|e| e.to_str())
-                .is_some_and(|e| FRAME_EXTENSIONS.contains(&e.to_ascii_lowercase().as_str()));
-            if !is_frame || self.done.contains(&path) {
+            if !has_extension(&path, FRAME_EXTENSIONS) || self.done.contains(&path) {
                 continue;
             }
             if self.except.is_some() && std::fs::canonicalize(&path).ok() == self.except {

@@ -49,11 +49,7 @@ pub const VIDEO_EXTENSIONS: &[&str] = &["mp4", "mkv", "avi", "mov", "webm"];
 /// Whether `frames` names a video file (by its ending).
 pub fn is_video(frames: &str) -> bool {
     let path = Path::new(frames);
-    path.is_file()
-        && path
-            .extension()
-            .and_then(|e| e.to_str())
-            .is_some_and(|e| VIDEO_EXTENSIONS.contains(&e.to_ascii_lowercase().as_str()))
+    path.is_file() && crate::sequence::has_extension(path, VIDEO_EXTENSIONS)
 }
 
 /// Where frames come from, as `vsphere process` is told.
