@@ -47,18 +47,14 @@ fn follow_process(dir: &Path, extra: &[&str]) -> std::process::Child {
     spawn(&args)
 }
 
-/// The simulator's rows of the sequence (`simulated.csv`).
+/// The simulator's screws (vx..wz) for the sequence (`simulated.csv`).
 fn simulated() -> Vec<Vec<f64>> {
-    std::fs::read_to_string(sequence().join("simulated.csv"))
-        .expect("simulated.csv")
-        .lines()
-        .skip(1)
-        .map(|l| l.split(',').map(|x| x.parse().expect("a number")).collect())
-        .collect()
+    common::read_table(&sequence().join("simulated.csv"))
+        .number_rows(&["vx", "vy", "vz", "wx", "wy", "wz"])
 }
 
 /// Read one JSON row; check its frame name, its status `ok` and its screw
-/// against the simulator's row `expected` (columns vx..wz).
+/// against the simulator's `expected`.
 fn expect_row(stdout: &mut impl BufRead, name: &str, expected: &[f64]) -> serde_json::Value {
     let mut line = String::new();
     assert!(
@@ -74,7 +70,7 @@ fn expect_row(stdout: &mut impl BufRead, name: &str, expected: &[f64]) -> serde_
         .iter()
         .map(|v| v.as_f64().expect("a number"))
         .collect();
-    vsphere::testing::assert_rows_close(name, &[screw], &[expected[7..13].to_vec()], 1e-9);
+    vsphere::testing::assert_rows_close(name, &[screw], &[expected.to_vec()], 1e-9);
     row
 }
 
