@@ -341,14 +341,8 @@ impl Figure for SceneSpec<'_> {
             .legend(|(x, y)| {
                 PathElement::new(vec![(x, y), (x + 20, y)], palette(0).stroke_width(2))
             });
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperLeft)
-            .background_style(WHITE.mix(0.8))
-            .border_style(BLACK)
-            .label_font((FONT, 14))
-            .draw()
-            .map_err(err)
+        // Upper left: the right holds the tallest axis's labels.
+        draw_legend_at(&mut chart, SeriesLabelPosition::UpperLeft)
     }
 }
 
@@ -699,14 +693,28 @@ impl Figure for TrajectorySpec<'_> {
     }
 }
 
-/// The legend box of every figure: white, framed, 14 pt.
+/// The legend box of every figure: white, framed, 14 pt, at plotters'
+/// default place (middle right).
 fn draw_legend<'a, DB, CT>(chart: &mut ChartContext<'a, DB, CT>) -> Result<(), String>
+where
+    DB: DrawingBackend + 'a,
+    CT: CoordTranslate,
+{
+    draw_legend_at(chart, SeriesLabelPosition::MiddleRight)
+}
+
+/// [`draw_legend`] at `position`.
+fn draw_legend_at<'a, DB, CT>(
+    chart: &mut ChartContext<'a, DB, CT>,
+    position: SeriesLabelPosition,
+) -> Result<(), String>
 where
     DB: DrawingBackend + 'a,
     CT: CoordTranslate,
 {
     chart
         .configure_series_labels()
+        .position(position)
         .background_style(WHITE.mix(0.8))
         .border_style(BLACK)
         .label_font((FONT, 14))
