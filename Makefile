@@ -42,12 +42,17 @@ test: deps
 # (maturin, from PyPI into pip's build environment, builds python/ against
 # the same target folder), the example, then its pytest suite. The venv
 # takes from PyPI: numpy (the package's one dependency), pytest and pandas
-# (for Run.to_pandas) for the tests.
+# (for Run.to_pandas) for the tests, and the independent tools the
+# recording tests write and read ROS 2 bags with: the official MCAP
+# writer and reader (mcap, mcap-ros2-support, with zstandard and lz4 for
+# chunk compression), Pillow for PNG and JPEG, jsonschema for the status
+# channel's schema.
 PY_VENV := target/python-venv
 python-test: deps
 	$(CARGO) build --release --locked
 	[ -x $(PY_VENV)/bin/python ] || python3 -m venv $(PY_VENV)
-	$(PY_VENV)/bin/pip install --quiet --disable-pip-version-check pytest pandas
+	$(PY_VENV)/bin/pip install --quiet --disable-pip-version-check pytest pandas \
+	  mcap mcap-ros2-support zstandard lz4 pillow jsonschema
 	$(PY_VENV)/bin/pip install --quiet --disable-pip-version-check .
 	$(PY_VENV)/bin/python examples/servo_loop.py --plot target/servo_loop.png
 	cd python/tests && VSPHERE_BIN=$(CURDIR)/target/release/vsphere $(CURDIR)/$(PY_VENV)/bin/python -m pytest -q -p no:cacheprovider

@@ -881,6 +881,68 @@ pub fn draw_tags(
     Ok(rgb)
 }
 
+/// One frame of a run's video: the image (or a white frame of `size` for
+/// geometry runs), each point's trail so far as a thin line, the desired
+/// positions as green rings and the points seen now as red dots, and
+/// `caption` at the top left. Pixels (u, v) are drawn at column u, row v
+/// ([`crate::conventions::pixel_centre`]).
+pub fn draw_servo_frame(
+    image: Option<&crate::render::GrayImage>,
+    size: (u32, u32),
+    desired: &[crate::observe::ImagePoint],
+    current: &[crate::observe::ImagePoint],
+    trails: &BTreeMap<PointName, Vec<crate::camera::Pixel>>,
+    caption: &str,
+) -> Result<image::RgbImage, String> {
+    register_font();
+    let mut rgb = match image {
+        Some(image) => image::DynamicImage::ImageLuma8(image.clone()).to_rgb8(),
+        None => image::RgbImage::from_pixel(size.0, size.1, image::Rgb([255, 255, 255])),
+    };
+    let (width, height) = rgb.dimensions();
+    {
+        let root = BitMapBackend::with_buffer(rgb.as_mut(), (width, height)).into_drawing_area();
+        let at = |p: &crate::camera::Pixel| (p.x.round() as i32, p.y.round() as i32);
+        // Marks scale with the image: 1304 px wide gives 4 px dots.
+        let unit = (f64::from(width.max(height)) / 320.0).clamp(2.0, 8.0);
+        let trail_colour = RGBColor(40, 110, 230);
+        for trail in trails.values().filter(|t| t.len() > 1) {
+            let line: Vec<(i32, i32)> = trail.iter().map(at).collect();
+            root.draw(&PathElement::new(line, trail_colour.stroke_width(1)))
+                .map_err(|e| e.to_string())?;
+        }
+        let green = RGBColor(20, 170, 60);
+        for p in desired {
+            root.draw(&Circle::new(
+                at(&p.pixel),
+                (1.6 * unit) as i32,
+                green.stroke_width(2),
+            ))
+            .map_err(|e| e.to_string())?;
+        }
+        let red = RGBColor(220, 30, 30);
+        for p in current {
+            root.draw(&Circle::new(at(&p.pixel), unit as i32, red.filled()))
+                .map_err(|e| e.to_string())?;
+        }
+        let font_size = 6.0 * unit;
+        let box_width = (caption.chars().count() as f64 * font_size * 0.55) as i32 + 12;
+        root.draw(&Rectangle::new(
+            [(0, 0), (box_width, (font_size * 1.5) as i32)],
+            WHITE.mix(0.8).filled(),
+        ))
+        .map_err(|e| e.to_string())?;
+        root.draw(&Text::new(
+            caption.to_string(),
+            (6, (font_size * 0.2) as i32),
+            (FONT, font_size).into_font().color(&BLACK),
+        ))
+        .map_err(|e| e.to_string())?;
+        root.present().map_err(|e| e.to_string())?;
+    }
+    Ok(rgb)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -49,6 +49,22 @@ pub enum SequenceError {
         /// The decoder's message.
         message: String,
     },
+    /// A recording (MCAP file, rosbag2 folder) cannot be read.
+    #[error("{path}: {message}")]
+    Recording {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        message: String,
+    },
+    /// A recording's topic is missing or not an image.
+    #[error("{path}: {message}")]
+    Topic {
+        /// The recording.
+        path: PathBuf,
+        /// What is wrong, and the image topics it has.
+        message: String,
+    },
     /// An image has another size than the calibration.
     #[error("{path} is {width}×{height} px but the calibration is for {expected_width}×{expected_height} px")]
     WrongSize {
@@ -178,36 +194,60 @@ pub fn read_frame(path: &Path, camera: &dyn CentralCamera) -> Result<GrayImage, 
 /// converted to luma, 16-bit ones scaled. The format is found from the
 /// content.
 pub fn read_grey(path: &Path) -> Result<GrayImage, SequenceError> {
-    let unreadable = |message: String| SequenceError::Unreadable {
+    let bytes = std::fs::read(path).map_err(|e| SequenceError::Unreadable {
+        path: path.to_path_buf(),
+        message: e.to_string(),
+    })?;
+    decode_grey(&bytes, None).map_err(|message| SequenceError::Unreadable {
         path: path.to_path_buf(),
         message,
+    })
+}
+
+/// Decode an image file's bytes (PNG, JPEG, PNM, found from the content)
+/// as 8-bit grey, as [`read_grey`] reads files. With `expected` (width,
+/// height), an image of another size is refused from its header, before
+/// its pixels are decoded or allocated.
+pub fn decode_grey(bytes: &[u8], expected: Option<(u32, u32)>) -> Result<GrayImage, String> {
+    let wrong_size = |w: usize, h: usize| match expected {
+        Some((ew, eh)) if (w, h) != (ew as usize, eh as usize) => Some(format!(
+            "the image is {w}×{h} px, the calibration's is {ew}×{eh}"
+        )),
+        _ => None,
     };
-    let reader = image::ImageReader::open(path)
-        .map_err(|e| unreadable(e.to_string()))?
+    let reader = image::ImageReader::new(std::io::Cursor::new(bytes))
         .with_guessed_format()
-        .map_err(|e| unreadable(e.to_string()))?;
+        .map_err(|e| e.to_string())?;
     let image = match reader.format() {
-        Some(image::ImageFormat::Jpeg) => {
-            let bytes = std::fs::read(path).map_err(|e| unreadable(e.to_string()))?;
-            jpeg_luma(&bytes).map_err(unreadable)?
+        Some(image::ImageFormat::Jpeg) => jpeg_luma(bytes, &wrong_size)?,
+        Some(_) => {
+            let decoder = reader.into_decoder().map_err(|e| e.to_string())?;
+            let (w, h) = image::ImageDecoder::dimensions(&decoder);
+            if let Some(message) = wrong_size(w as usize, h as usize) {
+                return Err(message);
+            }
+            image::DynamicImage::from_decoder(decoder)
+                .map_err(|e| e.to_string())?
+                .to_luma8()
         }
-        _ => reader
-            .decode()
-            .map_err(|e| unreadable(e.to_string()))?
-            .to_luma8(),
+        None => return Err("not an image format vsphere reads (PNG, JPEG, PNM)".into()),
     };
     if image.width() == 0 || image.height() == 0 {
-        return Err(unreadable(format!(
+        return Err(format!(
             "the image is empty ({}×{} px)",
             image.width(),
             image.height()
-        )));
+        ));
     }
     Ok(image)
 }
 
-/// The luma channel of a JPEG file's bytes.
-fn jpeg_luma(bytes: &[u8]) -> Result<GrayImage, String> {
+/// The luma channel of a JPEG file's bytes; `wrong_size` refuses a size
+/// from the headers.
+fn jpeg_luma(
+    bytes: &[u8],
+    wrong_size: &dyn Fn(usize, usize) -> Option<String>,
+) -> Result<GrayImage, String> {
     use zune_core::colorspace::ColorSpace;
     use zune_core::options::DecoderOptions;
     let options = DecoderOptions::default().jpeg_set_out_colorspace(ColorSpace::Luma);
@@ -215,10 +255,14 @@ fn jpeg_luma(bytes: &[u8]) -> Result<GrayImage, String> {
         zune_core::bytestream::ZCursor::new(bytes),
         options,
     );
-    let pixels = decoder.decode().map_err(|e| e.to_string())?;
+    decoder.decode_headers().map_err(|e| e.to_string())?;
     let (width, height) = decoder
         .dimensions()
         .ok_or_else(|| "no image size in the JPEG headers".to_string())?;
+    if let Some(message) = wrong_size(width, height) {
+        return Err(message);
+    }
+    let pixels = decoder.decode().map_err(|e| e.to_string())?;
     let size = |n: usize| u32::try_from(n).map_err(|_| format!("{width}×{height} px is too large"));
     GrayImage::from_raw(size(width)?, size(height)?, pixels)
         .ok_or_else(|| format!("the decoder gave fewer pixels than {width}×{height}"))
@@ -258,8 +302,10 @@ pub struct FrameResult {
     /// Its name: the file name, or the frame index of a video
     /// ([`crate::source`]).
     pub frame: String,
-    /// Its time stamp (s), when the source has one.
-    pub t: Option<f64>,
+    /// Its time stamp, when the source has one.
+    pub stamp: Option<crate::source::Stamp>,
+    /// The camera's frame, when the source names it.
+    pub frame_id: Option<String>,
     /// When the source read it ([`crate::source::SourceFrame::arrived`]).
     pub arrived: std::time::Instant,
     /// Its status.
@@ -272,6 +318,8 @@ pub struct FrameResult {
     pub message: Option<String>,
     /// Detections dropped (duplicated ids, ids not on the board).
     pub dropped: DropCounts,
+    /// The board points seen (detected and matched), in board order.
+    pub seen: Vec<crate::observe::ImagePoint>,
 }
 
 /// Detect the board in `image` and map it to named points.
@@ -288,22 +336,24 @@ pub fn observe_image(
 
 /// Run one frame of a source through detection and the pipeline.
 pub fn process_frame(
-    frame: crate::source::SourceFrame,
+    frame: &crate::source::SourceFrame,
     pipeline: &Pipeline,
     detector: &mut dyn TagDetector,
     refinement: CornerRefinement,
     board: &Board,
     camera: &dyn CentralCamera,
 ) -> FrameResult {
-    let result = |status, tags, report, message, dropped| FrameResult {
+    let result = |status, tags, report, message, dropped, seen| FrameResult {
         frame: frame.name.clone(),
-        t: frame.t,
+        stamp: frame.stamp,
+        frame_id: frame.frame_id.clone(),
         arrived: frame.arrived,
         status,
         tags,
         report,
         message,
         dropped,
+        seen,
     };
     let image = match &frame.image {
         Ok(image) => image,
@@ -314,6 +364,7 @@ pub fn process_frame(
                 None,
                 Some(e.to_string()),
                 DropCounts::default(),
+                Vec::new(),
             )
         }
     };
@@ -323,7 +374,14 @@ pub fn process_frame(
     tags.dedup();
     let tags = tags.len();
     match pipeline.step(&observation) {
-        Ok(report) => result(FrameStatus::Ok, tags, Some(report), None, dropped),
+        Ok(report) => result(
+            FrameStatus::Ok,
+            tags,
+            Some(report),
+            None,
+            dropped,
+            observation.points,
+        ),
         Err(e) => {
             let status = match &e {
                 PipelineError::Lost { .. } => FrameStatus::Lost,
@@ -335,7 +393,14 @@ pub fn process_frame(
                 )) => FrameStatus::Lost,
                 _ => FrameStatus::Failed,
             };
-            result(status, tags, None, Some(e.to_string()), dropped)
+            result(
+                status,
+                tags,
+                None,
+                Some(e.to_string()),
+                dropped,
+                observation.points,
+            )
         }
     }
 }
@@ -421,6 +486,7 @@ pub struct Sequence {
     detector: Box<dyn TagDetector>,
     refinement: CornerRefinement,
     frames: Box<dyn crate::source::FrameSource>,
+    desired: Observation,
 }
 
 impl Sequence {
@@ -494,6 +560,7 @@ impl Sequence {
             detector,
             refinement,
             frames,
+            desired,
         })
     }
 
@@ -503,9 +570,43 @@ impl Sequence {
         self.frames.len_hint()
     }
 
+    /// Why the frames ended early, once they have
+    /// ([`crate::source::FrameSource::cut_short`]).
+    pub fn cut_short(&self) -> Option<String> {
+        self.frames.cut_short()
+    }
+
     /// The detector's settings ([`TagDetector::settings`]).
     pub fn detector_settings(&self) -> String {
         self.detector.settings()
+    }
+}
+
+impl Sequence {
+    /// The next frame processed, with its image (none when it could not be
+    /// read), for those who draw it.
+    pub fn next_with_image(&mut self) -> Option<(FrameResult, Option<GrayImage>)> {
+        let frame = self.frames.next_frame()?;
+        let result = process_frame(
+            &frame,
+            &self.pipeline,
+            self.detector.as_mut(),
+            self.refinement,
+            &self.board,
+            self.camera.as_ref(),
+        );
+        Some((result, frame.image.ok()))
+    }
+
+    /// The board points seen in the desired image.
+    pub fn desired_points(&self) -> &[crate::observe::ImagePoint] {
+        &self.desired.points
+    }
+
+    /// The frames' size (the calibration's), (width, height).
+    pub fn frame_size(&self) -> (u32, u32) {
+        let size = self.camera.size();
+        (size.width, size.height)
     }
 }
 
@@ -513,15 +614,7 @@ impl Iterator for Sequence {
     type Item = FrameResult;
 
     fn next(&mut self) -> Option<FrameResult> {
-        let frame = self.frames.next_frame()?;
-        Some(process_frame(
-            frame,
-            &self.pipeline,
-            self.detector.as_mut(),
-            self.refinement,
-            &self.board,
-            self.camera.as_ref(),
-        ))
+        self.next_with_image().map(|(result, _)| result)
     }
 }
 
@@ -574,7 +667,7 @@ impl FrameRow {
     pub fn new(r: &FrameResult) -> Self {
         let mut row = FrameRow {
             frame: r.frame.clone(),
-            t: r.t,
+            t: r.stamp.map(crate::source::Stamp::seconds),
             status: r.status.as_str().to_string(),
             tags: r.tags,
             dropped_duplicates: r.dropped.duplicates,
@@ -641,7 +734,7 @@ impl FrameRecord {
         let motion = report.map(|report| report.decomposition.motion());
         Self {
             frame: r.frame.clone(),
-            t: r.t,
+            t: r.stamp.map(crate::source::Stamp::seconds),
             status: r.status.as_str(),
             tags: r.tags,
             dropped_duplicates: r.dropped.duplicates,
@@ -679,13 +772,15 @@ mod tests {
     fn rows_without_report_have_the_header_width_and_no_nan() {
         let r = FrameResult {
             frame: "x, \"y\".png".into(),
-            t: None,
+            stamp: None,
+            frame_id: None,
             arrived: std::time::Instant::now(),
             status: FrameStatus::Unreadable,
             tags: 0,
             report: None,
             message: Some("bad, \"file\"\non two lines".into()),
             dropped: DropCounts::default(),
+            seen: Vec::new(),
         };
         let path = Path::new("v.csv");
         let text = crate::rows::csv_text(path, &[FrameRow::new(&r)]).unwrap();

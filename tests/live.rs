@@ -147,7 +147,7 @@ fn empty_short_and_missized_input_are_clear_errors() {
         "{message}"
     );
     assert!(
-        stderr.contains("standard input ended inside a frame"),
+        stderr.contains("standard input ended inside frame 1; the rows written are complete"),
         "{stderr}"
     );
     // A size that is not the calibration's.

@@ -181,3 +181,170 @@ fn a_truncated_video_keeps_its_rows_and_fails_and_a_non_video_is_refused() {
         "{stderr}"
     );
 }
+
+/// Every frame of the video at `path`, as OpenCV decodes it (BGR).
+fn decoded_frames(path: &Path) -> Vec<Mat> {
+    let mut capture =
+        opencv::videoio::VideoCapture::from_file(path.as_os_str(), opencv::videoio::CAP_ANY)
+            .expect("a capture");
+    assert!(
+        capture.is_opened().expect("is_opened"),
+        "{}",
+        path.display()
+    );
+    let mut frames = Vec::new();
+    loop {
+        let mut frame = Mat::default();
+        if !capture.read(&mut frame).expect("read") || frame.empty() {
+            return frames;
+        }
+        frames.push(frame);
+    }
+}
+
+/// Whether some pixel within 2 px of (u, v) is strongly `colour` ("red",
+/// "green" or "white").
+fn near(frame: &Mat, u: f64, v: f64, colour: &str) -> bool {
+    let (u, v) = (u.round() as i32, v.round() as i32);
+    (-2..=2).any(|dv| {
+        (-2..=2).any(|du| {
+            let Ok(p) = frame.at_2d::<opencv::core::Vec3b>(v + dv, u + du) else {
+                return false;
+            };
+            let (b, g, r) = (i32::from(p[0]), i32::from(p[1]), i32::from(p[2]));
+            match colour {
+                "red" => r > 150 && r > g + 80 && r > b + 80,
+                "green" => g > 100 && g > r + 50 && g > b + 30,
+                _ => r > 230 && g > 230 && b > 230,
+            }
+        })
+    })
+}
+
+/// `simulate --video` of a geometry run, decoded by OpenCV: one frame per
+/// iteration, the points of `points.csv` drawn in red where they were at
+/// that iteration, the desired ones in green, on white.
+#[test]
+fn a_geometry_runs_video_draws_each_iterations_points_where_they_were() {
+    let dir = tempfile::tempdir().expect("a folder");
+    let scenario = common::root().join("datasets/scenarios/exp1-ideal.toml");
+    let video = dir.path().join("run.mkv");
+    let output = common::vsphere(
+        &[
+            "simulate",
+            scenario.to_str().unwrap(),
+            "--out",
+            "run",
+            "--set",
+            "sim.max_iterations=30",
+            "--video",
+            video.to_str().unwrap(),
+            "--fps",
+            "12",
+        ],
+        dir.path(),
+    );
+    assert!(
+        output.status.success(),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    let frames = decoded_frames(&video);
+    assert_eq!(frames.len(), 30);
+    let size = (frames[0].cols(), frames[0].rows());
+    assert_eq!(size, (1304, 1022));
+    let points = std::fs::read_to_string(dir.path().join("run/points.csv")).expect("points.csv");
+    let mut checked = 0;
+    for line in points.lines().skip(1) {
+        let f: Vec<&str> = line.split(',').collect();
+        let (iteration, u, v): (usize, f64, f64) = (
+            f[0].parse().unwrap(),
+            f[2].parse().unwrap(),
+            f[3].parse().unwrap(),
+        );
+        if iteration == 0 || iteration == 29 {
+            assert!(
+                near(&frames[iteration], u, v, "red"),
+                "iteration {iteration}: ({u}, {v}) is not drawn"
+            );
+            checked += 1;
+        }
+    }
+    assert_eq!(checked, 2 * 45);
+    // Nothing drawn in the bottom-left corner: the blank frame.
+    assert!(near(&frames[0], 4.0, 1017.0, "white"));
+    // The desired points' rings: around the last iteration's points, which
+    // are still off the goal by a few pixels, some green shows.
+    let green = (0..1304)
+        .step_by(2)
+        .flat_map(|u| (0..1022).step_by(2).map(move |v| (u, v)))
+        .filter(|(u, v)| near(&frames[29], f64::from(*u), f64::from(*v), "green"))
+        .count();
+    assert!(green > 100, "{green} green pixels");
+}
+
+/// `process --video`: one frame per processed frame, the sequence's own
+/// image behind the marks.
+#[test]
+fn a_processed_sequences_video_has_a_frame_per_row_over_its_images() {
+    let dir = tempfile::tempdir().expect("a folder");
+    let (out, video) = (dir.path().join("rows.csv"), dir.path().join("run.avi"));
+    let output = process(sequence().to_str().unwrap(), &out, dir.path());
+    assert!(output.status.success());
+    let output = common::process(
+        dir.path(),
+        &sequence().join("desired.png"),
+        sequence().to_str().unwrap(),
+        &common::root().join("datasets/scenarios/exp1-images-ideal.toml"),
+        &[
+            "--out",
+            out.to_str().unwrap(),
+            "--video",
+            video.to_str().unwrap(),
+        ],
+    );
+    let stdout = String::from_utf8_lossy(&output.stdout);
+    assert!(
+        output.status.success(),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    assert!(stdout.contains("video: 40 frames in"), "{stdout}");
+    let frames = decoded_frames(&video);
+    assert_eq!(frames.len(), rows(&out).len());
+    // The first frame's top-right corner is the image's own grey, not white:
+    // the sequence's image is behind the marks.
+    let first = image::open(frames_dir_first()).expect("a frame").to_luma8();
+    let p = frames[0]
+        .at_2d::<opencv::core::Vec3b>(1000, 1290)
+        .expect("a pixel");
+    let grey = i32::from(first.get_pixel(1290, 1000)[0]);
+    assert!((i32::from(p[1]) - grey).abs() < 12, "{p:?} against {grey}");
+    // A bad ending or rate is a usage error.
+    for (name, fps, message) in [
+        ("run.gif", "10", "a video ends in one of"),
+        ("run.mp4", "0", "--fps 0"),
+    ] {
+        let output = common::process(
+            dir.path(),
+            &sequence().join("desired.png"),
+            sequence().to_str().unwrap(),
+            &common::root().join("datasets/scenarios/exp1-images-ideal.toml"),
+            &[
+                "--out",
+                out.to_str().unwrap(),
+                "--video",
+                dir.path().join(name).to_str().unwrap(),
+                "--fps",
+                fps,
+            ],
+        );
+        let stderr = String::from_utf8_lossy(&output.stderr);
+        assert_eq!(output.status.code(), Some(2), "{stderr}");
+        assert!(stderr.contains(message), "{stderr}");
+    }
+}
+
+fn frames_dir_first() -> PathBuf {
+    frames()[0].clone()
+}

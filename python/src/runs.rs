@@ -110,6 +110,7 @@ pub fn simulate<'py>(
             vsphere::sim::RunOptions {
                 save_frames: false,
                 interrupt: Some(interrupt),
+                video: None,
             },
         ),
     })?;
@@ -229,7 +230,7 @@ pub struct Process {
 impl Process {
     /// Open the sequence: the paths `vsphere process` takes.
     #[new]
-    #[pyo3(signature = (calibration, board, desired, frames, stages = None))]
+    #[pyo3(signature = (calibration, board, desired, frames, stages = None, topic = None))]
     fn new(
         py: Python<'_>,
         calibration: PathBuf,
@@ -237,12 +238,15 @@ impl Process {
         desired: PathBuf,
         frames: String,
         stages: Option<PathBuf>,
+        topic: Option<String>,
     ) -> PyResult<Self> {
+        let frames = vsphere::source::Frames::from_arg(&frames, topic)
+            .map_err(|e| crate::config_error(&e))?;
         let inputs = SequenceInputs {
             calibration,
             board,
             desired,
-            frames: vsphere::source::Frames::Path(frames),
+            frames,
             stages,
             stop: None,
         };

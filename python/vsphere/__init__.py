@@ -423,10 +423,13 @@ def process(
     desired: PathLike,
     frames: PathLike,
     stages: Optional[PathLike] = None,
+    topic: Optional[str] = None,
 ) -> Iterator[Dict[str, Any]]:
     """The frames of an image sequence (a folder, a glob such as
-    ``'seq/*.png'``, or a video file), one dict per frame, as ``vsphere
-    process --jsonl`` writes its lines: ``frame``, ``t``, ``status``,
+    ``'seq/*.png'``, a video file, or a ROS 2 recording: an ``.mcap`` file
+    or a rosbag2 folder, read on ``topic``, needed only when it has several
+    image topics), one dict per frame, as ``vsphere process --jsonl``
+    writes its lines: ``frame``, ``t``, ``status``,
     ``tags``, ``e``, ``velocity``, ``s``, ``theta_u_current_from_desired``,
     ``normal_desired``, … Each frame is processed as the iterator reaches
     it; ``len()`` gives the frame count (a video's as its container
@@ -437,6 +440,7 @@ def process(
         _path(desired, "desired"),
         _path(frames, "frames"),
         None if stages is None else _path(stages, "stages"),
+        None if topic is None else str(topic),
     )
 
 

@@ -68,7 +68,13 @@ def detect(image: npt.NDArray[np.uint8], detector_json: Optional[str] = None) ->
 
 class Process:
     def __init__(
-        self, calibration: str, board: str, desired: str, frames: str, stages: Optional[str] = None
+        self,
+        calibration: str,
+        board: str,
+        desired: str,
+        frames: str,
+        stages: Optional[str] = None,
+        topic: Optional[str] = None,
     ) -> None: ...
     def __iter__(self) -> Iterator[Dict[str, Any]]: ...
     def __next__(self) -> Dict[str, Any]: ...

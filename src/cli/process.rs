@@ -1,7 +1,6 @@
 //! `vsphere process`: velocities from an image sequence on disk, one row per frame.
 
 use super::{interrupt_flag, progress_bar, Failure};
-use anyhow::Context;
 use clap::Args;
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -19,7 +18,9 @@ pub struct ProcessArgs {
     #[arg(long, value_name = "DESIRED.png")]
     desired: PathBuf,
     /// A folder of frames or a glob such as 'seq/*.png' (read in natural
-    /// order), or a video file (.mp4, .mkv, .avi, .mov, .webm).
+    /// order), a video file (.mp4, .mkv, .avi, .mov, .webm), or a ROS 2
+    /// recording (an .mcap file, or a rosbag2 folder with its
+    /// metadata.yaml).
     #[arg(
         long,
         value_name = "DIR_OR_GLOB_OR_VIDEO",
@@ -27,6 +28,10 @@ pub struct ProcessArgs {
         conflicts_with_all = ["stdin", "follow"]
     )]
     frames: Option<String>,
+    /// With a recording: the image topic to read (sensor_msgs/msg/Image or
+    /// CompressedImage); needed only when it has several.
+    #[arg(long, value_name = "NAME", requires = "frames")]
+    topic: Option<String>,
     /// Follow a folder instead: each new image as it is written (whole:
     /// renamed into the folder, or its size unchanged for 10 ms), until
     /// Ctrl-C or --idle-timeout.
@@ -46,9 +51,11 @@ pub struct ProcessArgs {
     /// With --stdin: the pixels' layout.
     #[arg(long, value_enum, default_value = "gray8")]
     pixel_format: PixelFormatArg,
-    /// The output file (CSV, or JSON lines with --jsonl); without it, JSON
-    /// lines on standard output, flushed a frame at a time.
-    #[arg(long, value_name = "OUT.csv")]
+    /// The output file: CSV, JSON lines with --jsonl, or a ROS 2 recording
+    /// when it ends in .mcap (TwistStamped on /vsphere/cmd_vel, each frame's
+    /// record as JSON on /vsphere/status); without it, JSON lines on
+    /// standard output, flushed a frame at a time.
+    #[arg(long, value_name = "OUT.csv|OUT.mcap")]
     out: Option<PathBuf>,
     /// The stages: a file with a [stages] table (a scenario file works) or
     /// with [detector], [control], … at the top; defaults as in `simulate`.
@@ -57,6 +64,13 @@ pub struct ProcessArgs {
     /// Write JSON lines instead of CSV.
     #[arg(long)]
     jsonl: bool,
+    /// Also write a video of the run (.mp4, .avi or .mkv): every frame with
+    /// the points seen, their desired positions and their trails drawn.
+    #[arg(long, value_name = "RUN.mp4")]
+    video: Option<PathBuf>,
+    /// The video's frame rate.
+    #[arg(long, value_name = "FPS", default_value_t = 10.0, requires = "video")]
+    fps: f64,
 }
 
 /// `--pixel-format`.
@@ -81,41 +95,6 @@ fn parse_size(text: &str) -> Result<(u32, u32), String> {
     Ok((w, h))
 }
 
-/// Where `process` writes its rows: CSV, JSON lines, or JSON lines on
-/// standard output.
-pub enum FrameRows {
-    Csv(vsphere::rows::CsvFile<vsphere::sequence::FrameRow>),
-    Jsonl(vsphere::rows::RowFile),
-    Stdout(std::io::Stdout),
-}
-
-impl FrameRows {
-    fn append(&mut self, result: &vsphere::sequence::FrameResult) -> anyhow::Result<()> {
-        let line = |what: &str| {
-            let record = vsphere::sequence::FrameRecord::new(result);
-            vsphere::finite::json_text(&record, false)
-                .map(|line| line + "\n")
-                .with_context(|| format!("{what}: frame {}", record.frame))
-        };
-        match self {
-            FrameRows::Csv(file) => Ok(file.append(&[vsphere::sequence::FrameRow::new(result)])?),
-            FrameRows::Jsonl(file) => {
-                let text = line(&file.path().display().to_string())?;
-                file.append(text.as_bytes())
-                    .with_context(|| format!("cannot write {}", file.path().display()))
-            }
-            FrameRows::Stdout(out) => {
-                use std::io::Write;
-                let text = line("standard output")?;
-                let mut out = out.lock();
-                out.write_all(text.as_bytes())
-                    .and_then(|_| out.flush())
-                    .context("cannot write to standard output")
-            }
-        }
-    }
-}
-
 pub fn process(args: ProcessArgs) -> Result<ExitCode, Failure> {
     use vsphere::sequence::{self, FrameStatus};
     if let Some(s) = args.idle_timeout.filter(|s| !(s.is_finite() && *s > 0.0)) {
@@ -124,24 +103,30 @@ pub fn process(args: ProcessArgs) -> Result<ExitCode, Failure> {
             error: anyhow::anyhow!("--idle-timeout {s}: expected a finite number of seconds > 0"),
         });
     }
+    let frames = match (&args.frames, &args.follow) {
+        (Some(path), _) => {
+            vsphere::source::Frames::from_arg(path, args.topic.clone()).map_err(|e| Failure {
+                code: 2,
+                error: e.into(),
+            })?
+        }
+        (None, Some(dir)) => vsphere::source::Frames::Follow {
+            dir: dir.clone(),
+            idle_timeout: args.idle_timeout,
+        },
+        (None, None) => vsphere::source::Frames::Stdin {
+            format: match args.pixel_format {
+                PixelFormatArg::Gray8 => vsphere::source::stdin::PixelFormat::Gray8,
+                PixelFormatArg::Rgb8 => vsphere::source::stdin::PixelFormat::Rgb8,
+            },
+            size: args.size.unwrap_or((0, 0)),
+        },
+    };
     let mut frames = sequence::Sequence::open(&sequence::SequenceInputs {
         calibration: args.calib.clone(),
         board: args.board.clone(),
         desired: args.desired.clone(),
-        frames: match (&args.frames, &args.follow) {
-            (Some(path), _) => vsphere::source::Frames::Path(path.clone()),
-            (None, Some(dir)) => vsphere::source::Frames::Follow {
-                dir: dir.clone(),
-                idle_timeout: args.idle_timeout,
-            },
-            (None, None) => vsphere::source::Frames::Stdin {
-                format: match args.pixel_format {
-                    PixelFormatArg::Gray8 => vsphere::source::stdin::PixelFormat::Gray8,
-                    PixelFormatArg::Rgb8 => vsphere::source::stdin::PixelFormat::Rgb8,
-                },
-                size: args.size.unwrap_or((0, 0)),
-            },
-        },
+        frames,
         stages: args.config.clone(),
         stop: Some(interrupt_flag()),
     })
@@ -149,29 +134,32 @@ pub fn process(args: ProcessArgs) -> Result<ExitCode, Failure> {
         code: if e.is_usage() { 2 } else { 1 },
         error: e.into(),
     })?;
-    let target = args
-        .out
-        .as_ref()
-        .map_or("standard output".to_string(), |p| p.display().to_string());
+    if let Some(path) = &args.out {
+        super::create_parent(path)?;
+    }
+    let mut out = vsphere::sink::open(args.out.as_deref(), args.jsonl)
+        .map_err(|e| Failure::runtime(anyhow::Error::from(e)))?;
+    let mut video = match &args.video {
+        Some(path) => {
+            super::create_parent(path)?;
+            let sink = vsphere::sink::video::VideoSink::create(
+                path,
+                args.fps,
+                frames.frame_size(),
+                frames.desired_points(),
+            );
+            Some(sink.map_err(|e| Failure {
+                code: 2,
+                error: e.into(),
+            })?)
+        }
+        None => None,
+    };
+    let target = out.target();
     let write_error = |e: &dyn std::fmt::Display| {
         Failure::runtime(anyhow::anyhow!(
             "{e}; the rows before it in {target} are complete"
         ))
-    };
-    let mut out = match &args.out {
-        None => FrameRows::Stdout(std::io::stdout()),
-        Some(path) => {
-            super::create_parent(path)?;
-            if args.jsonl {
-                vsphere::rows::RowFile::create(path, "")
-                    .map(FrameRows::Jsonl)
-                    .map_err(|e| write_error(&format!("cannot write {}: {e}", path.display())))?
-            } else {
-                vsphere::rows::CsvFile::create(path)
-                    .map(FrameRows::Csv)
-                    .map_err(|e| write_error(&e))?
-            }
-        }
     };
     // With the rows on standard output, the report goes to standard error.
     let report = |line: String| match args.out {
@@ -193,17 +181,42 @@ pub fn process(args: ProcessArgs) -> Result<ExitCode, Failure> {
             interrupted = true;
             break;
         }
-        let Some(result) = frames.next() else { break };
+        let Some((result, image)) = frames.next_with_image() else {
+            break;
+        };
         processed += 1;
         // A whole row at a time, so an interrupted or failed run leaves valid rows.
-        out.append(&result).map_err(|e| write_error(&e))?;
+        out.write(&result).map_err(|e| write_error(&e))?;
         latencies_ms.push(result.arrived.elapsed().as_secs_f64() * 1e3);
+        if let Some(video) = &mut video {
+            let e_norm = result.report.as_ref().map(|r| r.law.error.norm());
+            let caption = match e_norm {
+                Some(e) => format!(
+                    "frame {} · {} · |e| = {e:.4}",
+                    result.frame,
+                    result.status.as_str()
+                ),
+                None => format!("frame {} · {}", result.frame, result.status.as_str()),
+            };
+            video
+                .push(image.as_ref(), &result.seen, &caption)
+                .map_err(|e| write_error(&e))?;
+        }
         *counts.entry(result.status.as_str()).or_default() += 1;
         dropped.0 += result.dropped.duplicates;
         dropped.1 += result.dropped.unknown;
         bar.inc(1);
     }
     bar.finish_and_clear();
+    out.finish().map_err(|e| write_error(&e))?;
+    if let (Some(video), Some(path)) = (&mut video, &args.video) {
+        video.finish().map_err(|e| write_error(&e))?;
+        report(format!(
+            "video: {} frames in {}",
+            video.frames(),
+            path.display()
+        ));
+    }
     let summary: Vec<String> = [
         FrameStatus::Ok,
         FrameStatus::Lost,
@@ -244,12 +257,10 @@ pub fn process(args: ProcessArgs) -> Result<ExitCode, Failure> {
             "interrupted after {processed} frames; the rows written are complete"
         )));
     }
-    // A video cut short (a recording that stopped mid-write) decodes fewer
-    // frames than its container announces.
-    if let Some(total) = frames.len_hint().filter(|total| processed < *total) {
+    // A video, a stream or a recording cut mid-write.
+    if let Some(why) = frames.cut_short() {
         return Err(Failure::runtime(anyhow::anyhow!(
-            "{}: the frames end after {processed} of the {total} announced (a truncated or damaged file?); the rows written are complete",
-            args.frames.as_deref().unwrap_or("the frames")
+            "{why}; the rows written are complete"
         )));
     }
     if processed == 0 {
@@ -260,11 +271,6 @@ pub fn process(args: ProcessArgs) -> Result<ExitCode, Failure> {
             }
             None => anyhow::anyhow!("standard input held no frame"),
         }));
-    }
-    if counts.contains_key(FrameStatus::Unreadable.as_str()) && args.stdin {
-        return Err(Failure::runtime(anyhow::anyhow!(
-            "standard input ended inside a frame (its row says where); the rows before it are complete"
-        )));
     }
     Ok(ExitCode::SUCCESS)
 }

@@ -26,6 +26,14 @@ pub struct SimulateArgs {
     /// Write every rendered frame and its ground truth into OUT/frames/.
     #[arg(long)]
     save_frames: bool,
+    /// Also write a video of the run (.mp4, .avi or .mkv): every iteration's
+    /// image (a white frame for geometry runs) with the points seen, their
+    /// desired positions and their trails drawn.
+    #[arg(long, value_name = "RUN.mp4", conflicts_with = "all")]
+    video: Option<PathBuf>,
+    /// The video's frame rate.
+    #[arg(long, value_name = "FPS", default_value_t = 25.0, requires = "video")]
+    fps: f64,
 }
 
 pub fn simulate(args: SimulateArgs) -> Result<ExitCode, Failure> {
@@ -36,6 +44,7 @@ pub fn simulate(args: SimulateArgs) -> Result<ExitCode, Failure> {
             let options = RunOptions {
                 save_frames: args.save_frames,
                 interrupt: Some(interrupt_flag()),
+                video: args.video.as_deref().map(|path| (path, args.fps)),
             };
             let summary = write_run(&scenario, &args.out, &bar, options)
                 .with_context(|| format!("scenario {}", path.display()))
@@ -58,6 +67,7 @@ pub fn simulate(args: SimulateArgs) -> Result<ExitCode, Failure> {
             RunOptions {
                 save_frames: args.save_frames,
                 interrupt: Some(interrupt_flag()),
+                video: None,
             },
         ),
         _ => Err(Failure {

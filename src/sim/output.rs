@@ -41,6 +41,9 @@ pub enum RunError {
     /// A frame could not be written.
     #[error("{0}")]
     Frame(String),
+    /// The run's video could not be written.
+    #[error(transparent)]
+    Video(#[from] crate::sink::SinkError),
     /// A figure could not be drawn.
     #[error("cannot draw {path}: {message}")]
     Figure {
@@ -418,6 +421,10 @@ pub struct RunOptions<'a> {
     /// When set (e.g. by a SIGINT handler), the run stops after the
     /// iteration being written and says `interrupted` in its summary.
     pub interrupt: Option<&'a std::sync::atomic::AtomicBool>,
+    /// Also write a video of the run to this file at this frame rate
+    /// ([`crate::sink::video`]): each iteration's image (a white frame for
+    /// geometry runs) with the points seen, the desired ones and the trails.
+    pub video: Option<(&'a Path, f64)>,
 }
 
 fn save_frame(
@@ -489,9 +496,33 @@ pub fn write_run_log(
     let pair = pair_names(&simulation);
     let mut desired = simulation.desired().clone();
     desired.frame = None;
+    let mut video = match options.video {
+        Some((path, fps)) => {
+            let size = scenario.true_camera.size();
+            Some(crate::sink::video::VideoSink::create(
+                path,
+                fps,
+                (size.width, size.height),
+                &desired.points,
+            )?)
+        }
+        None => None,
+    };
     let mut trace = plot::FigureTrace::default();
     let (log, tally, stop) = run_logged(&mut simulation, options.interrupt, |record| {
         files.append(record)?;
+        if let Some(video) = &mut video {
+            let caption = format!(
+                "{} · iteration {} · |e| = {:.4} · {:.3} m, {:.2} deg to go",
+                scenario.name,
+                record.iteration,
+                record.report.law.error.norm(),
+                record.t_err_m,
+                record.r_err_deg
+            );
+            let image = record.observation.frame.as_ref().map(|f| f.image.as_ref());
+            video.push(image, &record.observation.points, &caption)?;
+        }
         if options.save_frames {
             let stem = format!("{:06}", record.iteration);
             save_frame(
@@ -507,6 +538,9 @@ pub fn write_run_log(
         progress.inc(1);
         Ok::<(), RunError>(())
     })?;
+    if let Some(video) = &mut video {
+        video.finish()?;
+    }
     let figures = plot::write_figures(dir, scenario, &desired, &trace)
         .map_err(|(path, message)| RunError::Figure { path, message })?;
     let figures = figures

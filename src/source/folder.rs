@@ -30,13 +30,10 @@ impl FolderSource {
 }
 
 /// The modification time of `path` in seconds since the Unix epoch.
-pub(super) fn modified(path: &Path) -> Option<f64> {
+pub(super) fn modified(path: &Path) -> Option<super::Stamp> {
     let time = std::fs::metadata(path).ok()?.modified().ok()?;
-    Some(
-        time.duration_since(std::time::UNIX_EPOCH)
-            .ok()?
-            .as_secs_f64(),
-    )
+    let since_epoch = time.duration_since(std::time::UNIX_EPOCH).ok()?;
+    Some(super::Stamp::from_duration(since_epoch))
 }
 
 impl FrameSource for FolderSource {
@@ -49,7 +46,8 @@ impl FrameSource for FolderSource {
                 .file_name()
                 .map(|n| n.to_string_lossy().into_owned())
                 .unwrap_or_default(),
-            t: modified(path),
+            stamp: modified(path),
+            frame_id: None,
             arrived: std::time::Instant::now(),
             image: read_grey(path).and_then(|image| check_size(path, image, width, height)),
         })

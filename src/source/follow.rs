@@ -97,7 +97,8 @@ impl FrameSource for FollowSource {
                         .file_name()
                         .map(|n| n.to_string_lossy().into_owned())
                         .unwrap_or_default(),
-                    t: super::folder::modified(&path),
+                    stamp: super::folder::modified(&path),
+                    frame_id: None,
                     arrived: Instant::now(),
                     image: read_grey(&path).and_then(|i| check_size(&path, i, width, height)),
                 });

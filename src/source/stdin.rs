@@ -38,6 +38,7 @@ pub struct RawSource<R> {
     format: PixelFormat,
     next: usize,
     first: Option<Instant>,
+    cut: Option<String>,
     ended: bool,
 }
 
@@ -51,6 +52,7 @@ impl<R: Read + Send> RawSource<R> {
             format,
             next: 0,
             first: None,
+            cut: None,
             ended: false,
         }
     }
@@ -97,6 +99,7 @@ impl<R: Read + Send> FrameSource for RawSource<R> {
             }
             Ok(n) if n < buffer.len() => {
                 self.ended = true;
+                self.cut = Some(format!("standard input ended inside frame {index}"));
                 Err(unreadable(format!(
                     "the stream ended {n} bytes into frame {index}, which needs {} ({}×{} px, {} byte(s) a pixel)",
                     buffer.len(),
@@ -116,12 +119,14 @@ impl<R: Read + Send> FrameSource for RawSource<R> {
             }
             Err(e) => {
                 self.ended = true;
+                self.cut = Some(format!("standard input failed inside frame {index}: {e}"));
                 Err(unreadable(format!("frame {index}: {e}")))
             }
         };
         Some(SourceFrame {
             name: index.to_string(),
-            t: Some(arrived.duration_since(first).as_secs_f64()),
+            stamp: Some(super::Stamp::from_duration(arrived.duration_since(first))),
+            frame_id: None,
             arrived,
             image,
         })
@@ -129,6 +134,10 @@ impl<R: Read + Send> FrameSource for RawSource<R> {
 
     fn len_hint(&self) -> Option<usize> {
         None
+    }
+
+    fn cut_short(&self) -> Option<String> {
+        self.cut.clone()
     }
 }
 

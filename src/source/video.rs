@@ -20,6 +20,7 @@ pub struct VideoSource {
     path: PathBuf,
     capture: videoio::VideoCapture,
     next: usize,
+    done: bool,
     frames: Option<usize>,
     size: (u32, u32),
 }
@@ -48,6 +49,7 @@ impl VideoSource {
             path: path.to_path_buf(),
             capture,
             next: 0,
+            done: false,
             frames: (count.is_finite() && count >= 1.0).then_some(count as usize),
             size: (width, height),
         })
@@ -98,14 +100,17 @@ impl FrameSource for VideoSource {
         let mut frame = Mat::default();
         match self.capture.read(&mut frame) {
             Ok(true) if !frame.empty() => {}
-            _ => return None,
+            _ => {
+                self.done = true;
+                return None;
+            }
         }
-        let t = self
+        let stamp = self
             .capture
             .get(videoio::CAP_PROP_POS_MSEC)
             .ok()
             .filter(|ms| ms.is_finite() && *ms >= 0.0)
-            .map(|ms| ms / 1e3);
+            .and_then(|ms| super::Stamp::from_seconds(ms / 1e3));
         let (width, height) = self.size;
         let image = self
             .grey(&frame)
@@ -114,7 +119,8 @@ impl FrameSource for VideoSource {
         self.next += 1;
         Some(SourceFrame {
             name: index.to_string(),
-            t,
+            stamp,
+            frame_id: None,
             arrived: std::time::Instant::now(),
             image,
         })
@@ -122,5 +128,18 @@ impl FrameSource for VideoSource {
 
     fn len_hint(&self) -> Option<usize> {
         self.frames
+    }
+
+    /// A video cut short (a recording that stopped mid-write) decodes
+    /// fewer frames than its container announces.
+    fn cut_short(&self) -> Option<String> {
+        let total = self.frames.filter(|total| self.done && self.next < *total);
+        total.map(|total| {
+            format!(
+                "{}: the frames end after {} of the {total} announced (a truncated or damaged file?)",
+                self.path.display(),
+                self.next
+            )
+        })
     }
 }
