@@ -10,7 +10,7 @@ seconds=${1:-30}
 shift || true
 targets=("$@")
 if [ ${#targets[@]} -eq 0 ]; then
-    targets=(config_files image_detect control_step)
+    targets=(config_files mcap_frames image_detect control_step)
 fi
 command -v cargo-fuzz >/dev/null || cargo install cargo-fuzz --locked
 # cargo-fuzz needs nightly flags (-Z sanitizer); the machine has one stable
@@ -20,9 +20,13 @@ status=0
 for t in "${targets[@]}"; do
     mkdir -p "corpus/$t"
     log="corpus/$t.log"
+    # Recordings come from other machines: no input may make the reader
+    # allocate more than this at once (a message claiming a 4 GB image).
+    limits=(-rss_limit_mb=4096)
+    [ "$t" = mcap_frames ] && limits=(-rss_limit_mb=1024 -malloc_limit_mb=512)
     echo "fuzz: $t for ${seconds}s (log: fuzz/$log)"
     if cargo fuzz run -O "$t" "corpus/$t" "seeds/$t" -- \
-        -max_total_time="$seconds" -rss_limit_mb=4096 -print_final_stats=1 >"$log" 2>&1; then
+        -max_total_time="$seconds" "${limits[@]}" -print_final_stats=1 >"$log" 2>&1; then
         grep -E "^stat::number_of_executed_units|Done [0-9]+ runs" "$log" | sed "s/^/  $t: /"
     else
         status=1
