@@ -248,3 +248,31 @@ fn the_committed_bag_gives_the_folders_velocities() {
         assert_eq!(row.t, Some(stamp(k as i64).seconds()), "frame {k}");
     }
 }
+
+/// Every committed seed of `mcap_frames` (its find included: a Schema
+/// record whose name claims 1.5 GB, which the `mcap` crate's parser
+/// reserved before checking) reads to its end without a panic, each frame
+/// the size asked for or an error.
+#[test]
+fn every_mcap_fuzz_seed_reads_to_its_end() {
+    let mut count = 0;
+    for entry in std::fs::read_dir(seeds("mcap_frames")).unwrap() {
+        let path = entry.unwrap().path();
+        count += 1;
+        let Ok(found) = topics(std::slice::from_ref(&path), record_limit(16, 12)) else {
+            continue;
+        };
+        for topic in found.iter().filter(|t| t.is_image()) {
+            let mut source = McapSource::open(&path, Some(&topic.name), 16, 12).unwrap();
+            let mut frames = 0;
+            while let Some(frame) = source.next_frame() {
+                frames += 1;
+                assert!(frames <= 1000, "{}", path.display());
+                if let Ok(image) = frame.image {
+                    assert_eq!(image.dimensions(), (16, 12));
+                }
+            }
+        }
+    }
+    assert!(count >= 13, "{count} seeds");
+}

@@ -25,6 +25,8 @@ use crate::render::GrayImage;
 use crate::ros2;
 use crate::sequence::SequenceError;
 use mcap::sans_io::{LinearReadEvent, LinearReader, LinearReaderOptions};
+
+mod records;
 use std::collections::BTreeMap;
 use std::fs::File;
 use std::io::{BufReader, Read, Seek};
@@ -147,27 +149,21 @@ fn file_topics(path: &Path, limit: usize) -> Result<Vec<Topic>, SequenceError> {
         message,
     };
     let mut file = File::open(path).map_err(|e| bad(e.to_string()))?;
-    let summary = read_summary(&mut file, limit).ok().flatten();
-    if let Some(summary) = summary {
-        let counts = summary.stats.as_ref().map(|s| &s.channel_message_counts);
-        return Ok(summary
-            .channels
-            .values()
-            .map(|c| Topic {
-                name: c.topic.clone(),
-                message_type: c.schema.as_ref().map_or(String::new(), |s| s.name.clone()),
-                encoding: c.message_encoding.clone(),
-                messages: counts.map(|counts| counts.get(&c.id).copied().unwrap_or(0)),
-            })
-            .collect());
+    let mut index = TopicIndex::default();
+    if let Some(summary) = read_summary(&mut file, limit).map_err(|e| bad(e.to_string()))? {
+        // A summary that does not parse is a damaged file: read it linearly.
+        let counted = walk_records(&summary, |opcode, data| index.add(opcode, data));
+        if counted.is_ok() && !index.channels.is_empty() {
+            return Ok(index.topics());
+        }
+        index = TopicIndex::default();
     }
-    // No summary: the channel records up to the end, or to the cut.
+    // No summary (cut while written): the channel records up to the end,
+    // or to the cut.
     file.rewind().map_err(|e| bad(e.to_string()))?;
     let mut reader = LinearReader::new_with_options(
         LinearReaderOptions::default().with_record_length_limit(limit),
     );
-    let mut schemas: BTreeMap<u16, String> = BTreeMap::new();
-    let mut channels: BTreeMap<u16, (String, u16, String)> = BTreeMap::new();
     let mut file = BufReader::new(file);
     let mut read_anything = false;
     while let Some(event) = reader.next_event() {
@@ -180,55 +176,111 @@ fn file_topics(path: &Path, limit: usize) -> Result<Vec<Topic>, SequenceError> {
             }
             Ok(LinearReadEvent::Record { opcode, data }) => {
                 read_anything = true;
-                match mcap::parse_record(opcode, data) {
-                    Ok(mcap::records::Record::Schema { header, .. }) => {
-                        schemas.insert(header.id, header.name);
-                    }
-                    Ok(mcap::records::Record::Channel(c)) => {
-                        channels.insert(c.id, (c.topic, c.schema_id, c.message_encoding));
-                    }
-                    _ => {}
+                if index.add(opcode, data).is_err() {
+                    break;
                 }
             }
-            Err(e) if read_anything => {
-                let _ = e;
-                break;
-            }
+            Err(_) if read_anything => break,
             Err(e) => return Err(bad(format!("not an MCAP file: {e}"))),
         }
     }
-    Ok(channels
-        .into_values()
-        .map(|(name, schema, encoding)| Topic {
-            name,
-            message_type: schemas.get(&schema).cloned().unwrap_or_default(),
-            encoding,
-            messages: None,
-        })
-        .collect())
+    index.counts = None;
+    Ok(index.topics())
 }
 
-/// A file's summary section, when it has one.
-fn read_summary(file: &mut File, limit: usize) -> mcap::McapResult<Option<mcap::Summary>> {
-    use mcap::sans_io::summary_reader::{SummaryReadEvent, SummaryReader, SummaryReaderOptions};
-    let size = file.metadata()?.len();
-    let mut reader = SummaryReader::new_with_options(
-        SummaryReaderOptions::default()
-            .with_file_size(size)
-            .with_record_length_limit(limit),
-    );
-    while let Some(event) = reader.next_event() {
-        match event? {
-            SummaryReadEvent::ReadRequest(need) => {
-                let n = file.read(reader.insert(need))?;
-                reader.notify_read(n);
+/// Schemas, channels and message counts, as records arrive.
+#[derive(Default)]
+struct TopicIndex {
+    schemas: BTreeMap<u16, String>,
+    channels: BTreeMap<u16, records::Channel>,
+    counts: Option<BTreeMap<u16, u64>>,
+}
+
+impl TopicIndex {
+    fn add(&mut self, opcode: u8, data: &[u8]) -> Result<(), String> {
+        match opcode {
+            records::SCHEMA => {
+                let schema = records::schema(data)?;
+                self.schemas.insert(schema.id, schema.name);
             }
-            SummaryReadEvent::SeekRequest(to) => {
-                reader.notify_seeked(file.seek(to)?);
+            records::CHANNEL => {
+                let channel = records::channel(data)?;
+                self.channels.insert(channel.id, channel);
             }
+            records::STATISTICS => self.counts = Some(records::channel_message_counts(data)?),
+            _ => {}
         }
+        Ok(())
     }
-    Ok(reader.finish())
+
+    fn topics(&self) -> Vec<Topic> {
+        self.channels
+            .values()
+            .map(|c| Topic {
+                name: c.topic.clone(),
+                message_type: self.schemas.get(&c.schema_id).cloned().unwrap_or_default(),
+                encoding: c.message_encoding.clone(),
+                messages: self
+                    .counts
+                    .as_ref()
+                    .map(|counts| counts.get(&c.id).copied().unwrap_or(0)),
+            })
+            .collect()
+    }
+}
+
+/// The MCAP magic, at both ends of a file.
+const MAGIC: &[u8; 8] = b"\x89MCAP0\r\n";
+/// The footer record (opcode, length, summary start, summary offset
+/// start, summary CRC) and the end magic.
+const FOOTER_AND_MAGIC: u64 = 1 + 8 + 8 + 8 + 4 + 8;
+
+/// A file's summary section (its records' bytes), when its footer points
+/// to one; `None` for a file without one, or cut before its footer.
+fn read_summary(file: &mut File, limit: usize) -> std::io::Result<Option<Vec<u8>>> {
+    use std::io::SeekFrom;
+    let size = file.metadata()?.len();
+    if size < 8 + FOOTER_AND_MAGIC {
+        return Ok(None);
+    }
+    let footer_start = size - FOOTER_AND_MAGIC;
+    file.seek(SeekFrom::Start(footer_start))?;
+    let mut footer = [0u8; FOOTER_AND_MAGIC as usize];
+    file.read_exact(&mut footer)?;
+    let field = |at: usize| u64::from_le_bytes(footer[at..at + 8].try_into().unwrap_or_default());
+    if footer[0] != 0x02 || field(1) != 20 || &footer[29..] != MAGIC {
+        return Ok(None);
+    }
+    let (start, offsets) = (field(9), field(17));
+    let end = if offsets == 0 { footer_start } else { offsets };
+    if start == 0 || start >= end || end > footer_start || end - start > limit as u64 {
+        return Ok(None);
+    }
+    file.seek(SeekFrom::Start(start))?;
+    let mut summary = vec![0; (end - start) as usize];
+    file.read_exact(&mut summary)?;
+    Ok(Some(summary))
+}
+
+/// Each record of `bytes` (opcode u8, length u64, body) to `each`.
+fn walk_records(
+    bytes: &[u8],
+    mut each: impl FnMut(u8, &[u8]) -> Result<(), String>,
+) -> Result<(), String> {
+    let mut at = 0;
+    while at < bytes.len() {
+        let header = bytes
+            .get(at..at + 9)
+            .ok_or_else(|| format!("a record header cut at byte {at}"))?;
+        let len = u64::from_le_bytes(header[1..9].try_into().unwrap_or_default());
+        let body = usize::try_from(len)
+            .ok()
+            .and_then(|len| bytes.get(at + 9..(at + 9).checked_add(len)?))
+            .ok_or_else(|| format!("a record of {len} bytes at byte {at} runs past the summary"))?;
+        each(header[0], body)?;
+        at += 9 + body.len();
+    }
+    Ok(())
 }
 
 /// Which of a recording's topics to read: `wanted`, or its one image topic.
@@ -276,10 +328,68 @@ pub fn choose_topic(
     }
 }
 
+/// One of a recording's files being read: its records, and the ids its
+/// channel records gave the topic read.
+struct OpenFile {
+    path: PathBuf,
+    file: BufReader<File>,
+    reader: LinearReader,
+    channels: std::collections::BTreeSet<u16>,
+}
+
+/// What the next record of a file gives.
+enum Step {
+    /// Nothing for this source: read on.
+    Next,
+    /// The file ended whole.
+    End,
+    /// A message of the topic.
+    Message(Vec<u8>),
+    /// The file is cut or damaged here.
+    Cut(String),
+}
+
+impl OpenFile {
+    fn step(&mut self, topic: &str) -> Step {
+        match self.reader.next_event() {
+            None => Step::End,
+            Some(Ok(LinearReadEvent::ReadRequest(need))) => {
+                match self.file.read(self.reader.insert(need)) {
+                    Ok(n) => {
+                        self.reader.notify_read(n);
+                        Step::Next
+                    }
+                    Err(e) => Step::Cut(e.to_string()),
+                }
+            }
+            Some(Ok(LinearReadEvent::Record { opcode, data })) => match opcode {
+                records::CHANNEL => match records::channel(data) {
+                    Ok(c) => {
+                        if c.topic == topic {
+                            self.channels.insert(c.id);
+                        }
+                        Step::Next
+                    }
+                    Err(e) => Step::Cut(e),
+                },
+                records::MESSAGE => match records::message(data) {
+                    Ok(m) if self.channels.contains(&m.channel_id) => {
+                        Step::Message(m.data.to_vec())
+                    }
+                    Ok(_) => Step::Next,
+                    Err(e) => Step::Cut(e),
+                },
+                _ => Step::Next,
+            },
+            Some(Err(e)) => Step::Cut(e.to_string()),
+        }
+    }
+}
+
 /// A recording being read.
 pub struct McapSource {
     files: std::vec::IntoIter<PathBuf>,
-    current: Option<(PathBuf, mcap::io::MessageReader<BufReader<File>>)>,
+    current: Option<OpenFile>,
     topic: Topic,
     size: (u32, u32),
     limit: usize,
@@ -343,7 +453,7 @@ impl FrameSource for McapSource {
             if self.ended {
                 return None;
             }
-            let Some((path, reader)) = &mut self.current else {
+            let Some(open) = &mut self.current else {
                 let Some(path) = self.files.next() else {
                     self.ended = true;
                     return None;
@@ -352,11 +462,12 @@ impl FrameSource for McapSource {
                     Ok(file) => {
                         let options =
                             LinearReaderOptions::default().with_record_length_limit(self.limit);
-                        let reader = mcap::io::MessageReader::new_with_options(
-                            BufReader::new(file),
-                            options,
-                        );
-                        self.current = Some((path, reader));
+                        self.current = Some(OpenFile {
+                            path,
+                            file: BufReader::new(file),
+                            reader: LinearReader::new_with_options(options),
+                            channels: Default::default(),
+                        });
                     }
                     Err(e) => {
                         self.ended = true;
@@ -370,11 +481,12 @@ impl FrameSource for McapSource {
                 }
                 continue;
             };
-            match reader.next() {
-                None => self.current = None,
-                Some(Err(e)) => {
+            let path = open.path.clone();
+            match open.step(&self.topic.name) {
+                Step::Next => {}
+                Step::End => self.current = None,
+                Step::Cut(e) => {
                     // The rest of the recording cannot be trusted.
-                    let path = path.clone();
                     self.ended = true;
                     let message = format!(
                         "the recording ends inside a record after frame {} of {} (a file cut while written, or damaged): {e}",
@@ -387,33 +499,26 @@ impl FrameSource for McapSource {
                         Err(SequenceError::Recording { path, message }),
                     ));
                 }
-                Some(Ok(message)) if message.channel.topic == self.topic.name => {
-                    let path = path.clone();
-                    let decoded = decode(&message.data, &self.topic.message_type, self.size);
-                    let (stamp, frame_id, image) = match decoded {
-                        Ok((header, image)) => (
-                            Some(Stamp {
-                                sec: i64::from(header.0.sec),
-                                nanosec: header.0.nanosec,
-                            }),
-                            Some(header.1),
-                            image.map_err(|message| SequenceError::Unreadable {
-                                path: path.clone(),
-                                message: format!("message {}: {message}", self.next),
-                            }),
-                        ),
-                        Err(message) => (
-                            None,
-                            None,
-                            Err(SequenceError::Unreadable {
-                                path: path.clone(),
-                                message: format!("message {}: {message}", self.next),
-                            }),
-                        ),
+                Step::Message(data) => {
+                    let unreadable = |message: String, k: usize| SequenceError::Unreadable {
+                        path: path.clone(),
+                        message: format!("message {k}: {message}"),
                     };
+                    let k = self.next;
+                    let (stamp, frame_id, image) =
+                        match decode(&data, &self.topic.message_type, self.size) {
+                            Ok(((time, frame_id), image)) => (
+                                Some(Stamp {
+                                    sec: i64::from(time.sec),
+                                    nanosec: time.nanosec,
+                                }),
+                                Some(frame_id),
+                                image.map_err(|m| unreadable(m, k)),
+                            ),
+                            Err(message) => (None, None, Err(unreadable(message, k))),
+                        };
                     return Some(self.frame(stamp, frame_id, image));
                 }
-                Some(Ok(_)) => {}
             }
         }
     }
