@@ -33,12 +33,37 @@ const CALIBRATE_CAMERA_COEFFICIENTS: [&str; 14] = [
     "k1", "k2", "p1", "p2", "k3", "k4", "k5", "k6", "s1", "s2", "s3", "s4", "τx", "τy",
 ];
 
+/// The largest matrix side a calibration file holds (14 coefficients).
+const MAX_MATRIX_SIDE: i64 = 16;
+
 fn numbers(node: &FileNode, key: &str) -> Result<Vec<f64>, String> {
     if node.is_none().map_err(cv)? {
         return Err(format!("`{key}` is missing"));
     }
     if node.is_real().map_err(cv)? || node.is_int().map_err(cv)? {
         return Ok(vec![node.real().map_err(cv)?]);
+    }
+    // OpenCV allocates rows × cols from the header before it reads the
+    // data (a `rows:` of 2³¹ made it ask for 64 GB: found by the
+    // config_files fuzzer), so the header is checked against the data first.
+    if node.is_map().map_err(cv)? {
+        let dimension = |name: &str| -> Result<i64, String> {
+            let n = node.get(name).map_err(cv)?;
+            if !n.is_int().map_err(cv)? {
+                return Err(format!("`{key}`: `{name}` is missing or not an integer"));
+            }
+            Ok(i64::from(n.to_i32().map_err(cv)?))
+        };
+        let (rows, cols) = (dimension("rows")?, dimension("cols")?);
+        let data = node.get("data").map_err(cv)?.size().map_err(cv)? as i64;
+        if !(1..=MAX_MATRIX_SIDE).contains(&rows)
+            || !(1..=MAX_MATRIX_SIDE).contains(&cols)
+            || rows * cols != data
+        {
+            return Err(format!(
+                "`{key}` is a {rows}×{cols} matrix with {data} data values: expected sides in 1..={MAX_MATRIX_SIDE} and rows × cols values"
+            ));
+        }
     }
     let m = node.mat().map_err(cv)?;
     let mut m64 = Mat::default();
@@ -236,4 +261,31 @@ pub fn write(config: &CameraConfig, path: &Path) -> Result<(), String> {
     }
     fs.write_mat(d_key, &d).map_err(cv)?;
     fs.release().map_err(cv)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The config_files fuzzer's find: `rows: %1` made OpenCV allocate
+    /// 64 GB in `FileNode::mat`; a header that does not match its data is
+    /// now refused before that.
+    #[test]
+    fn a_matrix_header_that_does_not_match_its_data_is_refused() {
+        let dir = tempfile::tempdir().unwrap();
+        let seed = Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("fuzz/seeds/config_files/found-opencv-matrix-rows-overflow.yaml");
+        let err = read(&seed).unwrap_err();
+        assert!(err.contains("`D`") && err.contains("rows"), "{err}");
+        let text = std::fs::read_to_string(&seed)
+            .unwrap()
+            .replace("rows: %1", "rows: 2");
+        let path = dir.path().join("two-rows.yaml");
+        std::fs::write(&path, text).unwrap();
+        let err = read(&path).unwrap_err();
+        assert!(err.contains("2×4 matrix with 4 data values"), "{err}");
+        let fixed = std::fs::read_to_string(&path).unwrap().replace("rows: 2", "rows: 1");
+        std::fs::write(&path, fixed).unwrap();
+        assert!(matches!(read(&path), Ok(CameraConfig::UnifiedRadtan(_))), "{:?}", read(&path));
+    }
 }
