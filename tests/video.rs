@@ -167,6 +167,22 @@ fn a_truncated_video_keeps_its_rows_and_fails_and_a_non_video_is_refused() {
     eprintln!("the cut video gave {} rows", kept.len());
     assert!(!kept.is_empty() && kept.len() < 40, "{} rows", kept.len());
     assert!(kept.iter().all(|r| r.status == "ok"));
+    // An MP4 cut in half has lost its index (the moov box, written last):
+    // nothing can be decoded, and the error names the file.
+    let mp4 = dir.path().join("exp1.mp4");
+    write_video(&mp4, ['m', 'p', '4', 'v']);
+    let bytes = std::fs::read(&mp4).expect("the video");
+    let cut = dir.path().join("cut.mp4");
+    std::fs::write(&cut, &bytes[..bytes.len() / 2]).expect("write");
+    let output = process(
+        cut.to_str().unwrap(),
+        &dir.path().join("cut-mp4.csv"),
+        dir.path(),
+    );
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    eprintln!("cut MP4: exit {:?}: {stderr}", output.status.code());
+    assert!(matches!(output.status.code(), Some(1 | 2)), "{stderr}");
+    assert!(stderr.contains("cut.mp4"), "{stderr}");
     let fake = dir.path().join("fake.mp4");
     std::fs::write(&fake, b"not a video at all").expect("write");
     let output = process(

@@ -63,8 +63,15 @@ impl VideoSink {
         };
         let fourcc = VideoWriter::fourcc(c[0], c[1], c[2], c[3]).map_err(|e| bad(e.to_string()))?;
         let (w, h) = (size.0 as i32, size.1 as i32);
-        let writer = VideoWriter::new(path.as_os_str(), fourcc, fps, Size::new(w, h), true)
-            .map_err(|e| bad(e.to_string()))?;
+        let writer = VideoWriter::new_with_backend(
+            path.as_os_str(),
+            opencv::videoio::CAP_FFMPEG,
+            fourcc,
+            fps,
+            Size::new(w, h),
+            true,
+        )
+        .map_err(|e| bad(e.to_string()))?;
         if !writer.is_opened().unwrap_or(false) {
             return Err(bad(format!(
                 "OpenCV's videoio cannot write {}{}{}{} into .{ending} here",

@@ -37,11 +37,11 @@ impl VideoSource {
             path: path.to_path_buf(),
             message,
         };
-        let capture = videoio::VideoCapture::from_file(path.as_os_str(), videoio::CAP_ANY)
+        let capture = videoio::VideoCapture::from_file(path.as_os_str(), videoio::CAP_FFMPEG)
             .map_err(|e| unreadable(e.to_string()))?;
         if !capture.is_opened().unwrap_or(false) {
             return Err(unreadable(
-                "OpenCV's videoio cannot open it (not a video, or a codec its FFmpeg lacks)".into(),
+                "OpenCV's FFmpeg cannot open it (not a video, a codec it lacks, or a file cut before its index)".into(),
             ));
         }
         let count = capture.get(videoio::CAP_PROP_FRAME_COUNT).unwrap_or(-1.0);

@@ -284,8 +284,14 @@ mod tests {
         std::fs::write(&path, text).unwrap();
         let err = read(&path).unwrap_err();
         assert!(err.contains("2×4 matrix with 4 data values"), "{err}");
-        let fixed = std::fs::read_to_string(&path).unwrap().replace("rows: 2", "rows: 1");
+        let fixed = std::fs::read_to_string(&path)
+            .unwrap()
+            .replace("rows: 2", "rows: 1");
         std::fs::write(&path, fixed).unwrap();
-        assert!(matches!(read(&path), Ok(CameraConfig::UnifiedRadtan(_))), "{:?}", read(&path));
+        assert!(
+            matches!(read(&path), Ok(CameraConfig::UnifiedRadtan(_))),
+            "{:?}",
+            read(&path)
+        );
     }
 }
