@@ -299,26 +299,35 @@ fn a_geometry_runs_video_draws_each_iterations_points_where_they_were() {
     assert!(green > 100, "{green} green pixels");
 }
 
+/// `process` of the committed sequence with `--video VIDEO` and `extra`.
+fn process_with_video(
+    dir: &Path,
+    out: &Path,
+    video: &Path,
+    extra: &[&str],
+) -> std::process::Output {
+    let video_args = [
+        "--out",
+        out.to_str().unwrap(),
+        "--video",
+        video.to_str().unwrap(),
+    ];
+    common::process(
+        dir,
+        &sequence().join("desired.png"),
+        sequence().to_str().unwrap(),
+        &common::root().join("datasets/scenarios/exp1-images-ideal.toml"),
+        &[&video_args[..], extra].concat(),
+    )
+}
+
 /// `process --video`: one frame per processed frame, the sequence's own
 /// image behind the marks.
 #[test]
 fn a_processed_sequences_video_has_a_frame_per_row_over_its_images() {
     let dir = tempfile::tempdir().expect("a folder");
     let (out, video) = (dir.path().join("rows.csv"), dir.path().join("run.avi"));
-    let output = process(sequence().to_str().unwrap(), &out, dir.path());
-    assert!(output.status.success());
-    let output = common::process(
-        dir.path(),
-        &sequence().join("desired.png"),
-        sequence().to_str().unwrap(),
-        &common::root().join("datasets/scenarios/exp1-images-ideal.toml"),
-        &[
-            "--out",
-            out.to_str().unwrap(),
-            "--video",
-            video.to_str().unwrap(),
-        ],
-    );
+    let output = process_with_video(dir.path(), &out, &video, &[]);
     let stdout = String::from_utf8_lossy(&output.stdout);
     assert!(
         output.status.success(),
@@ -326,12 +335,12 @@ fn a_processed_sequences_video_has_a_frame_per_row_over_its_images() {
         String::from_utf8_lossy(&output.stderr)
     );
     assert!(stdout.contains("video: 40 frames in"), "{stdout}");
-    let frames = decoded_frames(&video);
-    assert_eq!(frames.len(), rows(&out).len());
-    // The first frame's top-right corner is the image's own grey, not white:
-    // the sequence's image is behind the marks.
-    let first = image::open(frames_dir_first()).expect("a frame").to_luma8();
-    let p = frames[0]
+    let decoded = decoded_frames(&video);
+    assert_eq!(decoded.len(), rows(&out).len());
+    // The first frame's bottom-right corner is the image's own grey, not
+    // white: the sequence's image is behind the marks.
+    let first = image::open(&frames()[0]).expect("a frame").to_luma8();
+    let p = decoded[0]
         .at_2d::<opencv::core::Vec3b>(1000, 1290)
         .expect("a pixel");
     let grey = i32::from(first.get_pixel(1290, 1000)[0]);
@@ -341,26 +350,9 @@ fn a_processed_sequences_video_has_a_frame_per_row_over_its_images() {
         ("run.gif", "10", "a video ends in one of"),
         ("run.mp4", "0", "--fps 0"),
     ] {
-        let output = common::process(
-            dir.path(),
-            &sequence().join("desired.png"),
-            sequence().to_str().unwrap(),
-            &common::root().join("datasets/scenarios/exp1-images-ideal.toml"),
-            &[
-                "--out",
-                out.to_str().unwrap(),
-                "--video",
-                dir.path().join(name).to_str().unwrap(),
-                "--fps",
-                fps,
-            ],
-        );
+        let output = process_with_video(dir.path(), &out, &dir.path().join(name), &["--fps", fps]);
         let stderr = String::from_utf8_lossy(&output.stderr);
         assert_eq!(output.status.code(), Some(2), "{stderr}");
         assert!(stderr.contains(message), "{stderr}");
     }
-}
-
-fn frames_dir_first() -> PathBuf {
-    frames()[0].clone()
 }
