@@ -13,9 +13,11 @@
 //! channel.
 //!
 //! A recording comes from another machine, so nothing in it is trusted:
-//! MCAP records are read with a length limit (a few raw images, or 64 MiB
-//! if that is more) and an image must have the calibration's size, checked
-//! from its header before a pixel is decoded. A message that cannot be
+//! MCAP records are read with a length limit (four raw RGBA images, or 64
+//! MiB if that is more) by the `mcap` crate's sans-io reader, and the four
+//! records needed are parsed in `mcap/records.rs`, every length checked first;
+//! an image must have the calibration's size, checked from its header
+//! before a pixel is decoded. A message that cannot be
 //! decoded is an `unreadable` frame; a recording that ends inside a record
 //! (cut while written) ends the frames with one `unreadable` frame that
 //! says so, after every message before the cut.
@@ -25,12 +27,12 @@ use crate::render::GrayImage;
 use crate::ros2;
 use crate::sequence::SequenceError;
 use mcap::sans_io::{LinearReadEvent, LinearReader, LinearReaderOptions};
-
-mod records;
 use std::collections::BTreeMap;
 use std::fs::File;
 use std::io::{BufReader, Read, Seek};
 use std::path::{Path, PathBuf};
+
+mod records;
 
 /// A topic of a recording.
 #[derive(Debug, Clone, PartialEq, Eq)]
