@@ -13,6 +13,7 @@ mod common;
 
 use std::path::{Path, PathBuf};
 use vsphere::detect::{ApriltagDetector, DetectorConfig, TagDetection, TagDetector};
+use vsphere::render::GrayImage;
 
 const PHOTOS: [&str; 3] = [
     "33369213973_9d9bb4cc96_c",
@@ -93,12 +94,64 @@ fn worst_difference(stem: &str, mut found: Vec<(u32, [[f64; 2]; 4])>) -> f64 {
     worst
 }
 
+mod pjpeg {
+    //! AprilTag's own JPEG decoder, in the static library vsphere links
+    //! (common/pjpeg.c), declared here for this test alone.
+    use std::ffi::{c_char, c_int, c_void, CString};
+
+    #[repr(C)]
+    struct ImageU8 {
+        width: i32,
+        height: i32,
+        stride: i32,
+        buf: *mut u8,
+    }
+
+    extern "C" {
+        fn pjpeg_create_from_file(
+            path: *const c_char,
+            flags: u32,
+            error: *mut c_int,
+        ) -> *mut c_void;
+        fn pjpeg_to_u8_baseline(pj: *mut c_void) -> *mut ImageU8;
+        fn pjpeg_destroy(pj: *mut c_void);
+        fn image_u8_destroy(im: *mut ImageU8);
+    }
+
+    /// The luma channel of the JPEG at `path`, as AprilTag's harness reads it.
+    pub fn read(path: &std::path::Path) -> super::GrayImage {
+        let c_path = CString::new(path.to_string_lossy().as_bytes()).expect("a path without NUL");
+        let mut error = 0;
+        // SAFETY: a NUL-terminated path and a valid error pointer; the
+        // results are checked for null, read within width × height at
+        // their stride, and freed once.
+        unsafe {
+            let pj = pjpeg_create_from_file(c_path.as_ptr(), 0, &mut error);
+            assert!(!pj.is_null() && error == 0, "pjpeg: error {error}");
+            let im = pjpeg_to_u8_baseline(pj);
+            assert!(!im.is_null());
+            let (w, h, stride) = (
+                (*im).width as usize,
+                (*im).height as usize,
+                (*im).stride as usize,
+            );
+            let mut pixels = Vec::with_capacity(w * h);
+            for row in 0..h {
+                pixels
+                    .extend_from_slice(std::slice::from_raw_parts((*im).buf.add(row * stride), w));
+            }
+            image_u8_destroy(im);
+            pjpeg_destroy(pj);
+            super::GrayImage::from_raw(w as u32, h as u32, pixels).expect("w × h pixels")
+        }
+    }
+}
+
 #[test]
 fn on_apriltags_own_pixels_the_detector_prints_the_reference_to_its_last_digit() {
     let DetectorConfig::Apriltag(options) = test_options();
     for stem in PHOTOS {
-        let bytes = std::fs::read(data().join(format!("{stem}.jpg"))).expect("the photo");
-        let image = vsphere::detect::pjpeg::decode(&bytes).expect("AprilTag's decoder");
+        let image = pjpeg::read(&data().join(format!("{stem}.jpg")));
         let mut detector = ApriltagDetector::new(&options).expect("a detector");
         let found: Vec<_> = detector
             .detect(&image)
@@ -124,77 +177,43 @@ fn detect_jsonl(args: &[&str], cwd: &Path) -> Vec<serde_json::Value> {
         .collect()
 }
 
-/// The corners `detect` prints for `photo` with AprilTag's test options
-/// and `decoder`, in AprilTag's pixel convention.
-fn command_corners(photo: &Path, decoder: &str, cwd: &Path) -> Vec<(u32, [[f64; 2]; 4])> {
+#[test]
+fn the_command_finds_the_reference_tags_in_the_jpeg_files() {
+    let dir = tempfile::tempdir().expect("a folder");
     let options = data().join("test-options.toml");
-    let lines = detect_jsonl(
-        &[
-            photo.to_str().unwrap(),
-            "--config",
-            options.to_str().unwrap(),
-            "--jpeg-decoder",
-            decoder,
-        ],
-        cwd,
-    );
-    lines
-        .iter()
-        .map(|l| {
-            assert_eq!(l["family"], "tag36h11");
-            assert_eq!(l["image"], photo.to_str().unwrap());
-            // The documented shift: AprilTag's pixel centres are at i + ½.
-            let c = |k: usize, i: usize| l["corners"][k][i].as_f64().expect("a corner") + 0.5;
-            let id = l["id"].as_u64().expect("an id") as u32;
-            (
-                id,
-                [
-                    [c(0, 0), c(0, 1)],
-                    [c(1, 0), c(1, 1)],
-                    [c(2, 0), c(2, 1)],
-                    [c(3, 0), c(3, 1)],
-                ],
-            )
-        })
-        .collect()
-}
-
-#[test]
-fn the_command_prints_the_reference_exactly_with_apriltags_decoder() {
-    let dir = tempfile::tempdir().expect("a folder");
     for stem in PHOTOS {
         let photo = data().join(format!("{stem}.jpg"));
-        let worst = worst_difference(stem, command_corners(&photo, "apriltag", dir.path()));
-        // Printed with 4 decimals: equal to within half the last digit.
-        assert!(worst <= 0.5e-4 + 1e-9, "{stem}: off by {worst:.2e} px");
-    }
-}
-
-#[test]
-fn the_command_finds_the_reference_tags_with_vspheres_decoder() {
-    let dir = tempfile::tempdir().expect("a folder");
-    for stem in PHOTOS {
-        let photo = data().join(format!("{stem}.jpg"));
+        let lines = detect_jsonl(
+            &[
+                photo.to_str().unwrap(),
+                "--config",
+                options.to_str().unwrap(),
+            ],
+            dir.path(),
+        );
+        let found: Vec<_> = lines
+            .iter()
+            .map(|l| {
+                assert_eq!(l["family"], "tag36h11");
+                assert_eq!(l["image"], photo.to_str().unwrap());
+                let c = |k: usize, i: usize| l["corners"][k][i].as_f64().expect("a corner") + 0.5;
+                let id = l["id"].as_u64().expect("an id") as u32;
+                (
+                    id,
+                    [
+                        [c(0, 0), c(0, 1)],
+                        [c(1, 0), c(1, 1)],
+                        [c(2, 0), c(2, 1)],
+                        [c(3, 0), c(3, 1)],
+                    ],
+                )
+            })
+            .collect();
         // zune-jpeg's IDCT rounds some pixels one grey level away from
         // AprilTag's decoder: measured 0.072, 0.139 and 0.041 px.
-        let worst = worst_difference(stem, command_corners(&photo, "vsphere", dir.path()));
+        let worst = worst_difference(stem, found);
         assert!(worst < 0.15, "{stem}: off by {worst:.3} px");
     }
-    // AprilTag's decoder refuses what it cannot read, with the file's name.
-    let png = dir.path().join("not-a.jpg");
-    std::fs::write(&png, b"\xff\xd8 not really").expect("write");
-    let output = common::vsphere(
-        &[
-            "detect",
-            png.to_str().unwrap(),
-            "--jpeg-decoder",
-            "apriltag",
-        ],
-        dir.path(),
-    );
-    let stderr = String::from_utf8_lossy(&output.stderr);
-    assert_ne!(output.status.code(), Some(0), "{stderr}");
-    assert!(stderr.contains("not-a.jpg"), "{stderr}");
 }
 
 #[test]

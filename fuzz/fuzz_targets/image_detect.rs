@@ -1,5 +1,5 @@
 //! The frame reader and the detector on arbitrary bytes: decode (PNG, JPEG,
-//! PNM, found by content; JPEG also by AprilTag's pjpeg), convert to grey, detect tags and refine their
+//! PNM, found by content), convert to grey, detect tags and refine their
 //! corners on the sphere. Oracle: no panic, and every point it returns is
 //! finite.
 
@@ -13,12 +13,6 @@ use vsphere::detect::{observe_tags, ApriltagConfig, CornerRefinement, DetectorCo
 const MAX_PIXELS: u64 = 512 * 512;
 
 fuzz_target!(|data: &[u8]| {
-    // `detect --jpeg-decoder apriltag`: AprilTag's C decoder behind
-    // zune-jpeg's full decode; whatever it returns has the size zune read.
-    if let Ok(image) = vsphere::detect::pjpeg::decode(data) {
-        let checked = vsphere::sequence::decode_grey(data, None).expect("zune decoded it first");
-        assert_eq!(image.dimensions(), checked.dimensions());
-    }
     let Ok(reader) = image::ImageReader::new(std::io::Cursor::new(data)).with_guessed_format()
     else {
         return;

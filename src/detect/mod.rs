@@ -7,7 +7,6 @@
 
 mod apriltag;
 mod great_circle;
-pub mod pjpeg;
 pub mod report;
 
 pub use self::apriltag::{
