@@ -41,6 +41,7 @@ pub mod finite;
 pub mod frames;
 pub mod geometry;
 pub mod homography;
+pub mod jpeg;
 pub mod lift;
 pub mod observe;
 pub mod pipeline;

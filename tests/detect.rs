@@ -147,6 +147,33 @@ mod pjpeg {
     }
 }
 
+/// vsphere's AprilTag-rounding decoder ([`vsphere::jpeg`]) gives
+/// AprilTag's own decoder's pixels, every one, on the three photos.
+#[test]
+fn the_apriltag_rounding_decoder_gives_apriltags_pixels() {
+    for stem in PHOTOS {
+        let path = data().join(format!("{stem}.jpg"));
+        let theirs = pjpeg::read(&path);
+        let ours = vsphere::jpeg::decode_luma(&std::fs::read(&path).expect("the photo"))
+            .expect("a baseline JPEG");
+        assert_eq!(ours.dimensions(), theirs.dimensions(), "{stem}");
+        let differ = ours
+            .pixels()
+            .zip(theirs.pixels())
+            .filter(|(a, b)| a != b)
+            .count();
+        assert_eq!(differ, 0, "{stem}: {differ} pixels differ");
+        // zune-jpeg, for scale: the difference the decoder makes.
+        let zune = vsphere::sequence::read_grey(&path).expect("the photo");
+        let off = zune
+            .pixels()
+            .zip(theirs.pixels())
+            .filter(|(a, b)| a != b)
+            .count();
+        eprintln!("{stem}: zune-jpeg differs from AprilTag's decoder in {off} pixels");
+    }
+}
+
 #[test]
 fn on_apriltags_own_pixels_the_detector_prints_the_reference_to_its_last_digit() {
     let DetectorConfig::Apriltag(options) = test_options();
@@ -177,43 +204,80 @@ fn detect_jsonl(args: &[&str], cwd: &Path) -> Vec<serde_json::Value> {
         .collect()
 }
 
-#[test]
-fn the_command_finds_the_reference_tags_in_the_jpeg_files() {
-    let dir = tempfile::tempdir().expect("a folder");
+/// The corners `detect` prints for `photo` with AprilTag's test options
+/// and `decoder`, in AprilTag's pixel convention.
+fn command_corners(photo: &Path, decoder: &str, cwd: &Path) -> Vec<(u32, [[f64; 2]; 4])> {
     let options = data().join("test-options.toml");
+    let lines = detect_jsonl(
+        &[
+            photo.to_str().unwrap(),
+            "--config",
+            options.to_str().unwrap(),
+            "--jpeg-decoder",
+            decoder,
+        ],
+        cwd,
+    );
+    lines
+        .iter()
+        .map(|l| {
+            assert_eq!(l["family"], "tag36h11");
+            assert_eq!(l["image"], photo.to_str().unwrap());
+            // The documented shift: AprilTag's pixel centres are at i + ½.
+            let c = |k: usize, i: usize| l["corners"][k][i].as_f64().expect("a corner") + 0.5;
+            let id = l["id"].as_u64().expect("an id") as u32;
+            (
+                id,
+                [
+                    [c(0, 0), c(0, 1)],
+                    [c(1, 0), c(1, 1)],
+                    [c(2, 0), c(2, 1)],
+                    [c(3, 0), c(3, 1)],
+                ],
+            )
+        })
+        .collect()
+}
+
+#[test]
+fn the_command_prints_the_reference_exactly_with_apriltags_rounding() {
+    let dir = tempfile::tempdir().expect("a folder");
     for stem in PHOTOS {
         let photo = data().join(format!("{stem}.jpg"));
-        let lines = detect_jsonl(
-            &[
-                photo.to_str().unwrap(),
-                "--config",
-                options.to_str().unwrap(),
-            ],
-            dir.path(),
-        );
-        let found: Vec<_> = lines
-            .iter()
-            .map(|l| {
-                assert_eq!(l["family"], "tag36h11");
-                assert_eq!(l["image"], photo.to_str().unwrap());
-                let c = |k: usize, i: usize| l["corners"][k][i].as_f64().expect("a corner") + 0.5;
-                let id = l["id"].as_u64().expect("an id") as u32;
-                (
-                    id,
-                    [
-                        [c(0, 0), c(0, 1)],
-                        [c(1, 0), c(1, 1)],
-                        [c(2, 0), c(2, 1)],
-                        [c(3, 0), c(3, 1)],
-                    ],
-                )
-            })
-            .collect();
+        let worst = worst_difference(stem, command_corners(&photo, "apriltag", dir.path()));
+        // Printed with 4 decimals: equal to within half the last digit.
+        assert!(worst <= 0.5e-4 + 1e-9, "{stem}: off by {worst:.2e} px");
+    }
+}
+
+#[test]
+fn the_command_finds_the_reference_tags_with_vspheres_decoder() {
+    let dir = tempfile::tempdir().expect("a folder");
+    for stem in PHOTOS {
+        let photo = data().join(format!("{stem}.jpg"));
         // zune-jpeg's IDCT rounds some pixels one grey level away from
         // AprilTag's decoder: measured 0.072, 0.139 and 0.041 px.
-        let worst = worst_difference(stem, found);
+        let worst = worst_difference(stem, command_corners(&photo, "vsphere", dir.path()));
         assert!(worst < 0.15, "{stem}: off by {worst:.3} px");
     }
+    // A file that is not a baseline JPEG is refused by name.
+    let bad = dir.path().join("not-a.jpg");
+    std::fs::write(&bad, b"\xff\xd8 not really").expect("write");
+    let output = common::vsphere(
+        &[
+            "detect",
+            bad.to_str().unwrap(),
+            "--jpeg-decoder",
+            "apriltag",
+        ],
+        dir.path(),
+    );
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert_eq!(output.status.code(), Some(1), "{stderr}");
+    assert!(
+        stderr.contains("not-a.jpg") && stderr.contains("JPEG at byte"),
+        "{stderr}"
+    );
 }
 
 #[test]

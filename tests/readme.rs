@@ -1,6 +1,6 @@
 //! Every shell example of the README runs, as a reader would type it, in a
 //! fresh folder that holds the repository's inputs (`datasets`, `calib`,
-//! `scripts`) and nothing else, with `vsphere` on the PATH. The blocks run
+//! `scripts`, `tests/data`) and nothing else, with `vsphere` on the PATH. The blocks run
 //! in order, so a later command may read what an earlier one wrote (as the
 //! README's `process` example reads the frames of the `simulate` before it).
 //!
@@ -115,8 +115,10 @@ fn every_readme_example_runs() {
     let commands = readme_commands(&text);
     let tmp = tempfile::tempdir().unwrap();
     let dir = tmp.path();
-    for input in ["datasets", "calib", "scripts"] {
-        std::os::unix::fs::symlink(root.join(input), dir.join(input)).unwrap();
+    for input in ["datasets", "calib", "scripts", "tests/data"] {
+        let link = dir.join(input);
+        std::fs::create_dir_all(link.parent().unwrap()).unwrap();
+        std::os::unix::fs::symlink(root.join(input), link).unwrap();
     }
     let bin = Path::new(env!("CARGO_BIN_EXE_vsphere")).parent().unwrap();
     let path = format!(

@@ -1,5 +1,5 @@
 //! The frame reader and the detector on arbitrary bytes: decode (PNG, JPEG,
-//! PNM, found by content), convert to grey, detect tags and refine their
+//! PNM, found by content; JPEG also by vsphere::jpeg), convert to grey, detect tags and refine their
 //! corners on the sphere. Oracle: no panic, and every point it returns is
 //! finite.
 
@@ -13,6 +13,11 @@ use vsphere::detect::{observe_tags, ApriltagConfig, CornerRefinement, DetectorCo
 const MAX_PIXELS: u64 = 512 * 512;
 
 fuzz_target!(|data: &[u8]| {
+    // `detect --jpeg-decoder apriltag`: vsphere's AprilTag-rounding
+    // decoder; an image it returns is never empty.
+    if let Ok(image) = vsphere::jpeg::decode_luma(data) {
+        assert!(image.width() > 0 && image.height() > 0);
+    }
     let Ok(reader) = image::ImageReader::new(std::io::Cursor::new(data)).with_guessed_format()
     else {
         return;

@@ -39,6 +39,34 @@ pub struct DetectArgs {
     /// id) into DIR, as <image name>.png.
     #[arg(long, value_name = "DIR")]
     draw: Option<PathBuf>,
+    /// How JPEGs are decoded: vsphere's reader (zune-jpeg, as every other
+    /// command), or with AprilTag's rounding (vsphere::jpeg: the pixels of
+    /// AprilTag's own decoder, baseline JPEGs only), to reproduce
+    /// apriltag_demo's numbers to the last digit.
+    #[arg(long, value_enum, default_value = "vsphere")]
+    jpeg_decoder: JpegDecoder,
+}
+
+/// `--jpeg-decoder`.
+#[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum JpegDecoder {
+    /// zune-jpeg's luma channel.
+    Vsphere,
+    /// AprilTag's inverse DCT and rounding, luma channel.
+    Apriltag,
+}
+
+/// `path` as grey, its JPEGs decoded by `decoder`.
+fn read_image(
+    path: &std::path::Path,
+    decoder: JpegDecoder,
+) -> Result<vsphere::render::GrayImage, String> {
+    let is_jpeg = vsphere::sequence::has_extension(path, &["jpg", "jpeg"]);
+    if decoder == JpegDecoder::Vsphere || !is_jpeg {
+        return vsphere::sequence::read_grey(path).map_err(|e| e.to_string());
+    }
+    let bytes = std::fs::read(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+    vsphere::jpeg::decode_luma(&bytes).map_err(|e| format!("cannot decode {}: {e}", path.display()))
 }
 
 /// Where the rows go: a file written by whole rows, or standard output.
@@ -120,7 +148,7 @@ pub fn detect(args: DetectArgs) -> Result<ExitCode, Failure> {
     }
     let (mut tags, mut unreadable) = (0, Vec::new());
     for path in &args.images {
-        let image = match vsphere::sequence::read_grey(path) {
+        let image = match read_image(path, args.jpeg_decoder) {
             Ok(image) => image,
             Err(e) => {
                 eprintln!("error: {e}");
