@@ -30,6 +30,7 @@ use mcap::sans_io::{LinearReadEvent, LinearReader, LinearReaderOptions};
 use std::collections::BTreeMap;
 use std::fs::File;
 use std::io::{BufReader, Read, Seek};
+use std::ops::ControlFlow;
 use std::path::{Path, PathBuf};
 
 mod records;
@@ -163,28 +164,20 @@ fn file_topics(path: &Path, limit: usize) -> Result<Vec<Topic>, SequenceError> {
     // No summary (cut while written): the channel records up to the end,
     // or to the cut.
     file.rewind().map_err(|e| bad(e.to_string()))?;
-    let mut reader = LinearReader::new_with_options(
-        LinearReaderOptions::default().with_record_length_limit(limit),
-    );
-    let mut file = BufReader::new(file);
     let mut read_anything = false;
-    while let Some(event) = reader.next_event() {
-        match event {
-            Ok(LinearReadEvent::ReadRequest(need)) => {
-                let n = file
-                    .read(reader.insert(need))
-                    .map_err(|e| bad(e.to_string()))?;
-                reader.notify_read(n);
-            }
-            Ok(LinearReadEvent::Record { opcode, data }) => {
-                read_anything = true;
-                if index.add(opcode, data).is_err() {
-                    break;
-                }
-            }
-            Err(_) if read_anything => break,
-            Err(e) => return Err(bad(format!("not an MCAP file: {e}"))),
+    let read = Records::new(file, limit).until(|opcode, data| {
+        read_anything = true;
+        match index.add(opcode, data) {
+            Ok(()) => ControlFlow::Continue(()),
+            Err(_) => ControlFlow::Break(()),
         }
+    });
+    match read {
+        Err(ReadFailure::Io(e)) => return Err(bad(e)),
+        Err(ReadFailure::Mcap(e)) if !read_anything => {
+            return Err(bad(format!("not an MCAP file: {e}")))
+        }
+        _ => {}
     }
     index.counts = None;
     Ok(index.topics())
@@ -330,19 +323,68 @@ pub fn choose_topic(
     }
 }
 
+/// A file's records, read by the `mcap` crate's sans-io reader (records
+/// and chunks bounded by the limit, chunks decompressed).
+struct Records {
+    file: BufReader<File>,
+    reader: LinearReader,
+}
+
+/// Why reading a file's records stopped before its end.
+enum ReadFailure {
+    /// The file could not be read.
+    Io(String),
+    /// The bytes are not MCAP, or stop inside a record.
+    Mcap(String),
+}
+
+impl Records {
+    fn new(file: File, limit: usize) -> Self {
+        Self {
+            file: BufReader::new(file),
+            reader: LinearReader::new_with_options(
+                LinearReaderOptions::default().with_record_length_limit(limit),
+            ),
+        }
+    }
+
+    /// Each record (opcode, body) to `each` until it breaks (its value),
+    /// or the file ends (`None`), or reading fails.
+    fn until<T>(
+        &mut self,
+        mut each: impl FnMut(u8, &[u8]) -> ControlFlow<T>,
+    ) -> Result<Option<T>, ReadFailure> {
+        while let Some(event) = self.reader.next_event() {
+            match event {
+                Ok(LinearReadEvent::ReadRequest(need)) => {
+                    let n = self
+                        .file
+                        .read(self.reader.insert(need))
+                        .map_err(|e| ReadFailure::Io(e.to_string()))?;
+                    self.reader.notify_read(n);
+                }
+                Ok(LinearReadEvent::Record { opcode, data }) => {
+                    if let ControlFlow::Break(value) = each(opcode, data) {
+                        return Ok(Some(value));
+                    }
+                }
+                Err(e) => return Err(ReadFailure::Mcap(e.to_string())),
+            }
+        }
+        Ok(None)
+    }
+}
+
 /// One of a recording's files being read: its records, and the ids its
 /// channel records gave the topic read.
 struct OpenFile {
     path: PathBuf,
-    file: BufReader<File>,
-    reader: LinearReader,
+    records: Records,
     channels: std::collections::BTreeSet<u16>,
 }
 
-/// What the next record of a file gives.
+/// What the next message of the topic in a file is.
 enum Step {
-    /// Nothing for this source: read on.
-    Next,
     /// The file ended whole.
     End,
     /// A message of the topic.
@@ -353,37 +395,30 @@ enum Step {
 
 impl OpenFile {
     fn step(&mut self, topic: &str) -> Step {
-        match self.reader.next_event() {
-            None => Step::End,
-            Some(Ok(LinearReadEvent::ReadRequest(need))) => {
-                match self.file.read(self.reader.insert(need)) {
-                    Ok(n) => {
-                        self.reader.notify_read(n);
-                        Step::Next
+        let channels = &mut self.channels;
+        let found = self.records.until(|opcode, data| match opcode {
+            records::CHANNEL => match records::channel(data) {
+                Ok(c) => {
+                    if c.topic == topic {
+                        channels.insert(c.id);
                     }
-                    Err(e) => Step::Cut(e.to_string()),
+                    ControlFlow::Continue(())
                 }
-            }
-            Some(Ok(LinearReadEvent::Record { opcode, data })) => match opcode {
-                records::CHANNEL => match records::channel(data) {
-                    Ok(c) => {
-                        if c.topic == topic {
-                            self.channels.insert(c.id);
-                        }
-                        Step::Next
-                    }
-                    Err(e) => Step::Cut(e),
-                },
-                records::MESSAGE => match records::message(data) {
-                    Ok(m) if self.channels.contains(&m.channel_id) => {
-                        Step::Message(m.data.to_vec())
-                    }
-                    Ok(_) => Step::Next,
-                    Err(e) => Step::Cut(e),
-                },
-                _ => Step::Next,
+                Err(e) => ControlFlow::Break(Err(e)),
             },
-            Some(Err(e)) => Step::Cut(e.to_string()),
+            records::MESSAGE => match records::message(data) {
+                Ok(m) if channels.contains(&m.channel_id) => {
+                    ControlFlow::Break(Ok(m.data.to_vec()))
+                }
+                Ok(_) => ControlFlow::Continue(()),
+                Err(e) => ControlFlow::Break(Err(e)),
+            },
+            _ => ControlFlow::Continue(()),
+        });
+        match found {
+            Ok(None) => Step::End,
+            Ok(Some(Ok(data))) => Step::Message(data),
+            Ok(Some(Err(e))) | Err(ReadFailure::Io(e) | ReadFailure::Mcap(e)) => Step::Cut(e),
         }
     }
 }
@@ -462,12 +497,9 @@ impl FrameSource for McapSource {
                 };
                 match File::open(&path) {
                     Ok(file) => {
-                        let options =
-                            LinearReaderOptions::default().with_record_length_limit(self.limit);
                         self.current = Some(OpenFile {
                             path,
-                            file: BufReader::new(file),
-                            reader: LinearReader::new_with_options(options),
+                            records: Records::new(file, self.limit),
                             channels: Default::default(),
                         });
                     }
@@ -485,7 +517,6 @@ impl FrameSource for McapSource {
             };
             let path = open.path.clone();
             match open.step(&self.topic.name) {
-                Step::Next => {}
                 Step::End => self.current = None,
                 Step::Cut(e) => {
                     // The rest of the recording cannot be trusted.
