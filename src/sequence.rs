@@ -204,17 +204,21 @@ pub fn read_grey(path: &Path) -> Result<GrayImage, SequenceError> {
     })
 }
 
+/// Why an image of `size` (width, height) is not one of `expected`, the
+/// calibration's; `None` when it is.
+pub(crate) fn size_mismatch(size: (usize, usize), expected: (u32, u32)) -> Option<String> {
+    let (w, h) = size;
+    let (ew, eh) = expected;
+    ((w, h) != (ew as usize, eh as usize))
+        .then(|| format!("the image is {w}×{h} px, the calibration's is {ew}×{eh}"))
+}
+
 /// Decode an image file's bytes (PNG, JPEG, PNM, found from the content)
 /// as 8-bit grey, as [`read_grey`] reads files. With `expected` (width,
 /// height), an image of another size is refused from its header, before
 /// its pixels are decoded or allocated.
 pub fn decode_grey(bytes: &[u8], expected: Option<(u32, u32)>) -> Result<GrayImage, String> {
-    let wrong_size = |w: usize, h: usize| match expected {
-        Some((ew, eh)) if (w, h) != (ew as usize, eh as usize) => Some(format!(
-            "the image is {w}×{h} px, the calibration's is {ew}×{eh}"
-        )),
-        _ => None,
-    };
+    let wrong_size = |w: usize, h: usize| expected.and_then(|e| size_mismatch((w, h), e));
     let reader = image::ImageReader::new(std::io::Cursor::new(bytes))
         .with_guessed_format()
         .map_err(|e| e.to_string())?;

@@ -613,11 +613,9 @@ pub fn raw_grey(m: &ros2::Image, (width, height): (u32, u32)) -> Result<GrayImag
             ))
         }
     };
-    if (m.width, m.height) != (width, height) {
-        return Err(format!(
-            "the image is {}×{} px, the calibration's is {width}×{height}",
-            m.width, m.height
-        ));
+    let size = (m.width as usize, m.height as usize);
+    if let Some(message) = crate::sequence::size_mismatch(size, (width, height)) {
+        return Err(message);
     }
     let row = width as usize * bytes_per_pixel;
     let step = m.step as usize;
