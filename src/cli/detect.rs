@@ -61,12 +61,18 @@ fn read_image(
     path: &std::path::Path,
     decoder: JpegDecoder,
 ) -> Result<vsphere::render::GrayImage, String> {
-    let is_jpeg = vsphere::sequence::has_extension(path, &["jpg", "jpeg"]);
-    if decoder == JpegDecoder::Vsphere || !is_jpeg {
+    if decoder == JpegDecoder::Vsphere {
         return vsphere::sequence::read_grey(path).map_err(|e| e.to_string());
     }
     let bytes = std::fs::read(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
-    vsphere::jpeg::decode_luma(&bytes).map_err(|e| format!("cannot decode {}: {e}", path.display()))
+    // A JPEG is known by its content (its start-of-image marker), as
+    // read_grey knows every format.
+    let decoded = if bytes.starts_with(&[0xFF, 0xD8]) {
+        vsphere::jpeg::decode_luma(&bytes).map_err(|e| e.to_string())
+    } else {
+        vsphere::sequence::decode_grey(&bytes, None)
+    };
+    decoded.map_err(|e| format!("cannot decode {}: {e}", path.display()))
 }
 
 /// Where the rows go: a file written by whole rows, or standard output.
