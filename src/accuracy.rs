@@ -156,17 +156,34 @@ pub fn random_poses(
     poses
 }
 
+/// Why corners could not be measured.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum MeasureError {
+    /// The detector could not be built.
+    #[error(transparent)]
+    Detector(#[from] DetectorError),
+    /// The renderer could not be built.
+    #[error(transparent)]
+    Renderer(#[from] crate::render::RendererError),
+}
+
 /// Measure corner errors over `poses` for each noise level and each
-/// refinement, with `detector`'s other options. The refinement lifts with
-/// the true camera here: this measures the detector, not the calibration.
+/// refinement, with `detector`'s other options, rendering with `renderer`
+/// (its noise σ and seed replaced by each level's and `seed`) through a
+/// camera that moves with `camera_velocity` while the shutter is open
+/// (only motion blur sees it). The refinement lifts with the true camera
+/// here: this measures the detector, not the calibration.
+#[allow(clippy::too_many_arguments)]
 pub fn measure(
     camera: &Camera,
     board: &Board,
     poses: &[Pose],
     noise_sigmas: &[f64],
     detector: &DetectorConfig,
+    renderer: &RaycastConfig,
+    camera_velocity: &nalgebra::Vector6<f64>,
     seed: u64,
-) -> Result<Vec<AccuracyRun>, DetectorError> {
+) -> Result<Vec<AccuracyRun>, MeasureError> {
     let mut runs = Vec::new();
     for &sigma in noise_sigmas {
         let mut renderer = RaycastRenderer::new(
@@ -175,9 +192,9 @@ pub fn measure(
             RaycastConfig {
                 noise_sigma: sigma,
                 seed,
-                ..Default::default()
+                ..renderer.clone()
             },
-        );
+        )?;
         let mut raw_detector = detector.build()?;
         let refinements = [CornerRefinement::None, CornerRefinement::GreatCircle];
         let mut per_refinement: Vec<AccuracyRun> = refinements
@@ -193,7 +210,7 @@ pub fn measure(
             .collect();
         for (index, pose) in poses.iter().enumerate() {
             let started = Instant::now();
-            let image = renderer.render(pose);
+            let image = renderer.render_moving(pose, camera_velocity);
             let render_ms = started.elapsed().as_secs_f64() * 1e3;
             let started = Instant::now();
             let detections = raw_detector.detect(&image);

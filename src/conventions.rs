@@ -82,3 +82,24 @@ pub mod tag_corner_order {}
 /// either way; the full inverse is not. The finite-difference test
 /// `theta_u_interaction_matches_finite_difference` proves the sign used here.
 pub mod theta_u_sign {}
+
+/// # Environment maps
+///
+/// An environment map ([`crate::render::scene::SceneConfig::EnvironmentMap`])
+/// is an equirectangular panorama fixed to the board frame ([`frames`]),
+/// seen at infinity. A direction d = (x, y, z) in the board frame has
+///
+/// ```text
+/// longitude = atan2(x, z)          ∈ (−π, π], 0 looking through the board
+/// latitude  = atan2(−y, √(x² + z²)) ∈ [−π/2, π/2], up (−y) positive
+/// u = (longitude / 2π + ½) W − ½   v = (½ − latitude / π) H − ½
+/// ```
+///
+/// in the map's pixel coordinates (centres at integers, [`pixel_centre`]):
+/// the direction through the board is the map's centre, up is its top row,
+/// +x (right as the desired camera sees it) a quarter of the width to the
+/// right of the centre, and the left and right edges meet behind the
+/// camera. This is the usual layout of panoramas (a 360° photo taken
+/// facing the board, horizon level, loads as it is). Samples are bilinear,
+/// wrapping in longitude.
+pub mod environment_map {}

@@ -6,26 +6,29 @@
 use crate::config::Scenario;
 use crate::geometry::{so3, Pose};
 use crate::observe::{Frame, ImagePoint, ObserverConfig};
-use crate::render::{InvalidRendererParameter, RendererConfig};
+use crate::render::{RendererConfig, RendererError};
 use serde::Serialize;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 /// The view of `scenario`'s board from the camera pose
-/// `desired_from_current` (c*Mc), rendered through its true camera with its
-/// image observer's renderer (the default renderer for geometry
-/// scenarios), with the exact pixel of every visible board point.
+/// `desired_from_current` (c*Mc), taken while the camera moved with
+/// `camera_velocity` (the screw; only motion blur sees it), rendered
+/// through its true camera with its image observer's renderer (the default
+/// renderer for geometry scenarios), with the exact pixel of every visible
+/// board point.
 pub fn render_view(
     scenario: &Scenario,
     desired_from_current: &Pose,
-) -> Result<Frame, InvalidRendererParameter> {
+    camera_velocity: &nalgebra::Vector6<f64>,
+) -> Result<Frame, RendererError> {
     let renderer_config = match &scenario.observer {
-        ObserverConfig::Images { renderer } => *renderer,
+        ObserverConfig::Images { renderer } => renderer.clone(),
         _ => RendererConfig::default(),
     };
     let mut renderer = renderer_config.build(scenario.true_camera.clone(), &scenario.board)?;
     let current_from_board = desired_from_current.inverse() * scenario.desired_from_board();
-    let image = renderer.render(&current_from_board);
+    let image = renderer.render_moving(&current_from_board, camera_velocity);
     Ok(Frame {
         image: std::sync::Arc::new(image),
         truth: crate::observe::true_pixels(

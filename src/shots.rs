@@ -44,6 +44,9 @@ pub enum ShotError {
     /// The calibration failed.
     #[error(transparent)]
     Calibration(#[from] CalibrationError),
+    /// The renderer could not be built.
+    #[error(transparent)]
+    Renderer(#[from] crate::render::RendererError),
     /// No image was given.
     #[error("no calibration image was given")]
     NoImages,
@@ -393,7 +396,7 @@ pub fn check_calibration(
     let raycast = match &scenario.observer {
         ObserverConfig::Images {
             renderer: RendererConfig::Raycast(config),
-        } => *config,
+        } => config.clone(),
         ObserverConfig::Projection { .. } => RaycastConfig::default(),
     };
     let mut renderer = RaycastRenderer::new(
@@ -404,7 +407,7 @@ pub fn check_calibration(
             seed: options.seed,
             ..raycast
         },
-    );
+    )?;
     let poses = calibration_poses(truth.as_ref(), &scenario.board, options.views, options.seed);
     let shots: Vec<Shot> = poses
         .iter()

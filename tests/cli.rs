@@ -843,3 +843,71 @@ fn a_closed_stdout_ends_the_run_quietly_after_its_files() {
     let summary = summary_of(&tmp.path().join("run"));
     assert_eq!(summary["status"], "converged", "{summary}");
 }
+
+/// Realistic-render options out of range, a missing environment map and
+/// distractors that do not fit are configuration errors (exit 2) naming
+/// the field, the value and what was expected; never a panic.
+#[test]
+fn bad_realism_options_are_config_errors() {
+    let tmp = tempfile::tempdir().unwrap();
+    let cases: [(&str, &[&str]); 7] = [
+        (
+            "observer.renderer.sensor.gain=-1",
+            &["sensor.gain", "-1", "grey levels per electron"],
+        ),
+        (
+            "observer.renderer.sensor.bit_depth=20",
+            &["sensor.bit_depth", "20", "1..=16"],
+        ),
+        (
+            "observer.renderer.sensor.jpeg_quality=0",
+            &["sensor.jpeg_quality", "1..=100"],
+        ),
+        (
+            "observer.renderer.motion.exposure=nan",
+            &["motion.exposure", "NaN"],
+        ),
+        (
+            "observer.renderer.optics.field_of_view_deg=400",
+            &["optics.field_of_view_deg", "400"],
+        ),
+        (
+            "observer.renderer.scene={kind = \"environment-map\", image = \"nowhere.png\"}",
+            &[
+                "observer.renderer.scene.image",
+                "nowhere.png",
+                "equirectangular",
+            ],
+        ),
+        (
+            "observer.renderer.distractors={tags = 24, tag_size = 0.3}",
+            &["observer.renderer.distractors", "fit beside the board"],
+        ),
+    ];
+    for (set, needles) in cases {
+        let o = vsphere(
+            &[
+                "render",
+                &scenario("exp1-images-ideal"),
+                "--out",
+                "x.png",
+                "--set",
+                set,
+            ],
+            tmp.path(),
+        );
+        assert_clean_failure(&o, 2, needles);
+    }
+    let o = vsphere(
+        &[
+            "render",
+            &scenario("exp1-images-ideal"),
+            "--out",
+            "x.png",
+            "--moving-with",
+            "1,2,3",
+        ],
+        tmp.path(),
+    );
+    assert_clean_failure(&o, 2, &["--moving-with"]);
+}

@@ -28,7 +28,7 @@ fn render_with_truth(
     image::GrayImage,
     std::collections::BTreeMap<PointName, vsphere::camera::Pixel>,
 ) {
-    let vsphere::observe::ObserverConfig::Images { renderer } = s.observer else {
+    let vsphere::observe::ObserverConfig::Images { renderer } = &s.observer else {
         panic!("{} is not an image scenario", s.name)
     };
     let image = renderer
@@ -52,6 +52,8 @@ fn accuracy(name: &str) -> Vec<AccuracyRun> {
         &poses,
         &[0.0, 2.0],
         &s.stages.detector,
+        &Default::default(),
+        &nalgebra::Vector6::zeros(),
         1,
     )
     .unwrap()
@@ -77,6 +79,8 @@ fn refinement_beats_raw(
         poses,
         &[0.0],
         &s.stages.detector,
+        &Default::default(),
+        &nalgebra::Vector6::zeros(),
         1,
     )
     .unwrap();

@@ -137,13 +137,14 @@ pub fn render<'py>(
     overrides: Vec<String>,
 ) -> PyResult<Bound<'py, PyArray2<u8>>> {
     let scenario = Scenario::load(&path, &overrides).map_err(|e| crate::config_error(&e))?;
-    let desired_from_current = match pose {
-        None => vsphere::geometry::Pose::identity(),
+    let at_rest = nalgebra::Vector6::zeros();
+    let (desired_from_current, moving_with) = match pose {
+        None => (vsphere::geometry::Pose::identity(), at_rest),
         Some(pose) => match pose.extract::<String>() {
             Ok(name) => {
                 let named = py.detach(|| vsphere::sim::named_pose(&scenario, &name));
                 match named {
-                    Ok((_, pose)) => pose,
+                    Ok(named) => (named.desired_from_current, named.moving_with),
                     Err(e @ vsphere::sim::NamedPoseError::Unknown(_)) => {
                         return Err(pyo3::exceptions::PyValueError::new_err(e.to_string()))
                     }
@@ -156,12 +157,12 @@ pub fn render<'py>(
                         "pose: expected 'desired', 'start', 'iter:N' or a (4, 4) float64 array",
                     )
                 })?;
-                arrays::pose(&matrix, "pose")?
+                (arrays::pose(&matrix, "pose")?, at_rest)
             }
         },
     };
     let frame = py
-        .detach(|| vsphere::frames::render_view(&scenario, &desired_from_current))
+        .detach(|| vsphere::frames::render_view(&scenario, &desired_from_current, &moving_with))
         .map_err(|e| crate::config_error(&e))?;
     arrays::from_image(py, &frame.image)
 }

@@ -23,6 +23,17 @@ pub struct CornersArgs {
     /// Output folder: corners.csv, corner_accuracy.{png,svg}.
     #[arg(long, value_name = "DIR")]
     out: PathBuf,
+    /// The screw (vx,vy,vz,ωx,ωy,ωz in m/s and rad/s, camera frame) the
+    /// camera moves with while each view is exposed: only a renderer with
+    /// `[observer.renderer.motion]` blurs with it.
+    #[arg(
+        long,
+        value_delimiter = ',',
+        num_args = 6,
+        value_name = "V",
+        allow_negative_numbers = true
+    )]
+    moving_with: Option<Vec<f64>>,
     /// Override a scenario value (repeatable).
     #[arg(long = "set", value_name = "KEY=VALUE")]
     overrides: Vec<String>,
@@ -43,15 +54,32 @@ pub fn corners(args: CornersArgs) -> Result<ExitCode, Failure> {
         args.poses,
         args.seed,
     );
+    let moving_with = super::moving_with(args.moving_with.as_deref(), nalgebra::Vector6::zeros())?;
+    // The scenario's own renderer (its effects included) for an image
+    // scenario; each noise level replaces its σ.
+    let renderer = match &scenario.observer {
+        vsphere::observe::ObserverConfig::Images {
+            renderer: vsphere::render::RendererConfig::Raycast(config),
+        } => config.clone(),
+        _ => vsphere::render::RaycastConfig::default(),
+    };
     let runs = vsphere::accuracy::measure(
         &scenario.true_camera,
         &scenario.board,
         &poses,
         &args.noise,
         &scenario.stages.detector,
+        &renderer,
+        &moving_with,
         args.seed,
     )
-    .map_err(Failure::runtime)?;
+    .map_err(|e| match e {
+        vsphere::accuracy::MeasureError::Renderer(e) => Failure {
+            code: 2,
+            error: anyhow::anyhow!("{}: {e}", args.scenario.display()),
+        },
+        other => Failure::runtime(other),
+    })?;
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("cannot create {}", args.out.display()))
         .map_err(Failure::runtime)?;

@@ -8,6 +8,7 @@ pub mod check_calibration;
 pub mod corners;
 pub mod detect;
 pub mod process;
+pub mod realism_study;
 pub mod render;
 pub mod simulate;
 pub mod sweep;
@@ -95,4 +96,24 @@ pub fn write_json(path: &Path, value: &serde_json::Value) -> Result<(), Failure>
         .with_context(|| format!("cannot write {}", path.display()))
         .map_err(Failure::runtime)?;
     write_text(path, &(text + "\n"))
+}
+
+/// The screw of a `--moving-with vx,vy,vz,ωx,ωy,ωz` option, or `default`
+/// when it is absent.
+pub fn moving_with(
+    given: Option<&[f64]>,
+    default: nalgebra::Vector6<f64>,
+) -> Result<nalgebra::Vector6<f64>, Failure> {
+    match given {
+        None => Ok(default),
+        Some(v) if v.len() == 6 && v.iter().all(|x| x.is_finite()) => {
+            Ok(nalgebra::Vector6::from_column_slice(v))
+        }
+        Some(v) => Err(Failure {
+            code: 2,
+            error: anyhow::anyhow!(
+                "--moving-with {v:?}: expected 6 finite numbers vx,vy,vz,ωx,ωy,ωz (m/s, rad/s)"
+            ),
+        }),
+    }
 }

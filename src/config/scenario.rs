@@ -374,6 +374,8 @@ impl Scenario {
                 e.expected,
             ));
         }
+        let mut observer = file.observer;
+        check_renderer_scene(path, base, &mut observer, &board)?;
         validate_stages(path, &file.stages, "stages.")?;
         if matches!(file.stages.control, ControlConfig::IbvsPoints(_))
             && !controller_camera.sees_only_ahead()
@@ -402,7 +404,7 @@ impl Scenario {
             board,
             desired_depth: d,
             desired_from_start,
-            observer: file.observer,
+            observer,
             stages: file.stages,
             sim,
         })
@@ -528,4 +530,58 @@ fn check_pose(path: &Path, field: &str, spec: PoseSpec) -> Result<Pose, ConfigEr
             expected: "finite numbers".into(),
         })
     }
+}
+
+/// Resolve the environment map's path against the scenario's folder and
+/// read it, and place the distractors, so that a scene that cannot be
+/// rendered is a configuration error at load, naming its field.
+fn check_renderer_scene(
+    path: &Path,
+    base: &Path,
+    observer: &mut ObserverConfig,
+    board: &Board,
+) -> Result<(), ConfigError> {
+    use crate::render::scene::{Distractors, EnvironmentMap, SceneConfig};
+    let ObserverConfig::Images {
+        renderer: crate::render::RendererConfig::Raycast(config),
+    } = observer
+    else {
+        return Ok(());
+    };
+    let invalid = |field: &str, value: String, expected: String| ConfigError::Invalid {
+        path: path.to_path_buf(),
+        field: field.to_string(),
+        value,
+        expected,
+    };
+    if let Some(SceneConfig::EnvironmentMap { image }) = &mut config.scene {
+        *image = base.join(&*image);
+        let shown = image.display().to_string();
+        let grey = image::open(&*image)
+            .map_err(|e| {
+                invalid(
+                    "observer.renderer.scene.image",
+                    shown.clone(),
+                    format!("a readable equirectangular PNG or JPEG ({e})"),
+                )
+            })?
+            .to_luma8();
+        EnvironmentMap::new(&grey).map_err(|e| {
+            invalid(
+                "observer.renderer.scene.image",
+                shown.clone(),
+                e.to_string(),
+            )
+        })?;
+    }
+    if let Some(d) = &config.distractors {
+        Distractors::new(d, board).map_err(|e| {
+            invalid(
+                "observer.renderer.distractors",
+                format!("{} tags, pattern {}", d.tags, d.pattern),
+                e.to_string(),
+            )
+        })?;
+    }
+    Ok(())
 }

@@ -294,7 +294,8 @@ mod tests {
             crate::testing::camera(xi, f),
             &crate::testing::paper_board(),
             RaycastConfig::default(),
-        );
+        )
+        .unwrap();
         poses.iter().map(|p| renderer.render(p)).collect()
     }
 

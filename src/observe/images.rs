@@ -43,9 +43,15 @@ impl ImagesObserver {
 }
 
 impl Observer for ImagesObserver {
-    fn observe(&mut self, current_from_board: &Pose) -> Observation {
+    fn observe_moving(
+        &mut self,
+        current_from_board: &Pose,
+        camera_velocity: &nalgebra::Vector6<f64>,
+    ) -> Observation {
         let clock = Instant::now();
-        let image = self.renderer.render(current_from_board);
+        let image = self
+            .renderer
+            .render_moving(current_from_board, camera_velocity);
         let render = clock.elapsed();
         let detections = self
             .detector

@@ -12,7 +12,7 @@ use crate::board::{Board, PointName};
 use crate::camera::{Camera, Pixel};
 use crate::detect::{DetectorConfig, DetectorError, DropCounts};
 use crate::geometry::Pose;
-use crate::render::{GrayImage, InvalidRendererParameter, RendererConfig};
+use crate::render::{GrayImage, InvalidRendererParameter, RendererConfig, RendererError};
 use serde::{Deserialize, Serialize};
 use std::sync::Arc;
 
@@ -69,12 +69,27 @@ pub struct ObserveTimings {
 
 /// Produces observations of the board.
 pub trait Observer: Send {
-    /// Observe the board from the camera pose `current_from_board`.
-    fn observe(&mut self, current_from_board: &Pose) -> Observation;
+    /// Observe the board from the camera pose `current_from_board`, by a
+    /// camera that moved with `camera_velocity` (the screw τ,
+    /// [`crate::conventions::frames`]) while it took the view (an image
+    /// observer with motion blur sees it; projection does not).
+    fn observe_moving(
+        &mut self,
+        current_from_board: &Pose,
+        camera_velocity: &nalgebra::Vector6<f64>,
+    ) -> Observation;
+
+    /// Observe the board from the camera pose `current_from_board`, by a
+    /// still camera.
+    fn observe(&mut self, current_from_board: &Pose) -> Observation {
+        self.observe_moving(current_from_board, &nalgebra::Vector6::zeros())
+    }
 }
 
 /// The observer of a scenario, by name.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+// A configuration, built once per run: the size of its variants does not matter.
+#[allow(clippy::large_enum_variant)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "kind", rename_all = "kebab-case", deny_unknown_fields)]
 pub enum ObserverConfig {
     /// Project the true board points with the true camera, then add uniform
@@ -137,13 +152,26 @@ pub enum ObserverBuildError {
     /// The detector could not be built.
     #[error(transparent)]
     Detector(#[from] DetectorError),
+    /// The renderer could not be built (its environment map, its
+    /// distractors).
+    #[error(transparent)]
+    Renderer(RendererError),
+}
+
+impl From<RendererError> for ObserverBuildError {
+    fn from(e: RendererError) -> Self {
+        match e {
+            RendererError::Parameter(p) => ObserverBuildError::Invalid(p.into()),
+            other => ObserverBuildError::Renderer(other),
+        }
+    }
 }
 
 impl ObserverConfig {
     /// Check the parameters.
     pub fn validate(&self) -> Result<(), InvalidObserverParameter> {
-        match *self {
-            ObserverConfig::Projection {
+        match self {
+            &ObserverConfig::Projection {
                 noise_variance_px2, ..
             } => {
                 if noise_variance_px2.is_finite() && noise_variance_px2 >= 0.0 {
@@ -170,8 +198,8 @@ impl ObserverConfig {
         detector: &DetectorConfig,
     ) -> Result<Box<dyn Observer>, ObserverBuildError> {
         self.validate()?;
-        match *self {
-            ObserverConfig::Projection {
+        match self {
+            &ObserverConfig::Projection {
                 noise_variance_px2,
                 seed,
             } => Ok(Box::new(ProjectionObserver::new(
@@ -181,9 +209,7 @@ impl ObserverConfig {
                 seed,
             ))),
             ObserverConfig::Images { renderer } => Ok(Box::new(ImagesObserver::new(
-                renderer
-                    .build(camera.clone(), &board)
-                    .map_err(InvalidObserverParameter::from)?,
+                renderer.build(camera.clone(), &board)?,
                 detector.build()?,
                 detector.refinement(),
                 camera,

@@ -54,7 +54,12 @@ impl ProjectionObserver {
 }
 
 impl Observer for ProjectionObserver {
-    fn observe(&mut self, current_from_board: &Pose) -> Observation {
+    /// Projection is instantaneous: the velocity plays no part.
+    fn observe_moving(
+        &mut self,
+        current_from_board: &Pose,
+        _camera_velocity: &nalgebra::Vector6<f64>,
+    ) -> Observation {
         let size = self.camera.size();
         let mut observation = Observation::default();
         for point in self.board.points() {

@@ -1,13 +1,14 @@
 //! Ray casting through any central camera: the renderer asks the camera for
 //! the ray through each sample ([`RayLayout`]).
 
+use super::optics::{gaussian_blur, OpticalGain};
+use super::scene::{Distractors, EnvironmentMap, Scene, SceneConfig};
 use super::texture::{BoardTexture, Region, BACKGROUND, NO_RAY};
-use super::{GrayImage, RaycastConfig, Renderer};
+use super::{GrayImage, RaycastConfig, Renderer, RendererError};
 use crate::board::Board;
 use crate::camera::{Camera, Pixel, PixelWindow as Window, RayLayout};
 use crate::geometry::Pose;
-use nalgebra::{Matrix3, Vector3};
-use opencv::prelude::*;
+use nalgebra::{Matrix3, Vector3, Vector6};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
@@ -21,6 +22,15 @@ use rayon::prelude::*;
 /// meet its plane behind the camera) see the grey background; samples that
 /// cannot be lifted are black. Then the optional Gaussian blur (OpenCV's
 /// `GaussianBlur`), then the seeded Gaussian noise, then rounding to 8 bits.
+///
+/// The effects of [`RaycastConfig`] beyond those ([`RaycastConfig::is_realistic`])
+/// take another path, in the order light takes: the scene and distractors
+/// are shaded with the board; the frame is the mean of the renders at the
+/// exposure's sub-frame poses (motion blur); the light gradient and the
+/// defocus follow where each pixel centre's ray ends at the frame's pose;
+/// then the blur, the optics' fixed gain (field of view, body, vignetting),
+/// the Gaussian noise, the sensor (shot and read noise, converter, response
+/// curve) and the JPEG round trip.
 ///
 /// Only pixels that need it are supersampled: the texture is first sampled
 /// at the four corners of every pixel (their rays lifted once, when the renderer
@@ -55,6 +65,67 @@ pub struct RaycastRenderer {
     /// A full-size frame that clean renders cast their window into (only
     /// the window is ever read back, so what lies outside it is stale).
     scratch: Vec<f32>,
+    /// What the realistic effects need, built once; None when none is set.
+    effects: Option<Effects>,
+}
+
+/// The prepared state of the effects.
+struct Effects {
+    scene: Option<Scene>,
+    distractors: Option<Distractors>,
+    gain: Option<OpticalGain>,
+}
+
+/// The largest side JPEG can hold (px).
+const JPEG_MAX_SIDE: u32 = 65_535;
+
+impl Effects {
+    fn new(camera: &Camera, board: &Board, config: &RaycastConfig) -> Result<Self, RendererError> {
+        let scene = match &config.scene {
+            None => None,
+            Some(SceneConfig::Room { seed }) => {
+                Some(Scene::Room(Box::new(super::scene::Room::new(*seed))))
+            }
+            Some(SceneConfig::EnvironmentMap { image }) => {
+                let failed = |message: String| RendererError::EnvironmentMap {
+                    path: image.clone(),
+                    message,
+                };
+                let grey = image::open(image)
+                    .map_err(|e| failed(e.to_string()))?
+                    .to_luma8();
+                Some(Scene::EnvironmentMap(
+                    EnvironmentMap::new(&grey).map_err(|e| failed(e.to_string()))?,
+                ))
+            }
+        };
+        let distractors = config
+            .distractors
+            .as_ref()
+            .map(|d| Distractors::new(d, board))
+            .transpose()?;
+        let gain = config
+            .optics
+            .as_ref()
+            .filter(|o| o.has_gain())
+            .map(|o| OpticalGain::new(camera, o, config.supersampling.max(4) as usize));
+        let size = camera.size();
+        if config.sensor.is_some_and(|s| s.jpeg_quality.is_some())
+            && (size.width > JPEG_MAX_SIDE || size.height > JPEG_MAX_SIDE)
+        {
+            return Err(super::InvalidRendererParameter {
+                field: "sensor.jpeg_quality",
+                value: f64::from(size.width.max(size.height)),
+                expected: "an image no wider or taller than 65535 px (JPEG's limit)",
+            }
+            .into());
+        }
+        Ok(Self {
+            scene,
+            distractors,
+            gain,
+        })
+    }
 }
 
 /// A grey level to a byte: round half up after clamping (non-negative, so
@@ -62,7 +133,7 @@ pub struct RaycastRenderer {
 /// conversion needs no saturation and vectorises (4× faster than `as u8`).
 #[inline]
 #[allow(clippy::manual_clamp)] // f32::clamp keeps NaN
-fn to_byte(v: f32) -> u8 {
+pub(super) fn to_byte(v: f32) -> u8 {
     let clamped = v.max(0.0).min(255.0) + 0.5;
     // SAFETY: `clamped` is in [0.5, 255.5], representable as i32.
     unsafe { clamped.to_int_unchecked::<i32>() as u8 }
@@ -84,7 +155,7 @@ fn mix(mut x: u64) -> u64 {
 /// different ones, so a sub-pixel motion of an edge changes the image
 /// whatever the edge's direction (a regular grid would make axis-aligned
 /// edges move in steps of 1/k px).
-fn sample_offsets(col: usize, row: usize, k: usize) -> impl Iterator<Item = (f64, f64)> {
+pub(super) fn sample_offsets(col: usize, row: usize, k: usize) -> impl Iterator<Item = (f64, f64)> {
     let seed = ((row as u64) << 32) ^ col as u64;
     let per_cell = 1.0 / k as f64;
     // A 53-bit integer to [0, 1): exact, through i64 (one instruction; u64
@@ -123,6 +194,14 @@ trait Shade: Sync {
     /// through a block of pixels form that cone of its corner rays).
     fn common_value(&self, _vertices: &[Located; 4]) -> Option<f32> {
         None
+    }
+
+    /// 0 for a shade that is piecewise constant: a pixel is supersampled
+    /// unless its four corners see exactly one value. Above 0, for a
+    /// smooth shade: a pixel whose corners differ by at most this much
+    /// takes their mean instead of being supersampled.
+    fn smooth_tolerance(&self) -> f32 {
+        0.0
     }
 }
 
@@ -264,6 +343,84 @@ impl Shade for BoardView<'_> {
     }
 }
 
+/// Pixels of an environment-map scene whose corners differ by at most this
+/// many grey levels take their corners' mean, not k × k samples: the map is
+/// bilinear, so across one camera pixel it is all but linear, and the mean
+/// of the corners is then the pixel's mean: within half this tolerance of
+/// full supersampling on every camera model
+/// (`the_background_is_the_environment_map_along_the_same_rays`).
+const ENVIRONMENT_TOLERANCE: f32 = 1.0;
+
+/// The board in its scene: rays that miss the board see the distractors
+/// where they meet its plane, else the scene (or the plain background).
+struct SceneView<'a> {
+    board: BoardView<'a>,
+    scene: Option<&'a Scene>,
+    distractors: Option<&'a Distractors>,
+}
+
+impl SceneView<'_> {
+    /// What the ray through (u, v) with third coordinate z sees beyond the
+    /// board, given where it meets the board plane (NaN: nowhere).
+    #[inline]
+    fn beyond(&self, u: f64, v: f64, z: f64, board_x: f64, board_y: f64) -> f32 {
+        if let Some(level) = self
+            .distractors
+            .filter(|_| !board_x.is_nan())
+            .and_then(|d| d.level(board_x, board_y))
+        {
+            return level;
+        }
+        match self.scene {
+            Some(scene) => {
+                let (dx, dy, dz) = self.board.direction(u, v, z);
+                let o = &self.board.origin;
+                scene.sample([o.x, o.y, o.z], [dx, dy, dz]).level
+            }
+            None => BACKGROUND,
+        }
+    }
+}
+
+impl Shade for SceneView<'_> {
+    fn locate(&self, u: f64, v: f64, z: f64) -> Located {
+        self.board.locate(u, v, z)
+    }
+
+    /// The board's common value, unless it is the background: beyond the
+    /// board the scene varies.
+    fn common_value(&self, vertices: &[Located; 4]) -> Option<f32> {
+        self.board
+            .common_value(vertices)
+            .filter(|&v| v != BACKGROUND)
+    }
+
+    /// An environment map is smooth (bilinear between its pixels, coarser
+    /// than the camera's): [`ENVIRONMENT_TOLERANCE`].
+    fn smooth_tolerance(&self) -> f32 {
+        match self.scene {
+            Some(Scene::EnvironmentMap(_)) => ENVIRONMENT_TOLERANCE,
+            _ => 0.0,
+        }
+    }
+
+    fn shade(&self, rays: &mut RayBatch, out: &mut [f32]) {
+        self.board.shade(rays, out);
+        for (i, value) in out.iter_mut().enumerate() {
+            // BACKGROUND is the board texture's level beyond the board only.
+            if *value == BACKGROUND && !rays.z[i].is_nan() {
+                *value = self.beyond(
+                    rays.u[i],
+                    rays.v[i],
+                    rays.z[i],
+                    rays.board_x[i],
+                    rays.board_y[i],
+                );
+            }
+        }
+    }
+}
+
 /// The ray through image point (u, v) in [`RayBatch`]'s coordinates for
 /// `layout`: (u, v, ray_z) for [`RayLayout::Unified`], the lifted ray
 /// for [`RayLayout::General`]; z is NaN where the point cannot be lifted.
@@ -291,8 +448,25 @@ const WINDOW_MARGIN: f64 = 4.0;
 const OUTLINE_SAMPLES: usize = 128;
 
 impl RaycastRenderer {
-    /// A renderer of `board` through `camera`.
-    pub fn new(camera: Camera, board: &Board, config: RaycastConfig) -> Self {
+    /// A renderer of `board` through `camera`, reading the environment map
+    /// of the scene, if any.
+    pub fn new(
+        camera: Camera,
+        board: &Board,
+        config: RaycastConfig,
+    ) -> Result<Self, RendererError> {
+        let effects = if config.is_realistic() {
+            Some(Effects::new(&camera, board, &config)?)
+        } else {
+            None
+        };
+        let mut renderer = Self::plain(camera, board, config);
+        renderer.effects = effects;
+        Ok(renderer)
+    }
+
+    /// The renderer without its effects.
+    fn plain(camera: Camera, board: &Board, config: RaycastConfig) -> Self {
         let size = camera.size();
         let layout = camera.ray_layout();
         let general = layout == RayLayout::General;
@@ -326,13 +500,14 @@ impl RaycastRenderer {
             camera,
             layout,
             texture: BoardTexture::new(board),
-            config,
             rng: ChaCha8Rng::seed_from_u64(config.seed),
+            config,
             corner_ray_z,
             corner_ray_xy,
             blank: Vec::new(),
             blank_bytes: Vec::new(),
             scratch: Vec::new(),
+            effects: None,
         };
         let full = renderer.full_window();
         let mut blank = vec![0f32; size.width as usize * size.height as usize];
@@ -414,7 +589,7 @@ impl RaycastRenderer {
         let mut data = self.cast(current_from_board);
         if self.config.blur_sigma > 0.0 {
             // Only fails on allocation; the unblurred image is kept then.
-            let _ = blur(&mut data, width, self.config.blur_sigma);
+            let _ = gaussian_blur(&mut data, width, self.config.blur_sigma);
         }
         if self.config.noise_sigma > 0.0 {
             if let Ok(normal) = Normal::new(0.0f32, self.config.noise_sigma as f32) {
@@ -454,19 +629,156 @@ impl RaycastRenderer {
         adaptive: bool,
     ) {
         let view = self.board_view(current_from_board);
-        let texture = &self.texture;
-        // The pixels (row, col) that contain a corner of a texture cell.
-        let poked: Vec<(usize, usize)> = texture
-            .corners()
-            .iter()
-            .filter_map(|&(x, y)| {
+        let poked = self.poked(current_from_board, self.texture.corners().iter().copied());
+        self.cast_into(out, window, adaptive, &poked, &view);
+    }
+
+    /// The pixels (row, col) that contain one of the board-plane `points`
+    /// seen from `current_from_board`.
+    fn poked(
+        &self,
+        current_from_board: &Pose,
+        points: impl Iterator<Item = (f64, f64)>,
+    ) -> Vec<(usize, usize)> {
+        points
+            .filter_map(|(x, y)| {
                 let p = current_from_board * nalgebra::Point3::new(x, y, 0.0);
                 let pixel = self.camera.project(&p.coords).ok()?;
                 let (col, row) = ((pixel.x + 0.5).floor(), (pixel.y + 0.5).floor());
                 (col >= 0.0 && row >= 0.0).then_some((row as usize, col as usize))
             })
+            .collect()
+    }
+
+    /// The light of the whole frame from `current_from_board`: the board,
+    /// the distractors and the scene, unblurred and noise-free.
+    fn cast_scene(&self, current_from_board: &Pose) -> Vec<f32> {
+        let Some(effects) = &self.effects else {
+            return self.cast(current_from_board);
+        };
+        if effects.scene.is_none() && effects.distractors.is_none() {
+            return self.cast(current_from_board);
+        }
+        let mut out = self.blank.clone();
+        let view = SceneView {
+            board: self.board_view(current_from_board),
+            scene: effects.scene.as_ref(),
+            distractors: effects.distractors.as_ref(),
+        };
+        let mut points: Vec<(f64, f64)> = self.texture.corners().to_vec();
+        if let Some(d) = &effects.distractors {
+            points.extend(d.corners());
+        }
+        let poked = self.poked(current_from_board, points.into_iter());
+        self.cast_into(&mut out, self.full_window(), true, &poked, &view);
+        out
+    }
+
+    /// Where the ray through each pixel's centre ends, seen from
+    /// `current_from_board`: its distance (m; ∞ for the plain background
+    /// or an environment map, and for pixels with no ray) and the light
+    /// factor there (the illumination's on the board's wall, 1 elsewhere).
+    fn surfaces(&self, current_from_board: &Pose) -> (Vec<f32>, Vec<f32>) {
+        let size = self.camera.size();
+        let (w, h) = (size.width as usize, size.height as usize);
+        let view = self.board_view(current_from_board);
+        let effects = self.effects.as_ref();
+        let scene = effects.and_then(|e| e.scene.as_ref());
+        let distractors = effects.and_then(|e| e.distractors.as_ref());
+        let light = self.config.illumination;
+        let half = self.texture.half_extent();
+        let o = view.origin;
+        let per_pixel: Vec<(f32, f32)> = (0..w * h)
+            .into_par_iter()
+            .map(|i| {
+                let (u, v) = ((i % w) as f64, (i / w) as f64);
+                let (x, y, z) = batch_ray(&self.camera, &self.layout, u, v);
+                if z.is_nan() {
+                    return (f32::INFINITY, 1.0);
+                }
+                let (dx, dy, dz) = view.direction(x, y, z);
+                let length = (dx * dx + dy * dy + dz * dz).sqrt();
+                let lambda = -o.z / dz;
+                let plane = (lambda > 0.0 && lambda < f64::INFINITY)
+                    .then(|| (o.x + lambda * dx, o.y + lambda * dy));
+                let lit = |px: f64, py: f64| light.map_or(1.0, |l| l.factor(px, py, half)) as f32;
+                if let Some((px, py)) = plane {
+                    let on_board = self.texture.sample(px, py) != BACKGROUND;
+                    let on_distractor = distractors.is_some_and(|d| d.level(px, py).is_some());
+                    if on_board || on_distractor {
+                        return ((lambda * length) as f32, lit(px, py));
+                    }
+                }
+                match scene {
+                    Some(scene) => {
+                        let hit = scene.sample([o.x, o.y, o.z], [dx, dy, dz]);
+                        let factor = match (hit.on_board_wall, plane) {
+                            (true, Some((px, py))) => lit(px, py),
+                            _ => 1.0,
+                        };
+                        ((hit.distance * length) as f32, factor)
+                    }
+                    None => (f32::INFINITY, 1.0),
+                }
+            })
             .collect();
-        self.cast_into(out, window, adaptive, &poked, &view);
+        per_pixel.into_iter().unzip()
+    }
+
+    /// A frame with the realistic effects ([`RaycastRenderer`]'s order).
+    fn render_realistic(
+        &mut self,
+        current_from_board: &Pose,
+        camera_velocity: &Vector6<f64>,
+    ) -> Vec<u8> {
+        let size = self.camera.size();
+        let width = size.width as usize;
+        let poses = match &self.config.motion {
+            Some(motion) => motion.subframe_poses(current_from_board, camera_velocity),
+            None => vec![*current_from_board],
+        };
+        let mut data = self.cast_scene(&poses[0]);
+        if poses.len() > 1 {
+            for pose in &poses[1..] {
+                for (sum, v) in data.iter_mut().zip(self.cast_scene(pose)) {
+                    *sum += v;
+                }
+            }
+            let scale = 1.0 / poses.len() as f32;
+            data.iter_mut().for_each(|v| *v *= scale);
+        }
+        let defocus = self.config.optics.as_ref().and_then(|o| o.defocus);
+        if self.config.illumination.is_some() || defocus.is_some() {
+            let (distances, factors) = self.surfaces(current_from_board);
+            if self.config.illumination.is_some() {
+                data.iter_mut().zip(&factors).for_each(|(v, f)| *v *= f);
+            }
+            if let Some(d) = &defocus {
+                // Only fails on allocation; the sharp image is kept then.
+                let _ = super::optics::defocus(&mut data, width, &distances, d);
+            }
+        }
+        if self.config.blur_sigma > 0.0 {
+            let _ = gaussian_blur(&mut data, width, self.config.blur_sigma);
+        }
+        if let Some(gain) = self.effects.as_ref().and_then(|e| e.gain.as_ref()) {
+            gain.apply(&mut data);
+        }
+        if self.config.noise_sigma > 0.0 {
+            if let Ok(normal) = Normal::new(0.0f32, self.config.noise_sigma as f32) {
+                for v in data.iter_mut() {
+                    *v += normal.sample(&mut self.rng);
+                }
+            }
+        }
+        let sensor = self.config.sensor.unwrap_or_default();
+        sensor.expose(&mut data, &mut self.rng);
+        let bytes = sensor.output(&data);
+        // The size was checked against JPEG's limits when the renderer was
+        // built, so compression cannot fail; the uncompressed frame stands in.
+        sensor
+            .compress(bytes.clone(), size.width, size.height)
+            .unwrap_or(bytes)
     }
 
     /// Fill `window` of `out` with `shade` of the rays: pixels whose corners
@@ -507,7 +819,8 @@ impl RaycastRenderer {
         // A pixel is mixed when its corners differ: row-slice comparisons
         // (they vectorise).
         let mut mixed = vec![!adaptive; gw * gh];
-        if adaptive {
+        let tolerance = view.smooth_tolerance();
+        if adaptive && tolerance == 0.0 {
             mixed
                 .par_chunks_mut(gw)
                 .zip(corners.par_chunks(corner_w))
@@ -518,6 +831,33 @@ impl RaycastRenderer {
                         *flag = (top[c + 1] != v) | (bottom[c] != v) | (bottom[c + 1] != v);
                     }
                 });
+        }
+        // A smooth shade: pixels whose corners agree within the tolerance
+        // take their corners' mean (a pixel's mean for a field linear across
+        // it); it is written into the top-left corner, which every pixel
+        // copies below, so the corner grid is replaced by pixel values.
+        let mut corners = corners;
+        if adaptive && tolerance > 0.0 {
+            let pixels: Vec<(bool, f32)> = (0..gw * gh)
+                .into_par_iter()
+                .map(|i| {
+                    let (r, c) = (i / gw, i % gw);
+                    let at = |dr: usize, dc: usize| corners[(r + dr) * corner_w + c + dc];
+                    let v = [at(0, 0), at(0, 1), at(1, 0), at(1, 1)];
+                    let (lo, hi) = v
+                        .iter()
+                        .fold((f32::INFINITY, f32::NEG_INFINITY), |(lo, hi), &x| {
+                            (lo.min(x), hi.max(x))
+                        });
+                    // NaN-free corners only: a NaN fails the comparison.
+                    let smooth = hi - lo <= tolerance;
+                    (!smooth, 0.25 * (v[0] + v[1] + v[2] + v[3]))
+                })
+                .collect();
+            for (i, (flag, mean)) in pixels.into_iter().enumerate() {
+                mixed[i] = flag;
+                corners[(i / gw) * corner_w + i % gw] = mean;
+            }
         }
         // A texture corner inside a pixel can cover part of it without
         // changing any of its corner samples: such pixels are mixed too.
@@ -711,25 +1051,16 @@ impl RaycastRenderer {
     }
 }
 
-/// Gaussian blur of a row-major f32 image with OpenCV (reflected borders).
-fn blur(data: &mut [f32], width: usize, sigma: f64) -> opencv::Result<()> {
-    let rows = (data.len() / width) as i32;
-    let source = Mat::new_rows_cols_with_data(rows, width as i32, data)?.try_clone()?;
-    let mut target = Mat::new_rows_cols_with_data_mut(rows, width as i32, data)?;
-    opencv::imgproc::gaussian_blur(
-        &source,
-        &mut target,
-        opencv::core::Size::new(0, 0),
-        sigma,
-        sigma,
-        opencv::core::BORDER_REFLECT,
-    )
-}
-
 impl Renderer for RaycastRenderer {
-    fn render(&mut self, current_from_board: &Pose) -> GrayImage {
+    fn render_moving(
+        &mut self,
+        current_from_board: &Pose,
+        camera_velocity: &Vector6<f64>,
+    ) -> GrayImage {
         let size = self.camera.size();
-        let bytes = if self.config.blur_sigma <= 0.0 && self.config.noise_sigma <= 0.0 {
+        let bytes = if self.effects.is_some() {
+            self.render_realistic(current_from_board, camera_velocity)
+        } else if self.config.blur_sigma <= 0.0 && self.config.noise_sigma <= 0.0 {
             self.render_clean(current_from_board)
         } else {
             self.render_blurred_or_noisy(current_from_board)
@@ -757,7 +1088,7 @@ mod tests {
         let board = crate::testing::paper_board();
         for camera in crate::camera::conformance::examples() {
             let mut renderer =
-                RaycastRenderer::new(camera.clone(), &board, RaycastConfig::default());
+                RaycastRenderer::new(camera.clone(), &board, RaycastConfig::default()).unwrap();
             let wide = !camera.sees_only_ahead();
             let poses = [
                 Pose::translation(0.0, 0.0, 0.8),
@@ -848,6 +1179,7 @@ mod tests {
                 ..Default::default()
             },
         )
+        .unwrap()
     }
 
     #[test]
@@ -1013,17 +1345,20 @@ mod tests {
             noise_sigma: 2.0,
             seed: 5,
             blur_sigma: 0.0,
+            ..Default::default()
         };
         let mut a = RaycastRenderer::new(
             clean.camera.clone(),
             &crate::testing::paper_board(),
-            noisy_config,
-        );
+            noisy_config.clone(),
+        )
+        .unwrap();
         let mut b = RaycastRenderer::new(
             clean.camera.clone(),
             &crate::testing::paper_board(),
             noisy_config,
-        );
+        )
+        .unwrap();
         let (ia, ib) = (a.render(&pose), b.render(&pose));
         assert_eq!(ia, ib, "same seed, same noise");
         assert_ne!(a.render(&pose), ia, "fresh noise on every frame");
@@ -1051,7 +1386,8 @@ mod tests {
                 supersampling: 1,
                 ..Default::default()
             },
-        );
+        )
+        .unwrap();
         let mut soft = RaycastRenderer::new(
             camera,
             &board,
@@ -1060,7 +1396,8 @@ mod tests {
                 blur_sigma: 1.5,
                 ..Default::default()
             },
-        );
+        )
+        .unwrap();
         let (a, b) = (sharp.render(&pose), soft.render(&pose));
         let mean = |i: &GrayImage| {
             i.pixels().map(|p| p.0[0] as f64).sum::<f64>() / (i.width() * i.height()) as f64
@@ -1071,3 +1408,7 @@ mod tests {
         assert!(step(&b, 677) > step(&a, 677) && step(&b, 681) < step(&a, 681));
     }
 }
+
+#[cfg(test)]
+#[path = "realism_tests.rs"]
+mod realism_tests;

@@ -15,9 +15,10 @@ pub const NO_RAY: f32 = 0.0;
 /// A tag's bitmap: `size` × `size` cells, white border included, row 0 at
 /// the top (smallest board y, [`crate::conventions::frames`]).
 #[derive(Debug, Clone)]
-struct Bitmap {
-    size: usize,
-    cells: Vec<bool>, // true = black
+pub(super) struct Bitmap {
+    pub(super) size: usize,
+    /// True for black.
+    pub(super) cells: Vec<bool>,
 }
 
 /// The board's texture, sampled at board-frame points (m).
@@ -36,7 +37,7 @@ pub struct BoardTexture {
 }
 
 /// The bitmap of tag `id` of `family`, from `apriltag_to_image`.
-fn bitmap(family: TagFamily, id: u32) -> Bitmap {
+pub(super) fn bitmap(family: TagFamily, id: u32) -> Bitmap {
     match family {
         // SAFETY: the family and the image are created and destroyed here;
         // the image is read within its width × height, row stride `stride`.
@@ -61,7 +62,7 @@ fn bitmap(family: TagFamily, id: u32) -> Bitmap {
 }
 
 /// Cells across the black square of a family's tags (its `width_at_border`).
-fn width_at_border(family: TagFamily) -> u32 {
+pub(super) fn width_at_border(family: TagFamily) -> u32 {
     match family {
         // SAFETY: as in `bitmap`.
         TagFamily::Tag36h11 => unsafe {
@@ -69,6 +70,19 @@ fn width_at_border(family: TagFamily) -> u32 {
             let w = (*fam).width_at_border;
             apriltag_sys::tag36h11_destroy(fam);
             w as u32
+        },
+    }
+}
+
+/// How many ids a family has (its `ncodes`).
+pub(super) fn family_size(family: TagFamily) -> u32 {
+    match family {
+        // SAFETY: as in `bitmap`.
+        TagFamily::Tag36h11 => unsafe {
+            let fam = apriltag_sys::tag36h11_create();
+            let n = (*fam).ncodes;
+            apriltag_sys::tag36h11_destroy(fam);
+            n
         },
     }
 }

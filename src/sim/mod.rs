@@ -29,6 +29,9 @@ pub struct IterationRecord {
     pub report: StepReport,
     /// True c*Mc at this iteration.
     pub desired_from_current: Pose,
+    /// The screw τ the camera moved with while it took this iteration's
+    /// view: the previous iteration's command (zero at iteration 0).
+    pub moving_with: nalgebra::Vector6<f64>,
     /// ‖c*tc‖ (m).
     pub t_err_m: f64,
     /// Angle of c*Rc (degrees).
@@ -306,10 +309,15 @@ impl<'a> Simulation<'a> {
         let desired_from_board = self.scenario.desired_from_board();
         let mut desired_from_current = self.scenario.desired_from_start;
         let mut e_norms = Vec::with_capacity(sim.max_iterations as usize);
+        // The screw the camera moved with up to this iteration's view (at
+        // rest before the first).
+        let mut moving_with = nalgebra::Vector6::zeros();
         for iteration in 0..sim.max_iterations {
             let clock = std::time::Instant::now();
             let current_from_board = desired_from_current.inverse() * desired_from_board;
-            let observation = self.observer.observe(&current_from_board);
+            let observation = self
+                .observer
+                .observe_moving(&current_from_board, &moving_with);
             let report = match self.pipeline.step(&observation) {
                 Ok(report) => report,
                 Err(e) => {
@@ -330,6 +338,7 @@ impl<'a> Simulation<'a> {
                 iteration,
                 observation,
                 desired_from_current,
+                moving_with,
                 t_err_m: desired_from_current.translation.vector.norm(),
                 r_err_deg: so3::log(&desired_from_current.rotation.to_rotation_matrix())
                     .norm()
@@ -344,6 +353,7 @@ impl<'a> Simulation<'a> {
             }
             e_norms.push(e_norm);
             desired_from_current = next;
+            moving_with = screw;
         }
         Ok(match settle::settled_floor(&e_norms) {
             Some(floor_e_norm) => Stop::Settled { floor_e_norm },
@@ -383,30 +393,51 @@ pub enum NamedPoseError {
     Run(#[from] PoseAtError),
 }
 
+/// A camera pose of a scenario by name ([`named_pose`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct NamedPose {
+    /// The loop's iteration at it (none for `desired`).
+    pub iteration: Option<u32>,
+    /// c*Mc.
+    pub desired_from_current: Pose,
+    /// The screw τ the camera moved with as it took the view there (zero
+    /// at `desired` and `start`, the camera at rest).
+    pub moving_with: nalgebra::Vector6<f64>,
+}
+
 /// A pose of `scenario` by name, as `vsphere render --pose` takes it:
 /// `desired` (the identity), `start`, or `iter:N` (iteration N of the closed
-/// loop); with the iteration it is at (none for `desired`).
-pub fn named_pose(scenario: &Scenario, name: &str) -> Result<(Option<u32>, Pose), NamedPoseError> {
+/// loop).
+pub fn named_pose(scenario: &Scenario, name: &str) -> Result<NamedPose, NamedPoseError> {
+    let at_rest = |iteration, desired_from_current| NamedPose {
+        iteration,
+        desired_from_current,
+        moving_with: nalgebra::Vector6::zeros(),
+    };
     match name {
-        "desired" => Ok((None, Pose::identity())),
-        "start" => Ok((Some(0), scenario.desired_from_start)),
+        "desired" => Ok(at_rest(None, Pose::identity())),
+        "start" => Ok(at_rest(Some(0), scenario.desired_from_start)),
         other => {
             let n: u32 = other
                 .strip_prefix("iter:")
                 .and_then(|n| n.parse().ok())
                 .ok_or_else(|| NamedPoseError::Unknown(other.to_string()))?;
-            Ok((Some(n), pose_at_iteration(scenario, n)?))
+            Ok(pose_at_iteration(scenario, n)?)
         }
     }
 }
 
 /// The camera pose c*Mc at iteration `iteration` of `scenario`'s closed
 /// loop (0 is the start pose).
-pub fn pose_at_iteration(scenario: &Scenario, iteration: u32) -> Result<Pose, PoseAtError> {
+pub fn pose_at_iteration(scenario: &Scenario, iteration: u32) -> Result<NamedPose, PoseAtError> {
     let mut simulation = Simulation::new(scenario)?;
     // The visit stops the run with the pose it was asked for.
     let stop = simulation.run(|record| match record.iteration == iteration {
-        true => Err(record.desired_from_current),
+        true => Err(NamedPose {
+            iteration: Some(iteration),
+            desired_from_current: record.desired_from_current,
+            moving_with: record.moving_with,
+        }),
         false => Ok(()),
     });
     match stop {

@@ -1,0 +1,484 @@
+//! Each realistic effect of the renderer measured against its definition.
+
+use super::*;
+use crate::render::motion::MotionConfig;
+use crate::render::optics::{OpticsConfig, Vignetting};
+use crate::render::scene::{DistractorsConfig, IlluminationConfig, SceneConfig};
+use crate::render::sensor::SensorConfig;
+use crate::render::WHITE;
+
+/// A view with the board far out of sight: every pixel sees the background.
+fn board_out_of_view() -> Pose {
+    Pose::translation(0.0, 0.0, -50.0)
+}
+
+fn renderer(camera: Camera, config: RaycastConfig) -> RaycastRenderer {
+    RaycastRenderer::new(camera, &crate::testing::paper_board(), config).unwrap()
+}
+
+fn with(config: impl FnOnce(&mut RaycastConfig)) -> RaycastConfig {
+    let mut c = RaycastConfig {
+        supersampling: 2,
+        ..Default::default()
+    };
+    config(&mut c);
+    c
+}
+
+fn camera_named(model: &str) -> Camera {
+    crate::camera::conformance::examples()
+        .into_iter()
+        .find(|c| c.model() == model)
+        .unwrap()
+}
+
+#[test]
+fn the_background_is_the_environment_map_along_the_same_rays() {
+    // A smooth panorama: grey level a function of longitude and latitude,
+    // uniform at the poles (where longitude is undefined).
+    let (w, h) = (360u32, 180u32);
+    let map_image = image::GrayImage::from_fn(w, h, |c, r| {
+        let (lon, lat) = (
+            c as f64 / w as f64 * std::f64::consts::TAU,
+            r as f64 / h as f64 * std::f64::consts::PI,
+        );
+        image::Luma([(128.0 + 60.0 * (2.0 * lon).sin() * lat.sin()) as u8])
+    });
+    let dir = std::env::temp_dir().join(format!("vsphere-envmap-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("panorama.png");
+    map_image.save(&path).unwrap();
+    let map = crate::render::scene::EnvironmentMap::new(&map_image).unwrap();
+    // A camera tilted and turned, with the board out of view behind it.
+    let pose = crate::geometry::se3::exp(&nalgebra::Vector6::new(0.0, 0.0, 0.0, 0.3, -0.5, 0.2))
+        * board_out_of_view();
+    let board_from_current = pose.inverse();
+    for camera in [
+        crate::testing::camera(0.0, 900.0),
+        crate::testing::camera(1.0, 303.0),
+        camera_named("kannala-brandt"),
+    ] {
+        let k = 2usize;
+        let r = renderer(
+            camera.clone(),
+            with(|c| {
+                c.supersampling = k as u32;
+                c.scene = Some(SceneConfig::EnvironmentMap {
+                    image: path.clone(),
+                });
+            }),
+        );
+        let cast = r.cast_scene(&pose);
+        let size = camera.size();
+        // A wide camera still sees the far board (0.4°): leave it out.
+        let board_pixel = camera
+            .project(&(pose * nalgebra::Point3::origin()).coords)
+            .ok();
+        let (mut checked, mut worst, mut within) = (0usize, 0f64, 0usize);
+        let (mut shortcut_worst, mut smooth_pixels) = (0f64, 0usize);
+        for row in (0..size.height as usize).step_by(7) {
+            for col in (0..size.width as usize).step_by(7) {
+                // The mean of the map along the rays of the pixel's samples.
+                let mut sum = 0.0;
+                let mut n = 0;
+                for (dx, dy) in sample_offsets(col, row, k) {
+                    let Ok(ray) = camera.lift(&Pixel::new(col as f64 + dx, row as f64 + dy)) else {
+                        continue;
+                    };
+                    let d = board_from_current.rotation * ray;
+                    sum += f64::from(map.sample([d.x, d.y, d.z]));
+                    n += 1;
+                }
+                // Skip the rim of a fisheye's image circle: a pixel whose
+                // corners cannot all be lifted is partly black.
+                let corner_levels: Vec<f64> = [(-0.5, -0.5), (0.5, -0.5), (-0.5, 0.5), (0.5, 0.5)]
+                    .iter()
+                    .filter_map(|(dx, dy)| {
+                        camera
+                            .lift(&Pixel::new(col as f64 + dx, row as f64 + dy))
+                            .ok()
+                    })
+                    .map(|ray| {
+                        let d = board_from_current.rotation * ray;
+                        f64::from(map.sample([d.x, d.y, d.z]))
+                    })
+                    .collect();
+                let near_board =
+                    board_pixel.is_some_and(|b| (b.x - col as f64).hypot(b.y - row as f64) < 8.0);
+                if n < k * k || corner_levels.len() < 4 || near_board {
+                    continue;
+                }
+                let samples_mean = sum / n as f64;
+                // The renderer's rule: corners within the tolerance, their
+                // mean; else the samples' mean.
+                let (lo, hi) = corner_levels
+                    .iter()
+                    .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &v| {
+                        (lo.min(v), hi.max(v))
+                    });
+                let corners_mean = corner_levels.iter().sum::<f64>() / 4.0;
+                let smooth = hi - lo <= f64::from(ENVIRONMENT_TOLERANCE);
+                let expected = if smooth { corners_mean } else { samples_mean };
+                if smooth {
+                    // The rule's price: the corners' mean against full
+                    // supersampling.
+                    shortcut_worst = shortcut_worst.max((corners_mean - samples_mean).abs());
+                    smooth_pixels += 1;
+                }
+                let error = (f64::from(cast[row * size.width as usize + col]) - expected).abs();
+                worst = worst.max(error);
+                within += usize::from(error < 1e-3);
+                checked += 1;
+            }
+        }
+        assert!(checked > 10_000, "{}: {checked} pixels", camera.model());
+        // A pixel whose corners see one level takes it (adaptive
+        // supersampling): off by the map's change across a pixel at most.
+        assert!(worst < 0.5, "{}: worst {worst}", camera.model());
+        assert!(
+            within as f64 > 0.99 * checked as f64,
+            "{}: {within} of {checked} exact",
+            camera.model()
+        );
+        assert!(
+            smooth_pixels > checked / 2,
+            "{}: {smooth_pixels} smooth",
+            camera.model()
+        );
+        // At most half the tolerance: the map's own 1-level steps.
+        assert!(
+            shortcut_worst <= 0.5 * f64::from(ENVIRONMENT_TOLERANCE) + 1e-3,
+            "{}: corners' mean off by {shortcut_worst}",
+            camera.model()
+        );
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+/// Where the grey level along a row from `from` (px) to the right first
+/// falls through `level`, interpolated between pixel centres.
+fn crossing(image: &GrayImage, row: u32, from: u32, level: f64) -> f64 {
+    let at = |c: u32| f64::from(image.get_pixel(c, row)[0]);
+    for c in from..image.width() - 1 {
+        let (a, b) = (at(c), at(c + 1));
+        if (a - level) * (b - level) <= 0.0 && a != b {
+            return c as f64 + (a - level) / (a - b);
+        }
+    }
+    f64::NAN
+}
+
+#[test]
+fn the_mirror_rim_and_the_body_are_where_the_model_puts_them() {
+    for (camera, fov) in [
+        (crate::testing::camera(1.0, 303.0), 200.0f64),
+        (crate::testing::camera(0.8, 300.0), 160.0),
+        (camera_named("kannala-brandt"), 180.0),
+    ] {
+        let body = 25.0;
+        let r = renderer(
+            camera.clone(),
+            with(|c| {
+                c.optics = Some(OpticsConfig {
+                    field_of_view_deg: Some(fov),
+                    body_radius_px: body,
+                    body_level: 20.0,
+                    vignetting: None,
+                    defocus: None,
+                });
+            }),
+        )
+        .render(&board_out_of_view());
+        // The model's rim: the image of the rays half the field of view
+        // off the axis.
+        let half = (0.5 * fov).to_radians();
+        let axis = camera.project(&Vector3::new(0.0, 0.0, 1.0)).unwrap();
+        let rim = camera
+            .project(&Vector3::new(half.sin(), 0.0, half.cos()))
+            .unwrap();
+        let (row, start) = (axis.y.round() as u32, axis.x.round() as u32);
+        // The board frame looks along the camera's axis here, so the row
+        // through the axis pixel is horizontal only where the model is; the
+        // rays stay in the plane y = 0 along it for these cameras.
+        let measured_rim = crossing(&r, row, start + body as u32 + 5, 64.0);
+        assert!(
+            (measured_rim - rim.x).abs() < 0.3,
+            "{}: rim at {measured_rim}, model {}",
+            camera.model(),
+            rim.x
+        );
+        let measured_body = crossing(&r, row, start, 74.0) - axis.x;
+        assert!(
+            (measured_body - body).abs() < 0.3,
+            "{}: body {measured_body}",
+            camera.model()
+        );
+        assert_eq!(r.get_pixel(start, row)[0], 20);
+    }
+}
+
+#[test]
+fn vignetting_scales_a_flat_field_by_its_factor() {
+    let camera = crate::testing::camera(0.0, 900.0);
+    for vignetting in [
+        Vignetting::Cos4,
+        Vignetting::Polynomial {
+            coefficients: vec![-0.35, 0.05],
+            radius_px: 830.0,
+        },
+    ] {
+        let image = renderer(
+            camera.clone(),
+            with(|c| {
+                c.optics = Some(OpticsConfig {
+                    field_of_view_deg: None,
+                    body_radius_px: 0.0,
+                    body_level: 0.0,
+                    vignetting: Some(vignetting.clone()),
+                    defocus: None,
+                })
+            }),
+        )
+        .render(&board_out_of_view());
+        let mut darkest = 255u8;
+        for (c, r, p) in image.enumerate_pixels() {
+            let factor =
+                crate::render::optics::vignetting_factor(&camera, &vignetting, c as f64, r as f64);
+            let expected = f64::from(BACKGROUND) * factor;
+            assert!(
+                (f64::from(p[0]) - expected).abs() <= 0.5 + 1e-3,
+                "{vignetting:?} at ({c}, {r}): {} for {expected}",
+                p[0]
+            );
+            darkest = darkest.min(p[0]);
+        }
+        // The corners are markedly darker.
+        assert!(darkest < 100, "{vignetting:?}: darkest {darkest}");
+    }
+}
+
+#[test]
+fn poisson_gaussian_noise_of_a_flat_field_has_its_variance() {
+    let camera = crate::testing::camera(0.0, 900.0);
+    let sensor = SensorConfig {
+        gain: 0.5,
+        read_noise: 1.2,
+        ..Default::default()
+    };
+    let mut r = renderer(camera, with(|c| c.sensor = Some(sensor)));
+    let image = r.render(&board_out_of_view());
+    let values: Vec<f64> = image.pixels().map(|p| f64::from(p[0])).collect();
+    let n = values.len() as f64;
+    let mean = values.iter().sum::<f64>() / n;
+    let var = values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1.0);
+    // K v + σ_read² + 1/12 for the rounding to 8 bits.
+    let expected = 0.5 * 128.0 + 1.44 + 1.0 / 12.0;
+    assert!((mean - 128.0).abs() < 0.05, "mean {mean}");
+    assert!(
+        (var / expected - 1.0).abs() < 0.01,
+        "variance {var}, expected {expected}"
+    );
+    // Fresh noise each frame, the same for the same seed.
+    assert_ne!(r.render(&board_out_of_view()), image);
+    let mut again = renderer(
+        crate::testing::camera(0.0, 900.0),
+        with(|c| c.sensor = Some(sensor)),
+    );
+    assert_eq!(again.render(&board_out_of_view()), image);
+}
+
+#[test]
+fn an_ideal_sensor_and_a_still_exposure_change_nothing() {
+    let camera = crate::testing::camera(0.0, 900.0);
+    let pose = crate::geometry::se3::exp(&nalgebra::Vector6::new(0.1, -0.05, 0.3, 0.3, -0.2, 0.4))
+        * Pose::translation(0.0, 0.0, 2.0);
+    let plain = renderer(camera.clone(), with(|_| {})).render(&pose);
+    let ideal = renderer(
+        camera.clone(),
+        with(|c| {
+            c.sensor = Some(SensorConfig::default());
+            c.motion = Some(MotionConfig {
+                exposure: 0.5,
+                subframes: 4,
+            });
+        }),
+    )
+    .render_moving(&pose, &nalgebra::Vector6::zeros());
+    assert_eq!(plain, ideal);
+}
+
+#[test]
+fn motion_blur_is_the_mean_of_the_renders_along_the_exposure() {
+    let camera = crate::testing::camera(0.0, 900.0);
+    let desired_from_board = Pose::translation(0.0, 0.0, 2.0);
+    let desired_from_current =
+        crate::geometry::se3::exp(&nalgebra::Vector6::new(0.05, 0.02, -0.1, 0.05, 0.1, 0.3));
+    let current_from_board = desired_from_current.inverse() * desired_from_board;
+    let screw = nalgebra::Vector6::new(0.2, -0.1, 0.1, 0.1, 0.2, -0.4);
+    let (exposure, n) = (0.2, 5);
+    let mut r = renderer(
+        camera,
+        with(|c| {
+            c.motion = Some(MotionConfig {
+                exposure,
+                subframes: n,
+            })
+        }),
+    );
+    let blurred = r.render_moving(&current_from_board, &screw);
+    // The loop moves the camera by desired_from_current ← desired_from_current
+    // exp(τ dt): at time −s it was at desired_from_current exp(−τ s).
+    let mut mean = vec![0f32; blurred.len()];
+    for i in 0..n {
+        let s = exposure * (i as f64 + 0.5) / n as f64;
+        let earlier = desired_from_current * crate::geometry::se3::exp(&(-screw * s));
+        let cast = r.cast(&(earlier.inverse() * desired_from_board));
+        mean.iter_mut().zip(cast).for_each(|(m, v)| *m += v);
+    }
+    let expected: Vec<u8> = mean.iter().map(|&v| to_byte(v / n as f32)).collect();
+    let off: Vec<i32> = blurred
+        .as_raw()
+        .iter()
+        .zip(&expected)
+        .map(|(&a, &b)| (i32::from(a) - i32::from(b)).abs())
+        .collect();
+    assert!(
+        off.iter().all(|&d| d <= 1),
+        "worst {}",
+        off.iter().max().unwrap()
+    );
+    assert!(off.iter().filter(|&&d| d > 0).count() < blurred.len() / 1000);
+    // And it is a blur: the still frame differs.
+    let still = r.render(&current_from_board);
+    let changed = still
+        .as_raw()
+        .iter()
+        .zip(blurred.as_raw())
+        .filter(|(a, b)| a != b)
+        .count();
+    assert!(changed > 10_000, "{changed} pixels changed");
+}
+
+#[test]
+fn defocus_is_sharp_at_the_focus_distance_and_a_gaussian_away_from_it() {
+    use crate::render::optics::{gaussian_blur, DefocusConfig};
+    let camera = crate::testing::camera(0.0, 900.0);
+    let defocused = |focus: f64, pose: &Pose| {
+        renderer(
+            camera.clone(),
+            with(|c| {
+                c.optics = Some(OpticsConfig {
+                    field_of_view_deg: None,
+                    body_radius_px: 0.0,
+                    body_level: 0.0,
+                    vignetting: None,
+                    defocus: Some(DefocusConfig {
+                        focus_distance: focus,
+                        circle_px_per_dioptre: 4.0,
+                    }),
+                })
+            }),
+        )
+        .render(pose)
+    };
+    let near = Pose::translation(0.0, 0.0, 1.0);
+    let plain = renderer(camera.clone(), with(|_| {}));
+    // Focused on the board's centre: its middle tag is sharp.
+    let sharp = plain.cast(&near);
+    let focused = defocused(1.0, &near);
+    // At 1 m the board's centre tag spans pixels 652 ± 60.
+    let window = |c: u32, r: u32| (592..712).contains(&c) && (451..571).contains(&r);
+    let width = camera.size().width as usize;
+    for (c, r, p) in focused
+        .enumerate_pixels()
+        .filter(|(c, r, _)| window(*c, *r))
+    {
+        let v = sharp[r as usize * width + c as usize];
+        assert!(
+            (f32::from(p[0]) - v).abs() <= 0.51,
+            "({c}, {r}): {} for {v}",
+            p[0]
+        );
+    }
+    // Focused at 2 m: the board at 1 m is 0.5 dioptre off, a 2 px disk,
+    // σ = 0.5 px (within 1% over the centre tag).
+    let mut blurred = sharp.clone();
+    gaussian_blur(&mut blurred, width, 0.5).unwrap();
+    let away = defocused(2.0, &near);
+    let mut edge_pixels = 0;
+    for (c, r, p) in away.enumerate_pixels().filter(|(c, r, _)| window(*c, *r)) {
+        let i = r as usize * width + c as usize;
+        assert!(
+            (f32::from(p[0]) - blurred[i]).abs() <= 1.5,
+            "({c}, {r}): {} for {}",
+            p[0],
+            blurred[i]
+        );
+        edge_pixels += usize::from((sharp[i] - blurred[i]).abs() > 10.0);
+    }
+    assert!(edge_pixels > 200, "{edge_pixels} pixels the blur changes");
+}
+
+#[test]
+fn illumination_lights_white_cells_by_its_gradient() {
+    let camera = crate::testing::camera(0.0, 900.0);
+    let light = IlluminationConfig {
+        gradient: 0.3,
+        direction_deg: 0.0,
+    };
+    let image = renderer(camera.clone(), with(|c| c.illumination = Some(light)))
+        .render(&Pose::translation(0.0, 0.0, 2.0));
+    // The white margins between tag columns (x = ±0.125 m) and the board's
+    // white centre column edges: u = 652 + 450 x.
+    for x in [-0.35, -0.125, 0.125, 0.35] {
+        for y in [-0.12, 0.0, 0.12] {
+            let (u, v) = (652.0 + 450.0 * x, 511.0 + 450.0 * y);
+            let expected = f64::from(WHITE) * light.factor(x, y, (0.375, 0.375));
+            let seen = f64::from(image.get_pixel(u as u32, v as u32)[0]);
+            assert!(
+                (seen - expected.min(255.0)).abs() <= 1.0,
+                "x = {x}: {seen} for {expected}"
+            );
+        }
+    }
+}
+
+#[test]
+fn distractor_tags_are_detected_and_left_out_of_the_board() {
+    let camera = crate::testing::camera(0.0, 900.0);
+    let board = crate::testing::paper_board();
+    let distractors = DistractorsConfig {
+        tags: 6,
+        tag_size: None,
+        pattern: true,
+        seed: 4,
+    };
+    let ids = crate::render::scene::Distractors::new(&distractors, &board)
+        .unwrap()
+        .ids()
+        .to_vec();
+    let image = renderer(
+        camera.clone(),
+        with(|c| {
+            c.scene = Some(SceneConfig::Room { seed: 1 });
+            c.distractors = Some(distractors);
+        }),
+    )
+    .render(&Pose::translation(0.0, 0.0, 2.5));
+    let mut detector = crate::detect::DetectorConfig::default().build().unwrap();
+    let detections = detector.detect(&image);
+    let found: Vec<u32> = detections.iter().map(|d| d.id).collect();
+    let seen_distractors = ids.iter().filter(|id| found.contains(id)).count();
+    assert!(
+        seen_distractors >= 4,
+        "{seen_distractors} of {ids:?} in {found:?}"
+    );
+    let observation = crate::detect::observe_tags(
+        &board,
+        &detections,
+        crate::detect::CornerRefinement::None,
+        &image,
+        camera.as_ref(),
+    );
+    assert_eq!(observation.points.len(), board.points().len());
+}
