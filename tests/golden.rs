@@ -32,7 +32,7 @@ fn frame(scenario: &str, pose: &str) -> (image::GrayImage, BTreeMap<String, [f64
         .join("datasets/scenarios")
         .join(format!("{scenario}.toml"));
     let s = Scenario::load(&path, &[]).unwrap();
-    let ObserverConfig::Images { renderer } = s.observer else {
+    let ObserverConfig::Images { renderer } = s.observer.clone() else {
         panic!("{scenario} is not an image scenario")
     };
     let desired_from_current = match pose {
@@ -136,9 +136,107 @@ fn catadioptric_start_frame() {
 
 #[test]
 fn golden_files_are_small() {
-    let total: u64 = std::fs::read_dir(Path::new(&root()).join("tests/golden"))
-        .unwrap()
-        .map(|e| e.unwrap().metadata().unwrap().len())
-        .sum();
+    let size = |dir: &str| -> u64 {
+        std::fs::read_dir(Path::new(&root()).join(dir))
+            .unwrap()
+            .map(|e| e.unwrap().metadata().unwrap())
+            .filter(|m| m.is_file())
+            .map(|m| m.len())
+            .sum()
+    };
+    let total = size("tests/golden");
     assert!(total < 600_000, "tests/golden holds {total} bytes");
+    let effects = size("tests/golden/effects");
+    assert!(
+        effects < 1_500_000,
+        "tests/golden/effects holds {effects} bytes"
+    );
+}
+
+/// One effect's golden frame ([`EFFECTS`]).
+#[derive(serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+struct Effect {
+    name: String,
+    scenario: String,
+    pose: String,
+    set: Vec<String>,
+    #[serde(default)]
+    moving_with: Option<[f64; 6]>,
+    crop: [u32; 4],
+}
+
+/// The list of effect frames.
+const EFFECTS: &str = "tests/golden/effects.toml";
+
+/// Every renderer effect alone, rendered as `vsphere render` renders it,
+/// against its golden frame: no pixel of the crop may differ by more than
+/// one grey level. Each frame must also differ from the view without the
+/// effect, or the golden frame would pin nothing.
+#[test]
+fn effect_frames() {
+    #[derive(serde::Deserialize)]
+    struct List {
+        effect: Vec<Effect>,
+    }
+    let text = std::fs::read_to_string(root().join(EFFECTS)).unwrap();
+    let list: List = toml::from_str(&text).unwrap();
+    assert!(list.effect.len() >= 11, "{} effects", list.effect.len());
+    let mut failures = Vec::new();
+    for effect in &list.effect {
+        let path = root()
+            .join("datasets/scenarios")
+            .join(format!("{}.toml", effect.scenario));
+        let render = |set: &[String]| {
+            let s = Scenario::load(&path, set).unwrap();
+            let pose = vsphere::sim::named_pose(&s, &effect.pose).unwrap();
+            let moving_with = effect
+                .moving_with
+                .map(|v| nalgebra::Vector6::from_column_slice(&v))
+                .unwrap_or(pose.moving_with);
+            let frame =
+                vsphere::frames::render_view(&s, &pose.desired_from_current, &moving_with).unwrap();
+            let [x, y, w, h] = effect.crop;
+            image::imageops::crop_imm(&*frame.image, x, y, w, h).to_image()
+        };
+        let image = render(&effect.set);
+        let plain = render(&[]);
+        let changed = image
+            .pixels()
+            .zip(plain.pixels())
+            .filter(|(a, b)| a != b)
+            .count();
+        assert!(
+            changed > 100,
+            "{}: only {changed} pixels of the crop differ from the plain view",
+            effect.name
+        );
+        let file = root()
+            .join("tests/golden/effects")
+            .join(format!("{}.png", effect.name));
+        if regenerate() {
+            image.save(&file).unwrap();
+            continue;
+        }
+        let expected = image::open(&file).unwrap().to_luma8();
+        assert_eq!(
+            expected.dimensions(),
+            image.dimensions(),
+            "{}",
+            file.display()
+        );
+        let worst = expected
+            .pixels()
+            .zip(image.pixels())
+            .map(|(a, b)| (i32::from(a.0[0]) - i32::from(b.0[0])).abs())
+            .max()
+            .unwrap_or(0);
+        if worst > PIXEL_TOLERANCE {
+            failures.push(format!(
+                "{}: a pixel differs by {worst} grey levels",
+                effect.name
+            ));
+        }
+    }
+    assert!(failures.is_empty(), "{failures:#?}");
 }
