@@ -9,7 +9,7 @@ CARGO ?= cargo
 DEB_PACKAGES := libopencv-dev libopencv-contrib-dev clang libclang-dev pkg-config
 DEMO_OUT := runs/exp1-paper
 
-.PHONY: deps build demo demo-all test python-test bench figures figures-quick accuracy mutants fuzz-smoke fuzz test-slurm clean
+.PHONY: deps build demo demo-all test python-test bench figures figures-quick accuracy realism mutants fuzz-smoke fuzz test-slurm clean
 
 deps:
 	@if pkg-config --exists opencv4 2>/dev/null && command -v clang >/dev/null; then \
@@ -69,6 +69,12 @@ figures: build
 
 figures-quick: build
 	python3 scripts/figures.py --no-speed
+
+# docs/realism.md and docs/realism/: every renderer effect alone and all
+# together against the corners and the closed loop, and where motion blur,
+# shot noise and the mirror's body break it (about 15 min on 2 cores).
+realism: build
+	./target/release/vsphere realism-study --out docs/realism --report docs/realism.md
 
 # docs/accuracy.md and docs/accuracy/: the estimation options against the
 # paper's law and the baselines under the paper's noise, 20 paired seeds in

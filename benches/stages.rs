@@ -153,7 +153,8 @@ fn texture_mat() -> Mat {
             supersampling: 1,
             ..Default::default()
         },
-    );
+    )
+    .unwrap();
     let image = renderer.render(&Pose::translation(0.0, 0.0, 2.0));
     let mat =
         Mat::new_rows_cols_with_data(image.height() as i32, image.width() as i32, image.as_raw())
@@ -177,7 +178,8 @@ fn render(c: &mut Criterion) {
                     supersampling: k,
                     ..Default::default()
                 },
-            );
+            )
+            .unwrap();
             c.bench_function(&format!("render/{name} {k}x{k}"), |bch| {
                 bch.iter(|| r.render(black_box(&pose)))
             });
@@ -227,6 +229,63 @@ fn render(c: &mut Criterion) {
     });
 }
 
+/// The realistic effects' cameras: (bench name, its `-real` scenario).
+const REAL_SCENARIOS: [(&str, &str); 2] = [
+    ("perspective", "exp1-images-real"),
+    ("catadioptric", "exp2-images-real"),
+];
+
+/// Each effect of the `-real` scenarios alone and all together
+/// ([`vsphere::realism::effects_of`]), on the pose of the `render/` rows,
+/// the camera moving with exp1's peak screw: the cost of realism beside
+/// the plain render (`render/<camera> 4x4`, the same supersampling).
+fn render_effects(c: &mut Criterion) {
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+    let map = root.join("datasets/environments/courtyard.png");
+    let mut group = c.benchmark_group("render-effects");
+    group.sample_size(10);
+    for (name, scenario) in REAL_SCENARIOS {
+        let path = root.join(format!("datasets/scenarios/{scenario}.toml"));
+        let s = vsphere::config::Scenario::load(&path, &[]).unwrap();
+        let real = vsphere::realism::raycast_config(&s).unwrap();
+        let depth = s.desired_depth;
+        let pose = current_from_board(depth);
+        let screw = vsphere::realism::peak_screw();
+        for effect in vsphere::realism::effects_of(&real, &map) {
+            let mut r =
+                RaycastRenderer::new(s.true_camera.clone(), &s.board, effect.renderer).unwrap();
+            group.bench_function(format!("{name} {}", effect.name), |bch| {
+                bch.iter(|| r.render_moving(black_box(&pose), &screw))
+            });
+        }
+    }
+    group.finish();
+}
+
+/// The table rows of [`render_effects`].
+fn effect_rows() -> Vec<(String, Option<String>, &'static str)> {
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+    let map = root.join("datasets/environments/courtyard.png");
+    let mut rows = Vec::new();
+    for (name, scenario) in REAL_SCENARIOS {
+        let path = root.join(format!("datasets/scenarios/{scenario}.toml"));
+        let Ok(s) = vsphere::config::Scenario::load(&path, &[]) else {
+            continue;
+        };
+        let Some(real) = vsphere::realism::raycast_config(&s) else {
+            continue;
+        };
+        for effect in vsphere::realism::effects_of(&real, &map) {
+            rows.push((
+                format!("render-effects/{name} {}", effect.name),
+                Some(format!("render/{name} 4x4")),
+                "report",
+            ));
+        }
+    }
+    rows
+}
+
 fn detect(c: &mut Criterion) {
     let cam = camera(0.0, 900.0);
     for sigma in [0.0, 2.0] {
@@ -238,7 +297,8 @@ fn detect(c: &mut Criterion) {
                 seed: 1,
                 ..Default::default()
             },
-        );
+        )
+        .unwrap();
         let image = r.render(&current_from_board(2.0));
         let mut ours = ApriltagDetector::new(&ApriltagConfig::default()).unwrap();
         c.bench_function(&format!("detect/ours sigma {sigma}"), |b| {
@@ -299,9 +359,18 @@ fn criterion_home() -> PathBuf {
 
 /// The median (ns) criterion stored for `id`.
 fn median_ns(id: &str) -> Option<f64> {
-    // Criterion names the folder after the id, with '/' and ':' made '_'.
-    let dir: PathBuf = criterion_home().join(id.replace(['/', ':'], "_"));
-    let text = std::fs::read_to_string(dir.join("new/estimates.json")).ok()?;
+    // Criterion names the folder after the id, with '/' and ':' made '_';
+    // a group's benchmark ("group/function") sits in a folder per group.
+    let flat: PathBuf = criterion_home().join(id.replace(['/', ':'], "_"));
+    let nested: PathBuf = match id.split_once('/') {
+        Some((group, function)) => criterion_home()
+            .join(group)
+            .join(function.replace(['/', ':'], "_")),
+        None => flat.clone(),
+    };
+    let text = std::fs::read_to_string(flat.join("new/estimates.json"))
+        .or_else(|_| std::fs::read_to_string(nested.join("new/estimates.json")))
+        .ok()?;
     let v: serde_json::Value = serde_json::from_str(&text).ok()?;
     v["median"]["point_estimate"].as_f64()
 }
@@ -604,7 +673,7 @@ fn table() {
         }
     };
     let mut summary = Vec::new();
-    let camera_rows = camera_rows();
+    let camera_rows: Vec<_> = camera_rows().into_iter().chain(effect_rows()).collect();
     let rows = rows.into_iter().chain(
         camera_rows
             .iter()
@@ -655,6 +724,7 @@ fn main() {
         .configure_from_args();
     geometry(&mut c);
     render(&mut c);
+    render_effects(&mut c);
     detect(&mut c);
     cameras(&mut c);
     c.final_summary();

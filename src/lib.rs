@@ -46,6 +46,7 @@ pub mod lift;
 pub mod observe;
 pub mod pipeline;
 pub mod plot;
+pub mod realism;
 pub mod render;
 pub mod ros2;
 pub mod rows;

@@ -42,6 +42,9 @@ enum Command {
     /// Final pose error under the paper's noise: the estimation options
     /// against the paper's law and the baselines, on paired seeds.
     AccuracyStudy(cli::accuracy_study::AccuracyStudyArgs),
+    /// Each renderer effect alone and all together: corners, the closed
+    /// loop, and where motion blur, shot noise and the mirror's body break it.
+    RealismStudy(cli::realism_study::RealismStudyArgs),
 }
 
 fn main() -> ExitCode {
@@ -77,5 +80,6 @@ fn run(cli: Cli) -> Result<ExitCode, Failure> {
         Command::Sweep(args) => cli::sweep::sweep(args),
         Command::SweepMerge(args) => cli::sweep_merge::merge(args),
         Command::AccuracyStudy(args) => cli::accuracy_study::accuracy_study(args),
+        Command::RealismStudy(args) => cli::realism_study::realism_study(args),
     }
 }

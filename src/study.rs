@@ -184,11 +184,34 @@ pub fn run(scenario: &StudyScenario, variant: &Variant, seed: u64) -> Result<Stu
             return Ok(row(&stop, 0, None));
         }
     };
+    let end = run_to_end(&mut simulation);
+    let (stop, iterations, errors) = (end.stop, end.iterations, end.errors);
+    Ok(row(&stop, iterations, errors))
+}
+
+/// How a run ended ([`run_to_end`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunEnd {
+    /// Why it stopped.
+    pub stop: Stop,
+    /// Iterations run.
+    pub iterations: u32,
+    /// ‖e‖ at the last iteration.
+    pub final_e: Option<f64>,
+    /// The mean translation (m) and rotation (degrees) errors of the last
+    /// [`FINAL_WINDOW`] iterations (all of them if fewer), for a run that
+    /// did not end on a fault.
+    pub errors: Option<(f64, f64)>,
+}
+
+/// Run `simulation` to its end, keeping what the studies report of it.
+pub fn run_to_end(simulation: &mut Simulation) -> RunEnd {
     let mut recent: VecDeque<(f64, f64)> = VecDeque::with_capacity(FINAL_WINDOW + 1);
-    let mut iterations = 0;
+    let (mut iterations, mut final_e) = (0, None);
     let stop = simulation
         .run(|record| {
             iterations += 1;
+            final_e = Some(record.report.law.error.norm());
             recent.push_back((record.t_err_m, record.r_err_deg));
             if recent.len() > FINAL_WINDOW {
                 recent.pop_front();
@@ -196,15 +219,19 @@ pub fn run(scenario: &StudyScenario, variant: &Variant, seed: u64) -> Result<Stu
             Ok::<(), std::convert::Infallible>(())
         })
         .unwrap_or_else(|never| match never {});
-    let finished = !stop.is_fault();
-    let errors = (finished && !recent.is_empty()).then(|| {
+    let errors = (!stop.is_fault() && !recent.is_empty()).then(|| {
         let n = recent.len() as f64;
         (
             recent.iter().map(|r| r.0).sum::<f64>() / n,
             recent.iter().map(|r| r.1).sum::<f64>() / n,
         )
     });
-    Ok(row(&stop, iterations, errors))
+    RunEnd {
+        stop,
+        iterations,
+        final_e,
+        errors,
+    }
 }
 
 /// A variant's figures on one scenario.

@@ -196,13 +196,6 @@ fn report_text(
     table: &str,
     figures: &[PathBuf],
 ) -> String {
-    let base = report.parent().unwrap_or(Path::new(""));
-    let link = |p: &Path| {
-        p.strip_prefix(base)
-            .unwrap_or(p)
-            .to_string_lossy()
-            .into_owned()
-    };
     let mut text = format!(
         "# Accuracy under noise: the estimation options\n\n\
 Regenerate (this file, `{out}/runs.csv`, `{out}/table.csv` and the figures):\n\n\
@@ -242,15 +235,6 @@ about a hundred times smaller.\n\n",
     );
     text.push_str(table);
     text.push_str("## Figures\n\n");
-    for figure in figures
-        .iter()
-        .filter(|p| p.extension().is_some_and(|e| e == "png"))
-    {
-        let name = figure
-            .file_stem()
-            .map(|s| s.to_string_lossy().into_owned())
-            .unwrap_or_default();
-        text.push_str(&format!("![{name}]({})\n\n", link(figure)));
-    }
+    text.push_str(&super::figure_links(report, figures));
     text
 }

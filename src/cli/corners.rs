@@ -23,17 +23,8 @@ pub struct CornersArgs {
     /// Output folder: corners.csv, corner_accuracy.{png,svg}.
     #[arg(long, value_name = "DIR")]
     out: PathBuf,
-    /// The screw (vx,vy,vz,ωx,ωy,ωz in m/s and rad/s, camera frame) the
-    /// camera moves with while each view is exposed: only a renderer with
-    /// `[observer.renderer.motion]` blurs with it.
-    #[arg(
-        long,
-        value_delimiter = ',',
-        num_args = 6,
-        value_name = "V",
-        allow_negative_numbers = true
-    )]
-    moving_with: Option<Vec<f64>>,
+    #[command(flatten)]
+    moving_with: super::MovingWith,
     /// Override a scenario value (repeatable).
     #[arg(long = "set", value_name = "KEY=VALUE")]
     overrides: Vec<String>,
@@ -54,7 +45,7 @@ pub fn corners(args: CornersArgs) -> Result<ExitCode, Failure> {
         args.poses,
         args.seed,
     );
-    let moving_with = super::moving_with(args.moving_with.as_deref(), nalgebra::Vector6::zeros())?;
+    let moving_with = args.moving_with.screw(nalgebra::Vector6::zeros())?;
     // The scenario's own renderer (its effects included) for an image
     // scenario; each noise level replaces its σ.
     let renderer = match &scenario.observer {

@@ -98,22 +98,66 @@ pub fn write_json(path: &Path, value: &serde_json::Value) -> Result<(), Failure>
     write_text(path, &(text + "\n"))
 }
 
-/// The screw of a `--moving-with vx,vy,vz,ωx,ωy,ωz` option, or `default`
-/// when it is absent.
-pub fn moving_with(
-    given: Option<&[f64]>,
-    default: nalgebra::Vector6<f64>,
-) -> Result<nalgebra::Vector6<f64>, Failure> {
-    match given {
-        None => Ok(default),
-        Some(v) if v.len() == 6 && v.iter().all(|x| x.is_finite()) => {
-            Ok(nalgebra::Vector6::from_column_slice(v))
+/// `--moving-with vx,vy,vz,ωx,ωy,ωz`: the screw (m/s, rad/s, camera frame)
+/// the camera moved with while a view was exposed.
+#[derive(clap::Args)]
+pub struct MovingWith {
+    /// The screw (vx,vy,vz,ωx,ωy,ωz in m/s and rad/s, camera frame) the
+    /// camera moves with while a view is exposed; only a renderer with
+    /// `[observer.renderer.motion]` blurs with it. `render` takes the
+    /// loop's own at `--pose iter:N`; otherwise the camera is at rest.
+    #[arg(
+        long = "moving-with",
+        value_delimiter = ',',
+        num_args = 6,
+        value_name = "V",
+        allow_negative_numbers = true
+    )]
+    values: Option<Vec<f64>>,
+}
+
+impl MovingWith {
+    /// The screw given, or `default` when the option is absent.
+    pub fn screw(
+        &self,
+        default: nalgebra::Vector6<f64>,
+    ) -> Result<nalgebra::Vector6<f64>, Failure> {
+        match self.values.as_deref() {
+            None => Ok(default),
+            Some(v) if v.len() == 6 && v.iter().all(|x| x.is_finite()) => {
+                Ok(nalgebra::Vector6::from_column_slice(v))
+            }
+            Some(v) => Err(Failure {
+                code: 2,
+                error: anyhow::anyhow!(
+                    "--moving-with {v:?}: expected 6 finite numbers vx,vy,vz,ωx,ωy,ωz (m/s, rad/s)"
+                ),
+            }),
         }
-        Some(v) => Err(Failure {
-            code: 2,
-            error: anyhow::anyhow!(
-                "--moving-with {v:?}: expected 6 finite numbers vx,vy,vz,ωx,ωy,ωz (m/s, rad/s)"
-            ),
-        }),
     }
+}
+
+/// Markdown image links, relative to the folder of `report`, to the PNGs
+/// among `figures`, one paragraph each.
+pub fn figure_links<'a>(
+    report: &Path,
+    figures: impl IntoIterator<Item = &'a std::path::PathBuf>,
+) -> String {
+    let base = report.parent().unwrap_or(Path::new(""));
+    let mut text = String::new();
+    for figure in figures
+        .into_iter()
+        .filter(|p| p.extension().is_some_and(|e| e == "png"))
+    {
+        let name = figure
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        let link = figure
+            .strip_prefix(base)
+            .unwrap_or(figure)
+            .to_string_lossy();
+        text.push_str(&format!("![{name}]({link})\n\n"));
+    }
+    text
 }

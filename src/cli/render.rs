@@ -17,18 +17,8 @@ pub struct RenderArgs {
     /// The image to write (PNG); the ground truth goes beside it as .json.
     #[arg(long, value_name = "IMG.png")]
     out: PathBuf,
-    /// The screw (vx,vy,vz,ωx,ωy,ωz in m/s and rad/s, camera frame) the
-    /// camera moved with while the view was exposed, for motion blur
-    /// (`[observer.renderer.motion]`). Default: the loop's own at `iter:N`
-    /// (its command of iteration N − 1), at rest at `start` and `desired`.
-    #[arg(
-        long,
-        value_delimiter = ',',
-        num_args = 6,
-        value_name = "V",
-        allow_negative_numbers = true
-    )]
-    moving_with: Option<Vec<f64>>,
+    #[command(flatten)]
+    moving_with: super::MovingWith,
     /// Override a scenario value (repeatable).
     #[arg(long = "set", value_name = "KEY=VALUE")]
     overrides: Vec<String>,
@@ -45,7 +35,7 @@ pub fn render(args: RenderArgs) -> Result<ExitCode, Failure> {
         run => Failure::runtime(run),
     })?;
     let (iteration, desired_from_current) = (named.iteration, named.desired_from_current);
-    let moving_with = super::moving_with(args.moving_with.as_deref(), named.moving_with)?;
+    let moving_with = args.moving_with.screw(named.moving_with)?;
     let frame = vsphere::frames::render_view(&scenario, &desired_from_current, &moving_with)
         .map_err(|e| usage(format!("{}: {e}", args.scenario.display())))?;
     let current_from_board = desired_from_current.inverse() * scenario.desired_from_board();

@@ -37,6 +37,19 @@ fn default_body_level() -> f64 {
     20.0
 }
 
+impl Default for OpticsConfig {
+    /// Nothing set.
+    fn default() -> Self {
+        Self {
+            field_of_view_deg: None,
+            body_radius_px: 0.0,
+            body_level: default_body_level(),
+            vignetting: None,
+            defocus: None,
+        }
+    }
+}
+
 /// How light falls off away from the optical axis.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "kind", rename_all = "kebab-case", deny_unknown_fields)]
@@ -132,7 +145,7 @@ pub fn vignetting_factor(camera: &Camera, vignetting: &Vignetting, u: f64, v: f6
 }
 
 /// The fixed per-pixel gain of the optics: a render's grey level v at
-/// pixel i becomes v · gain[i] + offset[i], where gain is the fraction of
+/// pixel i becomes v · gainᵢ + offsetᵢ, where gain is the fraction of
 /// the pixel that sees through the field of view and outside the body,
 /// times the vignetting at its centre, and offset is the fraction on the
 /// body times its grey level.

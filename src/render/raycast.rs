@@ -836,7 +836,6 @@ impl RaycastRenderer {
         // take their corners' mean (a pixel's mean for a field linear across
         // it); it is written into the top-left corner, which every pixel
         // copies below, so the corner grid is replaced by pixel values.
-        let mut corners = corners;
         if adaptive && tolerance > 0.0 {
             let pixels: Vec<(bool, f32)> = (0..gw * gh)
                 .into_par_iter()

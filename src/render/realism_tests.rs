@@ -183,8 +183,7 @@ fn the_mirror_rim_and_the_body_are_where_the_model_puts_them() {
                     field_of_view_deg: Some(fov),
                     body_radius_px: body,
                     body_level: 20.0,
-                    vignetting: None,
-                    defocus: None,
+                    ..Default::default()
                 });
             }),
         )
@@ -231,11 +230,8 @@ fn vignetting_scales_a_flat_field_by_its_factor() {
             camera.clone(),
             with(|c| {
                 c.optics = Some(OpticsConfig {
-                    field_of_view_deg: None,
-                    body_radius_px: 0.0,
-                    body_level: 0.0,
                     vignetting: Some(vignetting.clone()),
-                    defocus: None,
+                    ..Default::default()
                 })
             }),
         )
@@ -368,14 +364,11 @@ fn defocus_is_sharp_at_the_focus_distance_and_a_gaussian_away_from_it() {
             camera.clone(),
             with(|c| {
                 c.optics = Some(OpticsConfig {
-                    field_of_view_deg: None,
-                    body_radius_px: 0.0,
-                    body_level: 0.0,
-                    vignetting: None,
                     defocus: Some(DefocusConfig {
                         focus_distance: focus,
                         circle_px_per_dioptre: 4.0,
                     }),
+                    ..Default::default()
                 })
             }),
         )
