@@ -73,7 +73,10 @@ const SMALLER: &[(&str, &str)] = &[
     ("corners", "--poses 2"),
     ("bench-loop", "--iterations 3"),
     ("sweep", "--set starts=1"),
-    ("realism-study", "--poses 1 --iterations 2"),
+    (
+        "realism-study",
+        "--poses 1 --iterations 2 --shipped-iterations 2",
+    ),
 ];
 
 /// Lines the test does not run, by their first word.

@@ -50,11 +50,17 @@ fn each_effect_moves_the_corners_as_it_should() {
                 rms(none)
             );
         }
-        // Noise and motion blur move the corners.
-        for blurring in ["shot and read noise", "motion blur", "all"] {
+        // Noise and motion blur move the corners: the -real sensor's shot
+        // noise a little (σ = 2.8 at mid-grey), a blurred exposure a lot
+        // (its lag, half an exposure at exp1's peak speed).
+        for (blurring, factor) in [
+            ("shot and read noise", 1.05),
+            ("motion blur", 5.0),
+            ("all", 5.0),
+        ] {
             let r = of(blurring);
             assert!(
-                r.rms_px.is_none_or(|v| v > 1.2 * rms(none)),
+                r.rms_px.is_none_or(|v| v > factor * rms(none)),
                 "{experiment} {blurring}: {:?} vs {}",
                 r.rms_px,
                 rms(none)

@@ -109,8 +109,7 @@ pub struct MovingWith {
     #[arg(
         long = "moving-with",
         value_delimiter = ',',
-        num_args = 6,
-        value_name = "V",
+        value_name = "V,V,V,V,V,V",
         allow_negative_numbers = true
     )]
     values: Option<Vec<f64>>,

@@ -28,6 +28,10 @@ pub struct RealismStudyArgs {
     /// Iterations of every closed-loop run (the scenarios' own is 200).
     #[arg(long, default_value_t = 200)]
     iterations: u32,
+    /// Iterations of the rows that run the `-real` files as shipped
+    /// (default: their own `sim.max_iterations`; their tolerance is kept).
+    #[arg(long)]
+    shipped_iterations: Option<u32>,
     /// The folder of the exp1/exp2 `-images-ideal`, `-paper` and `-real`
     /// scenarios.
     #[arg(long, value_name = "DIR", default_value = "datasets/scenarios")]
@@ -135,17 +139,24 @@ fn load_bases(args: &RealismStudyArgs, experiment: &str) -> Result<Bases, Failur
     Ok(Bases {
         ideal: load("ideal", &limit)?,
         paper: load("paper", &limit)?,
-        real_as_shipped: load("real", &[])?,
+        real_as_shipped: load(
+            "real",
+            &args
+                .shipped_iterations
+                .map(|n| format!("sim.max_iterations={n}"))
+                .into_iter()
+                .collect::<Vec<_>>(),
+        )?,
         real,
         real_renderer,
     })
 }
 
 pub fn realism_study(args: RealismStudyArgs) -> Result<ExitCode, Failure> {
-    if args.poses == 0 || args.iterations == 0 {
+    if args.poses == 0 || args.iterations == 0 || args.shipped_iterations == Some(0) {
         return Err(Failure {
             code: 2,
-            error: anyhow::anyhow!("--poses and --iterations must be ≥ 1"),
+            error: anyhow::anyhow!("--poses, --iterations and --shipped-iterations must be ≥ 1"),
         });
     }
     let environment_map = std::path::absolute(&args.environment_map).map_err(|e| Failure {
@@ -852,7 +863,7 @@ fn report_text(
         "# Images that look like a real camera's\n\n\
 Regenerate (this file, the tables in `{out}/` and the figures):\n\n\
 ```sh\n\
-vsphere realism-study --poses {poses} --iterations {iterations} --out {out} --report {report}\n\
+vsphere realism-study --poses {poses} --iterations {iterations}{shipped} --out {out} --report {report}\n\
 ```\n\n\
 The renderer's effects (`[observer.renderer]`, all off by default; README, *Realistic renders*) \
 are measured here one at a time with the settings of `exp1-images-real` (perspective) and \
@@ -863,6 +874,10 @@ the mirror's rim; the perspective scenario sets none. The environment map is \
         report = report.display(),
         poses = args.poses,
         iterations = args.iterations,
+        shipped = args
+            .shipped_iterations
+            .map(|n| format!(" --shipped-iterations {n}"))
+            .unwrap_or_default(),
     );
     let is_frame = |p: &&PathBuf| p.to_string_lossy().ends_with("-iter1.png");
     let frames: Vec<&PathBuf> = figures.iter().filter(is_frame).collect();
