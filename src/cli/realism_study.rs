@@ -378,6 +378,14 @@ struct Tables {
     body: Vec<BodyRow>,
 }
 
+/// The `-ideal` scenario of an experiment's `-paper` or `-real` one: the
+/// column its loop rows go in.
+fn ideal_name(scenario: &str) -> String {
+    scenario
+        .replace("-paper", "-ideal")
+        .replace("-real", "-ideal")
+}
+
 fn num(v: Option<f64>, digits: usize) -> String {
     v.map_or_else(|| "–".into(), |x| format!("{x:.digits$}"))
 }
@@ -421,6 +429,7 @@ impl Tables {
     /// render's, in words.
     fn worst_effects(&self) -> String {
         let mut s = String::from("## What breaks first\n\n");
+        let effects = self.effect_names();
         for scenario in self.scenarios() {
             let Some(none) = self.corner(&scenario, "none").and_then(|r| r.rms_px) else {
                 continue;
@@ -448,9 +457,7 @@ impl Tables {
                 .loops
                 .iter()
                 .filter(|r| {
-                    r.scenario == scenario
-                        && single(&r.effect)
-                        && self.effect_names().contains(&r.effect)
+                    r.scenario == scenario && single(&r.effect) && effects.contains(&r.effect)
                 })
                 .filter_map(|r| r.t_err_mm.map(|v| (v, r)))
                 .max_by(|a, b| a.0.total_cmp(&b.0));
@@ -525,10 +532,7 @@ noise floor, *max-iterations* still falling (README, *What to expect*). The last
         let loop_scenarios: Vec<String> = {
             let mut v: Vec<String> = Vec::new();
             for r in &self.loops {
-                let base = r
-                    .scenario
-                    .replace("-paper", "-ideal")
-                    .replace("-real", "-ideal");
+                let base = ideal_name(&r.scenario);
                 if !v.contains(&base) {
                     v.push(base);
                 }
@@ -560,13 +564,10 @@ noise floor, *max-iterations* still falling (README, *What to expect*). The last
         for e in &loop_effects {
             t.push_str(&format!("| {e} |"));
             for s in &loop_scenarios {
-                let row = self.loops.iter().find(|r| {
-                    &r.effect == e
-                        && r.scenario
-                            .replace("-paper", "-ideal")
-                            .replace("-real", "-ideal")
-                            == *s
-                });
+                let row = self
+                    .loops
+                    .iter()
+                    .find(|r| &r.effect == e && ideal_name(&r.scenario) == *s);
                 match row {
                     Some(r) => t.push_str(&format!(
                         " {} ({}) | {} | {} |",

@@ -776,9 +776,10 @@ impl RaycastRenderer {
         let bytes = sensor.output(&data);
         // The size was checked against JPEG's limits when the renderer was
         // built, so compression cannot fail; the uncompressed frame stands in.
-        sensor
-            .compress(bytes.clone(), size.width, size.height)
-            .unwrap_or(bytes)
+        match sensor.compress(&bytes, size.width, size.height) {
+            Ok(Some(compressed)) => compressed,
+            _ => bytes,
+        }
     }
 
     /// Fill `window` of `out` with `shade` of the rays: pixels whose corners

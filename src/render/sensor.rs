@@ -94,29 +94,30 @@ impl SensorConfig {
             .collect()
     }
 
-    /// Compress and read back the frame, if set: JPEG (baseline, the
-    /// `image` crate's encoder) at the quality, decoded to grey.
+    /// The frame compressed and read back, if compression is set: JPEG
+    /// (baseline, the `image` crate's encoder) at the quality, decoded to
+    /// grey. None without compression.
     pub fn compress(
         &self,
-        bytes: Vec<u8>,
+        bytes: &[u8],
         width: u32,
         height: u32,
-    ) -> Result<Vec<u8>, image::ImageError> {
+    ) -> Result<Option<Vec<u8>>, image::ImageError> {
         let Some(quality) = self.jpeg_quality else {
-            return Ok(bytes);
+            return Ok(None);
         };
         let mut encoded = Vec::new();
         image::codecs::jpeg::JpegEncoder::new_with_quality(&mut encoded, quality).encode(
-            &bytes,
+            bytes,
             width,
             height,
             image::ExtendedColorType::L8,
         )?;
-        Ok(
+        Ok(Some(
             image::load_from_memory_with_format(&encoded, image::ImageFormat::Jpeg)?
                 .to_luma8()
                 .into_raw(),
-        )
+        ))
     }
 }
 
@@ -211,7 +212,8 @@ mod tests {
                 jpeg_quality: Some(q),
                 ..Default::default()
             }
-            .compress(bytes.clone(), w, h)
+            .compress(&bytes, w, h)
+            .unwrap()
             .unwrap();
             assert_eq!(out.len(), bytes.len());
             let s: f64 = out
@@ -227,10 +229,8 @@ mod tests {
             "q20 {low}, q95 {high}"
         );
         assert_eq!(
-            SensorConfig::default()
-                .compress(bytes.clone(), w, h)
-                .unwrap(),
-            bytes
+            SensorConfig::default().compress(&bytes, w, h).unwrap(),
+            None
         );
     }
 }
