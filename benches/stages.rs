@@ -325,7 +325,7 @@ fn detect(c: &mut Criterion) {
             // Tracking: after one whole-image search, every call searches
             // the window around the last tags.
             let mut tracked = ApriltagDetector::new(&ApriltagConfig {
-                track: true,
+                track: Some(true),
                 ..Default::default()
             })
             .unwrap();

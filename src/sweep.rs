@@ -1,6 +1,8 @@
 //! Convergence-basin sweeps: seeded random start poses, each run against
 //! every law, camera, noise level and model error of a
-//! [`crate::config::Sweep`], geometry only, in parallel.
+//! [`crate::config::Sweep`], in parallel: on projected points, or, for a
+//! base that observes through images, with rendering and detection in the
+//! loop (its renderer's noise seeded per run as the point noise is).
 //!
 //! Runs are numbered in the order start, law, camera, noise, model error
 //! (start outermost). Start `i` draws its pose from its own generator
@@ -134,7 +136,11 @@ pub struct RunRow {
     pub law: String,
     /// The camera's name.
     pub camera: String,
-    /// Noise variance (px²).
+    /// How the run observed the board: `images` (rendered and detected)
+    /// or `projection` (projected points).
+    pub observer: String,
+    /// Noise variance (px²) of the projected points (0 for images, whose
+    /// noise is the renderer's).
     #[serde(rename = "noise_px2")]
     pub noise: f64,
     /// Model error factor.
@@ -247,9 +253,21 @@ fn run_one(sweep: &Sweep, run: usize, desired_from_start: &Pose) -> RunRow {
     scenario.desired_from_start = *desired_from_start;
     scenario.controller_camera =
         scaled(scenario.true_camera.as_ref(), error).unwrap_or(scenario.true_camera.clone());
-    scenario.observer = ObserverConfig::Projection {
-        noise_variance_px2: noise,
-        seed: sweep.seed.wrapping_add(condition as u64),
+    let seed = sweep.seed.wrapping_add(condition as u64);
+    let observer = match &mut scenario.observer {
+        ObserverConfig::Images {
+            renderer: crate::render::RendererConfig::Raycast(config),
+        } => {
+            config.seed = seed;
+            "images"
+        }
+        _ => {
+            scenario.observer = ObserverConfig::Projection {
+                noise_variance_px2: noise,
+                seed,
+            };
+            "projection"
+        }
     };
     scenario.stages.control = law.clone();
 
@@ -259,6 +277,7 @@ fn run_one(sweep: &Sweep, run: usize, desired_from_start: &Pose) -> RunRow {
         start,
         law: law.label(),
         camera: base.camera.clone(),
+        observer: observer.into(),
         noise,
         model_error: error,
         rotation_deg: so3::log(&desired_from_start.rotation.to_rotation_matrix())
@@ -288,6 +307,7 @@ fn run_one(sweep: &Sweep, run: usize, desired_from_start: &Pose) -> RunRow {
     let mut last_speed = 0.0;
     let mut first_error = None;
     let mut last_error = 0.0;
+    let mut within_bounds = 0;
     let stop = simulation.run(|record| -> Result<(), ()> {
         // The path is measured up to the first pose within the convergence
         // bounds, so that noise-driven jitter at the goal does not count.
@@ -319,13 +339,23 @@ fn run_one(sweep: &Sweep, run: usize, desired_from_start: &Pose) -> RunRow {
         }
         row.final_t_m = record.t_err_m;
         row.final_r_deg = record.r_err_deg;
-        Ok(())
+        if record.t_err_m < sweep.converged_t_m && record.r_err_deg < sweep.converged_r_deg {
+            within_bounds += 1;
+        } else {
+            within_bounds = 0;
+        }
+        match sweep.stop_within_bounds_for {
+            Some(n) if within_bounds >= n => Err(()),
+            _ => Ok(()),
+        }
     });
     let straight = (last_position - start_t).norm();
     row.straightness = (straight > 1e-6).then(|| row.path_m / straight);
     let near = row.final_t_m < sweep.converged_t_m && row.final_r_deg < sweep.converged_r_deg;
     row.outcome = match stop {
         Ok(Stop::Converged) => Outcome::Converged,
+        // Stopped by stop_within_bounds_for: within the bounds.
+        Err(()) => Outcome::Converged,
         Ok(Stop::MaxIterations | Stop::Settled { .. }) if near => Outcome::Converged,
         Ok(Stop::TargetLost { .. }) => Outcome::TargetLost,
         Ok(Stop::Failed { .. }) => Outcome::Degenerate,
@@ -700,6 +730,7 @@ mod tests {
             start: 2,
             law: "classic-2.5d".into(),
             camera: "paper, \"perspective\"".into(),
+            observer: "images".into(),
             noise: 2.0,
             model_error: 1.1,
             rotation_deg: 33.123456789012345,
@@ -715,7 +746,7 @@ mod tests {
         };
         let path = std::path::Path::new("runs.csv");
         let text = crate::rows::csv_text(path, std::slice::from_ref(&row)).unwrap();
-        assert!(text.starts_with("run,start,law,camera,noise_px2,model_error,rotation_deg,translation_m,outcome,iterations,path_m,straightness,max_w_early,min_border_px,final_t_m,final_r_deg\n"));
+        assert!(text.starts_with("run,start,law,camera,observer,noise_px2,model_error,rotation_deg,translation_m,outcome,iterations,path_m,straightness,max_w_early,min_border_px,final_t_m,final_r_deg\n"));
         assert!(text.contains(",local-minimum,"), "{text}");
         assert_eq!(
             crate::rows::parse_csv::<RunRow>(path, &text).unwrap(),

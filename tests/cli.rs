@@ -375,6 +375,29 @@ fn bench_loop_times_every_stage_and_ends_with_the_loop_line() {
     };
     let (median, p95, hz) = re(last).unwrap_or_else(|| panic!("last line: {last}"));
     assert!(median > 0.0 && p95 >= median && (hz - 1e3 / median).abs() < 0.1 * hz);
+    // The baseline: one bare AprilTag pass over the start frame, and the
+    // loop's ratio to it.
+    let bare = out
+        .lines()
+        .find_map(|l| {
+            l.strip_prefix(
+                "bare whole-image detection of the start frame at the scenario's settings: median ",
+            )
+        })
+        .unwrap_or_else(|| panic!("no bare-detection line in {out}"));
+    let (bare_ms, rest) = bare.split_once(" ms over 21 runs; loop / bare = ").unwrap();
+    let (bare_ms, ratio): (f64, f64) = (bare_ms.parse().unwrap(), rest.parse().unwrap());
+    assert!(
+        bare_ms > 0.0 && (ratio - median / bare_ms).abs() <= 1e-3 + 0.01 * ratio,
+        "{bare}"
+    );
+    // The corners the loop used, against the truth: a fraction of a pixel.
+    let rms: f64 = out
+        .lines()
+        .find_map(|l| l.strip_prefix("board points in the loop: RMS "))
+        .and_then(|r| r.split_once(" px")?.0.parse().ok())
+        .unwrap_or_else(|| panic!("no corner line in {out}"));
+    assert!(rms > 0.0 && rms < 0.5, "RMS {rms} px");
     let o = vsphere(
         &[
             "bench-loop",

@@ -166,3 +166,66 @@ fn bad_shards_and_sweep_files_are_usage_errors() {
         "{err}"
     );
 }
+
+/// A sweep whose bases observe through images runs them as images: the
+/// `observer` column says so, the rows are the same whatever the thread
+/// count and sharding, the runs stop once they stayed within the bounds,
+/// and a point-noise level with an image base is refused.
+#[test]
+fn image_bases_run_as_images_deterministically() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
+    let scenarios = root().join("datasets/scenarios");
+    let file = dir.join("images.toml");
+    let write = |noise: &str| {
+        std::fs::write(
+            &file,
+            format!(
+                "name = \"images\"\nbases = [\"{}\", \"{}\"]\nseed = 3\nstarts = 2\nrotation_deg = [0.0, 30.0]\ntranslation_m = [0.0, 0.2]\nnoise_variance_px2 = [{noise}]\nmodel_error = [1.1]\nmax_iterations = 120\nstop_within_bounds_for = 5\n\n[[laws]]\nkind = \"virtual-sphere\"\n",
+                scenarios.join("exp1-images-paper.toml").display(),
+                scenarios.join("exp2-images-paper.toml").display()
+            ),
+        )
+        .unwrap();
+    };
+    write("0.0");
+    let run = |out: &str, extra: &[&str], threads: &str| {
+        let mut command = common::command(&root());
+        command
+            .args(["sweep", file.to_str().unwrap(), "--out"])
+            .arg(dir.join(out))
+            .args(extra)
+            .env("RAYON_NUM_THREADS", threads);
+        let o = common::run(&mut command);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        read(&dir.join(out).join("runs.csv"))
+    };
+    let whole = run("whole", &[], "2");
+    let table = common::parse_table(&whole);
+    assert_eq!(table.column("observer"), vec!["images"; 4], "{whole}");
+    assert_eq!(table.column("outcome"), vec!["converged"; 4], "{whole}");
+    // Stopped 5 iterations after entering the bounds, well before 120.
+    for (k, n) in table.numbers("iterations").iter().enumerate() {
+        assert!((1.0..60.0).contains(n), "run {k}: {n} iterations");
+    }
+    assert_eq!(run("one", &[], "1"), whole, "thread count changed the runs");
+    let shards: Vec<String> = (0..2)
+        .map(|i| run(&format!("shard{i}"), &["--shard", &format!("{i}/2")], "1"))
+        .collect();
+    let mut lines: Vec<&str> = shards.iter().flat_map(|s| s.lines().skip(1)).collect();
+    lines.sort_by_key(|l| l.split(',').next().unwrap().parse::<usize>().unwrap());
+    assert_eq!(lines, whole.lines().skip(1).collect::<Vec<_>>());
+
+    write("2.0");
+    let mut command = common::command(&root());
+    command
+        .args(["sweep", file.to_str().unwrap(), "--out"])
+        .arg(dir.join("bad"));
+    let o = common::run(&mut command);
+    assert_eq!(o.status.code(), Some(2));
+    let message = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        message.contains("noise_variance_px2") && message.contains("noise_sigma"),
+        "{message}"
+    );
+}

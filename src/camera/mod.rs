@@ -645,6 +645,21 @@ impl PixelWindow {
         self.x0 >= self.x1 || self.y0 >= self.y1
     }
 
+    /// The pixels in both windows ([`PixelWindow::EMPTY`] when none).
+    pub fn intersection(&self, other: &PixelWindow) -> Self {
+        let window = Self {
+            x0: self.x0.max(other.x0),
+            y0: self.y0.max(other.y0),
+            x1: self.x1.min(other.x1),
+            y1: self.y1.min(other.y1),
+        };
+        if window.is_empty() {
+            Self::EMPTY
+        } else {
+            window
+        }
+    }
+
     /// How many pixels it holds.
     pub fn area(&self) -> usize {
         if self.is_empty() {

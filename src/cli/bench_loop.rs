@@ -42,6 +42,7 @@ pub fn bench_loop(args: BenchLoopArgs) -> Result<ExitCode, Failure> {
     ];
     let mut rows: Vec<[f64; 8]> = Vec::new();
     let mut totals: Vec<f64> = Vec::new();
+    let mut corner_errors: Vec<f64> = Vec::new();
     let bar = progress_bar(args.iterations as u64, &scenario.name);
     let stop = simulation
         .run(|r| {
@@ -58,6 +59,7 @@ pub fn bench_loop(args: BenchLoopArgs) -> Result<ExitCode, Failure> {
                 ms(p.control),
                 0.0,
             ];
+            corner_errors.extend(corner_errors_px(&r.observation));
             let total = ms(r.iteration_time);
             row[7] = (total - row[..7].iter().sum::<f64>()).max(0.0);
             rows.push(row);
@@ -67,6 +69,8 @@ pub fn bench_loop(args: BenchLoopArgs) -> Result<ExitCode, Failure> {
         })
         .unwrap_or(vsphere::sim::Stop::MaxIterations);
     bar.finish_and_clear();
+    // Freed before the baseline builds its own renderer and detector.
+    drop(simulation);
     if stop.is_fault() || totals.is_empty() {
         return Err(Failure::runtime(anyhow::anyhow!(
             "the loop stopped after {} iterations: {stop:?}",
@@ -101,9 +105,69 @@ pub fn bench_loop(args: BenchLoopArgs) -> Result<ExitCode, Failure> {
     }
     let median = quantile(totals.clone(), 0.5);
     let p95 = quantile(totals, 0.95);
+    if !corner_errors.is_empty() {
+        let rms =
+            (corner_errors.iter().map(|e| e * e).sum::<f64>() / corner_errors.len() as f64).sqrt();
+        println!(
+            "board points in the loop: RMS {rms:.4} px from their true projections ({} points)",
+            corner_errors.len()
+        );
+    }
+    if let Some(bare) = bare_detection_ms(&scenario).map_err(Failure::runtime)? {
+        println!(
+            "bare whole-image detection of the start frame at the scenario's settings: median {bare:.3} ms over {BARE_RUNS} runs; loop / bare = {:.3}",
+            median / bare
+        );
+    }
+    // Last: scripts/figures.py reads this line.
     println!(
         "loop: median {median:.3} ms, p95 {p95:.3} ms, {:.1} Hz",
         1e3 / median
     );
     Ok(ExitCode::SUCCESS)
+}
+
+/// Detections timed for the bare-detection baseline.
+const BARE_RUNS: usize = 21;
+
+/// The median time (ms) of one AprilTag pass over the whole start frame of
+/// an image scenario, at its detector's settings without tracking or a
+/// second search: the cost a loop without any of vsphere's savings pays per
+/// image. None for a geometry scenario.
+fn bare_detection_ms(scenario: &Scenario) -> anyhow::Result<Option<f64>> {
+    let vsphere::observe::ObserverConfig::Images { renderer } = &scenario.observer else {
+        return Ok(None);
+    };
+    let mut renderer = renderer.build(scenario.true_camera.clone(), &scenario.board)?;
+    let start_from_board = scenario.desired_from_start.inverse() * scenario.desired_from_board();
+    let image = renderer.render(&start_from_board);
+    let vsphere::detect::DetectorConfig::Apriltag(mut config) = scenario.stages.detector;
+    config.track = Some(false);
+    config.retry_full_resolution = false;
+    let mut detector = vsphere::detect::DetectorConfig::Apriltag(config).build()?;
+    let mut times: Vec<f64> = (0..BARE_RUNS)
+        .map(|_| {
+            let clock = std::time::Instant::now();
+            std::hint::black_box(detector.detect(&image));
+            clock.elapsed().as_secs_f64() * 1e3
+        })
+        .collect();
+    times.sort_by(f64::total_cmp);
+    Ok(Some(times[BARE_RUNS / 2]))
+}
+
+/// The distance (px) of each detected point of `observation` to its true
+/// projection, for an image observation.
+fn corner_errors_px(observation: &vsphere::observe::Observation) -> Vec<f64> {
+    let Some(frame) = &observation.frame else {
+        return Vec::new();
+    };
+    observation
+        .points
+        .iter()
+        .filter_map(|p| {
+            let truth = frame.truth.iter().find(|t| t.name == p.name)?;
+            Some((p.pixel - truth.pixel).norm())
+        })
+        .collect()
 }

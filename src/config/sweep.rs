@@ -1,5 +1,8 @@
 //! Sweep files (`datasets/sweeps/*.toml`): seeded random start poses run
-//! against every listed law, camera, noise level and model error.
+//! against every listed law, camera, noise level and model error. A base
+//! scenario that observes through images (`[observer] kind = "images"`)
+//! runs as images; the others run on projected points with the sweep's
+//! noise.
 
 use super::{apply_override, parse_table, parse_toml_table, read, ConfigError, Scenario};
 use crate::control::ControlConfig;
@@ -28,6 +31,8 @@ struct SweepFile {
     converged_t_m: f64,
     #[serde(default = "default_converged_r")]
     converged_r_deg: f64,
+    #[serde(default)]
+    stop_within_bounds_for: Option<usize>,
 }
 
 /// The stem of the calibration file a scenario names, read from its
@@ -103,6 +108,10 @@ pub struct Sweep {
     pub converged_t_m: f64,
     /// ... and this close (deg) to the goal, if ‖e‖ < tol was not reached.
     pub converged_r_deg: f64,
+    /// A run stops, converged, once it has stayed this many consecutive
+    /// iterations within those bounds; None: every run takes all its
+    /// iterations (or stops on ‖e‖ < tol or a fault).
+    pub stop_within_bounds_for: Option<usize>,
 }
 
 impl Sweep {
@@ -210,6 +219,30 @@ impl Sweep {
                 return Err(invalid(field, v.to_string(), "a finite bound > 0"));
             }
         }
+        if file.stop_within_bounds_for == Some(0) {
+            return Err(invalid(
+                "stop_within_bounds_for",
+                "0".into(),
+                "at least 1 iteration (or leave it out to run every iteration)",
+            ));
+        }
+        if let Some(b) = bases.iter().find(|b| {
+            matches!(
+                b.scenario.observer,
+                crate::observe::ObserverConfig::Images { .. }
+            )
+        }) {
+            if file.noise_variance_px2.iter().any(|&v| v != 0.0) {
+                return Err(invalid(
+                    "noise_variance_px2",
+                    format!("{:?}", file.noise_variance_px2),
+                    &format!(
+                        "[0.0] with an image base ({}): its noise is the renderer's ([observer.renderer] noise_sigma), seeded per run",
+                        b.scenario.path.display()
+                    ),
+                ));
+            }
+        }
         if file.noise_variance_px2.is_empty() || file.model_error.is_empty() {
             return Err(invalid(
                 "noise_variance_px2 / model_error",
@@ -232,6 +265,7 @@ impl Sweep {
             model_error: file.model_error,
             converged_t_m: file.converged_t_m,
             converged_r_deg: file.converged_r_deg,
+            stop_within_bounds_for: file.stop_within_bounds_for,
         })
     }
 

@@ -1,6 +1,7 @@
 //! AprilTag 3 (bundled 3.4.5, linked statically) through the `apriltag` crate.
 
-use super::{ApriltagConfig, DetectorError, TagDetection, TagDetector};
+use super::track::{Tracking, WindowSearch};
+use super::{ApriltagConfig, DetectorError, TagDetection};
 use crate::camera::{Pixel, PixelWindow};
 use crate::render::GrayImage;
 use apriltag::{Detector, Image};
@@ -38,76 +39,56 @@ pub const MIN_SIDE: usize = 16;
 /// The largest image side (px) AprilTag accepts.
 pub const MAX_SIDE: usize = 32767;
 
-/// Pixels added around the tracked tags' bounding box, beyond an eighth
-/// of its larger side: room for the motion between two images. In
-/// exp1-images-fast (300 iterations) an eighth, a quarter and a half of the
-/// side all searched the whole image twice (the first image, and the
-/// first after the desired one) and took about 1.8, 2.1 and 2.4 ms.
-pub const TRACK_MARGIN: f64 = 32.0;
-/// The window's first row and column are multiples of this: then
-/// decimation by 1, 1.5, 2, 3, 4 or 6 and the 4-pixel threshold tiles of
-/// AprilTag fall on the window as they fall on the whole image, so the
-/// window gives the whole image's detections, to AprilTag's f32 rounding
-/// (`tracking_finds_what_the_whole_image_finds`: within 2e-4 px).
-pub const TRACK_ALIGN: usize = 48;
+/// Tags whose shortest side spans at least this (px) are searched at
+/// decimate 2 with a 0.8 px pre-blur when the configured settings are
+/// finer: 2.5 px per bit (tag36h11's black square is 8 bits wide), 1.25
+/// after decimation. Measured on the tracked windows of exp2-images-paper
+/// (σ = 2 noise, 20.5–22.7 px tags): all 9 tags found at 0.7 ms against
+/// 4.3–8.8 ms at decimate 1, the raw corners within 0.19 px of decimate 1's;
+/// at 18.6 px one tag of 9 was lost.
+pub const DECIMATE_2_SIDE_PX: f64 = 20.0;
+/// Tags whose shortest side spans at least this (px) are searched at
+/// decimate 1.5 when the configured settings are finer (1.9 px per bit
+/// before decimation): on the same windows, all 9 tags from 18.6 px up, in
+/// 1.5–3.0 ms, the raw corners within 0.11 px of decimate 1's.
+pub const DECIMATE_1_5_SIDE_PX: f64 = 15.0;
+/// The pre-blur (px) used with decimate 2 on large tags.
+pub const LARGE_TAG_QUAD_SIGMA: f32 = 0.8;
 
-/// The window searched after `detections` in a `width` × `height` image:
-/// the bounding box of their corners grown by an eighth of its larger side plus
-/// [`TRACK_MARGIN`], its origin moved down to multiples of [`TRACK_ALIGN`],
-/// clamped to the image. `None` without detections, when none of the window
-/// is on the image, or when it would cover most (¾) of the image anyway.
-pub fn track_window(
-    detections: &[TagDetection],
-    width: usize,
-    height: usize,
-) -> Option<PixelWindow> {
-    let points = detections.iter().flat_map(|d| d.corners);
-    let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
-    for p in points {
-        lo = [lo[0].min(p.x), lo[1].min(p.y)];
-        hi = [hi[0].max(p.x), hi[1].max(p.y)];
-    }
-    if !(lo[0] <= hi[0] && lo[1] <= hi[1]) {
-        return None;
-    }
-    let grow = 0.125 * (hi[0] - lo[0]).max(hi[1] - lo[1]) + TRACK_MARGIN;
-    let mut window = PixelWindow::around(lo, hi, grow, width, height);
-    if window.is_empty() {
-        return None;
-    }
-    window.x0 -= window.x0 % TRACK_ALIGN;
-    window.y0 -= window.y0 % TRACK_ALIGN;
-    (window.area() * 4 < width * height * 3).then_some(window)
-}
-
-/// The AprilTag detector for tag36h11.
-///
-/// With `track` ([`ApriltagConfig::track`]) it keeps the last image's
-/// detections: the next image is first searched in their
-/// [`track_window`] only, and searched whole when that search misses any
-/// tag id the last one found. A tag that enters the image far from the
-/// tracked ones is found at the next whole-image search.
-pub struct ApriltagDetector {
+/// AprilTag's search for tag36h11 ([`WindowSearch`]); [`ApriltagDetector`]
+/// tracks with it.
+pub struct ApriltagSearch {
     // Declared first: dropped before the family it points to.
     detector: Detector,
     _family: OwnedTag36h11,
-    track: bool,
-    /// The last detections (with `track`).
-    last: Vec<TagDetection>,
-    /// How many calls searched the whole image.
-    whole_searches: usize,
-    /// The configuration, for [`TagDetector::settings`].
+    /// The configuration, for [`WindowSearch::describe`].
     config: ApriltagConfig,
-    /// The full-resolution detector of
-    /// [`ApriltagConfig::retry_full_resolution`], made on first need.
-    full_resolution: Option<Box<ApriltagDetector>>,
-    /// Images searched again at full resolution, and those where that
-    /// found more tags.
-    retries: (usize, usize),
+    /// The decimation and pre-blur the C detector is set to.
+    current: (f32, f32),
 }
 
-impl ApriltagDetector {
-    /// A detector with `config`'s options.
+/// AprilTag 3 with vsphere's tracking ([`Tracking`]).
+pub type ApriltagDetector = Tracking<ApriltagSearch>;
+
+impl Tracking<ApriltagSearch> {
+    /// A detector with `config`'s options, tracking as
+    /// [`ApriltagConfig::track`] says (off when it says nothing).
+    pub fn new(config: &ApriltagConfig) -> Result<Self, DetectorError> {
+        Self::with_tracking(config, config.track.unwrap_or(false))
+    }
+
+    /// A detector with `config`'s options, tracking when `track`.
+    pub fn with_tracking(config: &ApriltagConfig, track: bool) -> Result<Self, DetectorError> {
+        Ok(Tracking::with(
+            ApriltagSearch::new(config)?,
+            track,
+            config.adapt_window,
+        ))
+    }
+}
+
+impl ApriltagSearch {
+    /// A search with `config`'s options.
     pub fn new(config: &ApriltagConfig) -> Result<Self, DetectorError> {
         let failed = |what: &str| DetectorError::Create(format!("{what} returned null"));
         // SAFETY: plain constructors of the C library; null is checked.
@@ -138,13 +119,31 @@ impl ApriltagDetector {
         Ok(Self {
             detector,
             _family: family,
-            track: config.track,
-            last: Vec::new(),
-            whole_searches: 0,
             config: *config,
-            full_resolution: None,
-            retries: (0, 0),
+            current: (config.decimate, config.quad_sigma),
         })
+    }
+
+    /// The decimation and pre-blur for tags whose shortest side is `side`
+    /// px: coarser than the configured ones only ([`DECIMATE_2_SIDE_PX`],
+    /// [`DECIMATE_1_5_SIDE_PX`]).
+    pub fn settings_for(&self, side: f64) -> (f32, f32) {
+        let c = &self.config;
+        if side >= DECIMATE_2_SIDE_PX && c.decimate < 2.0 {
+            (2.0, c.quad_sigma.max(LARGE_TAG_QUAD_SIGMA))
+        } else if side >= DECIMATE_1_5_SIDE_PX && c.decimate < 1.5 {
+            (1.5, c.quad_sigma)
+        } else {
+            (c.decimate, c.quad_sigma)
+        }
+    }
+
+    fn set(&mut self, settings: (f32, f32)) {
+        if self.current != settings {
+            self.detector.set_decimation(settings.0);
+            self.detector.set_sigma(settings.1);
+            self.current = settings;
+        }
     }
 
     /// The tags in `window` of `image` (copied into AprilTag's buffer),
@@ -182,85 +181,51 @@ impl ApriltagDetector {
 // value alone and move together; AprilTag keeps no thread-local state (its
 // worker threads are its own, woken through the detector's mutex), so the
 // detector may be used from whichever one thread holds it. It is not
-// `Sync`: `detect` takes `&mut self`.
-unsafe impl Send for ApriltagDetector {}
+// `Sync`: searching takes `&mut self`.
+unsafe impl Send for ApriltagSearch {}
 
-impl TagDetector for ApriltagDetector {
-    /// Images smaller than `MIN_SIDE` (16 px) or larger than `MAX_SIDE` (32767 px) a side
-    /// give no detections: the C library divides by a zero stride on empty
-    /// images (found by the fuzzer) and asserts on sides of 32768 px.
-    fn detect(&mut self, image: &GrayImage) -> Vec<TagDetection> {
-        let (w, h) = (image.width() as usize, image.height() as usize);
-        let whole = PixelWindow::whole(w, h);
-        if !self.track {
-            self.whole_searches += 1;
-            return self.detect_in(image, whole);
-        }
-        let tracked = track_window(&self.last, w, h).map(|window| {
-            let found = self.detect_in(image, window);
-            let all = self
-                .last
-                .iter()
-                .all(|old| found.iter().any(|new| new.id == old.id));
-            (found, all)
-        });
-        let detections = match tracked {
-            Some((found, true)) => found,
-            _ => {
-                self.whole_searches += 1;
-                self.detect_in(image, whole)
-            }
+impl WindowSearch for ApriltagSearch {
+    /// Windows smaller than `MIN_SIDE` (16 px) or larger than `MAX_SIDE`
+    /// (32767 px) a side give no detections: the C library divides by a
+    /// zero stride on empty images (found by the fuzzer) and asserts on
+    /// sides of 32768 px.
+    fn search(
+        &mut self,
+        image: &GrayImage,
+        window: PixelWindow,
+        smallest_side: Option<f64>,
+    ) -> Vec<TagDetection> {
+        let settings = match smallest_side {
+            Some(side) => self.settings_for(side),
+            None => (self.config.decimate, self.config.quad_sigma),
         };
-        self.last = detections.clone();
-        detections
+        self.set(settings);
+        self.detect_in(image, window)
     }
 
-    /// [`TagDetector::detect`], then, with
-    /// [`ApriltagConfig::retry_full_resolution`] and fewer than `expected`
-    /// tags found, the whole image again at decimate 1 without pre-blur,
-    /// kept when it finds more.
-    fn detect_board(&mut self, image: &GrayImage, expected: usize) -> Vec<TagDetection> {
-        let found = self.detect(image);
-        let c = &self.config;
-        if found.len() >= expected || !c.retries_at_full_resolution() {
-            return found;
-        }
-        let fine_config = ApriltagConfig {
-            decimate: 1.0,
-            quad_sigma: 0.0,
-            track: false,
-            retry_full_resolution: false,
-            ..*c
-        };
-        let fine = match &mut self.full_resolution {
-            Some(fine) => fine,
-            None => match ApriltagDetector::new(&fine_config) {
-                Ok(fine) => self.full_resolution.insert(Box::new(fine)),
-                Err(_) => return found,
-            },
-        };
-        self.retries.0 += 1;
-        let more = fine.detect(image);
-        if more.len() > found.len() {
-            self.retries.1 += 1;
-            self.last = more.clone();
-            more
-        } else {
-            found
-        }
+    fn adapts_to(&self, smallest_side: f64) -> bool {
+        self.settings_for(smallest_side) != (self.config.decimate, self.config.quad_sigma)
     }
 
-    fn settings(&self) -> String {
+    /// With [`ApriltagConfig::retry_full_resolution`]: the whole image at
+    /// decimate 1 without pre-blur.
+    fn search_finer(&mut self, image: &GrayImage) -> Option<Vec<TagDetection>> {
+        if !self.config.retries_at_full_resolution() {
+            return None;
+        }
+        self.set((1.0, 0.0));
+        let whole = PixelWindow::whole(image.width() as usize, image.height() as usize);
+        Some(self.detect_in(image, whole))
+    }
+
+    fn describe(&self) -> String {
         let c = &self.config;
         let mut s = format!(
             "AprilTag decimate {}, quad_sigma {}",
             c.decimate, c.quad_sigma
         );
         if c.retries_at_full_resolution() {
-            s += &format!(
-                "; searched again at decimate 1, quad_sigma 0 on {} image(s) with missing tags, {} of them found more",
-                self.retries.0, self.retries.1
-            );
+            s += "; images with missing tags searched again at decimate 1, quad_sigma 0";
         }
         s
     }
@@ -269,6 +234,8 @@ impl TagDetector for ApriltagDetector {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::detect::track::{track_window, TRACK_ALIGN};
+    use crate::detect::TagDetector;
     use crate::geometry::Pose;
     use crate::render::{RaycastConfig, RaycastRenderer, Renderer};
 
@@ -302,7 +269,8 @@ mod tests {
     fn config(track: bool) -> ApriltagConfig {
         ApriltagConfig {
             quad_sigma: 0.0,
-            track,
+            track: Some(track),
+            adapt_window: false,
             ..Default::default()
         }
     }
@@ -379,7 +347,7 @@ mod tests {
                 assert_same(&a, &b, &format!("ξ = {xi}, decimate {decimate}, image {i}"));
             }
             // Only the first image was searched whole.
-            assert_eq!(tracked.whole_searches, 1, "ξ = {xi}, decimate {decimate}");
+            assert_eq!(tracked.counts().whole, 1, "ξ = {xi}, decimate {decimate}");
         }
     }
 
@@ -409,7 +377,7 @@ mod tests {
         assert_eq!(found, [9, 9, 0, 9]);
         // Every image: the first, the jump, the empty one (nothing to
         // track after it) and the return.
-        assert_eq!(tracked.whole_searches, 4);
+        assert_eq!(tracked.counts().whole, 4);
     }
 
     #[test]

@@ -8,14 +8,17 @@
 mod apriltag;
 mod great_circle;
 pub mod report;
+pub mod track;
 
 pub use self::apriltag::{
-    pixel_from_apriltag, track_window, ApriltagDetector, TRACK_ALIGN, TRACK_MARGIN,
+    pixel_from_apriltag, ApriltagDetector, ApriltagSearch, DECIMATE_1_5_SIDE_PX,
+    DECIMATE_2_SIDE_PX, LARGE_TAG_QUAD_SIGMA,
 };
 pub use great_circle::{refine_tag, KeptRaw, Refined, MAX_EDGE_FIT_RMS};
+pub use track::{smallest_tag_side, track_window, TrackCounts, Tracking, WindowSearch};
 
 use crate::board::{Board, PointName};
-use crate::camera::{CentralCamera, Pixel};
+use crate::camera::{CentralCamera, Pixel, PixelWindow};
 use crate::observe::{ImagePoint, Observation};
 use crate::render::GrayImage;
 use serde::{Deserialize, Serialize};
@@ -49,6 +52,23 @@ pub trait TagDetector: Send {
     /// not).
     fn detect_board(&mut self, image: &GrayImage, _expected: usize) -> Vec<TagDetection> {
         self.detect(image)
+    }
+
+    /// With tracking ([`Tracking`]): the window that
+    /// [`TagDetector::detect_tracked`] would search in the next image,
+    /// the only part of it that it reads. None without tracking or before
+    /// there is anything to track.
+    fn tracking_window(&self, _width: usize, _height: usize) -> Option<PixelWindow> {
+        None
+    }
+
+    /// With tracking: `image` searched only in its
+    /// [`TagDetector::tracking_window`], Some (this image's detections)
+    /// when that found every tracked tag. None otherwise; then the next
+    /// [`TagDetector::detect_board`] or [`TagDetector::detect`] searches
+    /// the whole image at once, without the window again.
+    fn detect_tracked(&mut self, _image: &GrayImage) -> Option<Vec<TagDetection>> {
+        None
     }
 
     /// The settings the detections used, for reports: the configured ones,
@@ -92,10 +112,20 @@ pub struct ApriltagConfig {
     pub refine: CornerRefinement,
     /// Search first around the tags of the previous image (a window made
     /// by [`track_window`]), and the whole image only when that misses one
-    /// of them. For image sequences and closed loops, where consecutive
-    /// images are alike; off by default.
+    /// of them ([`Tracking`]). Unset: on in a simulated closed loop, where
+    /// it finds what the whole image gives
+    /// (`tracking_finds_what_the_whole_image_finds`), off for image
+    /// sequences and stills, whose images may show tags far from the last
+    /// ones.
     #[serde(default)]
-    pub track: bool,
+    pub track: Option<bool>,
+    /// With tracking, search the window at settings chosen from the
+    /// tracked tags' size when they are coarser than the configured ones
+    /// ([`ApriltagSearch::settings_for`]: decimate 2 and a 0.8 px pre-blur
+    /// for tags of 20 px and more, decimate 1.5 from 15 px), then at the
+    /// configured ones when that misses a tag. On by default.
+    #[serde(default = "default_true")]
+    pub adapt_window: bool,
     /// When an image shows fewer of the board's tags than it has, search it
     /// again at full resolution (decimate 1, no pre-blur) and keep that
     /// result when it finds more: small tags need it (a 12 px tag is lost at
@@ -145,7 +175,8 @@ impl Default for ApriltagConfig {
             threads: default_threads(),
             refine_edges: true,
             refine: CornerRefinement::None,
-            track: false,
+            track: None,
+            adapt_window: true,
             retry_full_resolution: true,
             max_hamming: default_max_hamming(),
         }
@@ -216,11 +247,25 @@ impl DetectorConfig {
         c.refine
     }
 
-    /// Build the raw detector.
+    /// Build the raw detector for images that need not be alike (stills,
+    /// sequences): tracking only when the configuration asks for it.
     pub fn build(&self) -> Result<Box<dyn TagDetector>, DetectorError> {
+        self.build_tracking(false)
+    }
+
+    /// Build the raw detector for a simulated closed loop: tracking unless
+    /// the configuration turns it off.
+    pub fn build_for_loop(&self) -> Result<Box<dyn TagDetector>, DetectorError> {
+        self.build_tracking(true)
+    }
+
+    fn build_tracking(&self, by_default: bool) -> Result<Box<dyn TagDetector>, DetectorError> {
         self.validate()?;
         let DetectorConfig::Apriltag(c) = self;
-        Ok(Box::new(ApriltagDetector::new(c)?))
+        Ok(Box::new(ApriltagDetector::with_tracking(
+            c,
+            c.track.unwrap_or(by_default),
+        )?))
     }
 }
 

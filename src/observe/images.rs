@@ -19,6 +19,8 @@ pub struct ImagesObserver {
     camera: Camera,
     controller: Camera,
     board: Board,
+    /// Render every frame whole ([`Observer::keep_whole_frames`]).
+    whole_frames: bool,
 }
 
 impl ImagesObserver {
@@ -38,25 +40,70 @@ impl ImagesObserver {
             camera,
             controller,
             board,
+            whole_frames: false,
         }
     }
 }
 
 impl Observer for ImagesObserver {
+    /// With a tracking detector, only the window it will search is
+    /// rendered ([`Renderer::render_moving_window`]), and the rest only when
+    /// that search misses a tag or the board shows fewer tags than it has;
+    /// the frame in the observation is then partly blank, unless
+    /// [`Observer::keep_whole_frames`] was called.
     fn observe_moving(
         &mut self,
         current_from_board: &Pose,
         camera_velocity: &nalgebra::Vector6<f64>,
     ) -> Observation {
         let clock = Instant::now();
-        let image = self
-            .renderer
-            .render_moving(current_from_board, camera_velocity);
-        let render = clock.elapsed();
-        let detections = self
-            .detector
-            .detect_board(&image, self.board.tag_ids().count());
-        let detect = clock.elapsed() - render;
+        let expected = self.board.tag_ids().count();
+        let size = self.camera.size();
+        let window = if self.whole_frames {
+            None
+        } else {
+            self.detector
+                .tracking_window(size.width as usize, size.height as usize)
+        };
+        let mut render = std::time::Duration::ZERO;
+        let mut detect = std::time::Duration::ZERO;
+        let lap = |total: &mut std::time::Duration, since: &mut Instant| {
+            *total += since.elapsed();
+            *since = Instant::now();
+        };
+        let mut since = clock;
+        let (image, detections) = match window {
+            Some(window) => {
+                let mut image =
+                    self.renderer
+                        .render_moving_window(current_from_board, camera_velocity, window);
+                lap(&mut render, &mut since);
+                let tracked = self
+                    .detector
+                    .detect_tracked(&image)
+                    .filter(|found| found.len() >= expected);
+                lap(&mut detect, &mut since);
+                match tracked {
+                    Some(found) => (image, found),
+                    None => {
+                        self.renderer.complete_frame(&mut image);
+                        lap(&mut render, &mut since);
+                        let found = self.detector.detect_board(&image, expected);
+                        lap(&mut detect, &mut since);
+                        (image, found)
+                    }
+                }
+            }
+            None => {
+                let image = self
+                    .renderer
+                    .render_moving(current_from_board, camera_velocity);
+                lap(&mut render, &mut since);
+                let found = self.detector.detect_board(&image, expected);
+                lap(&mut detect, &mut since);
+                (image, found)
+            }
+        };
         let mut observation = observe_tags(
             &self.board,
             &detections,
@@ -67,12 +114,16 @@ impl Observer for ImagesObserver {
         observation.timings = Some(ObserveTimings {
             render,
             detect,
-            refine: clock.elapsed() - render - detect,
+            refine: since.elapsed(),
         });
         observation.frame = Some(Frame {
             image: Arc::new(image),
             truth: true_pixels(self.camera.as_ref(), &self.board, current_from_board),
         });
         observation
+    }
+
+    fn keep_whole_frames(&mut self) {
+        self.whole_frames = true;
     }
 }

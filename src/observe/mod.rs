@@ -84,6 +84,11 @@ pub trait Observer: Send {
     fn observe(&mut self, current_from_board: &Pose) -> Observation {
         self.observe_moving(current_from_board, &nalgebra::Vector6::zeros())
     }
+
+    /// Make every observation's frame whole, for a caller that writes or
+    /// shows them (an image observer may otherwise render only the part
+    /// its detector reads). Nothing to do by default.
+    fn keep_whole_frames(&mut self) {}
 }
 
 /// The observer of a scenario, by name.
@@ -210,7 +215,7 @@ impl ObserverConfig {
             ))),
             ObserverConfig::Images { renderer } => Ok(Box::new(ImagesObserver::new(
                 renderer.build(camera.clone(), &board)?,
-                detector.build()?,
+                detector.build_for_loop()?,
                 detector.refinement(),
                 camera,
                 controller,

@@ -5,6 +5,7 @@
 //! default; with all of them off a render is what it always was.
 
 pub mod motion;
+mod noise;
 pub mod optics;
 mod raycast;
 pub mod scene;
@@ -15,7 +16,7 @@ pub use raycast::RaycastRenderer;
 pub use texture::{BoardTexture, Region, BACKGROUND, BLACK, NO_RAY, WHITE};
 
 use crate::board::Board;
-use crate::camera::Camera;
+use crate::camera::{Camera, PixelWindow};
 use crate::geometry::Pose;
 use motion::{MotionConfig, MAX_SUBFRAMES};
 use nalgebra::Vector6;
@@ -39,6 +40,27 @@ pub trait Renderer: Send {
         current_from_board: &Pose,
         camera_velocity: &Vector6<f64>,
     ) -> GrayImage;
+
+    /// The next frame, as [`Renderer::render_moving`] would give it, but
+    /// only `window` of it is sure to be rendered: elsewhere a renderer may
+    /// leave the view without the board. For a closed loop whose detector
+    /// searches only a window; [`Renderer::complete_frame`] renders the
+    /// rest when that search fails. By default the whole frame.
+    fn render_moving_window(
+        &mut self,
+        current_from_board: &Pose,
+        camera_velocity: &Vector6<f64>,
+        _window: PixelWindow,
+    ) -> GrayImage {
+        self.render_moving(current_from_board, camera_velocity)
+    }
+
+    /// Render the rest of the frame last made by
+    /// [`Renderer::render_moving_window`] into `image`: afterwards it is,
+    /// byte for byte, what [`Renderer::render_moving`] would have given for
+    /// that frame (the same noise). Nothing to do by default, or when that
+    /// frame was rendered whole.
+    fn complete_frame(&mut self, _image: &mut GrayImage) {}
 
     /// The image of the board from `current_from_board` by a still camera.
     fn render(&mut self, current_from_board: &Pose) -> GrayImage {

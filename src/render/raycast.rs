@@ -1,6 +1,7 @@
 //! Ray casting through any central camera: the renderer asks the camera for
 //! the ray through each sample ([`RayLayout`]).
 
+use super::noise::PixelNoise;
 use super::optics::{gaussian_blur, OpticalGain};
 use super::scene::{Distractors, EnvironmentMap, Scene, SceneConfig};
 use super::texture::{BoardTexture, Region, BACKGROUND, NO_RAY};
@@ -11,7 +12,6 @@ use crate::geometry::Pose;
 use nalgebra::{Matrix3, Vector3, Vector6};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
-use rand_distr::{Distribution, Normal};
 use rayon::prelude::*;
 
 /// For every sample: lift the sample's position through the true camera
@@ -46,7 +46,16 @@ pub struct RaycastRenderer {
     layout: RayLayout,
     texture: BoardTexture,
     config: RaycastConfig,
+    /// The sensor's shot and read noise generator (realistic renders).
     rng: ChaCha8Rng,
+    /// The Gaussian intensity noise, when `noise_sigma` > 0.
+    noise: Option<PixelNoise>,
+    /// Frames rendered so far: the next frame's number, which selects its
+    /// Gaussian noise.
+    shots: u64,
+    /// The frame last rendered by `render_moving_window` with only part of
+    /// it cast, for `complete_frame`: its pose and number.
+    pending: Option<(Pose, u64)>,
     /// The rays through the pixel corners, (W + 1) × (H + 1), row-major, in
     /// [`RayBatch`]'s coordinates. For [`RayLayout::Unified`] only the one
     /// coordinate of each that is not affine in the corner's column and row
@@ -58,6 +67,11 @@ pub struct RaycastRenderer {
     /// For [`RayLayout::General`], the first two coordinates of those rays
     /// (empty otherwise).
     corner_ray_xy: Vec<[f64; 2]>,
+    /// For [`RayLayout::General`], per pixel (row-major): whether its
+    /// samples' rays may be blended from its corners' (the blend's error
+    /// bound there is below [`INTERPOLATION_TOLERANCE_PX`]); empty
+    /// otherwise.
+    interpolable: Vec<bool>,
     /// The frame without the board, cast once.
     blank: Vec<f32>,
     /// `blank` rounded to bytes (made with `scratch`).
@@ -440,6 +454,71 @@ fn batch_ray(camera: &Camera, layout: &RayLayout, u: f64, v: f64) -> (f64, f64, 
     }
 }
 
+/// The largest error allowed to a sample ray blended from its pixel's
+/// corner rays, as a share of the angle its pixel spans: 1e-3 px.
+pub(super) const INTERPOLATION_TOLERANCE_PX: f64 = 1e-3;
+
+/// Which pixels of a `w − 1` × `h − 1` image (corner tables `w` × `h`)
+/// may blend their sample rays: bilinear interpolation over a unit cell errs
+/// by at most (|∂²r/∂u²| + |∂²r/∂v²|) / 8, the second differences of the
+/// corner rays around the pixel's corners estimate those derivatives, and
+/// the bound must stay below [`INTERPOLATION_TOLERANCE_PX`] of the angle
+/// between the pixel's first two corners.
+fn interpolable_pixels(xy: &[[f64; 2]], z: &[f64], w: usize, h: usize) -> Vec<bool> {
+    let ray = |col: usize, row: usize| {
+        let i = row * w + col;
+        Vector3::new(xy[i][0], xy[i][1], z[i])
+    };
+    // |second difference| along one axis at corner (col, row), or ∞ at the
+    // table's edge or without a ray.
+    let bend = |col: usize, row: usize, along_u: bool| -> f64 {
+        let (a, b) = if along_u {
+            (
+                col.checked_sub(1).map(|c| (c, row)),
+                (col + 1 < w).then_some((col + 1, row)),
+            )
+        } else {
+            (
+                row.checked_sub(1).map(|r| (col, r)),
+                (row + 1 < h).then_some((col, row + 1)),
+            )
+        };
+        match (a, b) {
+            (Some(a), Some(b)) => {
+                let d = ray(a.0, a.1) - 2.0 * ray(col, row) + ray(b.0, b.1);
+                if d.x.is_nan() || d.y.is_nan() || d.z.is_nan() {
+                    f64::INFINITY
+                } else {
+                    d.norm()
+                }
+            }
+            _ => f64::INFINITY,
+        }
+    };
+    let mut out = vec![false; (w - 1) * (h - 1)];
+    for row in 0..h - 1 {
+        for col in 0..w - 1 {
+            let corners = [
+                (col, row),
+                (col + 1, row),
+                (col, row + 1),
+                (col + 1, row + 1),
+            ];
+            let (mut du, mut dv) = (0.0f64, 0.0f64);
+            for (c, r) in corners {
+                du = du.max(bend(c, r, true));
+                dv = dv.max(bend(c, r, false));
+            }
+            // The corner rays are unit vectors: the bound is on the
+            // chord, which equals the angle to first order, as does the
+            // pixel's span.
+            let span = (ray(col + 1, row) - ray(col, row)).norm();
+            out[row * (w - 1) + col] = (du + dv) / 8.0 < INTERPOLATION_TOLERANCE_PX * span;
+        }
+    }
+    out
+}
+
 /// Pixels beyond the projected board outline by more than this keep the
 /// blank frame: one pixel of corner sampling, one for the straight chords
 /// between outline samples, and slack.
@@ -496,13 +575,23 @@ impl RaycastRenderer {
                     }
                 }
             });
+        let interpolable = if general {
+            interpolable_pixels(&corner_ray_xy, &corner_ray_z, w, h)
+        } else {
+            Vec::new()
+        };
         let mut renderer = Self {
             camera,
             layout,
             texture: BoardTexture::new(board),
             rng: ChaCha8Rng::seed_from_u64(config.seed),
+            noise: (config.noise_sigma > 0.0)
+                .then(|| PixelNoise::new(config.noise_sigma, config.seed)),
+            shots: 0,
+            pending: None,
             config,
             corner_ray_z,
+            interpolable,
             corner_ray_xy,
             blank: Vec::new(),
             blank_bytes: Vec::new(),
@@ -561,16 +650,12 @@ impl RaycastRenderer {
     /// scratch frame, every window pixel written) and rounded, into a copy
     /// of the blank frame's bytes. No full-frame copy or rounding of floats
     /// (`clean_frames_equal_the_full_frame_path`).
-    fn render_clean(&mut self, current_from_board: &Pose) -> Vec<u8> {
+    /// Only the pixels of `region` are cast; the others keep the blank
+    /// frame's.
+    fn render_clean(&mut self, current_from_board: &Pose, region: Window) -> Vec<u8> {
         let width = self.camera.size().width as usize;
-        let window = self.board_window(current_from_board);
-        if self.scratch.is_empty() {
-            // Made on the first clean frame, so that noisy renderers do
-            // not carry them.
-            self.blank_bytes = self.blank.iter().map(|&v| to_byte(v)).collect();
-            self.scratch = vec![0f32; self.blank.len()];
-        }
-        let mut scratch = std::mem::take(&mut self.scratch);
+        let window = self.board_window(current_from_board).intersection(&region);
+        let mut scratch = self.take_scratch();
         self.cast_board(&mut scratch, current_from_board, window, true);
         let mut bytes = self.blank_bytes.clone();
         for range in window.rows(width) {
@@ -582,23 +667,91 @@ impl RaycastRenderer {
         bytes
     }
 
-    /// A frame with blur or noise, as bytes: the whole frame cast, blurred,
-    /// noised and rounded.
-    fn render_blurred_or_noisy(&mut self, current_from_board: &Pose) -> Vec<u8> {
-        let width = self.camera.size().width as usize;
-        let mut data = self.cast(current_from_board);
-        if self.config.blur_sigma > 0.0 {
-            // Only fails on allocation; the unblurred image is kept then.
-            let _ = gaussian_blur(&mut data, width, self.config.blur_sigma);
+    /// The reused full-size scratch frame, with the blank frame's bytes
+    /// made beside it on first use (so that renderers that never need
+    /// them do not carry them).
+    fn take_scratch(&mut self) -> Vec<f32> {
+        if self.scratch.is_empty() {
+            self.blank_bytes = self.blank.iter().map(|&v| to_byte(v)).collect();
+            self.scratch = vec![0f32; self.blank.len()];
         }
-        if self.config.noise_sigma > 0.0 {
-            if let Ok(normal) = Normal::new(0.0f32, self.config.noise_sigma as f32) {
-                for v in data.iter_mut() {
-                    *v += normal.sample(&mut self.rng);
-                }
+        std::mem::take(&mut self.scratch)
+    }
+
+    /// Frame `shot` with Gaussian noise and no blur, as bytes: the board
+    /// cast over its window within `region`, the noise of `region` added
+    /// ([`PixelNoise`]: a pixel's noise does not depend on the region) and
+    /// rounded. Pixels outside `region` keep the blank frame's bytes.
+    fn render_noisy(&mut self, current_from_board: &Pose, region: Window, shot: u64) -> Vec<u8> {
+        let width = self.camera.size().width as usize;
+        let board = self.board_window(current_from_board).intersection(&region);
+        let mut scratch = self.take_scratch();
+        self.cast_board(&mut scratch, current_from_board, board, true);
+        let mut bytes = self.blank_bytes.clone();
+        let mut line = vec![0f32; region.x1.saturating_sub(region.x0)];
+        for row in region.y0..region.y1 {
+            let start = row * width + region.x0;
+            let range = start..start + line.len();
+            line.copy_from_slice(&self.blank[range.clone()]);
+            if (board.y0..board.y1).contains(&row) {
+                let cast = row * width + board.x0..row * width + board.x1;
+                line[board.x0 - region.x0..board.x1 - region.x0].copy_from_slice(&scratch[cast]);
+            }
+            if let Some(noise) = &self.noise {
+                noise.frame(shot).add(start, &mut line);
+            }
+            for (byte, &v) in bytes[range].iter_mut().zip(&line) {
+                *byte = to_byte(v);
             }
         }
+        self.scratch = scratch;
+        bytes
+    }
+
+    /// Frame `shot` with blur (and noise, if any), as bytes: the whole
+    /// frame cast, blurred, noised and rounded.
+    fn render_blurred(&mut self, current_from_board: &Pose, shot: u64) -> Vec<u8> {
+        let width = self.camera.size().width as usize;
+        let mut data = self.cast(current_from_board);
+        // Only fails on allocation; the unblurred image is kept then.
+        let _ = gaussian_blur(&mut data, width, self.config.blur_sigma);
+        if let Some(noise) = &self.noise {
+            noise.frame(shot).add(0, &mut data);
+        }
         data.iter().map(|&v| to_byte(v)).collect()
+    }
+
+    /// Frame `shot` as bytes, with only `region` sure to be cast
+    /// (realistic and blurred frames are always cast whole).
+    fn render_frame(
+        &mut self,
+        current_from_board: &Pose,
+        camera_velocity: &Vector6<f64>,
+        region: Window,
+        shot: u64,
+    ) -> Vec<u8> {
+        if self.effects.is_some() {
+            self.render_realistic(current_from_board, camera_velocity, shot)
+        } else if self.config.blur_sigma > 0.0 {
+            self.render_blurred(current_from_board, shot)
+        } else if self.noise.is_some() {
+            self.render_noisy(current_from_board, region, shot)
+        } else {
+            self.render_clean(current_from_board, region)
+        }
+    }
+
+    /// Whether a frame can be cast in part: without the realistic effects
+    /// and blur, which mix pixels across any window's edge or need the
+    /// whole frame.
+    fn renders_regions(&self) -> bool {
+        self.effects.is_none() && self.config.blur_sigma <= 0.0
+    }
+
+    fn image(&self, bytes: Vec<u8>) -> GrayImage {
+        let size = self.camera.size();
+        GrayImage::from_raw(size.width, size.height, bytes)
+            .unwrap_or_else(|| GrayImage::new(size.width, size.height))
     }
 
     /// The board seen from `current_from_board`.
@@ -730,6 +883,7 @@ impl RaycastRenderer {
         &mut self,
         current_from_board: &Pose,
         camera_velocity: &Vector6<f64>,
+        shot: u64,
     ) -> Vec<u8> {
         let size = self.camera.size();
         let width = size.width as usize;
@@ -764,12 +918,8 @@ impl RaycastRenderer {
         if let Some(gain) = self.effects.as_ref().and_then(|e| e.gain.as_ref()) {
             gain.apply(&mut data);
         }
-        if self.config.noise_sigma > 0.0 {
-            if let Ok(normal) = Normal::new(0.0f32, self.config.noise_sigma as f32) {
-                for v in data.iter_mut() {
-                    *v += normal.sample(&mut self.rng);
-                }
-            }
+        if let Some(noise) = &self.noise {
+            noise.frame(shot).add(0, &mut data);
         }
         let sensor = self.config.sensor.unwrap_or_default();
         sensor.expose(&mut data, &mut self.rng);
@@ -1039,8 +1189,11 @@ impl RaycastRenderer {
         for &c in columns {
             let col = first_col + c;
             for (dx, dy) in sample_offsets(col, row, k) {
-                let (u, v) = (col as f64 + dx, row as f64 + dy);
-                (rays.u[n], rays.v[n], rays.z[n]) = batch_ray(&self.camera, &self.layout, u, v);
+                (rays.u[n], rays.v[n], rays.z[n]) =
+                    self.interpolated_ray(col, row, dx, dy).unwrap_or_else(|| {
+                        let (u, v) = (col as f64 + dx, row as f64 + dy);
+                        batch_ray(&self.camera, &self.layout, u, v)
+                    });
                 n += 1;
             }
         }
@@ -1051,22 +1204,89 @@ impl RaycastRenderer {
     }
 }
 
+impl RaycastRenderer {
+    /// For [`RayLayout::General`], the ray through the point (col + dx,
+    /// row + dy) of pixel (col, row) (|dx|, |dy| ≤ ½): the bilinear
+    /// blend of the rays through the pixel's four corners, from the table.
+    /// A lens model's lift is iterative (radial-tangential undistortion
+    /// took 86% of a render through it). Used only where the corner rays'
+    /// second differences bound the blend's error below
+    /// [`INTERPOLATION_TOLERANCE_PX`] (`interpolated_rays_equal_lifted_rays`);
+    /// None elsewhere, for the unified layout, whose rays are cheap, and
+    /// where a corner has no ray.
+    #[inline]
+    fn interpolated_ray(
+        &self,
+        col: usize,
+        row: usize,
+        dx: f64,
+        dy: f64,
+    ) -> Option<(f64, f64, f64)> {
+        let width = self.camera.size().width as usize;
+        if !self
+            .interpolable
+            .get(row * width + col)
+            .copied()
+            .unwrap_or(false)
+        {
+            return None;
+        }
+        let stride = width + 1;
+        let first = row * stride + col;
+        let at = [first, first + 1, first + stride, first + stride + 1];
+        let (a, b) = (dx + 0.5, dy + 0.5);
+        let weights = [(1.0 - a) * (1.0 - b), a * (1.0 - b), (1.0 - a) * b, a * b];
+        let mut ray = (0.0, 0.0, 0.0);
+        for (&i, w) in at.iter().zip(weights) {
+            let z = *self.corner_ray_z.get(i)?;
+            if z.is_nan() {
+                return None;
+            }
+            let [x, y] = self.corner_ray_xy[i];
+            ray = (ray.0 + w * x, ray.1 + w * y, ray.2 + w * z);
+        }
+        Some(ray)
+    }
+}
+
 impl Renderer for RaycastRenderer {
     fn render_moving(
         &mut self,
         current_from_board: &Pose,
         camera_velocity: &Vector6<f64>,
     ) -> GrayImage {
-        let size = self.camera.size();
-        let bytes = if self.effects.is_some() {
-            self.render_realistic(current_from_board, camera_velocity)
-        } else if self.config.blur_sigma <= 0.0 && self.config.noise_sigma <= 0.0 {
-            self.render_clean(current_from_board)
-        } else {
-            self.render_blurred_or_noisy(current_from_board)
-        };
-        GrayImage::from_raw(size.width, size.height, bytes)
-            .unwrap_or_else(|| GrayImage::new(size.width, size.height))
+        let shot = self.shots;
+        self.shots += 1;
+        self.pending = None;
+        let full = self.full_window();
+        let bytes = self.render_frame(current_from_board, camera_velocity, full, shot);
+        self.image(bytes)
+    }
+
+    /// Casts only `window` when the frame has no realistic effect and no
+    /// blur; otherwise the whole frame.
+    fn render_moving_window(
+        &mut self,
+        current_from_board: &Pose,
+        camera_velocity: &Vector6<f64>,
+        window: Window,
+    ) -> GrayImage {
+        if !self.renders_regions() {
+            return self.render_moving(current_from_board, camera_velocity);
+        }
+        let shot = self.shots;
+        self.shots += 1;
+        self.pending = Some((*current_from_board, shot));
+        let bytes = self.render_frame(current_from_board, camera_velocity, window, shot);
+        self.image(bytes)
+    }
+
+    fn complete_frame(&mut self, image: &mut GrayImage) {
+        if let Some((pose, shot)) = self.pending.take() {
+            let full = self.full_window();
+            let bytes = self.render_frame(&pose, &Vector6::zeros(), full, shot);
+            *image = self.image(bytes);
+        }
     }
 }
 
@@ -1223,6 +1443,102 @@ mod tests {
             // Board partly outside the image.
             Pose::translation(0.55 * depth, 0.0, depth),
         ]
+    }
+
+    /// Interpolated sample rays are the lifted ones: for every example
+    /// camera with a general layout, at random points of pixels all over
+    /// the image, within twice the tolerance in pixels (the bound uses
+    /// estimated derivatives); and most pixels may blend.
+    #[test]
+    fn interpolated_rays_equal_lifted_rays() {
+        let board = crate::testing::paper_board();
+        let mut checked = 0;
+        for camera in crate::camera::conformance::examples() {
+            if camera.ray_layout() != RayLayout::General {
+                continue;
+            }
+            let r = RaycastRenderer::new(camera.clone(), &board, RaycastConfig::default()).unwrap();
+            let size = camera.size();
+            let (w, h) = (size.width as usize, size.height as usize);
+            let mut worst = 0.0f64;
+            for i in 0..400usize {
+                let (col, row) = ((i * 7919) % w, (i * 104_729) % h);
+                let h1 = mix(i as u64);
+                let (dx, dy) = (
+                    (h1 % 1000) as f64 / 1000.0 - 0.5,
+                    (mix(h1) % 1000) as f64 / 1000.0 - 0.5,
+                );
+                let Some(ray) = r.interpolated_ray(col, row, dx, dy) else {
+                    continue;
+                };
+                let lifted = camera
+                    .lift(&Pixel::new(col as f64 + dx, row as f64 + dy))
+                    .unwrap();
+                let ray = Vector3::new(ray.0, ray.1, ray.2).normalize();
+                // In pixels: over the angle to the next pixel's ray.
+                let next = camera
+                    .lift(&Pixel::new(col as f64 + dx + 1.0, row as f64 + dy))
+                    .unwrap();
+                worst = worst.max(ray.angle(&lifted) / lifted.angle(&next));
+                checked += 1;
+            }
+            assert!(
+                worst < 2.0 * INTERPOLATION_TOLERANCE_PX,
+                "{:?}: {worst:e} px",
+                camera.values()
+            );
+            let share =
+                r.interpolable.iter().filter(|&&b| b).count() as f64 / r.interpolable.len() as f64;
+            // Measured: 40% of the catadioptric radial-tangential camera's
+            // pixels, 50–96% of the others', each at worst 6.4e-4 px.
+            assert!(
+                share > 0.3,
+                "{:?}: {share} of the pixels blend",
+                camera.values()
+            );
+        }
+        assert!(checked > 1000, "{checked} rays checked");
+        // The unified layout lifts its own (cheap) rays.
+        assert!(setup(1.0, 303.0, 4)
+            .interpolated_ray(10, 10, 0.1, 0.1)
+            .is_none());
+    }
+
+    /// A frame rendered in a window equals the whole frame inside the
+    /// window (noise included), and once completed equals it everywhere.
+    #[test]
+    fn window_renders_equal_whole_renders_inside_the_window() {
+        for noise_sigma in [0.0, 2.0] {
+            let config = RaycastConfig {
+                noise_sigma,
+                seed: 9,
+                ..Default::default()
+            };
+            let camera = crate::testing::camera(1.0, 303.0);
+            let board = crate::testing::paper_board();
+            let mut whole = RaycastRenderer::new(camera.clone(), &board, config.clone()).unwrap();
+            let mut windowed = RaycastRenderer::new(camera, &board, config).unwrap();
+            let window = Window {
+                x0: 480,
+                y0: 384,
+                x1: 700,
+                y1: 600,
+            };
+            for (n, pose) in test_poses(0.8).iter().enumerate() {
+                let reference = whole.render(pose);
+                let mut part = windowed.render_moving_window(pose, &Vector6::zeros(), window);
+                let width = reference.width() as usize;
+                for range in window.rows(width) {
+                    assert_eq!(
+                        &part.as_raw()[range.clone()],
+                        &reference.as_raw()[range],
+                        "σ = {noise_sigma}, pose {n}"
+                    );
+                }
+                windowed.complete_frame(&mut part);
+                assert!(part == reference, "σ = {noise_sigma}, pose {n}: completed");
+            }
+        }
     }
 
     #[test]

@@ -282,6 +282,12 @@ impl<'a> Simulation<'a> {
         })
     }
 
+    /// Render every later frame whole, for a caller that writes or shows
+    /// them ([`Observer::keep_whole_frames`]).
+    pub fn keep_whole_frames(&mut self) {
+        self.observer.keep_whole_frames();
+    }
+
     /// The desired observation.
     pub fn desired(&self) -> &Observation {
         &self.desired

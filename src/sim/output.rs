@@ -482,6 +482,9 @@ pub fn write_run_log(
             return Ok(*unstarted);
         }
     };
+    if options.save_frames || options.video.is_some() {
+        simulation.keep_whole_frames();
+    }
     if options.save_frames {
         let desired = simulation.desired().clone();
         save_frame(

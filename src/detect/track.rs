@@ -1,0 +1,259 @@
+//! Tracking: search each image first around the last image's tags, with
+//! settings chosen from their size, for any detector that can search a
+//! window of an image ([`WindowSearch`]).
+
+use super::{TagDetection, TagDetector};
+use crate::camera::PixelWindow;
+use crate::render::GrayImage;
+
+/// Pixels added around the tracked tags' bounding box, beyond an eighth
+/// of its larger side: room for the motion between two images. In
+/// exp1-images-fast (300 iterations) an eighth, a quarter and a half of the
+/// side all searched the whole image twice (the first image, and the
+/// first after the desired one) and took about 1.8, 2.1 and 2.4 ms.
+pub const TRACK_MARGIN: f64 = 32.0;
+/// The window's first row and column are multiples of this: then
+/// decimation by 1, 1.5, 2, 3, 4 or 6 and the 4-pixel threshold tiles of
+/// AprilTag fall on the window as they fall on the whole image, so the
+/// window gives the whole image's detections, to AprilTag's f32 rounding
+/// (`tracking_finds_what_the_whole_image_finds`: within 2e-4 px).
+pub const TRACK_ALIGN: usize = 48;
+
+/// The window searched after `detections` in a `width` × `height` image:
+/// the bounding box of their corners grown by an eighth of its larger side plus
+/// [`TRACK_MARGIN`], its origin moved down to multiples of [`TRACK_ALIGN`],
+/// clamped to the image. `None` without detections, when none of the window
+/// is on the image, or when it would cover most (¾) of the image anyway.
+pub fn track_window(
+    detections: &[TagDetection],
+    width: usize,
+    height: usize,
+) -> Option<PixelWindow> {
+    let points = detections.iter().flat_map(|d| d.corners);
+    let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+    for p in points {
+        lo = [lo[0].min(p.x), lo[1].min(p.y)];
+        hi = [hi[0].max(p.x), hi[1].max(p.y)];
+    }
+    if !(lo[0] <= hi[0] && lo[1] <= hi[1]) {
+        return None;
+    }
+    let grow = 0.125 * (hi[0] - lo[0]).max(hi[1] - lo[1]) + TRACK_MARGIN;
+    let mut window = PixelWindow::around(lo, hi, grow, width, height);
+    if window.is_empty() {
+        return None;
+    }
+    window.x0 -= window.x0 % TRACK_ALIGN;
+    window.y0 -= window.y0 % TRACK_ALIGN;
+    (window.area() * 4 < width * height * 3).then_some(window)
+}
+
+/// The shortest side (px) of any of `detections`' quads; None without any.
+pub fn smallest_tag_side(detections: &[TagDetection]) -> Option<f64> {
+    detections
+        .iter()
+        .flat_map(|d| (0..4).map(move |k| (d.corners[k] - d.corners[(k + 1) % 4]).norm()))
+        .reduce(f64::min)
+}
+
+/// A detector that can search part of an image.
+pub trait WindowSearch: Send {
+    /// The tags in `window` of `image`, in whole-image coordinates. With
+    /// `smallest_side` (the shortest side, px, of the tags expected there)
+    /// the search may use settings cheaper than the configured ones that
+    /// still find tags of that size; with None it uses the configured ones.
+    fn search(
+        &mut self,
+        image: &GrayImage,
+        window: PixelWindow,
+        smallest_side: Option<f64>,
+    ) -> Vec<TagDetection>;
+
+    /// Whether tags whose shortest side is `smallest_side` px let
+    /// [`WindowSearch::search`] use cheaper settings than the configured
+    /// ones.
+    fn adapts_to(&self, smallest_side: f64) -> bool;
+
+    /// The whole of `image` searched again at settings that find smaller
+    /// tags, for a board that showed fewer tags than it has; None when
+    /// there are none finer than the configured ones.
+    fn search_finer(&mut self, _image: &GrayImage) -> Option<Vec<TagDetection>> {
+        None
+    }
+
+    /// The configured settings, for reports.
+    fn describe(&self) -> String;
+}
+
+/// Counts of what a [`Tracking`] detector did, for reports and tests.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct TrackCounts {
+    /// Images searched whole at the configured settings.
+    pub whole: usize,
+    /// Window searches at settings chosen from the tags' size, and how
+    /// many of them missed a tracked tag.
+    pub adapted: (usize, usize),
+    /// Images searched again at finer settings, and those where that
+    /// found more tags.
+    pub finer: (usize, usize),
+}
+
+/// A [`TagDetector`] from a [`WindowSearch`]: with tracking on, each
+/// image is searched first in the [`track_window`] of the last image's
+/// tags, at settings chosen from their size when
+/// [`WindowSearch::adapts_to`] it (then again at the configured settings
+/// when that misses a tag), and whole only when the window misses one of
+/// the tracked tags. A tag that enters the image far from the tracked ones
+/// is found at the next whole-image search.
+pub struct Tracking<S> {
+    search: S,
+    track: bool,
+    adapt: bool,
+    /// The last detections (with `track`).
+    last: Vec<TagDetection>,
+    /// The window search of [`TagDetector::detect_tracked`] missed: the
+    /// next whole-image call does not search the window again.
+    window_missed: bool,
+    counts: TrackCounts,
+}
+
+impl<S: WindowSearch> Tracking<S> {
+    /// `search`, tracking when `track`, with settings from the tags' size
+    /// in the window when `adapt`.
+    pub fn with(search: S, track: bool, adapt: bool) -> Self {
+        Self {
+            search,
+            track,
+            adapt,
+            last: Vec::new(),
+            window_missed: false,
+            counts: TrackCounts::default(),
+        }
+    }
+
+    /// What it did so far.
+    pub fn counts(&self) -> TrackCounts {
+        self.counts
+    }
+
+    /// The search it runs.
+    pub fn search(&mut self) -> &mut S {
+        &mut self.search
+    }
+
+    fn covers_last(&self, found: &[TagDetection]) -> bool {
+        self.last
+            .iter()
+            .all(|old| found.iter().any(|new| new.id == old.id))
+    }
+
+    /// The tracked window search: Some when it found every tracked tag.
+    fn search_tracked(&mut self, image: &GrayImage) -> Option<Vec<TagDetection>> {
+        let window = track_window(&self.last, image.width() as usize, image.height() as usize)?;
+        let side =
+            smallest_tag_side(&self.last).filter(|&side| self.adapt && self.search.adapts_to(side));
+        if side.is_some() {
+            self.counts.adapted.0 += 1;
+            let found = self.search.search(image, window, side);
+            if self.covers_last(&found) {
+                return Some(found);
+            }
+            self.counts.adapted.1 += 1;
+        }
+        let found = self.search.search(image, window, None);
+        self.covers_last(&found).then_some(found)
+    }
+
+    fn search_whole(&mut self, image: &GrayImage) -> Vec<TagDetection> {
+        self.counts.whole += 1;
+        let whole = PixelWindow::whole(image.width() as usize, image.height() as usize);
+        self.search.search(image, whole, None)
+    }
+}
+
+impl<S: WindowSearch> TagDetector for Tracking<S> {
+    fn detect(&mut self, image: &GrayImage) -> Vec<TagDetection> {
+        if !self.track {
+            return self.search_whole(image);
+        }
+        let tracked = if std::mem::take(&mut self.window_missed) {
+            None
+        } else {
+            self.search_tracked(image)
+        };
+        let detections = match tracked {
+            Some(found) => found,
+            None => self.search_whole(image),
+        };
+        self.last = detections.clone();
+        detections
+    }
+
+    /// [`TagDetector::detect`], then, with fewer than `expected` tags
+    /// found, the whole image again at finer settings
+    /// ([`WindowSearch::search_finer`]), kept when it finds more.
+    fn detect_board(&mut self, image: &GrayImage, expected: usize) -> Vec<TagDetection> {
+        let found = self.detect(image);
+        if found.len() >= expected {
+            return found;
+        }
+        let Some(more) = self.search.search_finer(image) else {
+            return found;
+        };
+        self.counts.finer.0 += 1;
+        if more.len() > found.len() {
+            self.counts.finer.1 += 1;
+            if self.track {
+                self.last = more.clone();
+            }
+            more
+        } else {
+            found
+        }
+    }
+
+    fn tracking_window(&self, width: usize, height: usize) -> Option<PixelWindow> {
+        if self.track && !self.window_missed {
+            track_window(&self.last, width, height)
+        } else {
+            None
+        }
+    }
+
+    fn detect_tracked(&mut self, image: &GrayImage) -> Option<Vec<TagDetection>> {
+        if !self.track {
+            return None;
+        }
+        match self.search_tracked(image) {
+            Some(found) => {
+                self.last = found.clone();
+                Some(found)
+            }
+            None => {
+                self.window_missed = true;
+                None
+            }
+        }
+    }
+
+    fn settings(&self) -> String {
+        let c = &self.counts;
+        let mut s = self.search.describe();
+        if self.track {
+            s += &format!("; tracked, {} whole-image search(es)", c.whole);
+            if self.adapt {
+                s += &format!(
+                    ", {} window search(es) at settings from the tags' size ({} missed a tag)",
+                    c.adapted.0, c.adapted.1
+                );
+            }
+        }
+        if c.finer.0 > 0 {
+            s += &format!(
+                "; searched again at finer settings on {} image(s) with missing tags, {} of them found more",
+                c.finer.0, c.finer.1
+            );
+        }
+        s
+    }
+}

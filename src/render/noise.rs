@@ -1,0 +1,251 @@
+//! Gaussian intensity noise that is a function of (seed, frame, pixel).
+//!
+//! The noise of pixel `i` (row-major index) in frame `shot` of a renderer
+//! seeded with `seed` depends on those three numbers only, not on the order
+//! in which pixels are drawn nor on which of them are: a window of a frame
+//! carries exactly the noise of the same window of the whole frame, which
+//! lets a closed loop render only the window its detector searches
+//! ([`super::Renderer::render_moving_window`]).
+//!
+//! Each value is an inverse-CDF sample: a 16-bit uniform index from a
+//! 64-bit hash (splitmix64's finaliser of the frame's key plus the index of
+//! the pixel's group of four times an odd constant; one hash gives four
+//! pixels 16 bits each) picks one of 2¹⁶ equiprobable quantiles of N(0, σ²),
+//! Φ⁻¹((j + ½) / 2¹⁶) σ. The tails are cut at ±4.33σ (the outermost
+//! quantiles), where a sample has probability 1.5e-5; the variance of the
+//! table is σ² to 2e-4.
+
+/// Uniform indices into the quantile table: 16 bits.
+const INDEX_BITS: u32 = 16;
+const TABLE_LEN: usize = 1 << INDEX_BITS;
+/// An odd 64-bit constant (2⁶⁴ / φ): the step between consecutive groups
+/// of four pixels before hashing.
+const GROUP_STEP: u64 = 0x9e37_79b9_7f4a_7c15;
+
+/// The noise of one renderer: σ and the seed, with the quantile table.
+#[derive(Debug, Clone)]
+pub struct PixelNoise {
+    seed: u64,
+    table: Vec<f32>,
+}
+
+/// The noise of one frame of a [`PixelNoise`].
+#[derive(Debug, Clone, Copy)]
+pub struct FrameNoise<'a> {
+    key: u64,
+    table: &'a [f32],
+}
+
+impl PixelNoise {
+    /// Noise of standard deviation `sigma` (grey levels), seeded by `seed`.
+    pub fn new(sigma: f64, seed: u64) -> Self {
+        let table = (0..TABLE_LEN)
+            .map(|j| (sigma * standard_normal_quantile((j as f64 + 0.5) / TABLE_LEN as f64)) as f32)
+            .collect();
+        Self { seed, table }
+    }
+
+    /// The noise of frame number `shot`.
+    pub fn frame(&self, shot: u64) -> FrameNoise<'_> {
+        FrameNoise {
+            key: finalise(self.seed ^ finalise(shot.wrapping_add(GROUP_STEP))),
+            table: &self.table,
+        }
+    }
+}
+
+impl FrameNoise<'_> {
+    /// Add the noise of pixels `first..first + values.len()` (row-major
+    /// indices) to `values`.
+    pub fn add(&self, first: usize, values: &mut [f32]) {
+        let mut group = first / 4;
+        let mut bits = self.group_bits(group);
+        let mut lane = first % 4;
+        for v in values.iter_mut() {
+            if lane == 4 {
+                group += 1;
+                bits = self.group_bits(group);
+                lane = 0;
+            }
+            let index = (bits >> (INDEX_BITS * lane as u32)) as usize & (TABLE_LEN - 1);
+            *v += self.table[index];
+            lane += 1;
+        }
+    }
+
+    /// The 64 hashed bits of pixel group `group` (pixels 4g..4g + 3).
+    #[inline]
+    fn group_bits(&self, group: usize) -> u64 {
+        finalise(
+            self.key
+                .wrapping_add((group as u64).wrapping_mul(GROUP_STEP)),
+        )
+    }
+}
+
+/// splitmix64's output function: a bijection of 64-bit values whose every
+/// output bit depends on every input bit.
+#[inline]
+fn finalise(mut x: u64) -> u64 {
+    x = (x ^ (x >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+    x = (x ^ (x >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+    x ^ (x >> 31)
+}
+
+/// Φ⁻¹(p) for p in (0, 1): Acklam's rational approximations (relative
+/// error below 1.2e-9), central region |p − ½| ≤ 0.475 and the two tails.
+fn standard_normal_quantile(p: f64) -> f64 {
+    const A: [f64; 6] = [
+        -3.969_683_028_665_376e1,
+        2.209_460_984_245_205e2,
+        -2.759_285_104_469_687e2,
+        1.383_577_518_672_69e2,
+        -3.066_479_806_614_716e1,
+        2.506_628_277_459_239,
+    ];
+    const B: [f64; 5] = [
+        -5.447_609_879_822_406e1,
+        1.615_858_368_580_409e2,
+        -1.556_989_798_598_866e2,
+        6.680_131_188_771_972e1,
+        -1.328_068_155_288_572e1,
+    ];
+    const C: [f64; 6] = [
+        -7.784_894_002_430_293e-3,
+        -3.223_964_580_411_365e-1,
+        -2.400_758_277_161_838,
+        -2.549_732_539_343_734,
+        4.374_664_141_464_968,
+        2.938_163_982_698_783,
+    ];
+    const D: [f64; 4] = [
+        7.784_695_709_041_462e-3,
+        3.224_671_290_700_398e-1,
+        2.445_134_137_142_996,
+        3.754_408_661_907_416,
+    ];
+    let tail = |q: f64| {
+        (((((C[0] * q + C[1]) * q + C[2]) * q + C[3]) * q + C[4]) * q + C[5])
+            / ((((D[0] * q + D[1]) * q + D[2]) * q + D[3]) * q + 1.0)
+    };
+    const P_LOW: f64 = 0.02425;
+    if p < P_LOW {
+        tail((-2.0 * p.ln()).sqrt())
+    } else if p > 1.0 - P_LOW {
+        -tail((-2.0 * (1.0 - p).ln()).sqrt())
+    } else {
+        let q = p - 0.5;
+        let r = q * q;
+        (((((A[0] * r + A[1]) * r + A[2]) * r + A[3]) * r + A[4]) * r + A[5]) * q
+            / (((((B[0] * r + B[1]) * r + B[2]) * r + B[3]) * r + B[4]) * r + 1.0)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Φ by Simpson's rule from 0 (independent of the approximation).
+    fn cdf(x: f64) -> f64 {
+        let n = 20_000;
+        let h = x / n as f64;
+        let density = |t: f64| (-0.5 * t * t).exp() / (2.0 * std::f64::consts::PI).sqrt();
+        let mut sum = density(0.0) + density(x);
+        for i in 1..n {
+            sum += density(i as f64 * h) * if i % 2 == 1 { 4.0 } else { 2.0 };
+        }
+        0.5 + sum * h / 3.0
+    }
+
+    #[test]
+    fn the_quantiles_invert_the_normal_cdf() {
+        for p in [
+            1e-5, 0.001, 0.02, 0.024, 0.03, 0.2, 0.5, 0.7, 0.976, 0.99, 0.99999,
+        ] {
+            let x = standard_normal_quantile(p);
+            assert!(
+                (cdf(x) - p).abs() < 1e-8 * p.min(1.0 - p),
+                "p = {p}: Φ({x}) = {}",
+                cdf(x)
+            );
+        }
+        // Known values.
+        assert!((standard_normal_quantile(0.975) - 1.959_963_984_540_054).abs() < 1e-8);
+        assert!(standard_normal_quantile(0.5).abs() < 1e-15);
+    }
+
+    fn frame_values(noise: &PixelNoise, shot: u64, n: usize) -> Vec<f32> {
+        let mut v = vec![0f32; n];
+        noise.frame(shot).add(0, &mut v);
+        v
+    }
+
+    #[test]
+    fn noise_has_the_moments_of_a_gaussian_and_no_correlation() {
+        let sigma = 2.0;
+        let noise = PixelNoise::new(sigma, 11);
+        let (w, h) = (1304, 1022);
+        let a = frame_values(&noise, 0, w * h);
+        let b = frame_values(&noise, 1, w * h);
+        let n = a.len() as f64;
+        let mean = a.iter().map(|&v| v as f64).sum::<f64>() / n;
+        let var = a.iter().map(|&v| (v as f64 - mean).powi(2)).sum::<f64>() / n;
+        let kurtosis = a.iter().map(|&v| (v as f64 - mean).powi(4)).sum::<f64>() / n / var.powi(2);
+        // σ/√n = 1.8e-3 for the mean; the variance's relative sd √(2/n) = 1.2e-3.
+        assert!(mean.abs() < 0.01, "mean {mean}");
+        assert!(
+            (var / (sigma * sigma) - 1.0).abs() < 0.006,
+            "variance {var}"
+        );
+        assert!((kurtosis - 3.0).abs() < 0.03, "kurtosis {kurtosis}");
+        let correlation = |x: &[f32], y: &[f32]| {
+            let m = x.len() as f64;
+            x.iter()
+                .zip(y)
+                .map(|(&p, &q)| p as f64 * q as f64)
+                .sum::<f64>()
+                / m
+                / (sigma * sigma)
+        };
+        // Neighbours in a row, in a group of four and across groups, in a
+        // column, and the same pixel in the next frame: |ρ| ≤ 4/√n.
+        let bound = 4.0 / n.sqrt();
+        for (what, rho) in [
+            ("next pixel", correlation(&a[..a.len() - 1], &a[1..])),
+            ("pixel 4 on", correlation(&a[..a.len() - 4], &a[4..])),
+            ("next row", correlation(&a[..a.len() - w], &a[w..])),
+            ("next frame", correlation(&a, &b)),
+        ] {
+            assert!(rho.abs() < bound, "{what}: ρ = {rho}");
+        }
+        // Every lane of a group is uniform over the table: its mean is 0.
+        for lane in 0..4 {
+            let m = a
+                .iter()
+                .skip(lane)
+                .step_by(4)
+                .map(|&v| v as f64)
+                .sum::<f64>()
+                / (n / 4.0);
+            assert!(m.abs() < 0.02, "lane {lane}: mean {m}");
+        }
+    }
+
+    #[test]
+    fn a_pixels_noise_depends_only_on_seed_frame_and_index() {
+        let noise = PixelNoise::new(2.0, 5);
+        let whole = frame_values(&noise, 3, 10_000);
+        for (first, len) in [(0, 1), (1, 7), (4, 4), (1303, 1305), (9_999, 1)] {
+            let mut part = vec![0f32; len];
+            noise.frame(3).add(first, &mut part);
+            assert_eq!(part, whole[first..first + len], "pixels {first}..+{len}");
+        }
+        assert_eq!(whole, frame_values(&PixelNoise::new(2.0, 5), 3, 10_000));
+        assert_ne!(whole, frame_values(&noise, 4, 10_000), "another frame");
+        assert_ne!(
+            whole,
+            frame_values(&PixelNoise::new(2.0, 6), 3, 10_000),
+            "another seed"
+        );
+    }
+}
