@@ -77,7 +77,14 @@ fn stays_on_target(model: &str) {
     let (stop, trace) = run(&scenario_path(&format!("{model}-images-paper")), &[]);
     assert!(!stop.is_fault(), "{model}: {stop:?}");
     assert!(trace.iter().all(|r| r.observation.hidden == 0), "{model}");
-    assert_eq!(trace.len(), 200, "{model}");
+    // The horizon is 200 iterations; the noise may let ‖e‖ dip below tol
+    // before (fisheye-ds did at 199 once the renderer drew its noise per
+    // pixel).
+    assert!(
+        trace.len() == 200 || (stop == Stop::Converged && trace.len() >= 150),
+        "{model}: {} iterations, {stop:?}",
+        trace.len()
+    );
     for r in &trace[trace.len() - 50..] {
         assert!(
             r.t_err_m < 1e-3 && r.r_err_deg < 0.1,

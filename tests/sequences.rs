@@ -51,10 +51,21 @@ fn processing_saved_frames_reproduces_the_simulated_velocities() {
     let tmp = tempfile::tempdir().unwrap();
     let run = record(tmp.path());
     let frames = run.join("frames/0*.png");
-    let o = process(
+    // The loop tracks its tags by default; processing a sequence does
+    // only when asked, as here, to search the frames the same way.
+    let config = tmp.path().join("tracked.toml");
+    let text = std::fs::read_to_string(root().join("datasets/scenarios/exp1-images-ideal.toml"))
+        .unwrap()
+        .replace("[stages.detector]\n", "[stages.detector]\ntrack = true\n")
+        .replace("board = \"../", &format!("board = \"{}/datasets/", root().display()))
+        .replace("calib = \"../../", &format!("calib = \"{}/", root().display()));
+    assert!(text.contains("track = true"));
+    std::fs::write(&config, text).unwrap();
+    let o = common::process(
         tmp.path(),
         &run.join("frames/desired.png"),
         frames.to_str().unwrap(),
+        &config,
         &["--out", "v.csv"],
     );
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
