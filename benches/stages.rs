@@ -321,6 +321,17 @@ fn detect(c: &mut Criterion) {
         c.bench_function(&format!("detect/raw apriltag sigma {sigma}"), |b| {
             b.iter(|| raw.detect(black_box(&buffer)))
         });
+        // kornia-rs has no pre-blur: beside the C detector without one.
+        raw.set_sigma(0.0);
+        c.bench_function(&format!("detect/raw apriltag no blur sigma {sigma}"), |b| {
+            b.iter(|| raw.detect(black_box(&buffer)))
+        });
+        let mut kornia = vsphere::detect::DetectorConfig::KorniaApriltag(Default::default())
+            .build()
+            .unwrap();
+        c.bench_function(&format!("detect/kornia-apriltag sigma {sigma}"), |b| {
+            b.iter(|| kornia.detect(black_box(&image)))
+        });
         if sigma == 0.0 {
             // Tracking: after one whole-image search, every call searches
             // the window around the last tags.
@@ -589,7 +600,7 @@ fn camera_rows() -> Vec<(String, Option<String>, &'static str)> {
 }
 
 fn table() {
-    let rows: [(&str, Option<&str>, Option<f64>, &str); 13] = [
+    let rows: [(&str, Option<&str>, Option<f64>, &str); 15] = [
         ("lift/45 points", None, None, "report ns/point"),
         (
             "homography/sphere DLT 45",
@@ -643,6 +654,18 @@ fn table() {
         (
             "detect/ours sigma 2",
             Some("detect/raw apriltag sigma 2"),
+            None,
+            "report",
+        ),
+        (
+            "detect/kornia-apriltag sigma 0",
+            Some("detect/raw apriltag no blur sigma 0"),
+            None,
+            "report",
+        ),
+        (
+            "detect/kornia-apriltag sigma 2",
+            Some("detect/raw apriltag no blur sigma 2"),
             None,
             "report",
         ),

@@ -176,7 +176,9 @@ fn the_apriltag_rounding_decoder_gives_apriltags_pixels() {
 
 #[test]
 fn on_apriltags_own_pixels_the_detector_prints_the_reference_to_its_last_digit() {
-    let DetectorConfig::Apriltag(options) = test_options();
+    let DetectorConfig::Apriltag(options) = test_options() else {
+        panic!("test-options.toml names the AprilTag detector");
+    };
     for stem in PHOTOS {
         let image = pjpeg::read(&data().join(format!("{stem}.jpg")));
         let mut detector = ApriltagDetector::new(&options).expect("a detector");
@@ -188,6 +190,73 @@ fn on_apriltags_own_pixels_the_detector_prints_the_reference_to_its_last_digit()
         let worst = worst_difference(stem, found);
         // Printed with 4 decimals: equal to within half the last digit.
         assert!(worst <= 0.5e-4 + 1e-9, "{stem}: off by {worst:.2e} px");
+    }
+}
+
+/// kornia-rs on the same photos with the same options (full resolution,
+/// no edge refinement, 2 bits), against AprilTag 3.4.5's reference: the
+/// tags it finds, and how far its corners are from the reference's
+/// (kornia's corner order and pixel convention mapped, as
+/// `kornia_corners_are_apriltags_corners` pins).
+#[test]
+fn kornia_apriltag_on_apriltags_photos() {
+    let DetectorConfig::Apriltag(c) = test_options() else {
+        panic!("test-options.toml names the AprilTag detector");
+    };
+    let config = DetectorConfig::KorniaApriltag(vsphere::detect::KorniaConfig {
+        decimate: c.decimate,
+        refine_edges: c.refine_edges,
+        max_hamming: c.max_hamming,
+        retry_full_resolution: false,
+        ..Default::default()
+    });
+    let mut summary = Vec::new();
+    for stem in PHOTOS {
+        let image = pjpeg::read(&data().join(format!("{stem}.jpg")));
+        let mut detector = config.build().expect("a detector");
+        let found = detector.detect(&image);
+        let expected = reference(stem);
+        let mut matched = 0;
+        let mut worst = 0.0_f64;
+        let mut sum = 0.0;
+        for (id, corners) in &expected {
+            // The reference may list an id more than once: the nearest.
+            let distance = |d: &TagDetection| {
+                let ours = apriltag_corners(d);
+                (0..4)
+                    .map(|k| {
+                        ((ours[k][0] - corners[k][0]).powi(2)
+                            + (ours[k][1] - corners[k][1]).powi(2))
+                        .sqrt()
+                    })
+                    .fold(0.0, f64::max)
+            };
+            let Some(best) = found
+                .iter()
+                .filter(|d| d.id == *id)
+                .map(distance)
+                .min_by(f64::total_cmp)
+            else {
+                continue;
+            };
+            assert!(best.is_finite(), "{stem}: tag {id}");
+            if best < 2.0 {
+                matched += 1;
+                worst = worst.max(best);
+                sum += best;
+            }
+        }
+        eprintln!(
+            "{stem}: kornia-rs found {} tags, {matched} of the reference's {} within 2 px (worst {worst:.3} px, mean {:.3})",
+            found.len(),
+            expected.len(),
+            sum / matched.max(1) as f64
+        );
+        summary.push((matched, expected.len(), worst));
+    }
+    for (stem, (matched, total, worst)) in PHOTOS.iter().zip(&summary) {
+        assert!(*matched > 0 && *matched <= *total, "{stem}");
+        assert!(*worst < 2.0, "{stem}");
     }
 }
 
@@ -363,4 +432,51 @@ fn an_unreadable_image_fails_after_the_others_are_written() {
     );
     assert_eq!(output.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&output.stderr).contains("max_hamming"));
+}
+
+/// kornia-apriltag's options out of its range are usage errors naming the
+/// field; in range, `detect` runs it on a photo.
+#[test]
+fn kornia_apriltag_options_are_checked() {
+    let tmp = tempfile::tempdir().unwrap();
+    let photo = data().join(format!("{}.jpg", PHOTOS[1]));
+    for (options, field) in [
+        ("decimate = 1.5", "decimate"),
+        ("quad_sigma = 0.8", "quad_sigma"),
+        ("max_hamming = 3", "max_hamming"),
+    ] {
+        let config = tmp.path().join("kornia.toml");
+        std::fs::write(
+            &config,
+            format!("[detector]\nkind = \"kornia-apriltag\"\n{options}\n"),
+        )
+        .unwrap();
+        let o = common::vsphere(
+            &[
+                "detect",
+                photo.to_str().unwrap(),
+                "--config",
+                config.to_str().unwrap(),
+            ],
+            tmp.path(),
+        );
+        assert_eq!(o.status.code(), Some(2), "{options}");
+        let message = String::from_utf8_lossy(&o.stderr);
+        assert!(message.contains(field), "{options}: {message}");
+    }
+    let config = tmp.path().join("kornia.toml");
+    std::fs::write(
+        &config,
+        "[detector]\nkind = \"kornia-apriltag\"\ndecimate = 1.0\n",
+    )
+    .unwrap();
+    let lines = detect_jsonl(
+        &[
+            photo.to_str().unwrap(),
+            "--config",
+            config.to_str().unwrap(),
+        ],
+        tmp.path(),
+    );
+    assert!(lines.len() >= 10, "{} tags", lines.len());
 }

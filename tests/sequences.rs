@@ -57,8 +57,14 @@ fn processing_saved_frames_reproduces_the_simulated_velocities() {
     let text = std::fs::read_to_string(root().join("datasets/scenarios/exp1-images-ideal.toml"))
         .unwrap()
         .replace("[stages.detector]\n", "[stages.detector]\ntrack = true\n")
-        .replace("board = \"../", &format!("board = \"{}/datasets/", root().display()))
-        .replace("calib = \"../../", &format!("calib = \"{}/", root().display()));
+        .replace(
+            "board = \"../",
+            &format!("board = \"{}/datasets/", root().display()),
+        )
+        .replace(
+            "calib = \"../../",
+            &format!("calib = \"{}/", root().display()),
+        );
     assert!(text.contains("track = true"));
     std::fs::write(&config, text).unwrap();
     let o = common::process(

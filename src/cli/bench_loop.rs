@@ -141,10 +141,7 @@ fn bare_detection_ms(scenario: &Scenario) -> anyhow::Result<Option<f64>> {
     let mut renderer = renderer.build(scenario.true_camera.clone(), &scenario.board)?;
     let start_from_board = scenario.desired_from_start.inverse() * scenario.desired_from_board();
     let image = renderer.render(&start_from_board);
-    let vsphere::detect::DetectorConfig::Apriltag(mut config) = scenario.stages.detector;
-    config.track = Some(false);
-    config.retry_full_resolution = false;
-    let mut detector = vsphere::detect::DetectorConfig::Apriltag(config).build()?;
+    let mut detector = scenario.stages.detector.bare().build()?;
     let mut times: Vec<f64> = (0..BARE_RUNS)
         .map(|_| {
             let clock = std::time::Instant::now();

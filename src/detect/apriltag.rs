@@ -234,7 +234,7 @@ impl WindowSearch for ApriltagSearch {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::detect::track::{track_window, TRACK_ALIGN};
+    use crate::detect::track::{smallest_tag_side, track_window, TRACK_ALIGN};
     use crate::detect::TagDetector;
     use crate::geometry::Pose;
     use crate::render::{RaycastConfig, RaycastRenderer, Renderer};
@@ -349,6 +349,50 @@ mod tests {
             // Only the first image was searched whole.
             assert_eq!(tracked.counts().whole, 1, "ξ = {xi}, decimate {decimate}");
         }
+    }
+
+    /// Tracked windows of large tags at coarse settings, on σ = 2 noise
+    /// through the catadioptric camera (configured for 12 px tags:
+    /// decimate 1, no pre-blur): every tag of every image found, each
+    /// corner within 0.3 px of the whole image's at the configured
+    /// settings, the first image searched whole at coarse settings and the
+    /// others in windows at coarse settings.
+    #[test]
+    fn adapted_windows_find_the_configured_searchs_tags() {
+        let mut renderer = RaycastRenderer::new(
+            crate::testing::camera(1.0, 303.0),
+            &crate::testing::paper_board(),
+            RaycastConfig {
+                noise_sigma: 2.0,
+                seed: 4,
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        let images: Vec<GrayImage> = drift(0.6, 6).iter().map(|p| renderer.render(p)).collect();
+        let configured = ApriltagConfig {
+            decimate: 1.0,
+            quad_sigma: 0.0,
+            ..Default::default()
+        };
+        let mut adapted = ApriltagDetector::with_tracking(&configured, true).unwrap();
+        let mut whole = ApriltagDetector::with_tracking(&configured, false).unwrap();
+        for (i, image) in images.iter().enumerate() {
+            let side = smallest_tag_side(&whole.detect(image)).unwrap();
+            assert!(side > DECIMATE_2_SIDE_PX, "image {i}: {side} px tags");
+            let (a, b) = (adapted.detect_board(image, 9), whole.detect(image));
+            assert_eq!(a.len(), 9, "image {i}");
+            for x in &a {
+                let y = b.iter().find(|y| y.id == x.id).unwrap();
+                for k in 0..4 {
+                    let d = (x.corners[k] - y.corners[k]).norm();
+                    assert!(d < 0.3, "image {i}, tag {}, corner {k}: {d} px", x.id);
+                }
+            }
+        }
+        let c = adapted.counts();
+        assert_eq!((c.whole, c.coarse), (0, (1, 0)), "{c:?}");
+        assert_eq!(c.adapted, (5, 0), "{c:?}");
     }
 
     #[test]

@@ -7,6 +7,7 @@
 
 mod apriltag;
 mod great_circle;
+mod kornia;
 pub mod report;
 pub mod track;
 
@@ -15,6 +16,7 @@ pub use self::apriltag::{
     DECIMATE_2_SIDE_PX, LARGE_TAG_QUAD_SIGMA,
 };
 pub use great_circle::{refine_tag, KeptRaw, Refined, MAX_EDGE_FIT_RMS};
+pub use kornia::{pixel_from_kornia, KorniaConfig, KorniaDetector, KorniaSearch, TAG_FRAME_CORNER};
 pub use track::{smallest_tag_side, track_window, TrackCounts, Tracking, WindowSearch};
 
 use crate::board::{Board, PointName};
@@ -123,7 +125,9 @@ pub struct ApriltagConfig {
     /// tracked tags' size when they are coarser than the configured ones
     /// ([`ApriltagSearch::settings_for`]: decimate 2 and a 0.8 px pre-blur
     /// for tags of 20 px and more, decimate 1.5 from 15 px), then at the
-    /// configured ones when that misses a tag. On by default.
+    /// configured ones when that misses a tag; and search a board's first
+    /// image (or one after the tags were lost) whole at those coarse
+    /// settings first, kept when it shows every tag. On by default.
     #[serde(default = "default_true")]
     pub adapt_window: bool,
     /// When an image shows fewer of the board's tags than it has, search it
@@ -189,6 +193,8 @@ impl Default for ApriltagConfig {
 pub enum DetectorConfig {
     /// AprilTag 3 through the `apriltag` crate ([`ApriltagDetector`]).
     Apriltag(ApriltagConfig),
+    /// The pure-Rust AprilTag of kornia-rs ([`KorniaDetector`]).
+    KorniaApriltag(KorniaConfig),
 }
 
 impl Default for DetectorConfig {
@@ -218,13 +224,35 @@ pub enum DetectorError {
 impl DetectorConfig {
     /// Check the options.
     pub fn validate(&self) -> Result<(), DetectorError> {
-        let DetectorConfig::Apriltag(c) = self;
         let bad = |field, value, expected| {
             Err(DetectorError::Invalid {
                 field,
                 value,
                 expected,
             })
+        };
+        let c = match self {
+            DetectorConfig::Apriltag(c) => c,
+            DetectorConfig::KorniaApriltag(k) => {
+                if !(k.decimate.fract() == 0.0 && (1.0..=8.0).contains(&k.decimate)) {
+                    return bad(
+                        "decimate",
+                        f64::from(k.decimate),
+                        "a whole factor from 1 to 8 (kornia-apriltag has no fractional decimation)",
+                    );
+                }
+                if k.quad_sigma != 0.0 {
+                    return bad(
+                        "quad_sigma",
+                        f64::from(k.quad_sigma),
+                        "0 (kornia-apriltag has no pre-blur)",
+                    );
+                }
+                if k.max_hamming > 2 {
+                    return bad("max_hamming", f64::from(k.max_hamming), "0, 1 or 2 bits");
+                }
+                return Ok(());
+            }
         };
         if !(c.decimate.is_finite() && c.decimate >= 1.0) {
             return bad("decimate", c.decimate as f64, "a finite factor ≥ 1");
@@ -243,8 +271,28 @@ impl DetectorConfig {
 
     /// The corner refinement chosen.
     pub fn refinement(&self) -> CornerRefinement {
-        let DetectorConfig::Apriltag(c) = self;
-        c.refine
+        match self {
+            DetectorConfig::Apriltag(c) => c.refine,
+            DetectorConfig::KorniaApriltag(c) => c.refine,
+        }
+    }
+
+    /// The same detector without tracking, searching each image whole at
+    /// its configured settings and never again at finer ones: the bare
+    /// pass that `vsphere bench-loop` compares the loop with.
+    pub fn bare(&self) -> Self {
+        match *self {
+            DetectorConfig::Apriltag(c) => DetectorConfig::Apriltag(ApriltagConfig {
+                track: Some(false),
+                retry_full_resolution: false,
+                ..c
+            }),
+            DetectorConfig::KorniaApriltag(c) => DetectorConfig::KorniaApriltag(KorniaConfig {
+                track: Some(false),
+                retry_full_resolution: false,
+                ..c
+            }),
+        }
     }
 
     /// Build the raw detector for images that need not be alike (stills,
@@ -261,11 +309,15 @@ impl DetectorConfig {
 
     fn build_tracking(&self, by_default: bool) -> Result<Box<dyn TagDetector>, DetectorError> {
         self.validate()?;
-        let DetectorConfig::Apriltag(c) = self;
-        Ok(Box::new(ApriltagDetector::with_tracking(
-            c,
-            c.track.unwrap_or(by_default),
-        )?))
+        Ok(match self {
+            DetectorConfig::Apriltag(c) => Box::new(ApriltagDetector::with_tracking(
+                c,
+                c.track.unwrap_or(by_default),
+            )?),
+            DetectorConfig::KorniaApriltag(c) => {
+                Box::new(KorniaDetector::kornia(c, c.track.unwrap_or(by_default))?)
+            }
+        })
     }
 }
 

@@ -93,6 +93,9 @@ pub struct TrackCounts {
     /// Window searches at settings chosen from the tags' size, and how
     /// many of them missed a tracked tag.
     pub adapted: (usize, usize),
+    /// Whole-image searches at coarse settings, and how many of them
+    /// found fewer tags than the board has.
+    pub coarse: (usize, usize),
     /// Images searched again at finer settings, and those where that
     /// found more tags.
     pub finer: (usize, usize),
@@ -104,7 +107,9 @@ pub struct TrackCounts {
 /// [`WindowSearch::adapts_to`] it (then again at the configured settings
 /// when that misses a tag), and whole only when the window misses one of
 /// the tracked tags. A tag that enters the image far from the tracked ones
-/// is found at the next whole-image search.
+/// is found at the next whole-image search. With tracking and adaptation
+/// on, a whole-image search for a board ([`TagDetector::detect_board`]) is
+/// made at coarse settings first and kept when it finds every tag.
 pub struct Tracking<S> {
     search: S,
     track: bool,
@@ -169,31 +174,69 @@ impl<S: WindowSearch> Tracking<S> {
         let whole = PixelWindow::whole(image.width() as usize, image.height() as usize);
         self.search.search(image, whole, None)
     }
-}
 
-impl<S: WindowSearch> TagDetector for Tracking<S> {
-    fn detect(&mut self, image: &GrayImage) -> Vec<TagDetection> {
-        if !self.track {
-            return self.search_whole(image);
+    /// With tracking and `adapt`, the whole image at the coarsest settings the search
+    /// has for large tags, kept when it finds `expected` tags or more:
+    /// the first image of a loop, or one after the tags were lost, where no
+    /// tracked size says which settings suffice.
+    fn search_whole_coarse(
+        &mut self,
+        image: &GrayImage,
+        expected: usize,
+    ) -> Option<Vec<TagDetection>> {
+        if !(self.track && self.adapt && self.search.adapts_to(f64::INFINITY)) {
+            return None;
         }
-        let tracked = if std::mem::take(&mut self.window_missed) {
+        self.counts.coarse.0 += 1;
+        let whole = PixelWindow::whole(image.width() as usize, image.height() as usize);
+        let found = self.search.search(image, whole, Some(f64::INFINITY));
+        if found.len() >= expected {
+            Some(found)
+        } else {
+            self.counts.coarse.1 += 1;
+            None
+        }
+    }
+
+    /// [`TagDetector::detect`], with a coarse whole-image search first
+    /// when there is nothing to track and `expected` tags are known.
+    fn detect_expecting(
+        &mut self,
+        image: &GrayImage,
+        expected: Option<usize>,
+    ) -> Vec<TagDetection> {
+        let window_missed = std::mem::take(&mut self.window_missed);
+        let tracked = if !self.track || window_missed {
             None
         } else {
             self.search_tracked(image)
         };
         let detections = match tracked {
             Some(found) => found,
-            None => self.search_whole(image),
+            None => match expected.and_then(|n| self.search_whole_coarse(image, n)) {
+                Some(found) => found,
+                None => self.search_whole(image),
+            },
         };
-        self.last = detections.clone();
+        if self.track {
+            self.last = detections.clone();
+        }
         detections
     }
+}
 
-    /// [`TagDetector::detect`], then, with fewer than `expected` tags
-    /// found, the whole image again at finer settings
-    /// ([`WindowSearch::search_finer`]), kept when it finds more.
+impl<S: WindowSearch> TagDetector for Tracking<S> {
+    fn detect(&mut self, image: &GrayImage) -> Vec<TagDetection> {
+        self.detect_expecting(image, None)
+    }
+
+    /// [`TagDetector::detect`] (where a whole-image search is due, with
+    /// `adapt` first at coarse settings, kept when it finds `expected`
+    /// tags), then, with fewer than `expected` tags found, the whole image
+    /// again at finer settings ([`WindowSearch::search_finer`]), kept when
+    /// it finds more.
     fn detect_board(&mut self, image: &GrayImage, expected: usize) -> Vec<TagDetection> {
-        let found = self.detect(image);
+        let found = self.detect_expecting(image, Some(expected));
         if found.len() >= expected {
             return found;
         }
@@ -243,8 +286,8 @@ impl<S: WindowSearch> TagDetector for Tracking<S> {
             s += &format!("; tracked, {} whole-image search(es)", c.whole);
             if self.adapt {
                 s += &format!(
-                    ", {} window search(es) at settings from the tags' size ({} missed a tag)",
-                    c.adapted.0, c.adapted.1
+                    ", {} window search(es) at settings from the tags' size ({} missed a tag), {} whole-image search(es) at coarse settings first ({} found too few tags)",
+                    c.adapted.0, c.adapted.1, c.coarse.0, c.coarse.1
                 );
             }
         }

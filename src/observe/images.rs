@@ -127,3 +127,70 @@ impl Observer for ImagesObserver {
         self.whole_frames = true;
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::detect::DetectorConfig;
+    use crate::render::{RaycastConfig, RendererConfig};
+
+    fn observer(whole_frames: bool) -> ImagesObserver {
+        let camera = crate::testing::camera(1.0, 303.0);
+        let board = crate::testing::paper_board();
+        let renderer = RendererConfig::Raycast(RaycastConfig {
+            noise_sigma: 2.0,
+            seed: 8,
+            ..Default::default()
+        })
+        .build(camera.clone(), &board)
+        .unwrap();
+        let detector = DetectorConfig::Apriltag(crate::detect::ApriltagConfig {
+            decimate: 1.0,
+            quad_sigma: 0.0,
+            refine: CornerRefinement::GreatCircle,
+            ..Default::default()
+        });
+        let mut o = ImagesObserver::new(
+            renderer,
+            detector.build_for_loop().unwrap(),
+            CornerRefinement::GreatCircle,
+            camera.clone(),
+            camera,
+            board,
+        );
+        if whole_frames {
+            o.keep_whole_frames();
+        }
+        o
+    }
+
+    /// Rendering only the tracked window changes nothing the loop sees:
+    /// the same refined points, to the last bit, as rendering every frame
+    /// whole; and the whole frames are whole (the windowed ones keep the
+    /// blank view outside the window).
+    #[test]
+    fn windowed_frames_give_the_observations_of_whole_frames() {
+        let (mut windowed, mut whole) = (observer(false), observer(true));
+        let mut partial = 0;
+        for i in 0..8 {
+            let t = i as f64;
+            let pose = crate::geometry::se3::exp(&nalgebra::Vector6::new(
+                0.003 * t,
+                -0.002 * t,
+                0.01 * t,
+                0.01 * t,
+                -0.01 * t,
+                0.03 * t,
+            )) * Pose::translation(0.01, 0.02, 0.7);
+            let (a, b) = (windowed.observe(&pose), whole.observe(&pose));
+            assert_eq!(a.points, b.points, "view {i}");
+            assert_eq!(b.points.len(), 45, "view {i}");
+            let (fa, fb) = (a.frame.unwrap().image, b.frame.unwrap().image);
+            if fa != fb {
+                partial += 1;
+            }
+        }
+        // The first view is searched whole; the others in windows.
+        assert_eq!(partial, 7);
+    }
+}

@@ -62,7 +62,8 @@ pub struct RaycastRenderer {
     /// (the ray through corner (col − ½, row − ½) is (x, y, z) with (x, y)
     /// its normalised coordinates and z this table's entry,
     /// [`crate::camera::UnifiedCamera::ray_z`]): 8 bytes a corner instead
-    /// of a whole ray's 24. NaN where the corner cannot be lifted.
+    /// of a whole ray's 24. NaN where the corner cannot be lifted. Empty
+    /// for a perspective camera (ξ = 0), whose every entry is 1.
     corner_ray_z: Vec<f64>,
     /// For [`RayLayout::General`], the first two coordinates of those rays
     /// (empty otherwise).
@@ -550,7 +551,14 @@ impl RaycastRenderer {
         let layout = camera.ray_layout();
         let general = layout == RayLayout::General;
         let (w, h) = (size.width as usize + 1, size.height as usize + 1);
-        let mut corner_ray_z = vec![f64::NAN; w * h];
+        // A perspective camera's every ray_z is 1: no table (10.7 MB at
+        // 1304 × 1022).
+        let perspective = matches!(layout, RayLayout::Unified(u) if u.xi() == 0.0);
+        let mut corner_ray_z = if perspective {
+            Vec::new()
+        } else {
+            vec![f64::NAN; w * h]
+        };
         let mut corner_ray_xy = if general {
             vec![[0.0; 2]; w * h]
         } else {
@@ -1113,7 +1121,8 @@ impl RaycastRenderer {
         let width = self.camera.size().width as usize;
         let v = row as f64 - 0.5;
         let first = row * (width + 1) + first_col;
-        let zs = &self.corner_ray_z[first..][..line.len()];
+        // None for a perspective camera, whose ray_z is 1.
+        let zs = self.corner_ray_z.get(first..first + line.len());
         let xys = self.corner_ray_xy.get(first..first + line.len());
         let mut cast = |from: usize, to: usize, line: &mut [f32]| {
             for start in (from..to).step_by(BATCH) {
@@ -1123,14 +1132,14 @@ impl RaycastRenderer {
                     Some(xys) => {
                         for (i, col) in (start..end).enumerate() {
                             [rays.u[i], rays.v[i]] = xys[col];
-                            rays.z[i] = zs[col];
+                            rays.z[i] = zs.map_or(1.0, |zs| zs[col]);
                         }
                     }
                     None => {
                         for (i, col) in (start..end).enumerate() {
                             rays.u[i] = (first_col + col) as f64 - 0.5;
                             rays.v[i] = v;
-                            rays.z[i] = zs[col];
+                            rays.z[i] = zs.map_or(1.0, |zs| zs[col]);
                         }
                     }
                 }
