@@ -9,7 +9,7 @@ CARGO ?= cargo
 DEB_PACKAGES := libopencv-dev libopencv-contrib-dev clang libclang-dev pkg-config
 DEMO_OUT := runs/exp1-paper
 
-.PHONY: deps build demo demo-all test python-test bench figures figures-quick accuracy realism mutants fuzz-smoke fuzz test-slurm clean
+.PHONY: deps build demo demo-all test python-test bench figures figures-quick speed accuracy realism mutants fuzz-smoke fuzz test-slurm clean
 
 deps:
 	@if pkg-config --exists opencv4 2>/dev/null && command -v clang >/dev/null; then \
@@ -69,6 +69,13 @@ figures: build
 
 figures-quick: build
 	python3 scripts/figures.py --no-speed
+
+# docs/speed.md: every image scenario's closed loop (bench-loop, one
+# thread, 500 iterations) with its own settings and with tracking off, its
+# ratio to a bare AprilTag pass, its corner RMS and peak memory (~25 min,
+# idle machine).
+speed: build
+	python3 scripts/speed_table.py
 
 # docs/realism.md and docs/realism/: every renderer effect alone and all
 # together against the corners and the closed loop, and where motion blur,

@@ -226,6 +226,13 @@ def basin():
     c = "vsphere sweep datasets/sweeps/basin.toml --out runs/basin   (its table.csv is docs/basin/table.csv)"
     for law, values in rates.items():
         add("basin", f"{law}: converged starts (%), both cameras, 2000 starts up to 180°", f"{min(values):.1f}–{max(values):.1f}", c)
+    rates = {}
+    with open(ROOT / "docs/basin-images/table.csv", newline="") as f:
+        for r in csv.DictReader(f):
+            rates.setdefault(r["law"], []).append(100 * float(r["success_rate"]))
+    c = "vsphere sweep datasets/sweeps/basin-images.toml --out runs/basin-images   (its table.csv is docs/basin-images/table.csv)"
+    for law, values in rates.items():
+        add("basin", f"{law}, images in the loop (σ = 2 grey levels): converged starts (%), both cameras, the same 2000 starts", f"{min(values):.1f}–{max(values):.1f}", c)
 
 
 def accuracy():

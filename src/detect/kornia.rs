@@ -10,6 +10,7 @@
 //! homography takes AprilTag 3's tag-frame corners ([`TAG_FRAME_CORNER`]).
 
 use super::track::{Tracking, WindowSearch};
+use super::{default_decimate, default_max_hamming, default_true};
 use super::{CornerRefinement, DetectorError, TagDetection};
 use crate::camera::{Pixel, PixelWindow};
 use crate::render::GrayImage;
@@ -67,16 +68,6 @@ pub struct KorniaConfig {
     /// Bits corrected when decoding, 0 to 2.
     #[serde(default = "default_max_hamming")]
     pub max_hamming: u8,
-}
-
-fn default_decimate() -> f32 {
-    2.0
-}
-fn default_true() -> bool {
-    true
-}
-fn default_max_hamming() -> u8 {
-    1
 }
 
 impl Default for KorniaConfig {

@@ -155,7 +155,7 @@ impl ApriltagConfig {
     }
 }
 
-fn default_decimate() -> f32 {
+pub(super) fn default_decimate() -> f32 {
     2.0
 }
 fn default_quad_sigma() -> f32 {
@@ -164,10 +164,10 @@ fn default_quad_sigma() -> f32 {
 fn default_threads() -> u8 {
     1
 }
-fn default_true() -> bool {
+pub(super) fn default_true() -> bool {
     true
 }
-fn default_max_hamming() -> u8 {
+pub(super) fn default_max_hamming() -> u8 {
     1
 }
 
