@@ -77,10 +77,6 @@ pub fn bench_loop(args: BenchLoopArgs) -> Result<ExitCode, Failure> {
             totals.len()
         )));
     }
-    let quantile = |mut v: Vec<f64>, q: f64| {
-        v.sort_by(f64::total_cmp);
-        v[((v.len() - 1) as f64 * q).round() as usize]
-    };
     let sum_total: f64 = totals.iter().sum();
     println!(
         "{}: {} iterations, {} rayon threads",
@@ -142,15 +138,21 @@ fn bare_detection_ms(scenario: &Scenario) -> anyhow::Result<Option<f64>> {
     let start_from_board = scenario.desired_from_start.inverse() * scenario.desired_from_board();
     let image = renderer.render(&start_from_board);
     let mut detector = scenario.stages.detector.bare().build()?;
-    let mut times: Vec<f64> = (0..BARE_RUNS)
+    let times: Vec<f64> = (0..BARE_RUNS)
         .map(|_| {
             let clock = std::time::Instant::now();
             std::hint::black_box(detector.detect(&image));
             clock.elapsed().as_secs_f64() * 1e3
         })
         .collect();
-    times.sort_by(f64::total_cmp);
-    Ok(Some(times[BARE_RUNS / 2]))
+    Ok(Some(quantile(times, 0.5)))
+}
+
+/// The `q` quantile of `v` (non-empty): its element nearest rank
+/// q (n − 1), NaN sorted last.
+fn quantile(mut v: Vec<f64>, q: f64) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[((v.len() - 1) as f64 * q).round() as usize]
 }
 
 /// The distance (px) of each detected point of `observation` to its true

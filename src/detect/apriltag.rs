@@ -158,8 +158,8 @@ impl ApriltagSearch {
         };
         let (width, source) = (image.width() as usize, image.as_raw());
         let target = buffer.as_slice_mut();
-        for (r, row) in (window.y0..window.y1).enumerate() {
-            target[r * w..][..w].copy_from_slice(&source[row * width + window.x0..][..w]);
+        for (line, range) in target.chunks_exact_mut(w).zip(window.rows(width)) {
+            line.copy_from_slice(&source[range]);
         }
         let offset = [window.x0 as f64, window.y0 as f64];
         let to_image = |p: [f64; 2]| pixel_from_apriltag([p[0] + offset[0], p[1] + offset[1]]);

@@ -164,8 +164,8 @@ impl KorniaSearch {
         }
         let (width, source) = (image.width() as usize, image.as_raw());
         let mut data = Vec::with_capacity(w * h);
-        for row in window.y0..window.y1 {
-            data.extend_from_slice(&source[row * width + window.x0..][..w]);
+        for range in window.rows(width) {
+            data.extend_from_slice(&source[range]);
         }
         let size = ImageSize {
             width: w,

@@ -141,11 +141,6 @@ impl<S: WindowSearch> Tracking<S> {
         self.counts
     }
 
-    /// The search it runs.
-    pub fn search(&mut self) -> &mut S {
-        &mut self.search
-    }
-
     fn covers_last(&self, found: &[TagDetection]) -> bool {
         self.last
             .iter()

@@ -1221,8 +1221,8 @@ impl RaycastRenderer {
     /// took 86% of a render through it). Used only where the corner rays'
     /// second differences bound the blend's error below
     /// [`INTERPOLATION_TOLERANCE_PX`] (`interpolated_rays_equal_lifted_rays`);
-    /// None elsewhere, for the unified layout, whose rays are cheap, and
-    /// where a corner has no ray.
+    /// None elsewhere (among them every pixel with a corner that has no
+    /// ray) and for the unified layout, whose rays are cheap.
     #[inline]
     fn interpolated_ray(
         &self,
@@ -1245,13 +1245,12 @@ impl RaycastRenderer {
         let at = [first, first + 1, first + stride, first + stride + 1];
         let (a, b) = (dx + 0.5, dy + 0.5);
         let weights = [(1.0 - a) * (1.0 - b), a * (1.0 - b), (1.0 - a) * b, a * b];
+        // An interpolable pixel's four corners all have finite rays: a
+        // missing one makes its second differences, hence its bound, NaN
+        // or infinite (`interpolable_pixels`).
         let mut ray = (0.0, 0.0, 0.0);
         for (&i, w) in at.iter().zip(weights) {
-            let z = *self.corner_ray_z.get(i)?;
-            if z.is_nan() {
-                return None;
-            }
-            let [x, y] = self.corner_ray_xy[i];
+            let ([x, y], z) = (self.corner_ray_xy[i], self.corner_ray_z[i]);
             ray = (ray.0 + w * x, ray.1 + w * y, ray.2 + w * z);
         }
         Some(ray)
