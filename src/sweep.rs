@@ -307,8 +307,9 @@ fn run_one(sweep: &Sweep, run: usize, desired_from_start: &Pose) -> RunRow {
     let mut last_speed = 0.0;
     let mut first_error = None;
     let mut last_error = 0.0;
-    let mut within_bounds = 0;
+    let mut iterations_within_bounds = 0;
     let stop = simulation.run(|record| -> Result<(), ()> {
+        let within_bounds = sweep.within_bounds(record.t_err_m, record.r_err_deg);
         // The path is measured up to the first pose within the convergence
         // bounds, so that noise-driven jitter at the goal does not count.
         let position = record.desired_from_current.translation.vector;
@@ -316,8 +317,7 @@ fn run_one(sweep: &Sweep, run: usize, desired_from_start: &Pose) -> RunRow {
             row.path_m += (position - previous).norm();
             previous = position;
             last_position = position;
-            arrived =
-                record.t_err_m < sweep.converged_t_m && record.r_err_deg < sweep.converged_r_deg;
+            arrived = within_bounds;
             row.iterations = record.iteration as usize + 1;
         }
         let velocity = record.report.law.velocity;
@@ -339,19 +339,19 @@ fn run_one(sweep: &Sweep, run: usize, desired_from_start: &Pose) -> RunRow {
         }
         row.final_t_m = record.t_err_m;
         row.final_r_deg = record.r_err_deg;
-        if record.t_err_m < sweep.converged_t_m && record.r_err_deg < sweep.converged_r_deg {
-            within_bounds += 1;
+        iterations_within_bounds = if within_bounds {
+            iterations_within_bounds + 1
         } else {
-            within_bounds = 0;
-        }
+            0
+        };
         match sweep.stop_within_bounds_for {
-            Some(n) if within_bounds >= n => Err(()),
+            Some(n) if iterations_within_bounds >= n => Err(()),
             _ => Ok(()),
         }
     });
     let straight = (last_position - start_t).norm();
     row.straightness = (straight > 1e-6).then(|| row.path_m / straight);
-    let near = row.final_t_m < sweep.converged_t_m && row.final_r_deg < sweep.converged_r_deg;
+    let near = sweep.within_bounds(row.final_t_m, row.final_r_deg);
     row.outcome = match stop {
         Ok(Stop::Converged) => Outcome::Converged,
         // Stopped by stop_within_bounds_for: within the bounds.

@@ -269,6 +269,12 @@ impl Sweep {
         })
     }
 
+    /// Whether a pose `t_m` from the goal and `r_deg` off its rotation is
+    /// within the convergence bounds.
+    pub fn within_bounds(&self, t_m: f64, r_deg: f64) -> bool {
+        t_m < self.converged_t_m && r_deg < self.converged_r_deg
+    }
+
     /// Runs in all: starts × laws × bases × noise levels × model errors.
     pub fn total_runs(&self) -> usize {
         self.starts

@@ -654,12 +654,10 @@ impl RaycastRenderer {
     }
 
     /// A frame without noise or blur, as bytes: only the board's window
-    /// differs from the blank frame, so only it is cast (into the reused
-    /// scratch frame, every window pixel written) and rounded, into a copy
-    /// of the blank frame's bytes. No full-frame copy or rounding of floats
-    /// (`clean_frames_equal_the_full_frame_path`).
-    /// Only the pixels of `region` are cast; the others keep the blank
-    /// frame's.
+    /// differs from the blank frame, so only its part within `region` is
+    /// cast (into the reused scratch frame, every such pixel written) and
+    /// rounded, into a copy of the blank frame's bytes. No full-frame copy
+    /// or rounding of floats (`clean_frames_equal_the_full_frame_path`).
     fn render_clean(&mut self, current_from_board: &Pose, region: Window) -> Vec<u8> {
         let width = self.camera.size().width as usize;
         let window = self.board_window(current_from_board).intersection(&region);
