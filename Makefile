@@ -46,7 +46,8 @@ test: deps
 # recording tests write and read ROS 2 bags with: the official MCAP
 # writer and reader (mcap, mcap-ros2-support, with zstandard and lz4 for
 # chunk compression), Pillow for PNG and JPEG, jsonschema for the status
-# channel's schema.
+# channel's schema. The package reads and writes videos through the helper
+# vsphere-opencv, which VSPHERE_OPENCV names (or PATH holds).
 PY_VENV := target/python-venv
 python-test: deps
 	$(CARGO) build --release --locked
@@ -54,8 +55,9 @@ python-test: deps
 	$(PY_VENV)/bin/pip install --quiet --disable-pip-version-check pytest pandas \
 	  mcap mcap-ros2-support zstandard lz4 pillow jsonschema
 	$(PY_VENV)/bin/pip install --quiet --disable-pip-version-check .
-	$(PY_VENV)/bin/python examples/servo_loop.py --plot target/servo_loop.png
-	cd python/tests && VSPHERE_BIN=$(CURDIR)/target/release/vsphere $(CURDIR)/$(PY_VENV)/bin/python -m pytest -q -p no:cacheprovider
+	VSPHERE_OPENCV=$(CURDIR)/target/release/vsphere-opencv $(PY_VENV)/bin/python examples/servo_loop.py --plot target/servo_loop.png
+	cd python/tests && VSPHERE_BIN=$(CURDIR)/target/release/vsphere VSPHERE_OPENCV=$(CURDIR)/target/release/vsphere-opencv \
+	  $(CURDIR)/$(PY_VENV)/bin/python -m pytest -q -p no:cacheprovider
 
 bench: deps
 	$(CARGO) bench --locked
@@ -72,8 +74,9 @@ figures-quick: build
 
 # docs/speed.md: every image scenario's closed loop (bench-loop, one
 # thread, 500 iterations) with its own settings and with tracking off, its
-# ratio to a bare AprilTag pass, its corner RMS and peak memory (~25 min,
-# idle machine).
+# ratio to a bare AprilTag pass, its corner RMS, and the peak memory of
+# bench-loop and of the scenario's own 500-iteration run (~35 min, idle
+# machine).
 speed: build
 	python3 scripts/speed_table.py
 

@@ -12,9 +12,13 @@ them), and
 reads from bench-loop's output the loop's median, p95 and rate, the render
 and detect medians, the bare whole-image detection of the start frame and
 the loop's ratio to it, and the RMS of the board points the loop used
-against their true projections; from GNU time the peak resident memory.
+against their true projections; from GNU time the peak resident memory,
+of bench-loop and of the scenario's own run,
+
+    vsphere simulate SCENARIO --set sim.max_iterations=N --set sim.tol=1e-12
+
 It writes docs/speed.md: one table, then the scenarios that miss 100 Hz
-or 100 MB.
+or 100 MB (10⁶ bytes).
 
 Usage: scripts/speed_table.py [--iterations N] [--out docs/speed.md]
 (from the repository root, after `cargo build --release`; it needs an idle
@@ -68,8 +72,21 @@ def measure(scenario, iterations, extra):
     detect = float(find(r"^detect\s+([\d.]+)")[0])
     bare, ratio = map(float, find(r"median ([\d.]+) ms over \d+ runs; loop / bare = ([\d.]+)"))
     rms = float(find(r"^board points in the loop: RMS ([\d.]+) px")[0])
-    rss = int(find(r"Maximum resident set size \(kbytes\): (\d+)", err)[0]) / 1024
+    rss = int(find(r"Maximum resident set size \(kbytes\): (\d+)", err)[0]) * 1024 / 1e6
     return dict(median=median, p95=p95, hz=hz, render=render, detect=detect, bare=bare, ratio=ratio, rms=rms, rss=rss)
+
+
+def simulate_rss(scenario, iterations):
+    """Peak resident memory (MB) of the scenario's run, or its error."""
+    out = ROOT / "target" / "speed-runs" / scenario.stem
+    command = ["/usr/bin/time", "-v", str(BIN), "simulate", str(scenario), "--out", str(out),
+               "--set", f"sim.max_iterations={iterations}", "--set", "sim.tol=1e-12"]
+    done = subprocess.run(command, cwd=ROOT, capture_output=True, text=True,
+                          env={**os.environ, "RAYON_NUM_THREADS": "1"})
+    m = re.search(r"Maximum resident set size \(kbytes\): (\d+)", done.stderr)
+    if not m:
+        sys.exit(f"{scenario}: no peak memory in\n{done.stderr}")
+    return int(m.group(1)) * 1024 / 1e6
 
 
 def main():
@@ -81,7 +98,9 @@ def main():
     scenarios = image_scenarios()
     for i, scenario in enumerate(scenarios):
         print(f"[{i + 1}/{len(scenarios)}] {scenario}", file=sys.stderr)
-        rows.append((scenario.stem, measure(scenario, args.iterations, []), measure(scenario, OFF_ITERATIONS, OFF)))
+        on = measure(scenario, args.iterations, [])
+        on["run_mb"] = simulate_rss(scenario, args.iterations)
+        rows.append((scenario.stem, on, measure(scenario, OFF_ITERATIONS, OFF)))
     lines = [
         "# Closed-loop speed of the image scenarios",
         "",
@@ -96,27 +115,32 @@ def main():
         "with the longer run's.",
         "*bare* is one AprilTag pass over the whole start frame at the",
         "scenario's settings; *RMS* is the board points the loop used against their",
-        "true projections, over every iteration; *RSS* the peak resident memory of the",
-        "run (GNU time).",
+        "true projections, over every iteration; *RSS* the peak resident memory (GNU",
+        "time) of bench-loop, which adds the bare pass and a second renderer, and",
+        f"*run RSS* that of the scenario's own run (`vsphere simulate SCENARIO --set sim.max_iterations={args.iterations}",
+        "--set sim.tol=1e-12`), in MB of 10⁶ bytes. `vsphere` runs OpenCV's videoio and",
+        "ccalib in its helper `vsphere-opencv` (src/opencv_child/), so neither run",
+        "loads their shared libraries.",
         "",
-        "| scenario | loop median ms | p95 ms | Hz | render ms | detect ms | bare ms | loop / bare | RMS px | RSS MiB | off: median ms | off: Hz | off: RMS px |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "| scenario | loop median ms | p95 ms | Hz | render ms | detect ms | bare ms | loop / bare | RMS px | RSS MB | run RSS MB | off: median ms | off: Hz | off: RMS px |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for name, on, off in rows:
         if "failed" in on or "failed" in off:
-            lines.append(f"| {name} | {on.get('failed') or off['failed']} | | | | | | | | | | | |")
+            run = f"{on['run_mb']:.1f}" if "run_mb" in on else ""
+            lines.append(f"| {name} | {on.get('failed') or off['failed']} | | | | | | | | | {run} | | | |")
             continue
         lines.append(
             f"| {name} | {on['median']:.3f} | {on['p95']:.3f} | {on['hz']:.1f} | {on['render']:.3f} | {on['detect']:.3f} "
-            f"| {on['bare']:.3f} | {on['ratio']:.3f} | {on['rms']:.4f} | {on['rss']:.0f} "
+            f"| {on['bare']:.3f} | {on['ratio']:.3f} | {on['rms']:.4f} | {on['rss']:.1f} | {on['run_mb']:.1f} "
             f"| {off['median']:.3f} | {off['hz']:.1f} | {off['rms']:.4f} |"
         )
     slow = [name for name, on, _ in rows if "failed" not in on and on["hz"] < 100]
-    heavy = [name for name, on, _ in rows if "failed" not in on and on["rss"] > 100]
+    heavy = [name for name, on, _ in rows if on["run_mb"] > 100]
     lines += [
         "",
         f"Below 100 Hz: {', '.join(slow) if slow else 'none'}.",
-        f"Above 100 MiB resident: {', '.join(heavy) if heavy else 'none'}.",
+        f"Runs above 100 MB resident: {', '.join(heavy) if heavy else 'none'}.",
         "",
     ]
     (ROOT / args.out).write_text("\n".join(lines))

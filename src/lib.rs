@@ -44,6 +44,7 @@ pub mod homography;
 pub mod jpeg;
 pub mod lift;
 pub mod observe;
+pub mod opencv_child;
 pub mod pipeline;
 pub mod plot;
 pub mod realism;

@@ -433,7 +433,9 @@ def process(
     ``tags``, ``e``, ``velocity``, ``s``, ``theta_u_current_from_desired``,
     ``normal_desired``, … Each frame is processed as the iterator reaches
     it; ``len()`` gives the frame count (a video's as its container
-    announces it)."""
+    announces it). Videos are decoded by the helper ``vsphere-opencv``
+    (built with the command line), found through ``VSPHERE_OPENCV`` or on
+    the PATH."""
     return _vsphere.Process(
         _path(calibration, "calibration"),
         _path(board, "board"),

@@ -7,7 +7,7 @@
 //! |---|---|---|
 //! | `pinhole` (unified, ξ = 0) | `cv::calibrateCamera` | K |
 //! | `pinhole-radtan` | `cv::calibrateCamera` | K, k1, k2, p1, p2, k3 |
-//! | `unified` | `cv::omnidir::calibrate` (contrib ccalib, Mei's model) | K, ξ |
+//! | `unified` | `cv::omnidir::calibrate` (contrib ccalib, Mei's model; run by the helper, [`crate::opencv_child::omnidir`]) | K, ξ |
 //! | `unified-radtan` | `cv::omnidir::calibrate` | K, ξ, k1, k2, p1, p2 |
 //! | `kannala-brandt` | `cv::fisheye::calibrate` | K, k1..k4 |
 //!
@@ -24,7 +24,8 @@ use crate::camera::{
     UnifiedParams, UnifiedRadtanParams,
 };
 use crate::geometry::Pose;
-use nalgebra::{Translation3, UnitQuaternion};
+use crate::opencv_child::omnidir;
+use nalgebra::{Matrix3, Translation3, UnitQuaternion, Vector3};
 use opencv::core::{Mat, Size, TermCriteria, TermCriteria_Type, Vec2d, Vec3d, Vector};
 use opencv::prelude::*;
 
@@ -52,13 +53,18 @@ pub struct OpenCvCalibration {
     pub residuals: Vec<(f64, f64)>,
 }
 
+/// Every OpenCV calibration stops after this many iterations…
+const MAX_ITERATIONS: u32 = 300;
+/// …or when a step changes the parameters by less than this.
+const EPSILON: f64 = 1e-10;
+
 fn criteria() -> Result<TermCriteria, OpenCvError> {
     cv(
         "TermCriteria",
         TermCriteria::new(
             TermCriteria_Type::COUNT as i32 + TermCriteria_Type::EPS as i32,
-            300,
-            1e-10,
+            MAX_ITERATIONS as i32,
+            EPSILON,
         ),
     )
 }
@@ -149,41 +155,43 @@ pub fn calibrate(
     let mut d = Mat::default();
     let mut rvecs = Vector::<Mat>::new();
     let mut tvecs = Vector::<Mat>::new();
+    // (θu, t) of camera_from_board per used view, when not in rvecs, tvecs.
+    let mut poses: Option<Vec<(Vector3<f64>, Vector3<f64>)>> = None;
     let (call, config, used) = match label {
         "unified" | "unified-radtan" => {
             let call = "omnidir::calibrate";
-            let (object, image) = point_arrays(call, views)?;
-            let mut xi = Mat::default();
-            let mut idx = Mat::default();
-            let mut flags = opencv::ccalib::CALIB_FIX_SKEW;
-            if label == "unified" {
-                flags |= opencv::ccalib::CALIB_FIX_K1
-                    | opencv::ccalib::CALIB_FIX_K2
-                    | opencv::ccalib::CALIB_FIX_P1
-                    | opencv::ccalib::CALIB_FIX_P2;
-            }
-            cv(
+            let pick =
+                |f: fn(&crate::calibrate::Correspondence) -> [f64; 2]| -> Vec<Vec<[f64; 2]>> {
+                    views
+                        .iter()
+                        .map(|v| v.points.iter().map(f).collect())
+                        .collect()
+                };
+            let request = omnidir::Request {
+                width,
+                height,
+                fix_distortion: label == "unified",
+                board: pick(|c| [c.board.x, c.board.y]),
+                pixels: pick(|c| [c.pixel.x, c.pixel.y]),
+                max_iterations: MAX_ITERATIONS,
+                epsilon: EPSILON,
+            };
+            let solution = omnidir::calibrate(&request).map_err(|e| OpenCvError {
                 call,
-                opencv::ccalib::calibrate(
-                    &object,
-                    &image,
-                    cv_size,
-                    &mut k,
-                    &mut xi,
-                    &mut d,
-                    &mut rvecs,
-                    &mut tvecs,
-                    flags,
-                    criteria()?,
-                    &mut idx,
-                ),
-            )?;
-            let xi = *cv(call, xi.at::<f64>(0))?;
-            let used = (0..idx.total() as i32)
-                .map(|i| cv(call, idx.at::<i32>(i)).map(|&v| v as usize))
-                .collect::<Result<Vec<_>, _>>()?;
-            let km = matrix3(call, &k)?;
-            let c = coefficients(call, &d)?;
+                message: e.to_string(),
+            })?;
+            let km = Matrix3::from_fn(|i, j| solution.k[i][j]);
+            let c = solution.d.clone();
+            let xi = solution.xi;
+            let used = solution.used.clone();
+            poses = Some(
+                solution
+                    .rvecs
+                    .iter()
+                    .zip(&solution.tvecs)
+                    .map(|(r, t)| (Vector3::from(*r), Vector3::from(*t)))
+                    .collect(),
+            );
             let (fu, fv, skew, u0, v0) =
                 (km[(0, 0)], km[(1, 1)], km[(0, 1)], km[(0, 2)], km[(1, 2)]);
             let config = if label == "unified" {
@@ -340,11 +348,18 @@ pub fn calibrate(
         call,
         message: format!("returned an invalid camera: {e}"),
     })?;
+    let poses = match poses {
+        Some(poses) => poses,
+        None => (0..used.len())
+            .map(|n| {
+                let rvec = vector3(call, &cv(call, rvecs.get(n))?)?;
+                Ok((rvec, vector3(call, &cv(call, tvecs.get(n))?)?))
+            })
+            .collect::<Result<Vec<_>, OpenCvError>>()?,
+    };
     let mut sum = (0.0, 0usize);
     let mut residuals = Vec::new();
-    for (n, &i) in used.iter().enumerate() {
-        let rvec = vector3(call, &cv(call, rvecs.get(n))?)?;
-        let tvec = vector3(call, &cv(call, tvecs.get(n))?)?;
+    for (&i, &(rvec, tvec)) in used.iter().zip(&poses) {
         let pose = Pose::from_parts(
             Translation3::from(tvec),
             UnitQuaternion::from_scaled_axis(rvec),

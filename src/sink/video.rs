@@ -1,6 +1,7 @@
 //! A run people can watch: every frame with the points seen, their
 //! desired positions and their trails drawn ([`crate::plot::draw_servo_frame`]),
-//! written through OpenCV's videoio (Debian's OpenCV encodes with FFmpeg).
+//! written by OpenCV's videoio in the helper `vsphere-opencv`
+//! ([`crate::opencv_child`]; Debian's OpenCV encodes with FFmpeg).
 //! The container comes from the ending: `.mp4` (MPEG-4 part 2, `mp4v`),
 //! `.avi` (Motion JPEG), `.mkv` (FFV1, lossless).
 
@@ -8,11 +9,12 @@ use super::SinkError;
 use crate::board::PointName;
 use crate::camera::Pixel;
 use crate::observe::ImagePoint;
+use crate::opencv_child::wire::Encoded;
+use crate::opencv_child::Child;
 use crate::render::GrayImage;
-use opencv::core::{Mat, Size};
-use opencv::prelude::{MatTraitConst, VideoWriterTrait, VideoWriterTraitConst};
-use opencv::videoio::VideoWriter;
 use std::collections::BTreeMap;
+use std::ffi::OsStr;
+use std::io::Write;
 use std::path::{Path, PathBuf};
 
 /// The endings a video can be written with, and their codecs.
@@ -25,16 +27,13 @@ pub const VIDEO_CODECS: &[(&str, [char; 4])] = &[
 /// A video being written.
 pub struct VideoSink {
     path: PathBuf,
-    writer: VideoWriter,
+    /// The helper, until the file is closed.
+    writer: Option<Child>,
     size: (u32, u32),
     desired: Vec<ImagePoint>,
     trails: BTreeMap<PointName, Vec<Pixel>>,
     frames: usize,
 }
-
-// SAFETY: the writer is owned by this value alone and used only through
-// `&mut self`; OpenCV's VideoWriter keeps no thread-affine state.
-unsafe impl Send for VideoSink {}
 
 impl VideoSink {
     /// Create `path` for frames of `size` (width, height) at `fps`, with the
@@ -61,26 +60,29 @@ impl VideoSink {
                 "a video ends in one of {endings:?}, not `.{ending}`"
             )));
         };
-        let fourcc = VideoWriter::fourcc(c[0], c[1], c[2], c[3]).map_err(|e| bad(e.to_string()))?;
-        let (w, h) = (size.0 as i32, size.1 as i32);
-        let writer = VideoWriter::new_with_backend(
+        let fourcc: String = c.iter().collect();
+        let (fps, width, height) = (fps.to_string(), size.0.to_string(), size.1.to_string());
+        let args: Vec<&OsStr> = vec![
+            OsStr::new("encode"),
             path.as_os_str(),
-            opencv::videoio::CAP_FFMPEG,
-            fourcc,
-            fps,
-            Size::new(w, h),
-            true,
-        )
-        .map_err(|e| bad(e.to_string()))?;
-        if !writer.is_opened().unwrap_or(false) {
-            return Err(bad(format!(
-                "OpenCV's videoio cannot write {}{}{}{} into .{ending} here",
-                c[0], c[1], c[2], c[3]
-            )));
+            OsStr::new(&fps),
+            OsStr::new(&width),
+            OsStr::new(&height),
+            OsStr::new(&fourcc),
+        ];
+        let mut writer = Child::start(&args).map_err(|e| bad(e.to_string()))?;
+        let line = writer
+            .line("opening the video")
+            .map_err(|e| bad(e.to_string()))?;
+        match Encoded::parse(&line) {
+            Ok(Encoded::Ready) => {}
+            Ok(Encoded::Error(why)) => return Err(bad(why)),
+            Ok(Encoded::Done(_)) => return Err(bad(format!("unexpected line `{line}`"))),
+            Err(why) => return Err(bad(why)),
         }
         Ok(Self {
             path: path.to_path_buf(),
-            writer,
+            writer: Some(writer),
             size,
             desired: desired.to_vec(),
             trails: BTreeMap::new(),
@@ -114,19 +116,27 @@ impl VideoSink {
             .pixels()
             .flat_map(|p| [p.0[2], p.0[1], p.0[0]])
             .collect();
-        let (w, h) = (self.size.0 as i32, self.size.1 as i32);
-        let flat = Mat::new_rows_cols_with_data(h, w * 3, &bgr)
-            .map_err(|e| SinkError::write(&self.path, e))?;
-        let frame = flat
-            .reshape(3, h)
-            .map_err(|e| SinkError::write(&self.path, e))?;
-        self.writer
-            .write(
-                &frame
-                    .try_clone()
-                    .map_err(|e| SinkError::write(&self.path, e))?,
-            )
-            .map_err(|e| SinkError::write(&self.path, e))?;
+        let Some(writer) = self.writer.as_mut() else {
+            return Err(SinkError::write(&self.path, "the video is already closed"));
+        };
+        let sent = match writer.stdin() {
+            Some(stdin) => stdin.write_all(&bgr),
+            None => Err(std::io::ErrorKind::BrokenPipe.into()),
+        };
+        if let Err(e) = sent {
+            // The helper stopped: its last line says why.
+            let why = match writer.line("encoding") {
+                Ok(line) => Encoded::parse(&line)
+                    .map(|said| match said {
+                        Encoded::Error(why) => why,
+                        other => format!("{e} (it said `{}`)", other.line()),
+                    })
+                    .unwrap_or_else(|why| why),
+                Err(broken) => broken.to_string(),
+            };
+            self.writer = None;
+            return Err(SinkError::write(&self.path, why));
+        }
         self.frames += 1;
         Ok(())
     }
@@ -138,14 +148,32 @@ impl VideoSink {
 
     /// Close the file (the container's index is written then).
     pub fn finish(&mut self) -> Result<(), SinkError> {
-        self.writer
-            .release()
-            .map_err(|e| SinkError::write(&self.path, e))
+        let Some(mut writer) = self.writer.take() else {
+            return Ok(());
+        };
+        writer.close_stdin();
+        let bad = |why: String| SinkError::write(&self.path, why);
+        let line = writer
+            .line("closing the video")
+            .map_err(|e| bad(e.to_string()))?;
+        match Encoded::parse(&line).map_err(bad)? {
+            Encoded::Done(n) if n == self.frames => {}
+            Encoded::Done(n) => {
+                return Err(bad(format!("{n} frames written of {}", self.frames)));
+            }
+            Encoded::Error(why) => return Err(bad(why)),
+            Encoded::Ready => return Err(bad(format!("unexpected line `{line}`"))),
+        }
+        writer
+            .wait("closing the video")
+            .map_err(|e| bad(e.to_string()))
     }
 }
 
 impl Drop for VideoSink {
+    /// A sink dropped without [`VideoSink::finish`] (a run that failed)
+    /// still closes its file, so that the frames written so far play.
     fn drop(&mut self) {
-        let _ = self.writer.release();
+        let _ = self.finish();
     }
 }
