@@ -56,14 +56,14 @@ pub struct RaycastRenderer {
     /// The frame last rendered by `render_moving_window` with only part of
     /// it cast, for `complete_frame`: its pose and number.
     pending: Option<(Pose, u64)>,
-    /// The rays through the pixel corners, (W + 1) × (H + 1), row-major, in
-    /// [`RayBatch`]'s coordinates. For [`RayLayout::Unified`] only the one
-    /// coordinate of each that is not affine in the corner's column and row
-    /// (the ray through corner (col − ½, row − ½) is (x, y, z) with (x, y)
-    /// its normalised coordinates and z this table's entry,
-    /// [`crate::camera::UnifiedCamera::ray_z`]): 8 bytes a corner instead
-    /// of a whole ray's 24. NaN where the corner cannot be lifted. Empty
-    /// for a perspective camera (ξ = 0), whose every entry is 1.
+    /// For [`RayLayout::General`], the third coordinates of the rays
+    /// through the pixel corners, (W + 1) × (H + 1), row-major, in
+    /// [`RayBatch`]'s coordinates; NaN where the corner cannot be lifted.
+    /// Empty for [`RayLayout::Unified`], whose ray through corner
+    /// (col − ½, row − ½) is (x, y, z) with (x, y) its normalised
+    /// coordinates and z the closed form
+    /// [`crate::camera::UnifiedCamera::ray_z`] (1 for ξ = 0), computed as
+    /// the corner is cast.
     corner_ray_z: Vec<f64>,
     /// For [`RayLayout::General`], the first two coordinates of those rays
     /// (empty otherwise).
@@ -551,13 +551,13 @@ impl RaycastRenderer {
         let layout = camera.ray_layout();
         let general = layout == RayLayout::General;
         let (w, h) = (size.width as usize + 1, size.height as usize + 1);
-        // A perspective camera's every ray_z is 1: no table (10.7 MB at
-        // 1304 × 1022).
-        let perspective = matches!(layout, RayLayout::Unified(u) if u.xi() == 0.0);
-        let mut corner_ray_z = if perspective {
-            Vec::new()
-        } else {
+        // The unified model's ray_z is a closed form, computed where it is
+        // needed: only lens models keep a table (24 bytes a corner, 32 MB
+        // at 1304 × 1022).
+        let mut corner_ray_z = if general {
             vec![f64::NAN; w * h]
+        } else {
+            Vec::new()
         };
         let mut corner_ray_xy = if general {
             vec![[0.0; 2]; w * h]
@@ -1119,7 +1119,7 @@ impl RaycastRenderer {
         let width = self.camera.size().width as usize;
         let v = row as f64 - 0.5;
         let first = row * (width + 1) + first_col;
-        // None for a perspective camera, whose ray_z is 1.
+        // None for the unified model, whose ray_z is computed here.
         let zs = self.corner_ray_z.get(first..first + line.len());
         let xys = self.corner_ray_xy.get(first..first + line.len());
         let mut cast = |from: usize, to: usize, line: &mut [f32]| {
@@ -1130,14 +1130,14 @@ impl RaycastRenderer {
                     Some(xys) => {
                         for (i, col) in (start..end).enumerate() {
                             [rays.u[i], rays.v[i]] = xys[col];
-                            rays.z[i] = zs.map_or(1.0, |zs| zs[col]);
+                            rays.z[i] = zs.map_or(f64::NAN, |zs| zs[col]);
                         }
                     }
                     None => {
                         for (i, col) in (start..end).enumerate() {
-                            rays.u[i] = (first_col + col) as f64 - 0.5;
-                            rays.v[i] = v;
-                            rays.z[i] = zs.map_or(1.0, |zs| zs[col]);
+                            let u = (first_col + col) as f64 - 0.5;
+                            (rays.u[i], rays.v[i], rays.z[i]) =
+                                batch_ray(&self.camera, &self.layout, u, v);
                         }
                     }
                 }
