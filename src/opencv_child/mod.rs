@@ -5,7 +5,7 @@
 //! Debian's builds of those two modules depend on about 240 shared
 //! libraries (FFmpeg, GStreamer, GDAL, Qt, DICOM readers…). Linked into
 //! `vsphere`, they were loaded by every run, video or not, and held
-//! 68 MiB of its resident memory before the first frame. `vsphere` links
+//! 66 MiB of its resident memory before the first frame. `vsphere` links
 //! only OpenCV's core, imgproc and calib3d; a video read or written, or an
 //! omnidir calibration, starts the helper and talks to it through pipes
 //! in the line formats of [`wire`]. The helper's source is
