@@ -91,19 +91,16 @@ fn a_missing_helper_is_named_with_how_to_get_it() {
     // Reading a video needs it too.
     let video = dir.path().join("clip.mp4");
     std::fs::write(&video, b"frames").expect("write");
-    let output = common::command(dir.path())
-        .env("VSPHERE_OPENCV", &missing)
-        .arg("process")
-        .arg("--calib")
-        .arg(common::root().join("calib/paper-perspective.toml"))
-        .arg("--board")
-        .arg(common::root().join("datasets/boards/paper-3x3.toml"))
-        .arg("--desired")
-        .arg(common::root().join("datasets/sequences/exp1-perspective/desired.png"))
-        .arg("--frames")
-        .arg(&video)
-        .output()
-        .expect("vsphere runs");
+    let output = common::process_command(
+        dir.path(),
+        &common::root().join("datasets/sequences/exp1-perspective/desired.png"),
+        video.to_str().unwrap(),
+        &common::root().join("datasets/scenarios/exp1-images-ideal.toml"),
+        &[],
+    )
+    .env("VSPHERE_OPENCV", &missing)
+    .output()
+    .expect("vsphere runs");
     let stderr = String::from_utf8_lossy(&output.stderr);
     assert!(matches!(output.status.code(), Some(1 | 2)), "{stderr}");
     assert!(
@@ -130,10 +127,7 @@ fn a_helper_from_another_build_is_refused() {
 #[test]
 fn a_helper_that_fails_while_encoding_is_reported_not_a_signal() {
     let dir = tempfile::tempdir().expect("a folder");
-    let greeting = format!(
-        "vsphere-opencv wire 1 vsphere {}",
-        env!("CARGO_PKG_VERSION")
-    );
+    let greeting = vsphere::opencv_child::wire::greeting();
     // It takes the first 1000 bytes of the first frame (a frame is 4 MB),
     // then stops with an error, its socket closed under the writer.
     let helper = fake_helper(

@@ -27,6 +27,18 @@ pub fn vsphere(args: &[&str], cwd: &Path) -> Output {
 /// board, the `desired` image, the `frames` folder or glob and the stages
 /// of `config`, then `extra` (e.g. `--out v.csv`); see [`run`].
 pub fn process(cwd: &Path, desired: &Path, frames: &str, config: &Path, extra: &[&str]) -> Output {
+    run(&mut process_command(cwd, desired, frames, config, extra))
+}
+
+/// The command [`process`] runs, for a test that adds to it (an
+/// environment variable) before running it.
+pub fn process_command(
+    cwd: &Path,
+    desired: &Path,
+    frames: &str,
+    config: &Path,
+    extra: &[&str],
+) -> Command {
     let calib = root().join("calib/paper-perspective.toml");
     let board = root().join("datasets/boards/paper-3x3.toml");
     let mut command = command(cwd);
@@ -42,7 +54,7 @@ pub fn process(cwd: &Path, desired: &Path, frames: &str, config: &Path, extra: &
         .arg("--config")
         .arg(config)
         .args(extra);
-    run(&mut command)
+    command
 }
 
 /// Run `command` to its end, then check every text file it wrote (below
