@@ -334,7 +334,7 @@ pub fn observe_image(
     board: &Board,
     camera: &dyn CentralCamera,
 ) -> Observation {
-    let detections = detector.detect_board(image, board.tag_ids().count());
+    let detections = detector.detect_board(image, &board.tag_ids().collect::<Vec<_>>());
     observe_tags(board, &detections, refinement, image, camera)
 }
 

@@ -111,9 +111,10 @@ pub fn calibrate_shots(
         return Err(ShotError::NoImages);
     }
     let mut tag_detector = detector.build()?;
+    let board_ids: Vec<u32> = board.tag_ids().collect();
     let detections: Vec<Vec<TagDetection>> = shots
         .iter()
-        .map(|s| tag_detector.detect_board(&s.image, board.tag_ids().count()))
+        .map(|s| tag_detector.detect_board(&s.image, &board_ids))
         .collect();
     let options = CalibrationOptions { model, size };
     // observe_tags needs a camera only to refine; none is refined here.

@@ -380,7 +380,10 @@ mod tests {
         for (i, image) in images.iter().enumerate() {
             let side = smallest_tag_side(&whole.detect(image)).unwrap();
             assert!(side > DECIMATE_2_SIDE_PX, "image {i}: {side} px tags");
-            let (a, b) = (adapted.detect_board(image, 9), whole.detect(image));
+            let (a, b) = (
+                adapted.detect_board(image, &(0..9).collect::<Vec<_>>()),
+                whole.detect(image),
+            );
             assert_eq!(a.len(), 9, "image {i}");
             for x in &a {
                 let y = b.iter().find(|y| y.id == x.id).unwrap();

@@ -17,7 +17,9 @@ pub use self::apriltag::{
 };
 pub use great_circle::{refine_tag, KeptRaw, Refined, MAX_EDGE_FIT_RMS};
 pub use kornia::{pixel_from_kornia, KorniaConfig, KorniaDetector, KorniaSearch, TAG_FRAME_CORNER};
-pub use track::{smallest_tag_side, track_window, TrackCounts, Tracking, WindowSearch};
+pub use track::{
+    board_tags_found, smallest_tag_side, track_window, TrackCounts, Tracking, WindowSearch,
+};
 
 use crate::board::{Board, PointName};
 use crate::camera::{CentralCamera, Pixel, PixelWindow};
@@ -49,10 +51,11 @@ pub trait TagDetector: Send {
     /// Every tag found in `image`, unfiltered.
     fn detect(&mut self, image: &GrayImage) -> Vec<TagDetection>;
 
-    /// Every tag found in `image` of a board with `expected` tags: a
-    /// detector may search harder when it finds fewer (by default it does
-    /// not).
-    fn detect_board(&mut self, image: &GrayImage, _expected: usize) -> Vec<TagDetection> {
+    /// Every tag found in `image` of a board whose tags have the ids
+    /// `board_ids`: a detector may search harder when it finds fewer of
+    /// them (by default it does not), and a tracking one tracks only them,
+    /// not the other tags in view.
+    fn detect_board(&mut self, image: &GrayImage, _board_ids: &[u32]) -> Vec<TagDetection> {
         self.detect(image)
     }
 

@@ -109,13 +109,20 @@ pub struct TrackCounts {
 /// the tracked tags. A tag that enters the image far from the tracked ones
 /// is found at the next whole-image search. With tracking and adaptation
 /// on, a whole-image search for a board ([`TagDetector::detect_board`]) is
-/// made at coarse settings first and kept when it finds every tag.
+/// made at coarse settings first and kept when it finds every tag of the
+/// board. Searching for a board, it tracks the board's tags only: other
+/// tags in view (a distractor) neither widen the window nor, when the
+/// window loses them, force a whole-image search.
 pub struct Tracking<S> {
     search: S,
     track: bool,
     adapt: bool,
-    /// The last detections (with `track`).
+    /// The last detections (with `track`), of the board's tags only once
+    /// a board was searched for.
     last: Vec<TagDetection>,
+    /// The ids of the board last searched for ([`TagDetector::detect_board`]);
+    /// None after a plain [`TagDetector::detect`].
+    board_ids: Option<Vec<u32>>,
     /// The window search of [`TagDetector::detect_tracked`] missed: the
     /// next whole-image call does not search the window again.
     window_missed: bool,
@@ -131,6 +138,7 @@ impl<S: WindowSearch> Tracking<S> {
             track,
             adapt,
             last: Vec::new(),
+            board_ids: None,
             window_missed: false,
             counts: TrackCounts::default(),
         }
@@ -171,13 +179,13 @@ impl<S: WindowSearch> Tracking<S> {
     }
 
     /// With tracking and `adapt`, the whole image at the coarsest settings the search
-    /// has for large tags, kept when it finds `expected` tags or more:
+    /// has for large tags, kept when it finds every one of `board_ids`:
     /// the first image of a loop, or one after the tags were lost, where no
     /// tracked size says which settings suffice.
     fn search_whole_coarse(
         &mut self,
         image: &GrayImage,
-        expected: usize,
+        board_ids: &[u32],
     ) -> Option<Vec<TagDetection>> {
         if !(self.track && self.adapt && self.search.adapts_to(f64::INFINITY)) {
             return None;
@@ -185,7 +193,7 @@ impl<S: WindowSearch> Tracking<S> {
         self.counts.coarse.0 += 1;
         let whole = PixelWindow::whole(image.width() as usize, image.height() as usize);
         let found = self.search.search(image, whole, Some(f64::INFINITY));
-        if found.len() >= expected {
+        if board_tags_found(&found, board_ids) >= board_ids.len() {
             Some(found)
         } else {
             self.counts.coarse.1 += 1;
@@ -194,11 +202,12 @@ impl<S: WindowSearch> Tracking<S> {
     }
 
     /// [`TagDetector::detect`], with a coarse whole-image search first
-    /// when there is nothing to track and `expected` tags are known.
+    /// when there is nothing to track and the board's ids are known; only
+    /// the board's tags are tracked then.
     fn detect_expecting(
         &mut self,
         image: &GrayImage,
-        expected: Option<usize>,
+        board_ids: Option<&[u32]>,
     ) -> Vec<TagDetection> {
         let window_missed = std::mem::take(&mut self.window_missed);
         let tracked = if !self.track || window_missed {
@@ -208,41 +217,67 @@ impl<S: WindowSearch> Tracking<S> {
         };
         let detections = match tracked {
             Some(found) => found,
-            None => match expected.and_then(|n| self.search_whole_coarse(image, n)) {
+            None => match board_ids.and_then(|ids| self.search_whole_coarse(image, ids)) {
                 Some(found) => found,
                 None => self.search_whole(image),
             },
         };
         if self.track {
-            self.last = detections.clone();
+            self.track_from(&detections);
         }
         detections
     }
+
+    /// Track `detections`: only the board's tags when a board is searched
+    /// for.
+    fn track_from(&mut self, detections: &[TagDetection]) {
+        self.last = match &self.board_ids {
+            Some(ids) => detections
+                .iter()
+                .filter(|d| ids.contains(&d.id))
+                .cloned()
+                .collect(),
+            None => detections.to_vec(),
+        };
+    }
+}
+
+/// How many of `detections` are tags of `board_ids` (each id once).
+pub fn board_tags_found(detections: &[TagDetection], board_ids: &[u32]) -> usize {
+    board_ids
+        .iter()
+        .filter(|id| detections.iter().any(|d| d.id == **id))
+        .count()
 }
 
 impl<S: WindowSearch> TagDetector for Tracking<S> {
     fn detect(&mut self, image: &GrayImage) -> Vec<TagDetection> {
+        self.board_ids = None;
         self.detect_expecting(image, None)
     }
 
     /// [`TagDetector::detect`] (where a whole-image search is due, with
-    /// `adapt` first at coarse settings, kept when it finds `expected`
-    /// tags), then, with fewer than `expected` tags found, the whole image
-    /// again at finer settings ([`WindowSearch::search_finer`]), kept when
-    /// it finds more.
-    fn detect_board(&mut self, image: &GrayImage, expected: usize) -> Vec<TagDetection> {
-        let found = self.detect_expecting(image, Some(expected));
-        if found.len() >= expected {
+    /// `adapt` first at coarse settings, kept when it finds every tag of
+    /// the board), then, with some of the board's tags missing, the whole
+    /// image again at finer settings ([`WindowSearch::search_finer`]), kept
+    /// when it finds more of them.
+    fn detect_board(&mut self, image: &GrayImage, board_ids: &[u32]) -> Vec<TagDetection> {
+        if self.board_ids.as_deref() != Some(board_ids) {
+            self.board_ids = Some(board_ids.to_vec());
+        }
+        let found = self.detect_expecting(image, Some(board_ids));
+        let on_board = board_tags_found(&found, board_ids);
+        if on_board >= board_ids.len() {
             return found;
         }
         let Some(more) = self.search.search_finer(image) else {
             return found;
         };
         self.counts.finer.0 += 1;
-        if more.len() > found.len() {
+        if board_tags_found(&more, board_ids) > on_board {
             self.counts.finer.1 += 1;
             if self.track {
-                self.last = more.clone();
+                self.track_from(&more);
             }
             more
         } else {
@@ -264,7 +299,7 @@ impl<S: WindowSearch> TagDetector for Tracking<S> {
         }
         match self.search_tracked(image) {
             Some(found) => {
-                self.last = found.clone();
+                self.track_from(&found);
                 Some(found)
             }
             None => {
@@ -293,5 +328,134 @@ impl<S: WindowSearch> TagDetector for Tracking<S> {
             );
         }
         s
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::camera::Pixel;
+
+    /// A search over a fixed set of tags: it finds those whose four
+    /// corners lie in the window, and counts the pixels it was asked to
+    /// search.
+    struct FixedTags {
+        tags: Vec<TagDetection>,
+        searched_px: usize,
+    }
+
+    fn tag(id: u32, x: f64, y: f64, side: f64) -> TagDetection {
+        let corners = [(0.0, 0.0), (side, 0.0), (side, side), (0.0, side)]
+            .map(|(dx, dy)| Pixel::new(x + dx, y + dy));
+        TagDetection {
+            id,
+            corners,
+            centre: Pixel::new(x + 0.5 * side, y + 0.5 * side),
+            decision_margin: 50.0,
+            hamming: 0,
+        }
+    }
+
+    impl WindowSearch for FixedTags {
+        fn search(
+            &mut self,
+            _image: &GrayImage,
+            window: PixelWindow,
+            _smallest_side: Option<f64>,
+        ) -> Vec<TagDetection> {
+            self.searched_px += window.area();
+            let inside = |p: &Pixel| {
+                p.x >= window.x0 as f64
+                    && p.x < window.x1 as f64
+                    && p.y >= window.y0 as f64
+                    && p.y < window.y1 as f64
+            };
+            self.tags
+                .iter()
+                .filter(|t| t.corners.iter().all(inside))
+                .cloned()
+                .collect()
+        }
+
+        fn adapts_to(&self, _smallest_side: f64) -> bool {
+            false
+        }
+
+        fn describe(&self) -> String {
+            "fixed".into()
+        }
+    }
+
+    /// A 3 × 3 board of 40 px tags in the middle of a 1000 × 800 image and
+    /// two other tags (ids 100, 101) in its opposite corners.
+    fn scene() -> Tracking<FixedTags> {
+        let mut tags: Vec<TagDetection> = (0..9)
+            .map(|i| {
+                tag(
+                    i,
+                    400.0 + 60.0 * f64::from(i % 3),
+                    300.0 + 60.0 * f64::from(i / 3),
+                    40.0,
+                )
+            })
+            .collect();
+        tags.push(tag(100, 10.0, 10.0, 40.0));
+        tags.push(tag(101, 940.0, 740.0, 40.0));
+        Tracking::with(
+            FixedTags {
+                tags,
+                searched_px: 0,
+            },
+            true,
+            false,
+        )
+    }
+
+    /// Searching for the board tracks its tags only: the window holds the
+    /// board and not the other tags in the image's corners, and every
+    /// image after the first is searched in it, not whole.
+    #[test]
+    fn a_board_search_tracks_the_boards_tags_only() {
+        let image = GrayImage::new(1000, 800);
+        let board: Vec<u32> = (0..9).collect();
+        let mut tracking = scene();
+        let first = tracking.detect_board(&image, &board);
+        assert_eq!(first.len(), 11, "the whole image shows every tag");
+        let window = tracking.tracking_window(1000, 800).expect("a window");
+        assert!(
+            window.x0 >= 300 && window.x1 <= 620 && window.y0 >= 200 && window.y1 <= 520,
+            "{window:?}"
+        );
+        for frame in 0..5 {
+            let found = tracking
+                .detect_tracked(&image)
+                .expect("the window finds the board");
+            assert_eq!(board_tags_found(&found, &board), 9, "frame {frame}");
+        }
+        assert_eq!(tracking.counts().whole, 1);
+        assert_eq!(tracking.search.searched_px, 1000 * 800 + 5 * window.area());
+    }
+
+    /// A plain detection tracks every tag it found: the window then spans
+    /// the other tags too, too much of the image to be worth a window.
+    #[test]
+    fn a_plain_detection_tracks_every_tag() {
+        let image = GrayImage::new(1000, 800);
+        let mut tracking = scene();
+        assert_eq!(tracking.detect(&image).len(), 11);
+        assert_eq!(tracking.tracking_window(1000, 800), None);
+    }
+
+    /// Counting a board's tags ignores other ids and repeated ones.
+    #[test]
+    fn board_tags_are_counted_by_id() {
+        let found = vec![
+            tag(1, 0.0, 0.0, 10.0),
+            tag(1, 50.0, 0.0, 10.0),
+            tag(7, 0.0, 0.0, 10.0),
+        ];
+        assert_eq!(board_tags_found(&found, &[0, 1, 2]), 1);
+        assert_eq!(board_tags_found(&found, &[1, 7]), 2);
+        assert_eq!(board_tags_found(&[], &[1]), 0);
     }
 }

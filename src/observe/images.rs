@@ -3,7 +3,7 @@
 use super::{projection::true_pixels, Frame, Observation, ObserveTimings, Observer};
 use crate::board::Board;
 use crate::camera::Camera;
-use crate::detect::{observe_tags, CornerRefinement, TagDetector};
+use crate::detect::{board_tags_found, observe_tags, CornerRefinement, TagDetector};
 use crate::geometry::Pose;
 use crate::render::Renderer;
 use std::sync::Arc;
@@ -57,7 +57,7 @@ impl Observer for ImagesObserver {
         camera_velocity: &nalgebra::Vector6<f64>,
     ) -> Observation {
         let clock = Instant::now();
-        let expected = self.board.tag_ids().count();
+        let board_ids: Vec<u32> = self.board.tag_ids().collect();
         let size = self.camera.size();
         let window = if self.whole_frames {
             None
@@ -81,14 +81,14 @@ impl Observer for ImagesObserver {
                 let tracked = self
                     .detector
                     .detect_tracked(&image)
-                    .filter(|found| found.len() >= expected);
+                    .filter(|found| board_tags_found(found, &board_ids) == board_ids.len());
                 lap(&mut detect, &mut since);
                 match tracked {
                     Some(found) => (image, found),
                     None => {
                         self.renderer.complete_frame(&mut image);
                         lap(&mut render, &mut since);
-                        let found = self.detector.detect_board(&image, expected);
+                        let found = self.detector.detect_board(&image, &board_ids);
                         lap(&mut detect, &mut since);
                         (image, found)
                     }
@@ -99,7 +99,7 @@ impl Observer for ImagesObserver {
                     .renderer
                     .render_moving(current_from_board, camera_velocity);
                 lap(&mut render, &mut since);
-                let found = self.detector.detect_board(&image, expected);
+                let found = self.detector.detect_board(&image, &board_ids);
                 lap(&mut detect, &mut since);
                 (image, found)
             }
