@@ -674,6 +674,50 @@ impl PixelWindow {
     pub fn rows(&self, width: usize) -> impl Iterator<Item = std::ops::Range<usize>> + '_ {
         (self.y0..self.y1).map(move |row| row * width + self.x0..row * width + self.x1)
     }
+
+    /// Its width (0 when empty).
+    pub fn width(&self) -> usize {
+        self.x1.saturating_sub(self.x0)
+    }
+
+    /// Its height (0 when empty).
+    pub fn height(&self) -> usize {
+        self.y1.saturating_sub(self.y0)
+    }
+
+    /// Whether pixel (x, y) is in it.
+    pub fn contains(&self, x: usize, y: usize) -> bool {
+        (self.x0..self.x1).contains(&x) && (self.y0..self.y1).contains(&y)
+    }
+
+    /// Grown by `margin` pixels on every side, within a `width` × `height`
+    /// image (an empty window stays empty).
+    pub fn grown(&self, margin: usize, width: usize, height: usize) -> Self {
+        if self.is_empty() {
+            return Self::EMPTY;
+        }
+        Self {
+            x0: self.x0.saturating_sub(margin),
+            y0: self.y0.saturating_sub(margin),
+            x1: (self.x1 + margin).min(width),
+            y1: (self.y1 + margin).min(height),
+        }
+    }
+
+    /// The smallest window of whole `block` × `block` tiles of a `width` ×
+    /// `height` image (tiles from its top-left pixel, cut short at its right
+    /// and bottom edges) that holds this one.
+    pub fn to_blocks(&self, block: usize, width: usize, height: usize) -> Self {
+        if self.is_empty() || block == 0 {
+            return *self;
+        }
+        Self {
+            x0: self.x0 - self.x0 % block,
+            y0: self.y0 - self.y0 % block,
+            x1: self.x1.div_ceil(block).saturating_mul(block).min(width),
+            y1: self.y1.div_ceil(block).saturating_mul(block).min(height),
+        }
+    }
 }
 
 #[cfg(test)]
@@ -722,5 +766,31 @@ mod tests {
             assert!(w.is_empty() && w.area() == 0);
         }
         assert_eq!(PixelWindow::whole(100, 50).area(), 5000);
+    }
+
+    #[test]
+    fn windows_grow_within_the_image_and_snap_to_tiles() {
+        let w = PixelWindow {
+            x0: 10,
+            y0: 3,
+            x1: 21,
+            y1: 9,
+        };
+        assert_eq!((w.width(), w.height()), (11, 6));
+        assert!(w.contains(10, 3) && w.contains(20, 8) && !w.contains(21, 8) && !w.contains(9, 5));
+        let g = w.grown(4, 24, 50);
+        assert_eq!((g.x0, g.y0, g.x1, g.y1), (6, 0, 24, 13));
+        assert_eq!(PixelWindow::EMPTY.grown(3, 10, 10), PixelWindow::EMPTY);
+        // 8 × 8 tiles of a 100 × 50 image: the last ones are 4 × 2.
+        let t = w.to_blocks(8, 100, 50);
+        assert_eq!((t.x0, t.y0, t.x1, t.y1), (8, 0, 24, 16));
+        let edge = PixelWindow {
+            x0: 97,
+            y0: 49,
+            x1: 100,
+            y1: 50,
+        }
+        .to_blocks(8, 100, 50);
+        assert_eq!((edge.x0, edge.y0, edge.x1, edge.y1), (96, 48, 100, 50));
     }
 }

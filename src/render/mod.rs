@@ -4,9 +4,11 @@
 //! ([`motion`]) and the sensor ([`sensor`]). Every effect is off by
 //! default; with all of them off a render is what it always was.
 
+mod blur;
 pub mod motion;
 mod noise;
 pub mod optics;
+mod plane;
 mod raycast;
 pub mod scene;
 pub mod sensor;

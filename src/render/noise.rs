@@ -83,6 +83,48 @@ impl FrameNoise<'_> {
     }
 }
 
+/// The key of frame `shot` of a renderer seeded with `seed`, for the noise
+/// stream `stream` (streams of one frame are independent).
+pub fn frame_key(seed: u64, shot: u64, stream: u64) -> u64 {
+    finalise(seed ^ finalise(shot.wrapping_add(GROUP_STEP)) ^ finalise(stream))
+}
+
+/// The random numbers of one pixel of one frame: splitmix64 from a state
+/// that hashes the frame's key ([`frame_key`]) and the pixel's row-major
+/// index, so they depend on those two only, as [`PixelNoise`]'s do.
+#[derive(Debug, Clone)]
+pub struct PixelRng(u64);
+
+impl PixelRng {
+    /// The generator of pixel `index` of the frame of `key`.
+    #[inline]
+    pub fn new(key: u64, index: usize) -> Self {
+        Self(finalise(
+            key ^ finalise((index as u64).wrapping_mul(GROUP_STEP)),
+        ))
+    }
+}
+
+impl rand::RngCore for PixelRng {
+    #[inline]
+    fn next_u32(&mut self) -> u32 {
+        (self.next_u64() >> 32) as u32
+    }
+
+    #[inline]
+    fn next_u64(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(GROUP_STEP);
+        finalise(self.0)
+    }
+
+    fn fill_bytes(&mut self, dst: &mut [u8]) {
+        for chunk in dst.chunks_mut(8) {
+            let bytes = self.next_u64().to_le_bytes();
+            chunk.copy_from_slice(&bytes[..chunk.len()]);
+        }
+    }
+}
+
 /// splitmix64's output function: a bijection of 64-bit values whose every
 /// output bit depends on every input bit.
 #[inline]

@@ -4,7 +4,6 @@
 
 use crate::camera::{Camera, Pixel};
 use nalgebra::Vector3;
-use opencv::prelude::*;
 use serde::{Deserialize, Serialize};
 
 /// Options of the optics.
@@ -84,10 +83,6 @@ pub struct DefocusConfig {
 
 /// The widest defocus blur drawn (σ, px); farther from focus stays at it.
 pub const MAX_DEFOCUS_SIGMA: f64 = 8.0;
-
-/// The spacing (px of σ) of the blur levels a defocused image is
-/// interpolated between.
-pub const DEFOCUS_STEP: f64 = 0.25;
 
 impl DefocusConfig {
     /// σ (px) of the blur of an object at `distance` (m; ∞ allowed).
@@ -234,64 +229,18 @@ impl OpticalGain {
         Self { gain, offset }
     }
 
-    /// Apply it to a row-major image.
-    pub fn apply(&self, data: &mut [f32]) {
-        for ((v, g), o) in data.iter_mut().zip(&self.gain).zip(&self.offset) {
+    /// Apply it to `values`, the pixels `first..` (row-major indices) of
+    /// an image.
+    pub fn apply(&self, first: usize, values: &mut [f32]) {
+        let n = values.len();
+        for ((v, g), o) in values
+            .iter_mut()
+            .zip(&self.gain[first..first + n])
+            .zip(&self.offset[first..first + n])
+        {
             *v = *v * g + o;
         }
     }
-}
-
-/// Gaussian blur of a row-major f32 image with OpenCV (reflected borders).
-pub fn gaussian_blur(data: &mut [f32], width: usize, sigma: f64) -> opencv::Result<()> {
-    let rows = (data.len() / width) as i32;
-    let source = Mat::new_rows_cols_with_data(rows, width as i32, data)?.try_clone()?;
-    let mut target = Mat::new_rows_cols_with_data_mut(rows, width as i32, data)?;
-    opencv::imgproc::gaussian_blur(
-        &source,
-        &mut target,
-        opencv::core::Size::new(0, 0),
-        sigma,
-        sigma,
-        opencv::core::BORDER_REFLECT,
-    )
-}
-
-/// Defocus a row-major image whose pixel i shows a point at
-/// `distances[i]` (m, ∞ allowed): each pixel takes the image blurred with
-/// its own σ ([`DefocusConfig::sigma`]), interpolated linearly between the
-/// two nearest of the blurs σ = 0, [`DEFOCUS_STEP`], 2 [`DEFOCUS_STEP`], …
-/// (each pixel gathers from its neighbours with its own σ).
-pub fn defocus(
-    data: &mut [f32],
-    width: usize,
-    distances: &[f32],
-    config: &DefocusConfig,
-) -> opencv::Result<()> {
-    let sigmas: Vec<f32> = distances
-        .iter()
-        .map(|&d| config.sigma(f64::from(d)) as f32)
-        .collect();
-    let largest = sigmas.iter().fold(0f32, |m, &s| m.max(s));
-    let steps = (f64::from(largest) / DEFOCUS_STEP).ceil() as usize;
-    let sharp = data.to_vec();
-    let mut lower = sharp.clone();
-    for j in 0..steps {
-        let mut upper = sharp.clone();
-        gaussian_blur(&mut upper, width, (j + 1) as f64 * DEFOCUS_STEP)?;
-        let (from, to) = (
-            j as f32 * DEFOCUS_STEP as f32,
-            (j + 1) as f32 * DEFOCUS_STEP as f32,
-        );
-        for (i, &s) in sigmas.iter().enumerate() {
-            if s >= from && (s < to || (j + 1 == steps && s <= to)) {
-                let t = (s - from) / (to - from);
-                data[i] = lower[i] * (1.0 - t) + upper[i] * t;
-            }
-        }
-        lower = upper;
-    }
-    Ok(())
 }
 
 #[cfg(test)]
@@ -310,44 +259,6 @@ mod tests {
         assert!((d.sigma(f64::INFINITY) - 0.5).abs() < 1e-12);
         assert!(d.sigma(0.5) > d.sigma(1.0));
         assert_eq!(d.sigma(1e-6), MAX_DEFOCUS_SIGMA);
-    }
-
-    #[test]
-    fn a_constant_distance_defocuses_as_one_gaussian_blur() {
-        let (w, h) = (64, 48);
-        let image: Vec<f32> = (0..w * h)
-            .map(|i| {
-                if (i % w) / 8 % 2 == (i / w) / 8 % 2 {
-                    30.0
-                } else {
-                    225.0
-                }
-            })
-            .collect();
-        let d = DefocusConfig {
-            focus_distance: 2.0,
-            circle_px_per_dioptre: 6.0,
-        };
-        // 1 m: σ = 0.75 px, exactly a level.
-        let mut defocused = image.clone();
-        defocus(&mut defocused, w, &vec![1.0; w * h], &d).unwrap();
-        let mut blurred = image.clone();
-        gaussian_blur(&mut blurred, w, 0.75).unwrap();
-        let worst = crate::testing::max_abs_difference(&defocused, &blurred).unwrap();
-        assert!(worst < 1e-3, "{worst}");
-        // Between levels (σ = 0.6 at d = 1/(0.5 + 0.4)): between the blurs.
-        let mut between = image.clone();
-        defocus(&mut between, w, &vec![1.0 / 0.9; w * h], &d).unwrap();
-        let mut b50 = image.clone();
-        gaussian_blur(&mut b50, w, 0.5).unwrap();
-        for i in 0..w * h {
-            let (lo, hi) = (b50[i].min(blurred[i]), b50[i].max(blurred[i]));
-            assert!(between[i] >= lo - 1e-3 && between[i] <= hi + 1e-3);
-        }
-        // In focus: unchanged.
-        let mut focused = image.clone();
-        defocus(&mut focused, w, &vec![2.0; w * h], &d).unwrap();
-        assert_eq!(focused, image);
     }
 
     #[test]

@@ -1,8 +1,10 @@
 //! Ray casting through any central camera: the renderer asks the camera for
 //! the ray through each sample ([`RayLayout`]).
 
-use super::noise::PixelNoise;
-use super::optics::{gaussian_blur, OpticalGain};
+use super::blur::{defocus_radius, GaussianKernel};
+use super::noise::{frame_key, PixelNoise};
+use super::optics::OpticalGain;
+use super::plane::Plane;
 use super::scene::{Distractors, EnvironmentMap, Scene, SceneConfig};
 use super::texture::{BoardTexture, Region, BACKGROUND, NO_RAY};
 use super::{GrayImage, RaycastConfig, Renderer, RendererError};
@@ -10,8 +12,6 @@ use crate::board::Board;
 use crate::camera::{Camera, Pixel, PixelWindow as Window, RayLayout};
 use crate::geometry::Pose;
 use nalgebra::{Matrix3, Vector3, Vector6};
-use rand::SeedableRng;
-use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 
 /// For every sample: lift the sample's position through the true camera
@@ -46,16 +46,15 @@ pub struct RaycastRenderer {
     layout: RayLayout,
     texture: BoardTexture,
     config: RaycastConfig,
-    /// The sensor's shot and read noise generator (realistic renders).
-    rng: ChaCha8Rng,
     /// The Gaussian intensity noise, when `noise_sigma` > 0.
     noise: Option<PixelNoise>,
     /// Frames rendered so far: the next frame's number, which selects its
     /// Gaussian noise.
     shots: u64,
     /// The frame last rendered by `render_moving_window` with only part of
-    /// it cast, for `complete_frame`: its pose and number.
-    pending: Option<(Pose, u64)>,
+    /// it made, for `complete_frame`: its pose, the camera's velocity and
+    /// its number.
+    pending: Option<(Pose, Vector6<f64>, u64)>,
     /// For [`RayLayout::General`], the third coordinates of the rays
     /// through the pixel corners, (W + 1) × (H + 1), row-major, in
     /// [`RayBatch`]'s coordinates; NaN where the corner cannot be lifted.
@@ -93,6 +92,21 @@ struct Effects {
 
 /// The largest side JPEG can hold (px).
 const JPEG_MAX_SIDE: u32 = 65_535;
+
+/// The side of a JPEG block of a grey image (px).
+const JPEG_BLOCK: usize = 8;
+
+/// The stream of [`frame_key`] the sensor's shot and read noise draw from.
+const SENSOR_NOISE: u64 = 1;
+
+/// Where the rays through a window's pixel centres end
+/// ([`RaycastRenderer::surfaces`]).
+struct Surfaces {
+    /// Distance (m).
+    distance: Plane,
+    /// Light factor.
+    factor: Plane,
+}
 
 impl Effects {
     fn new(camera: &Camera, board: &Board, config: &RaycastConfig) -> Result<Self, RendererError> {
@@ -592,7 +606,6 @@ impl RaycastRenderer {
             camera,
             layout,
             texture: BoardTexture::new(board),
-            rng: ChaCha8Rng::seed_from_u64(config.seed),
             noise: (config.noise_sigma > 0.0)
                 .then(|| PixelNoise::new(config.noise_sigma, config.seed)),
             shots: 0,
@@ -646,6 +659,7 @@ impl RaycastRenderer {
 
     /// The noise-free, unblurred, unrounded image, row-major: the blank
     /// frame, with the board cast over the window it can touch.
+    #[cfg(test)]
     fn cast(&self, current_from_board: &Pose) -> Vec<f32> {
         let mut out = self.blank.clone();
         let window = self.board_window(current_from_board);
@@ -714,21 +728,8 @@ impl RaycastRenderer {
         bytes
     }
 
-    /// Frame `shot` with blur (and noise, if any), as bytes: the whole
-    /// frame cast, blurred, noised and rounded.
-    fn render_blurred(&mut self, current_from_board: &Pose, shot: u64) -> Vec<u8> {
-        let width = self.camera.size().width as usize;
-        let mut data = self.cast(current_from_board);
-        // Only fails on allocation; the unblurred image is kept then.
-        let _ = gaussian_blur(&mut data, width, self.config.blur_sigma);
-        if let Some(noise) = &self.noise {
-            noise.frame(shot).add(0, &mut data);
-        }
-        data.iter().map(|&v| to_byte(v)).collect()
-    }
-
-    /// Frame `shot` as bytes, with only `region` sure to be cast
-    /// (realistic and blurred frames are always cast whole).
+    /// Frame `shot` as bytes, with only `region` sure to be made; the
+    /// rest of the frame keeps the blank frame's bytes.
     fn render_frame(
         &mut self,
         current_from_board: &Pose,
@@ -736,22 +737,13 @@ impl RaycastRenderer {
         region: Window,
         shot: u64,
     ) -> Vec<u8> {
-        if self.effects.is_some() {
-            self.render_realistic(current_from_board, camera_velocity, shot)
-        } else if self.config.blur_sigma > 0.0 {
-            self.render_blurred(current_from_board, shot)
+        if self.effects.is_some() || self.config.blur_sigma > 0.0 {
+            self.render_effects(current_from_board, camera_velocity, region, shot)
         } else if self.noise.is_some() {
             self.render_noisy(current_from_board, region, shot)
         } else {
             self.render_clean(current_from_board, region)
         }
-    }
-
-    /// Whether a frame can be cast in part: without the realistic effects
-    /// and blur, which mix pixels across any window's edge or need the
-    /// whole frame.
-    fn renders_regions(&self) -> bool {
-        self.effects.is_none() && self.config.blur_sigma <= 0.0
     }
 
     fn image(&self, bytes: Vec<u8>) -> GrayImage {
@@ -809,35 +801,53 @@ impl RaycastRenderer {
             .collect()
     }
 
-    /// The light of the whole frame from `current_from_board`: the board,
-    /// the distractors and the scene, unblurred and noise-free.
-    fn cast_scene(&self, current_from_board: &Pose) -> Vec<f32> {
-        let Some(effects) = &self.effects else {
-            return self.cast(current_from_board);
+    /// The light of `region` from `current_from_board`: the board, the
+    /// distractors and the scene, unblurred and noise-free.
+    fn cast_scene(&mut self, current_from_board: &Pose, region: Window) -> Plane {
+        let size = self.camera.size();
+        let (w, h) = (size.width as usize, size.height as usize);
+        let mut scratch = self.take_scratch();
+        let effects = self.effects.as_ref();
+        let scene = effects.and_then(|e| e.scene.as_ref());
+        let distractors = effects.and_then(|e| e.distractors.as_ref());
+        let plane = if scene.is_none() && distractors.is_none() {
+            let board = self.board_window(current_from_board).intersection(&region);
+            self.cast_board(&mut scratch, current_from_board, board, true);
+            let mut plane = Plane::crop(&self.blank, w, h, region);
+            for row in board.y0..board.y1 {
+                plane.row_mut(row)[board.x0 - region.x0..board.x1 - region.x0]
+                    .copy_from_slice(&scratch[row * w + board.x0..row * w + board.x1]);
+            }
+            plane
+        } else {
+            let view = SceneView {
+                board: self.board_view(current_from_board),
+                scene,
+                distractors,
+            };
+            let mut points: Vec<(f64, f64)> = self.texture.corners().to_vec();
+            if let Some(d) = distractors {
+                points.extend(d.corners());
+            }
+            let poked = self.poked(current_from_board, points.into_iter());
+            self.cast_into(&mut scratch, region, true, &poked, &view);
+            Plane::crop(&scratch, w, h, region)
         };
-        if effects.scene.is_none() && effects.distractors.is_none() {
-            return self.cast(current_from_board);
-        }
-        let mut out = self.blank.clone();
-        let view = SceneView {
-            board: self.board_view(current_from_board),
-            scene: effects.scene.as_ref(),
-            distractors: effects.distractors.as_ref(),
-        };
-        let mut points: Vec<(f64, f64)> = self.texture.corners().to_vec();
-        if let Some(d) = &effects.distractors {
-            points.extend(d.corners());
-        }
-        let poked = self.poked(current_from_board, points.into_iter());
-        self.cast_into(&mut out, self.full_window(), true, &poked, &view);
-        out
+        self.scratch = scratch;
+        plane
     }
 
-    /// Where the ray through each pixel's centre ends, seen from
+    /// Where the ray through each pixel centre of `region` ends, seen from
     /// `current_from_board`: its distance (m; ∞ for the plain background
     /// or an environment map, and for pixels with no ray) and the light
     /// factor there (the illumination's on the board's wall, 1 elsewhere).
-    fn surfaces(&self, current_from_board: &Pose) -> (Vec<f32>, Vec<f32>) {
+    /// The pixels of `known` (of the same pose) are copied from it.
+    fn surfaces(
+        &self,
+        current_from_board: &Pose,
+        region: Window,
+        known: Option<&Surfaces>,
+    ) -> Surfaces {
         let size = self.camera.size();
         let (w, h) = (size.width as usize, size.height as usize);
         let view = self.board_view(current_from_board);
@@ -847,95 +857,160 @@ impl RaycastRenderer {
         let light = self.config.illumination;
         let half = self.texture.half_extent();
         let o = view.origin;
-        let per_pixel: Vec<(f32, f32)> = (0..w * h)
+        let at = |col: usize, row: usize| -> (f32, f32) {
+            if let Some(k) = known.filter(|k| k.distance.window.contains(col, row)) {
+                return (k.distance.at(col, row), k.factor.at(col, row));
+            }
+            let (x, y, z) = batch_ray(&self.camera, &self.layout, col as f64, row as f64);
+            if z.is_nan() {
+                return (f32::INFINITY, 1.0);
+            }
+            let (dx, dy, dz) = view.direction(x, y, z);
+            let length = (dx * dx + dy * dy + dz * dz).sqrt();
+            let lambda = -o.z / dz;
+            let plane = (lambda > 0.0 && lambda < f64::INFINITY)
+                .then(|| (o.x + lambda * dx, o.y + lambda * dy));
+            let lit = |px: f64, py: f64| light.map_or(1.0, |l| l.factor(px, py, half)) as f32;
+            if let Some((px, py)) = plane {
+                let on_board = self.texture.sample(px, py) != BACKGROUND;
+                let on_distractor = distractors.is_some_and(|d| d.level(px, py).is_some());
+                if on_board || on_distractor {
+                    return ((lambda * length) as f32, lit(px, py));
+                }
+            }
+            match scene {
+                Some(scene) => {
+                    let hit = scene.sample([o.x, o.y, o.z], [dx, dy, dz]);
+                    let factor = match (hit.on_board_wall, plane) {
+                        (true, Some((px, py))) => lit(px, py),
+                        _ => 1.0,
+                    };
+                    ((hit.distance * length) as f32, factor)
+                }
+                None => (f32::INFINITY, 1.0),
+            }
+        };
+        let rows: Vec<Vec<(f32, f32)>> = (region.y0..region.y1)
             .into_par_iter()
-            .map(|i| {
-                let (u, v) = ((i % w) as f64, (i / w) as f64);
-                let (x, y, z) = batch_ray(&self.camera, &self.layout, u, v);
-                if z.is_nan() {
-                    return (f32::INFINITY, 1.0);
-                }
-                let (dx, dy, dz) = view.direction(x, y, z);
-                let length = (dx * dx + dy * dy + dz * dz).sqrt();
-                let lambda = -o.z / dz;
-                let plane = (lambda > 0.0 && lambda < f64::INFINITY)
-                    .then(|| (o.x + lambda * dx, o.y + lambda * dy));
-                let lit = |px: f64, py: f64| light.map_or(1.0, |l| l.factor(px, py, half)) as f32;
-                if let Some((px, py)) = plane {
-                    let on_board = self.texture.sample(px, py) != BACKGROUND;
-                    let on_distractor = distractors.is_some_and(|d| d.level(px, py).is_some());
-                    if on_board || on_distractor {
-                        return ((lambda * length) as f32, lit(px, py));
-                    }
-                }
-                match scene {
-                    Some(scene) => {
-                        let hit = scene.sample([o.x, o.y, o.z], [dx, dy, dz]);
-                        let factor = match (hit.on_board_wall, plane) {
-                            (true, Some((px, py))) => lit(px, py),
-                            _ => 1.0,
-                        };
-                        ((hit.distance * length) as f32, factor)
-                    }
-                    None => (f32::INFINITY, 1.0),
-                }
-            })
+            .map(|row| (region.x0..region.x1).map(|col| at(col, row)).collect())
             .collect();
-        per_pixel.into_iter().unzip()
+        let (distance, factor) = rows.into_iter().flatten().unzip();
+        let plane = |data| Plane {
+            window: region,
+            width: w,
+            height: h,
+            data,
+        };
+        Surfaces {
+            distance: plane(distance),
+            factor: plane(factor),
+        }
     }
 
-    /// A frame with the realistic effects ([`RaycastRenderer`]'s order).
-    fn render_realistic(
+    /// Frame `shot` with the blur or the realistic effects
+    /// ([`RaycastRenderer`]'s order), as bytes, made over `request` only
+    /// (grown to whole JPEG blocks when the frame is compressed), from the
+    /// light cast over it grown by what the blur and the defocus read;
+    /// elsewhere the blank frame's bytes. Every effect is a function of
+    /// the pixel and what it reads, never of the region, so the made part
+    /// is what the whole frame has there (`windowed_effects_equal_whole_frames`).
+    fn render_effects(
         &mut self,
         current_from_board: &Pose,
         camera_velocity: &Vector6<f64>,
+        request: Window,
         shot: u64,
     ) -> Vec<u8> {
         let size = self.camera.size();
-        let width = size.width as usize;
+        let (w, h) = (size.width as usize, size.height as usize);
+        let sensor = self.config.sensor.unwrap_or_default();
+        // The JPEG round trip is a function of each 8 × 8 block alone (one
+        // grey component, no subsampling).
+        let out = if sensor.jpeg_quality.is_some() {
+            request.to_blocks(JPEG_BLOCK, w, h)
+        } else {
+            request
+        };
+        let blur =
+            (self.config.blur_sigma > 0.0).then(|| GaussianKernel::new(self.config.blur_sigma));
+        let defocused = out.grown(blur.as_ref().map_or(0, GaussianKernel::radius), w, h);
+        let defocus = self.config.optics.as_ref().and_then(|o| o.defocus);
+        let lit = self.config.illumination.is_some();
+        let mut surfaces =
+            (defocus.is_some() || lit).then(|| self.surfaces(current_from_board, defocused, None));
+        let sigmas = defocus.zip(surfaces.as_ref()).map(|(d, s)| Plane {
+            data: s
+                .distance
+                .data
+                .iter()
+                .map(|&distance| d.sigma(f64::from(distance)) as f32)
+                .collect(),
+            ..s.distance.clone()
+        });
+        let cast = match &sigmas {
+            Some(sigmas) => {
+                let largest = sigmas.data.iter().fold(0f32, |m, &s| m.max(s));
+                defocused.grown(defocus_radius(largest), w, h)
+            }
+            None => defocused,
+        };
+        if lit && cast != defocused {
+            surfaces = surfaces.map(|s| self.surfaces(current_from_board, cast, Some(&s)));
+        }
         let poses = match &self.config.motion {
             Some(motion) => motion.subframe_poses(current_from_board, camera_velocity),
             None => vec![*current_from_board],
         };
-        let mut data = self.cast_scene(&poses[0]);
+        let mut light = self.cast_scene(&poses[0], cast);
         if poses.len() > 1 {
             for pose in &poses[1..] {
-                for (sum, v) in data.iter_mut().zip(self.cast_scene(pose)) {
+                for (sum, v) in light.data.iter_mut().zip(self.cast_scene(pose, cast).data) {
                     *sum += v;
                 }
             }
             let scale = 1.0 / poses.len() as f32;
-            data.iter_mut().for_each(|v| *v *= scale);
+            light.data.iter_mut().for_each(|v| *v *= scale);
         }
-        let defocus = self.config.optics.as_ref().and_then(|o| o.defocus);
-        if self.config.illumination.is_some() || defocus.is_some() {
-            let (distances, factors) = self.surfaces(current_from_board);
-            if self.config.illumination.is_some() {
-                data.iter_mut().zip(&factors).for_each(|(v, f)| *v *= f);
+        if let Some(s) = surfaces.as_ref().filter(|_| lit) {
+            light
+                .data
+                .iter_mut()
+                .zip(&s.factor.data)
+                .for_each(|(v, f)| *v *= f);
+        }
+        if let Some(sigmas) = &sigmas {
+            light = super::blur::defocus(&light, sigmas, defocused);
+        }
+        light = match &blur {
+            Some(kernel) => super::blur::blur(&light, kernel, out),
+            None => light.cropped(out),
+        };
+        let gain = self.effects.as_ref().and_then(|e| e.gain.as_ref());
+        let noise = self.noise.as_ref().map(|n| n.frame(shot));
+        let key = frame_key(self.config.seed, shot, SENSOR_NOISE);
+        for (first, row) in light.rows_mut() {
+            if let Some(gain) = gain {
+                gain.apply(first, row);
             }
-            if let Some(d) = &defocus {
-                // Only fails on allocation; the sharp image is kept then.
-                let _ = super::optics::defocus(&mut data, width, &distances, d);
+            if let Some(noise) = &noise {
+                noise.add(first, row);
             }
+            sensor.expose(key, first, row);
         }
-        if self.config.blur_sigma > 0.0 {
-            let _ = gaussian_blur(&mut data, width, self.config.blur_sigma);
-        }
-        if let Some(gain) = self.effects.as_ref().and_then(|e| e.gain.as_ref()) {
-            gain.apply(&mut data);
-        }
-        if let Some(noise) = &self.noise {
-            noise.frame(shot).add(0, &mut data);
-        }
-        let sensor = self.config.sensor.unwrap_or_default();
-        sensor.expose(&mut data, &mut self.rng);
-        let bytes = sensor.output(&data);
+        let mut bytes = sensor.output(&light.data);
         // The size was checked against JPEG's limits when the renderer was
         // built, so compression cannot fail; the uncompressed frame stands in.
-        match sensor.compress(&bytes, size.width, size.height) {
-            Ok(Some(compressed)) => compressed,
-            _ => bytes,
+        if let Ok(Some(compressed)) =
+            sensor.compress(&bytes, out.width() as u32, out.height() as u32)
+        {
+            bytes = compressed;
         }
+        self.take_scratch();
+        let mut frame = self.blank_bytes.clone();
+        for (range, made) in out.rows(w).zip(bytes.chunks(out.width().max(1))) {
+            frame[range].copy_from_slice(made);
+        }
+        frame
     }
 
     /// Fill `window` of `out` with `shade` of the rays: pixels whose corners
@@ -1269,28 +1344,24 @@ impl Renderer for RaycastRenderer {
         self.image(bytes)
     }
 
-    /// Casts only `window` when the frame has no realistic effect and no
-    /// blur; otherwise the whole frame.
+    /// Makes only `window` (grown to what the frame's effects need there).
     fn render_moving_window(
         &mut self,
         current_from_board: &Pose,
         camera_velocity: &Vector6<f64>,
         window: Window,
     ) -> GrayImage {
-        if !self.renders_regions() {
-            return self.render_moving(current_from_board, camera_velocity);
-        }
         let shot = self.shots;
         self.shots += 1;
-        self.pending = Some((*current_from_board, shot));
+        self.pending = Some((*current_from_board, *camera_velocity, shot));
         let bytes = self.render_frame(current_from_board, camera_velocity, window, shot);
         self.image(bytes)
     }
 
     fn complete_frame(&mut self, image: &mut GrayImage) {
-        if let Some((pose, shot)) = self.pending.take() {
+        if let Some((pose, velocity, shot)) = self.pending.take() {
             let full = self.full_window();
-            let bytes = self.render_frame(&pose, &Vector6::zeros(), full, shot);
+            let bytes = self.render_frame(&pose, &velocity, full, shot);
             *image = self.image(bytes);
         }
     }

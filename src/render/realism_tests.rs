@@ -59,7 +59,7 @@ fn the_background_is_the_environment_map_along_the_same_rays() {
         camera_named("kannala-brandt"),
     ] {
         let k = 2usize;
-        let r = renderer(
+        let mut r = renderer(
             camera.clone(),
             with(|c| {
                 c.supersampling = k as u32;
@@ -68,8 +68,9 @@ fn the_background_is_the_environment_map_along_the_same_rays() {
                 });
             }),
         );
-        let cast = r.cast_scene(&pose);
         let size = camera.size();
+        let whole = crate::camera::PixelWindow::whole(size.width as usize, size.height as usize);
+        let cast = r.cast_scene(&pose, whole).data;
         // A wide camera still sees the far board (0.4°): leave it out.
         let board_pixel = camera
             .project(&(pose * nalgebra::Point3::origin()).coords)
@@ -357,7 +358,7 @@ fn motion_blur_is_the_mean_of_the_renders_along_the_exposure() {
 
 #[test]
 fn defocus_is_sharp_at_the_focus_distance_and_a_gaussian_away_from_it() {
-    use crate::render::optics::{gaussian_blur, DefocusConfig};
+    use crate::render::optics::DefocusConfig;
     let camera = crate::testing::camera(0.0, 900.0);
     let defocused = |focus: f64, pose: &Pose| {
         renderer(
@@ -395,8 +396,14 @@ fn defocus_is_sharp_at_the_focus_distance_and_a_gaussian_away_from_it() {
     }
     // Focused at 2 m: the board at 1 m is 0.5 dioptre off, a 2 px disk,
     // σ = 0.5 px (within 1% over the centre tag).
-    let mut blurred = sharp.clone();
-    gaussian_blur(&mut blurred, width, 0.5).unwrap();
+    let height = camera.size().height as usize;
+    let whole = crate::camera::PixelWindow::whole(width, height);
+    let blurred = crate::render::blur::blur(
+        &crate::render::plane::Plane::crop(&sharp, width, height, whole),
+        &crate::render::blur::GaussianKernel::new(0.5),
+        whole,
+    )
+    .data;
     let away = defocused(2.0, &near);
     let mut edge_pixels = 0;
     for (c, r, p) in away.enumerate_pixels().filter(|(c, r, _)| window(*c, *r)) {
@@ -474,4 +481,150 @@ fn distractor_tags_are_detected_and_left_out_of_the_board() {
         camera.as_ref(),
     );
     assert_eq!(observation.points.len(), board.points().len());
+}
+
+/// Every effect on at once, and each alone: a frame made for a window
+/// ([`Renderer::render_moving_window`]) is, byte for byte, the whole frame
+/// in that window, the window grown to JPEG's blocks when compressed, and
+/// completed ([`Renderer::complete_frame`]) it is the whole frame. For the
+/// perspective camera and the catadioptric one, windows inside the image
+/// and against its edges, a moving camera, and frames in a row (the noise
+/// of each is its own).
+#[test]
+fn windowed_effects_equal_whole_frames() {
+    let all = |c: &mut RaycastConfig| {
+        c.seed = 5;
+        c.noise_sigma = 1.0;
+        c.blur_sigma = 0.6;
+        c.scene = Some(SceneConfig::Room { seed: 2 });
+        c.distractors = Some(DistractorsConfig {
+            tags: 4,
+            tag_size: None,
+            pattern: true,
+            seed: 3,
+        });
+        c.illumination = Some(IlluminationConfig {
+            gradient: 0.3,
+            direction_deg: 20.0,
+        });
+        c.optics = Some(OpticsConfig {
+            vignetting: Some(Vignetting::Cos4),
+            defocus: Some(crate::render::optics::DefocusConfig {
+                focus_distance: 2.0,
+                circle_px_per_dioptre: 5.0,
+            }),
+            ..Default::default()
+        });
+        c.motion = Some(MotionConfig {
+            exposure: 0.1,
+            subframes: 3,
+        });
+        c.sensor = Some(SensorConfig {
+            gain: 0.2,
+            read_noise: 0.8,
+            bit_depth: 10,
+            jpeg_quality: Some(85),
+            ..Default::default()
+        });
+    };
+    let configs: Vec<(&str, RaycastConfig)> = vec![
+        ("all", with(all)),
+        (
+            "defocus",
+            with(|c| {
+                c.optics = Some(OpticsConfig {
+                    defocus: Some(crate::render::optics::DefocusConfig {
+                        focus_distance: 3.0,
+                        circle_px_per_dioptre: 9.0,
+                    }),
+                    ..Default::default()
+                })
+            }),
+        ),
+        (
+            "blur and noise",
+            with(|c| {
+                c.blur_sigma = 1.5;
+                c.noise_sigma = 2.0;
+            }),
+        ),
+        (
+            "jpeg",
+            with(|c| {
+                c.sensor = Some(SensorConfig {
+                    jpeg_quality: Some(60),
+                    ..Default::default()
+                })
+            }),
+        ),
+        (
+            "sensor",
+            with(|c| {
+                c.sensor = Some(SensorConfig {
+                    gain: 0.5,
+                    read_noise: 1.5,
+                    ..Default::default()
+                })
+            }),
+        ),
+    ];
+    let velocity = nalgebra::Vector6::new(0.05, -0.02, 0.1, 0.02, -0.03, 0.25);
+    for (xi, f, depth) in [(0.0, 900.0, 1.2), (1.0, 303.0, 0.7)] {
+        let camera = crate::testing::camera(xi, f);
+        let size = camera.size();
+        let (w, h) = (size.width as usize, size.height as usize);
+        let windows = [
+            crate::camera::PixelWindow {
+                x0: 533,
+                y0: 401,
+                x1: 777,
+                y1: 630,
+            },
+            crate::camera::PixelWindow {
+                x0: 0,
+                y0: 0,
+                x1: 150,
+                y1: 97,
+            },
+            crate::camera::PixelWindow {
+                x0: w - 203,
+                y0: h - 131,
+                x1: w,
+                y1: h,
+            },
+        ];
+        for (name, config) in &configs {
+            let mut whole = renderer(camera.clone(), config.clone());
+            let mut windowed = renderer(camera.clone(), config.clone());
+            let poses = [
+                Pose::new(
+                    nalgebra::Vector3::new(0.05, -0.03, depth),
+                    nalgebra::Vector3::new(0.1, -0.2, 0.3),
+                ),
+                Pose::translation(-0.02, 0.04, depth * 1.3),
+                Pose::new(
+                    nalgebra::Vector3::new(0.0, 0.02, depth),
+                    nalgebra::Vector3::new(-0.3, 0.1, 2.0),
+                ),
+            ];
+            for (n, (pose, window)) in poses.iter().zip(windows).enumerate() {
+                let reference = whole.render_moving(pose, &velocity);
+                let mut part = windowed.render_moving_window(pose, &velocity, window);
+                let jpeg = config.sensor.is_some_and(|s| s.jpeg_quality.is_some());
+                let made = if jpeg {
+                    window.to_blocks(8, w, h)
+                } else {
+                    window
+                };
+                for range in made.rows(w) {
+                    assert!(
+                        part.as_raw()[range.clone()] == reference.as_raw()[range],
+                        "ξ = {xi}, {name}, frame {n}: the window differs from the whole frame"
+                    );
+                }
+                windowed.complete_frame(&mut part);
+                assert!(part == reference, "ξ = {xi}, {name}, frame {n}: completed");
+            }
+        }
+    }
 }

@@ -1,8 +1,8 @@
 //! The sensor and the camera's output: Poisson–Gaussian noise, the
 //! converter's bit depth, the response curve (gamma), JPEG compression.
 
-use rand::Rng;
-use rand_distr::{Distribution, Normal, Poisson};
+use super::noise::PixelRng;
+use rand_distr::{Distribution, Normal, Poisson, StandardNormal};
 use serde::{Deserialize, Serialize};
 
 /// Options of the sensor. Grey levels are on the 8-bit scale throughout:
@@ -32,6 +32,10 @@ pub struct SensorConfig {
     pub jpeg_quality: Option<u8>,
 }
 
+/// The mean electron count at and above which shot noise is drawn from
+/// the Poisson law's normal limit ([`SensorConfig::expose`]).
+pub const NORMAL_ELECTRONS: f64 = 100.0;
+
 fn default_bit_depth() -> u32 {
     8
 }
@@ -53,23 +57,39 @@ impl Default for SensorConfig {
 }
 
 impl SensorConfig {
-    /// Add the shot and read noise to the light levels.
-    pub fn expose(&self, data: &mut [f32], rng: &mut impl Rng) {
-        if self.gain > 0.0 {
-            for v in data.iter_mut() {
-                let electrons = f64::from(v.max(0.0)) / self.gain;
-                // Poisson::new fails only for λ ≤ 0 (no light, no shot).
-                *v = match Poisson::new(electrons) {
-                    Ok(law) => (law.sample(rng) * self.gain) as f32,
-                    Err(_) => 0.0,
-                };
-            }
+    /// Add the shot and read noise to `values`, the light levels of the
+    /// pixels `first..` (row-major indices) of the frame whose noise key
+    /// is `key`: a pixel's noise depends on the key and its index only
+    /// ([`PixelRng`]), so a window of a frame has the noise of the whole
+    /// frame there.
+    ///
+    /// The shot noise draws the electrons from the Poisson law of mean
+    /// λ = v / K below [`NORMAL_ELECTRONS`], and from its normal limit
+    /// N(λ, λ) rounded to whole electrons at and above it (the same mean
+    /// and variance, to 1/12 electron², and a skewness 1/√λ ≤ 0.1 that the
+    /// normal law lacks); the read noise is Gaussian.
+    pub fn expose(&self, key: u64, first: usize, values: &mut [f32]) {
+        if self.gain <= 0.0 && self.read_noise <= 0.0 {
+            return;
         }
-        if self.read_noise > 0.0 {
-            if let Ok(normal) = Normal::new(0.0f32, self.read_noise as f32) {
-                for v in data.iter_mut() {
-                    *v += normal.sample(rng);
-                }
+        let read = Normal::new(0.0f32, self.read_noise as f32)
+            .ok()
+            .filter(|_| self.read_noise > 0.0);
+        for (i, v) in values.iter_mut().enumerate() {
+            let mut rng = PixelRng::new(key, first + i);
+            if self.gain > 0.0 {
+                let electrons = f64::from(v.max(0.0)) / self.gain;
+                let drawn = if electrons >= NORMAL_ELECTRONS {
+                    let z: f64 = StandardNormal.sample(&mut rng);
+                    (electrons + electrons.sqrt() * z).round().max(0.0)
+                } else {
+                    // Poisson::new fails only for λ ≤ 0 (no light, no shot).
+                    Poisson::new(electrons).map_or(0.0, |law| law.sample(&mut rng))
+                };
+                *v = (drawn * self.gain) as f32;
+            }
+            if let Some(read) = &read {
+                *v += read.sample(&mut rng);
             }
         }
     }
@@ -124,7 +144,6 @@ impl SensorConfig {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use rand::SeedableRng;
 
     fn moments(values: &[f64]) -> (f64, f64) {
         let n = values.len() as f64;
@@ -140,10 +159,10 @@ mod tests {
             read_noise: 1.5,
             ..Default::default()
         };
-        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+        // λ = 25 electrons (Poisson), 125 and 250 (its normal limit).
         for level in [20.0f32, 100.0, 200.0] {
             let mut data = vec![level; 200_000];
-            sensor.expose(&mut data, &mut rng);
+            sensor.expose(7, 0, &mut data);
             let values: Vec<f64> = data.iter().map(|&v| f64::from(v)).collect();
             let (mean, var) = moments(&values);
             let expected = 0.8 * f64::from(level) + 1.5 * 1.5;
@@ -156,6 +175,58 @@ mod tests {
                 "{level}: variance {var}, expected {expected}"
             );
         }
+    }
+
+    /// Below [`NORMAL_ELECTRONS`] the electrons are Poisson: whole, with
+    /// the Poisson law's skewness 1/√λ, which a normal draw lacks.
+    #[test]
+    fn few_electrons_are_poisson() {
+        let sensor = SensorConfig {
+            gain: 0.5,
+            ..Default::default()
+        };
+        let mut data = vec![8.0f32; 400_000];
+        sensor.expose(3, 0, &mut data);
+        let electrons: Vec<f64> = data.iter().map(|&v| f64::from(v) / 0.5).collect();
+        assert!(electrons.iter().all(|e| (e - e.round()).abs() < 1e-4));
+        let (mean, var) = moments(&electrons);
+        let skew = electrons.iter().map(|e| (e - mean).powi(3)).sum::<f64>()
+            / electrons.len() as f64
+            / var.powf(1.5);
+        // λ = 16: skewness 0.25 (its standard error here is 0.004).
+        assert!(
+            (mean - 16.0).abs() < 0.03 && (var / 16.0 - 1.0).abs() < 0.02,
+            "{mean} {var}"
+        );
+        assert!((skew - 0.25).abs() < 0.03, "skewness {skew}");
+        // At and above the limit: whole electrons too.
+        let mut bright = vec![80.0f32; 1000];
+        sensor.expose(3, 0, &mut bright);
+        assert!(bright
+            .iter()
+            .all(|&v| (f64::from(v) / 0.5).fract().abs() < 1e-4));
+    }
+
+    /// A pixel's noise is a function of the key and its index: a run of
+    /// pixels exposed alone gets the noise of the same run in a longer one,
+    /// and another key other noise.
+    #[test]
+    fn a_pixels_noise_does_not_depend_on_its_neighbours() {
+        let sensor = SensorConfig {
+            gain: 0.06,
+            read_noise: 0.5,
+            ..Default::default()
+        };
+        let levels: Vec<f32> = (0..5000).map(|i| 0.05 * i as f32).collect();
+        let mut whole = levels.clone();
+        sensor.expose(11, 100, &mut whole);
+        let mut part = levels[1234..2345].to_vec();
+        sensor.expose(11, 1334, &mut part);
+        assert_eq!(part, whole[1234..2345]);
+        let mut other = levels.clone();
+        sensor.expose(12, 100, &mut other);
+        let same = other.iter().zip(&whole).filter(|(a, b)| a == b).count();
+        assert!(same < 100, "{same} pixels alike under another key");
     }
 
     #[test]
