@@ -27,6 +27,12 @@ pub(crate) const MAX_ITERATIONS: usize = 100;
 /// times max(1, |(x_d, y_d)|), in normalised units (relative beyond a unit
 /// radius, where doubles no longer resolve 1e-12).
 pub(crate) const TOLERANCE: f64 = 1e-12;
+
+/// The bisections of [`Radtan::undistort`]'s start: the radius within
+/// 2⁻²⁰ r_max, which Newton polishes to the same tolerance. With 60 (to
+/// the last bit) a catadioptric-radtan frame took 69 ms to render, with
+/// 20 it takes 23 ms.
+const START_BISECTIONS: usize = 20;
 /// The largest r² of the valid region (r = 1000: 89.94° on a pinhole),
 /// where the monotonicity search stops: beyond it a polynomial of degree 7
 /// reaches 10⁴² and its inverse is no longer resolvable in doubles.
@@ -183,8 +189,9 @@ impl Radtan {
 
     /// The start of [`Self::undistort`]: the inverse of the radial part
     /// alone, r R(r²) = |(x_d, y_d)| on [0, r_max) (increasing there), by
-    /// bisection; the tangential terms (10⁻³ on real lenses) are left to
-    /// Newton. A radius beyond r_max R(r²_max) starts just inside r_max.
+    /// [`START_BISECTIONS`] bisections; the rest of the radius, and the
+    /// tangential terms (10⁻³ on real lenses), are left to Newton. A radius
+    /// beyond r_max R(r²_max) starts just inside r_max.
     fn radial_start(&self, target: &Vector2<f64>) -> Vector2<f64> {
         let rd = target.norm();
         if rd == 0.0 {
@@ -195,7 +202,7 @@ impl Radtan {
         if radius(hi) <= rd {
             return target * (0.999 * hi / rd);
         }
-        for _ in 0..60 {
+        for _ in 0..START_BISECTIONS {
             let mid = 0.5 * (lo + hi);
             if radius(mid) < rd {
                 lo = mid;

@@ -200,7 +200,14 @@ mod tests {
 
     #[test]
     fn kernels_have_opencvs_size_and_sum_to_one() {
-        for (sigma, taps) in [(0.25, 3), (0.375, 5), (0.5, 5), (0.6, 7), (2.0, 17), (8.0, 65)] {
+        for (sigma, taps) in [
+            (0.25, 3),
+            (0.375, 5),
+            (0.5, 5),
+            (0.6, 7),
+            (2.0, 17),
+            (8.0, 65),
+        ] {
             let k = GaussianKernel::new(sigma);
             assert_eq!(k.taps.len(), taps, "σ = {sigma}");
             let sum: f32 = k.taps.iter().sum();

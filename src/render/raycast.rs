@@ -5,7 +5,7 @@ use super::blur::{defocus_radius, GaussianKernel};
 use super::noise::{frame_key, PixelNoise};
 use super::optics::OpticalGain;
 use super::plane::Plane;
-use super::scene::{Distractors, EnvironmentMap, Scene, SceneConfig};
+use super::scene::{Distractors, EnvironmentMap, Room, Scene, SceneConfig};
 use super::texture::{BoardTexture, Region, BACKGROUND, NO_RAY};
 use super::{GrayImage, RaycastConfig, Renderer, RendererError};
 use crate::board::Board;
@@ -20,8 +20,9 @@ use rayon::prelude::*;
 /// a k × k grid over the pixel's square ([`crate::conventions::pixel_centre`]),
 /// jittered (stratified: one sample per cell of a k × k grid, at a fixed hashed offset). Rays that miss the board (or
 /// meet its plane behind the camera) see the grey background; samples that
-/// cannot be lifted are black. Then the optional Gaussian blur (OpenCV's
-/// `GaussianBlur`), then the seeded Gaussian noise, then rounding to 8 bits.
+/// cannot be lifted are black. Then the optional Gaussian blur
+/// ([`super::blur`], as OpenCV's `GaussianBlur`), then the seeded Gaussian
+/// noise, then rounding to 8 bits.
 ///
 /// The effects of [`RaycastConfig`] beyond those ([`RaycastConfig::is_realistic`])
 /// take another path, in the order light takes: the scene and distractors
@@ -854,9 +855,12 @@ impl RaycastRenderer {
         let effects = self.effects.as_ref();
         let scene = effects.and_then(|e| e.scene.as_ref());
         let distractors = effects.and_then(|e| e.distractors.as_ref());
-        let light = self.config.illumination;
-        let half = self.texture.half_extent();
+        let light = self
+            .config
+            .illumination
+            .map(|l| l.over(self.texture.half_extent()));
         let o = view.origin;
+        let room = matches!(scene, Some(Scene::Room(_)));
         let at = |col: usize, row: usize| -> (f32, f32) {
             if let Some(k) = known.filter(|k| k.distance.window.contains(col, row)) {
                 return (k.distance.at(col, row), k.factor.at(col, row));
@@ -870,8 +874,13 @@ impl RaycastRenderer {
             let lambda = -o.z / dz;
             let plane = (lambda > 0.0 && lambda < f64::INFINITY)
                 .then(|| (o.x + lambda * dx, o.y + lambda * dy));
-            let lit = |px: f64, py: f64| light.map_or(1.0, |l| l.factor(px, py, half)) as f32;
+            let lit = |px: f64, py: f64| light.map_or(1.0, |l| l.factor(px, py)) as f32;
             if let Some((px, py)) = plane {
+                // The board, a distractor or the room's back wall: all on
+                // its plane, at the same distance and in the same light.
+                if room && Room::ends_on_back_wall([o.x, o.y, o.z], px, py) {
+                    return ((lambda * length) as f32, lit(px, py));
+                }
                 let on_board = self.texture.sample(px, py) != BACKGROUND;
                 let on_distractor = distractors.is_some_and(|d| d.level(px, py).is_some());
                 if on_board || on_distractor {

@@ -76,9 +76,38 @@ impl IlluminationConfig {
     /// The factor at board-plane point (x, y) for a board of half extent
     /// `half` = (half width, half height) (m).
     pub fn factor(&self, x: f64, y: f64, half: (f64, f64)) -> f64 {
+        self.over(half).factor(x, y)
+    }
+
+    /// The light over a board of half extent `half` (m), its direction's
+    /// cosine and sine computed once.
+    pub fn over(&self, half: (f64, f64)) -> Light {
         let phi = self.direction_deg.to_radians();
+        Light {
+            gradient: self.gradient,
+            cos: phi.cos(),
+            sin: phi.sin(),
+            half,
+        }
+    }
+}
+
+/// An [`IlluminationConfig`] over one board.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Light {
+    gradient: f64,
+    cos: f64,
+    sin: f64,
+    half: (f64, f64),
+}
+
+impl Light {
+    /// The factor at board-plane point (x, y) ([`IlluminationConfig`]).
+    #[inline]
+    pub fn factor(&self, x: f64, y: f64) -> f64 {
+        let half = self.half;
         let (x, y) = (x.clamp(-half.0, half.0), y.clamp(-half.1, half.1));
-        (1.0 + self.gradient * (x * phi.cos() + y * phi.sin()) / half.0).max(0.0)
+        (1.0 + self.gradient * (x * self.cos + y * self.sin) / half.0).max(0.0)
     }
 }
 
@@ -219,6 +248,20 @@ impl Room {
         let y = (-ROOM_CEILING, ROOM_FLOOR);
         let z = (-ROOM_DEPTH, 0.0);
         [(x, y), (x, y), (y, z), (y, z), (x, z), (x, z)]
+    }
+
+    /// Whether the ray from `o` that meets the board's plane at (x, y)
+    /// leaves the room there, through its back wall: `o` is in the room and
+    /// (x, y) strictly inside the wall, so no other wall is nearer
+    /// ([`Room::sample`] would give that point, on the board's wall).
+    pub fn ends_on_back_wall(o: [f64; 3], x: f64, y: f64) -> bool {
+        let inside = o[0] >= -ROOM_X
+            && o[0] <= ROOM_X
+            && o[1] >= -ROOM_CEILING
+            && o[1] <= ROOM_FLOOR
+            && o[2] >= -ROOM_DEPTH
+            && o[2] <= 0.0;
+        inside && x > -ROOM_X && x < ROOM_X && y > -ROOM_CEILING && y < ROOM_FLOOR
     }
 
     /// Where the ray leaves the room. A camera outside the room sees the
@@ -607,6 +650,40 @@ mod tests {
             ),
             Err(DistractorError::NoRoom { .. })
         ));
+    }
+
+    /// Where [`Room::ends_on_back_wall`] says so, [`Room::sample`] finds
+    /// the back wall (the board's) at the board plane's distance, to the
+    /// bit; and it says so for many rays.
+    #[test]
+    fn rays_that_end_on_the_back_wall_are_what_the_room_samples() {
+        let room = Room::new(4);
+        let mut rng = ChaCha8Rng::seed_from_u64(8);
+        let mut ended = 0;
+        for _ in 0..20_000 {
+            let o = [
+                rng.random_range(-3.5..3.5),
+                rng.random_range(-2.5..2.0),
+                rng.random_range(-5.5..0.0),
+            ];
+            let d = [
+                rng.random_range(-1.0..1.0),
+                rng.random_range(-1.0..1.0),
+                rng.random_range(0.01..1.0),
+            ];
+            let lambda = -o[2] / d[2];
+            let (x, y) = (o[0] + lambda * d[0], o[1] + lambda * d[1]);
+            if Room::ends_on_back_wall(o, x, y) {
+                ended += 1;
+                let hit = room.sample(o, d);
+                assert!(hit.on_board_wall, "{o:?} {d:?}");
+                assert_eq!(hit.distance, lambda, "{o:?} {d:?}");
+            }
+        }
+        assert!(ended > 2_000, "{ended}");
+        // A camera outside the room sees no wall.
+        assert!(!Room::ends_on_back_wall([0.0, 0.0, -6.0], 0.0, 0.0));
+        assert!(!Room::ends_on_back_wall([0.0, 0.0, -1.0], 3.0, 0.0));
     }
 
     #[test]
