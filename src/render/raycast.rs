@@ -21,7 +21,7 @@ use rayon::prelude::*;
 /// jittered (stratified: one sample per cell of a k × k grid, at a fixed hashed offset). Rays that miss the board (or
 /// meet its plane behind the camera) see the grey background; samples that
 /// cannot be lifted are black. Then the optional Gaussian blur
-/// ([`super::blur`], as OpenCV's `GaussianBlur`), then the seeded Gaussian
+/// (`render::blur`, as OpenCV's `GaussianBlur`), then the seeded Gaussian
 /// noise, then rounding to 8 bits.
 ///
 /// The effects of [`RaycastConfig`] beyond those ([`RaycastConfig::is_realistic`])

@@ -60,7 +60,7 @@ impl SensorConfig {
     /// Add the shot and read noise to `values`, the light levels of the
     /// pixels `first..` (row-major indices) of the frame whose noise key
     /// is `key`: a pixel's noise depends on the key and its index only
-    /// ([`PixelRng`]), so a window of a frame has the noise of the whole
+    /// (a splitmix64 stream seeded by both), so a window of a frame has the noise of the whole
     /// frame there.
     ///
     /// The shot noise draws the electrons from the Poisson law of mean
