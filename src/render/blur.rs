@@ -150,7 +150,8 @@ pub fn defocus(sharp: &Plane, sigmas: &Plane, out: Window) -> Plane {
     let mut result = sharp.cropped(out);
     let largest = sigmas.data.iter().fold(0f32, |m, &s| m.max(s));
     let steps = (f64::from(largest) / DEFOCUS_STEP).ceil() as usize;
-    let mut lower = result.clone();
+    // Level 0, the sharp image, is `result` itself until level 1 is made.
+    let mut lower: Option<Plane> = None;
     for j in 0..steps {
         let upper = blur(
             sharp,
@@ -164,11 +165,12 @@ pub fn defocus(sharp: &Plane, sigmas: &Plane, out: Window) -> Plane {
         for (i, value) in result.data.iter_mut().enumerate() {
             let s = sigmas.data[i];
             if s >= from && (s < to || (j + 1 == steps && s <= to)) {
+                let below = lower.as_ref().map_or(*value, |l| l.data[i]);
                 let t = (s - from) / (to - from);
-                *value = lower.data[i] * (1.0 - t) + upper.data[i] * t;
+                *value = below * (1.0 - t) + upper.data[i] * t;
             }
         }
-        lower = upper;
+        lower = Some(upper);
     }
     result
 }

@@ -899,21 +899,20 @@ impl RaycastRenderer {
                 None => (f32::INFINITY, 1.0),
             }
         };
-        let rows: Vec<Vec<(f32, f32)>> = (region.y0..region.y1)
-            .into_par_iter()
-            .map(|row| (region.x0..region.x1).map(|col| at(col, row)).collect())
-            .collect();
-        let (distance, factor) = rows.into_iter().flatten().unzip();
-        let plane = |data| Plane {
-            window: region,
-            width: w,
-            height: h,
-            data,
-        };
-        Surfaces {
-            distance: plane(distance),
-            factor: plane(factor),
-        }
+        let mut distance = Plane::filled(region, w, h, 0.0);
+        let mut factor = Plane::filled(region, w, h, 0.0);
+        let row_len = region.width().max(1);
+        distance
+            .data
+            .par_chunks_mut(row_len)
+            .zip(factor.data.par_chunks_mut(row_len))
+            .enumerate()
+            .for_each(|(i, (d, f))| {
+                for (j, (d, f)) in d.iter_mut().zip(f.iter_mut()).enumerate() {
+                    (*d, *f) = at(region.x0 + j, region.y0 + i);
+                }
+            });
+        Surfaces { distance, factor }
     }
 
     /// Frame `shot` with the blur or the realistic effects
@@ -947,25 +946,38 @@ impl RaycastRenderer {
         let lit = self.config.illumination.is_some();
         let mut surfaces =
             (defocus.is_some() || lit).then(|| self.surfaces(current_from_board, defocused, None));
-        let sigmas = defocus.zip(surfaces.as_ref()).map(|(d, s)| Plane {
-            data: s
-                .distance
-                .data
-                .iter()
-                .map(|&distance| d.sigma(f64::from(distance)) as f32)
-                .collect(),
-            ..s.distance.clone()
+        let largest_sigma = defocus.zip(surfaces.as_ref()).map(|(d, s)| {
+            s.distance.data.iter().fold(0f32, |m, &distance| {
+                m.max(d.sigma(f64::from(distance)) as f32)
+            })
         });
-        let cast = match &sigmas {
-            Some(sigmas) => {
-                let largest = sigmas.data.iter().fold(0f32, |m, &s| m.max(s));
-                defocused.grown(defocus_radius(largest), w, h)
-            }
+        let cast = match largest_sigma {
+            Some(largest) => defocused.grown(defocus_radius(largest), w, h),
             None => defocused,
         };
         if lit && cast != defocused {
             surfaces = surfaces.map(|s| self.surfaces(current_from_board, cast, Some(&s)));
         }
+        // σ of the defocus over `defocused`, in place of the distances.
+        let (sigmas, factor) = match surfaces {
+            Some(Surfaces {
+                mut distance,
+                factor,
+            }) => {
+                let sigmas = defocus.map(|d| {
+                    if distance.window != defocused {
+                        distance = distance.cropped(defocused);
+                    }
+                    distance
+                        .data
+                        .iter_mut()
+                        .for_each(|v| *v = d.sigma(f64::from(*v)) as f32);
+                    distance
+                });
+                (sigmas, Some(factor).filter(|_| lit))
+            }
+            None => (None, None),
+        };
         let poses = match &self.config.motion {
             Some(motion) => motion.subframe_poses(current_from_board, camera_velocity),
             None => vec![*current_from_board],
@@ -980,11 +992,11 @@ impl RaycastRenderer {
             let scale = 1.0 / poses.len() as f32;
             light.data.iter_mut().for_each(|v| *v *= scale);
         }
-        if let Some(s) = surfaces.as_ref().filter(|_| lit) {
+        if let Some(factor) = factor {
             light
                 .data
                 .iter_mut()
-                .zip(&s.factor.data)
+                .zip(&factor.data)
                 .for_each(|(v, f)| *v *= f);
         }
         if let Some(sigmas) = &sigmas {
