@@ -842,12 +842,14 @@ impl RaycastRenderer {
     /// `current_from_board`: its distance (m; ∞ for the plain background
     /// or an environment map, and for pixels with no ray) and the light
     /// factor there (the illumination's on the board's wall, 1 elsewhere).
-    /// The pixels of `known` (of the same pose) are copied from it.
+    /// Where `known_factor` (of the same pose) holds a pixel, its factor
+    /// is copied and its distance left at ∞ (unused: only the factor is
+    /// extended beyond the pixels whose defocus is made).
     fn surfaces(
         &self,
         current_from_board: &Pose,
         region: Window,
-        known: Option<&Surfaces>,
+        known_factor: Option<&Plane>,
     ) -> Surfaces {
         let size = self.camera.size();
         let (w, h) = (size.width as usize, size.height as usize);
@@ -862,8 +864,8 @@ impl RaycastRenderer {
         let o = view.origin;
         let room = matches!(scene, Some(Scene::Room(_)));
         let at = |col: usize, row: usize| -> (f32, f32) {
-            if let Some(k) = known.filter(|k| k.distance.window.contains(col, row)) {
-                return (k.distance.at(col, row), k.factor.at(col, row));
+            if let Some(k) = known_factor.filter(|k| k.window.contains(col, row)) {
+                return (f32::INFINITY, k.at(col, row));
             }
             let (x, y, z) = batch_ray(&self.camera, &self.layout, col as f64, row as f64);
             if z.is_nan() {
@@ -944,30 +946,16 @@ impl RaycastRenderer {
         let defocused = out.grown(blur.as_ref().map_or(0, GaussianKernel::radius), w, h);
         let defocus = self.config.optics.as_ref().and_then(|o| o.defocus);
         let lit = self.config.illumination.is_some();
-        let mut surfaces =
-            (defocus.is_some() || lit).then(|| self.surfaces(current_from_board, defocused, None));
-        let largest_sigma = defocus.zip(surfaces.as_ref()).map(|(d, s)| {
-            s.distance.data.iter().fold(0f32, |m, &distance| {
-                m.max(d.sigma(f64::from(distance)) as f32)
-            })
-        });
-        let cast = match largest_sigma {
-            Some(largest) => defocused.grown(defocus_radius(largest), w, h),
-            None => defocused,
-        };
-        if lit && cast != defocused {
-            surfaces = surfaces.map(|s| self.surfaces(current_from_board, cast, Some(&s)));
-        }
-        // σ of the defocus over `defocused`, in place of the distances.
-        let (sigmas, factor) = match surfaces {
+        // σ of the defocus over `defocused`, computed in place of the
+        // distances, and the light factor over what is cast.
+        let (sigmas, mut factor) = match (defocus.is_some() || lit)
+            .then(|| self.surfaces(current_from_board, defocused, None))
+        {
             Some(Surfaces {
                 mut distance,
                 factor,
             }) => {
                 let sigmas = defocus.map(|d| {
-                    if distance.window != defocused {
-                        distance = distance.cropped(defocused);
-                    }
                     distance
                         .data
                         .iter_mut()
@@ -978,6 +966,16 @@ impl RaycastRenderer {
             }
             None => (None, None),
         };
+        let cast = match &sigmas {
+            Some(sigmas) => {
+                let largest = sigmas.data.iter().fold(0f32, |m, &s| m.max(s));
+                defocused.grown(defocus_radius(largest), w, h)
+            }
+            None => defocused,
+        };
+        if let Some(known) = factor.as_ref().filter(|_| cast != defocused) {
+            factor = Some(self.surfaces(current_from_board, cast, Some(known)).factor);
+        }
         let poses = match &self.config.motion {
             Some(motion) => motion.subframe_poses(current_from_board, camera_velocity),
             None => vec![*current_from_board],
