@@ -58,13 +58,32 @@ fn main() -> ExitCode {
         libc::signal(libc::SIGPIPE, libc::SIG_DFL);
     }
     let cli = Cli::parse();
-    match run(cli) {
+    match on_the_thread_pool(cli) {
         Ok(code) => code,
         Err(failure) => {
             eprintln!("error: {}", vsphere::errors::chain(failure.error.as_ref()));
             ExitCode::from(failure.code)
         }
     }
+}
+
+/// The stack of the pool thread the command runs on: the main thread's.
+const COMMAND_STACK_BYTES: usize = 8 << 20;
+
+/// Runs the command on a thread of the pool the stages' parallel loops use
+/// (`RAYON_NUM_THREADS` threads, one per core by default), so that a loop
+/// starts where the command runs. From the main thread, every loop would
+/// wake a pool thread and sleep until it is done: with one thread, a tenth
+/// of exp1-images-fast's iteration went to that hand-over.
+fn on_the_thread_pool(cli: Cli) -> Result<ExitCode, Failure> {
+    let pool = rayon::ThreadPoolBuilder::new()
+        .stack_size(COMMAND_STACK_BYTES)
+        .build()
+        .map_err(|e| Failure {
+            code: 1,
+            error: anyhow::anyhow!("cannot start the thread pool: {e}"),
+        })?;
+    pool.install(|| run(cli))
 }
 
 fn run(cli: Cli) -> Result<ExitCode, Failure> {
