@@ -7,7 +7,8 @@
 //! * the Jacobians of `project` with respect to the point and to the
 //!   intrinsics equal central finite differences (to [`JACOBIAN_TOLERANCE`],
 //!   relative);
-//! * what lies outside the valid region is an error, never a NaN.
+//! * what lies outside the valid region is an error, never a NaN;
+//! * `lift_near` lifts what `lift` does, whatever ray it is told.
 //!
 //! Each check counts its samples and fails below a minimum, so that it
 //! cannot pass vacuously.
@@ -278,11 +279,57 @@ pub fn check_errors_not_nans(camera: &dyn CentralCamera) {
     assert!(camera.project(&Vector3::zeros()).is_err());
 }
 
+/// `lift_near` is `lift` whatever it is told: over a grid of the image
+/// and beyond its edges, told the ray through a point a third of a pixel
+/// away (what a renderer passes), the ray through the image centre, the
+/// opposite ray, the zero vector and NaN, it lifts the same ray (to
+/// [`DIRECTION_TOLERANCE`]) exactly where `lift` does. At least 100
+/// pixels must lift.
+pub fn check_lift_near(camera: &dyn CentralCamera) {
+    let size = camera.size();
+    let (w, h) = (size.width as f64, size.height as f64);
+    let centre = camera.lift(&Pixel::new(w / 2.0, h / 2.0)).ok();
+    let mut lifted = 0usize;
+    for i in -2..=42 {
+        for j in -2..=42 {
+            let pixel = Pixel::new(-0.5 + w * i as f64 / 40.0, -0.5 + h * j as f64 / 40.0);
+            let lift = camera.lift(&pixel);
+            let neighbour = camera.lift(&Pixel::new(pixel.x + 0.3, pixel.y - 0.2)).ok();
+            let opposite = lift.as_ref().ok().map(|r| -r);
+            let hints = [neighbour, centre, opposite, Some(Vector3::zeros())]
+                .into_iter()
+                .flatten()
+                .chain([Vector3::repeat(f64::NAN)]);
+            for near in hints {
+                match (&lift, camera.lift_near(&pixel, &near)) {
+                    (Ok(ray), Ok(told)) => assert!(
+                        (told - ray).norm() < DIRECTION_TOLERANCE,
+                        "{}: lift_near({pixel}, {near}) = {told}, lift = {ray}",
+                        camera.model()
+                    ),
+                    (Err(_), Err(_)) => {}
+                    (lift, told) => panic!(
+                        "{}: lift({pixel}) = {lift:?} but lift_near(…, {near}) = {told:?}",
+                        camera.model()
+                    ),
+                }
+            }
+            lifted += usize::from(lift.is_ok());
+        }
+    }
+    assert!(
+        lifted >= 100,
+        "{}: only {lifted} pixels lifted",
+        camera.model()
+    );
+}
+
 /// Every check of the kit.
 pub fn check(camera: &dyn CentralCamera) {
     check_round_trips(camera);
     check_jacobians(camera);
     check_errors_not_nans(camera);
+    check_lift_near(camera);
 }
 
 /// Example cameras of every model, with parameters of real lenses, on a
@@ -432,6 +479,66 @@ mod tests {
         check_round_trips(&wrong);
         let caught =
             std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| check_jacobians(&wrong)));
+        assert!(caught.is_err());
+    }
+
+    #[test]
+    fn the_kit_catches_a_lift_near_that_trusts_its_hint() {
+        /// Returns a close enough hint unpolished, as an iteration cut
+        /// short would.
+        #[derive(Debug)]
+        struct Trusting(Camera);
+        impl CentralCamera for Trusting {
+            fn model(&self) -> &'static str {
+                "trusting"
+            }
+            fn size(&self) -> super::super::ImageSize {
+                self.0.size()
+            }
+            fn parameters(&self) -> &'static [super::super::Parameter] {
+                self.0.parameters()
+            }
+            fn values(&self) -> Vec<f64> {
+                self.0.values()
+            }
+            fn with_values(
+                &self,
+                v: &[f64],
+            ) -> Result<Camera, super::super::InvalidCameraParameter> {
+                Ok(std::sync::Arc::new(Trusting(self.0.with_values(v)?)))
+            }
+            fn config(&self) -> CameraConfig {
+                self.0.config()
+            }
+            fn project_with_jacobians(
+                &self,
+                p: &Vector3<f64>,
+            ) -> Result<super::super::Projection, super::super::NotVisible> {
+                self.0.project_with_jacobians(p)
+            }
+            fn lift(&self, pixel: &Pixel) -> Result<Vector3<f64>, super::super::LiftError> {
+                self.0.lift(pixel)
+            }
+            fn lift_near(
+                &self,
+                pixel: &Pixel,
+                near: &Vector3<f64>,
+            ) -> Result<Vector3<f64>, super::super::LiftError> {
+                let ray = self.0.lift(pixel)?;
+                Ok(if (near - ray).norm() < 1e-2 {
+                    *near
+                } else {
+                    ray
+                })
+            }
+            fn sees_only_ahead(&self) -> bool {
+                false
+            }
+        }
+        let trusting = Trusting(examples().remove(4));
+        check_round_trips(&trusting);
+        let caught =
+            std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| check_lift_near(&trusting)));
         assert!(caught.is_err());
     }
 }

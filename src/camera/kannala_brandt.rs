@@ -154,6 +154,67 @@ impl KannalaBrandtCamera {
         }
         Ok((theta, r))
     }
+
+    /// The lift: (m_x, m_y) = K⁻¹ (u, v), r_d = |m|, θ with r(θ) = r_d by Newton
+    /// safeguarded by bisection on [0, θ_max) (r is increasing there),
+    /// converged when the Newton step is at most 1e-12 rad or the residual
+    /// is at the rounding floor of r_d; then (sin θ m/r_d, cos θ).
+    /// Pixels with r_d ≥ r(θ_max) are outside the model. Newton starts
+    /// at `start` when it lies in (0, θ_max), else at min(r_d, θ_max / 2).
+    fn lift_from(&self, pixel: &Pixel, start: Option<f64>) -> Result<Vector3<f64>, LiftError> {
+        let (u, v) = (pixel.x, pixel.y);
+        if !(u.is_finite() && v.is_finite()) {
+            return Err(LiftError::NonFinite { u, v });
+        }
+        let p = &self.params;
+        let (mx, my) = ((u - p.u0) / p.fu, (v - p.v0) / p.fv);
+        let rd = mx.hypot(my);
+        if rd == 0.0 {
+            return Ok(Vector3::z());
+        }
+        let outside = LiftError::OutsideModel {
+            u,
+            v,
+            model: "kannala-brandt",
+            condition: REGION,
+        };
+        if rd >= self.radius(self.theta_max) {
+            return Err(outside);
+        }
+        let (mut lo, mut hi) = (0.0, self.theta_max);
+        // False for NaN.
+        let mut theta = match start {
+            Some(theta) if theta > lo && theta < hi => theta,
+            _ => rd.min(0.5 * (lo + hi)),
+        };
+        let mut residual = f64::INFINITY;
+        for _ in 0..MAX_ITERATIONS {
+            residual = self.radius(theta) - rd;
+            let slope = self.d_radius(theta);
+            if residual.abs() <= TOLERANCE * slope || residual.abs() <= 4.0 * f64::EPSILON * rd {
+                let (sin, cos) = theta.sin_cos();
+                return Ok(Vector3::new(sin * mx / rd, sin * my / rd, cos));
+            }
+            if residual > 0.0 {
+                hi = theta;
+            } else {
+                lo = theta;
+            }
+            let newton = theta - residual / slope;
+            theta = if newton > lo && newton < hi {
+                newton
+            } else {
+                0.5 * (lo + hi)
+            };
+        }
+        Err(LiftError::NotConverged {
+            u,
+            v,
+            model: "kannala-brandt",
+            iterations: MAX_ITERATIONS,
+            residual: residual.abs(),
+        })
+    }
 }
 
 impl CentralCamera for KannalaBrandtCamera {
@@ -258,60 +319,14 @@ impl CentralCamera for KannalaBrandtCamera {
         })
     }
 
-    /// (m_x, m_y) = K⁻¹ (u, v), r_d = |m|, θ with r(θ) = r_d by Newton
-    /// safeguarded by bisection on [0, θ_max) (r is increasing there),
-    /// converged when the Newton step is at most 1e-12 rad or the residual
-    /// is at the rounding floor of r_d; then (sin θ m/r_d, cos θ).
-    /// Pixels with r_d ≥ r(θ_max) are outside the model.
+    /// [`Self::lift_from`] with no start.
     fn lift(&self, pixel: &Pixel) -> Result<Vector3<f64>, LiftError> {
-        let (u, v) = (pixel.x, pixel.y);
-        if !(u.is_finite() && v.is_finite()) {
-            return Err(LiftError::NonFinite { u, v });
-        }
-        let p = &self.params;
-        let (mx, my) = ((u - p.u0) / p.fu, (v - p.v0) / p.fv);
-        let rd = mx.hypot(my);
-        if rd == 0.0 {
-            return Ok(Vector3::z());
-        }
-        let outside = LiftError::OutsideModel {
-            u,
-            v,
-            model: "kannala-brandt",
-            condition: REGION,
-        };
-        if rd >= self.radius(self.theta_max) {
-            return Err(outside);
-        }
-        let (mut lo, mut hi) = (0.0, self.theta_max);
-        let mut theta = rd.min(0.5 * (lo + hi));
-        let mut residual = f64::INFINITY;
-        for _ in 0..MAX_ITERATIONS {
-            residual = self.radius(theta) - rd;
-            let slope = self.d_radius(theta);
-            if residual.abs() <= TOLERANCE * slope || residual.abs() <= 4.0 * f64::EPSILON * rd {
-                let (sin, cos) = theta.sin_cos();
-                return Ok(Vector3::new(sin * mx / rd, sin * my / rd, cos));
-            }
-            if residual > 0.0 {
-                hi = theta;
-            } else {
-                lo = theta;
-            }
-            let newton = theta - residual / slope;
-            theta = if newton > lo && newton < hi {
-                newton
-            } else {
-                0.5 * (lo + hi)
-            };
-        }
-        Err(LiftError::NotConverged {
-            u,
-            v,
-            model: "kannala-brandt",
-            iterations: MAX_ITERATIONS,
-            residual: residual.abs(),
-        })
+        self.lift_from(pixel, None)
+    }
+
+    /// Newton starts from `near`'s angle to the axis, atan2(|(X, Y)|, Z).
+    fn lift_near(&self, pixel: &Pixel, near: &Vector3<f64>) -> Result<Vector3<f64>, LiftError> {
+        self.lift_from(pixel, Some(near.x.hypot(near.y).atan2(near.z)))
     }
 
     fn sees_only_ahead(&self) -> bool {

@@ -506,6 +506,16 @@ pub trait CentralCamera: Send + Sync + std::fmt::Debug {
     /// The unit vector of the ray through `pixel`, in the camera frame.
     fn lift(&self, pixel: &Pixel) -> Result<Vector3<f64>, LiftError>;
 
+    /// [`CentralCamera::lift`], told `near`: the ray through a nearby
+    /// point (a neighbour's, or a blend of them). Models whose lift is
+    /// iterative start there, which saves them most of their steps; the
+    /// ray is the same, to the lift's tolerance, whatever `near` is, and
+    /// so is the error of a pixel with no ray. Others ignore it.
+    fn lift_near(&self, pixel: &Pixel, near: &Vector3<f64>) -> Result<Vector3<f64>, LiftError> {
+        let _ = near;
+        self.lift(pixel)
+    }
+
     /// Whether every point the camera sees has Z > 0 (no ray at or beyond
     /// 90° from the optical axis): what image-plane laws need.
     fn sees_only_ahead(&self) -> bool;

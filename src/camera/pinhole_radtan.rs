@@ -69,6 +69,27 @@ pub struct PinholeRadtanCamera {
 }
 
 impl PinholeRadtanCamera {
+    /// The lift, its undistortion started from `start` when given
+    /// ([`Radtan::undistort_near`]).
+    fn lift_from(
+        &self,
+        pixel: &Pixel,
+        start: Option<(f64, f64)>,
+    ) -> Result<Vector3<f64>, LiftError> {
+        let (u, v) = (pixel.x, pixel.y);
+        if !(u.is_finite() && v.is_finite()) {
+            return Err(LiftError::NonFinite { u, v });
+        }
+        let p = &self.params;
+        let (xd, yd) = ((u - p.u0) / p.fu, (v - p.v0) / p.fv);
+        let undistorted = match start {
+            Some(near) => self.distortion.undistort_near(xd, yd, near),
+            None => self.distortion.undistort(xd, yd),
+        };
+        let (x, y) = undistorted.map_err(|e| e.lift_error(u, v, "pinhole-radtan", REGION))?;
+        Ok(Vector3::new(x, y, 1.0).normalize())
+    }
+
     /// Validate `params` into a camera.
     pub fn new(params: PinholeRadtanParams) -> Result<Self, InvalidCameraParameter> {
         let p = &params;
@@ -198,17 +219,14 @@ impl CentralCamera for PinholeRadtanCamera {
     /// the distortion (converged to 1e-12 in normalised units, inside the
     /// valid region), then (x, y, 1)/|(x, y, 1)|.
     fn lift(&self, pixel: &Pixel) -> Result<Vector3<f64>, LiftError> {
-        let (u, v) = (pixel.x, pixel.y);
-        if !(u.is_finite() && v.is_finite()) {
-            return Err(LiftError::NonFinite { u, v });
-        }
-        let p = &self.params;
-        let (xd, yd) = ((u - p.u0) / p.fu, (v - p.v0) / p.fv);
-        let (x, y) = self
-            .distortion
-            .undistort(xd, yd)
-            .map_err(|e| e.lift_error(u, v, "pinhole-radtan", REGION))?;
-        Ok(Vector3::new(x, y, 1.0).normalize())
+        self.lift_from(pixel, None)
+    }
+
+    /// Newton starts from `near`'s normalised point, (X, Y) / Z (no start
+    /// when Z ≤ 0).
+    fn lift_near(&self, pixel: &Pixel, near: &Vector3<f64>) -> Result<Vector3<f64>, LiftError> {
+        let start = (near.z > 0.0).then(|| (near.x / near.z, near.y / near.z));
+        self.lift_from(pixel, start)
     }
 
     fn sees_only_ahead(&self) -> bool {

@@ -222,15 +222,45 @@ impl Radtan {
     /// larger error in (x, y).
     pub(crate) fn undistort(&self, xd: f64, yd: f64) -> Result<(f64, f64), Undistort> {
         let target = Vector2::new(xd, yd);
+        let mut start = self.radial_start(&target);
+        if !self.in_region(start.x, start.y) {
+            start = Vector2::zeros();
+        }
+        self.newton(&target, start)
+    }
+
+    /// [`Self::undistort`], with Newton started from `near` (the solution
+    /// for a nearby point, say) when it lies in the valid region: a start
+    /// a thousandth of a pixel off takes one or two steps, where the
+    /// radial start takes several and its bisections. The solution is the
+    /// same one (the map is one-to-one on the region) to [`TOLERANCE`];
+    /// when Newton from `near` fails, or `near` is not in the region, the
+    /// answer is [`Self::undistort`]'s.
+    pub(crate) fn undistort_near(
+        &self,
+        xd: f64,
+        yd: f64,
+        near: (f64, f64),
+    ) -> Result<(f64, f64), Undistort> {
+        // False for NaN.
+        if self.in_region(near.0, near.1) {
+            if let Ok(solution) = self.newton(&Vector2::new(xd, yd), Vector2::new(near.0, near.1)) {
+                return Ok(solution);
+            }
+        }
+        self.undistort(xd, yd)
+    }
+
+    /// Newton's iteration for distort(x, y) = `target` from `start`, in
+    /// the valid region ([`Self::undistort`]).
+    fn newton(&self, target: &Vector2<f64>, start: Vector2<f64>) -> Result<(f64, f64), Undistort> {
+        let target = *target;
         let tolerance = TOLERANCE * target.norm().max(1.0);
         let residual_at = |p: &Vector2<f64>| {
             let (a, b) = self.distort(p.x, p.y);
             Vector2::new(a, b) - target
         };
-        let mut p = self.radial_start(&target);
-        if !self.in_region(p.x, p.y) {
-            p = Vector2::zeros();
-        }
+        let mut p = start;
         let mut residual = residual_at(&p);
         for iteration in 0..MAX_ITERATIONS {
             let Some(inverse) = self.d_point(p.x, p.y).try_inverse() else {

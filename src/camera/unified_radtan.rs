@@ -200,6 +200,30 @@ impl CentralCamera for UnifiedRadtanCamera {
     /// K⁻¹, then (x, y) by Newton on the distortion (converged to 1e-12 in
     /// normalised units, inside its region), then eq. (3).
     fn lift(&self, pixel: &Pixel) -> Result<Vector3<f64>, LiftError> {
+        self.lift_from(pixel, None)
+    }
+
+    /// Newton starts from `near`'s undistorted point, (X, Y) / (Z + ξ)
+    /// (no start when Z + ξ ≤ 0: the ray has no such point).
+    fn lift_near(&self, pixel: &Pixel, near: &Vector3<f64>) -> Result<Vector3<f64>, LiftError> {
+        let w = near.z + self.params.xi;
+        let start = (w > 0.0).then(|| (near.x / w, near.y / w));
+        self.lift_from(pixel, start)
+    }
+
+    fn sees_only_ahead(&self) -> bool {
+        self.params.xi == 0.0
+    }
+}
+
+impl UnifiedRadtanCamera {
+    /// The lift, its undistortion started from `start` when given
+    /// ([`Radtan::undistort_near`]).
+    fn lift_from(
+        &self,
+        pixel: &Pixel,
+        start: Option<(f64, f64)>,
+    ) -> Result<Vector3<f64>, LiftError> {
         let (u, v) = (pixel.x, pixel.y);
         if !(u.is_finite() && v.is_finite()) {
             return Err(LiftError::NonFinite { u, v });
@@ -207,16 +231,13 @@ impl CentralCamera for UnifiedRadtanCamera {
         let p = &self.params;
         let yd = (v - p.v0) / p.fv;
         let xd = (u - p.u0 - p.skew * yd) / p.fu;
-        let (x, y) = self
-            .distortion
-            .undistort(xd, yd)
-            .map_err(|e| e.lift_error(u, v, "unified-radtan", REGION))?;
+        let undistorted = match start {
+            Some(near) => self.distortion.undistort_near(xd, yd, near),
+            None => self.distortion.undistort(xd, yd),
+        };
+        let (x, y) = undistorted.map_err(|e| e.lift_error(u, v, "unified-radtan", REGION))?;
         let r2 = x * x + y * y;
         let l = lambda(p.xi, r2).ok_or(LiftError::Unliftable { u, v, r2, xi: p.xi })?;
         Ok(Vector3::new(l * x, l * y, l - p.xi))
-    }
-
-    fn sees_only_ahead(&self) -> bool {
-        self.params.xi == 0.0
     }
 }

@@ -260,22 +260,28 @@ pub fn refine_tag(
             let mut edge_pixels: Vec<Pixel> = Vec::with_capacity(count);
             for i in 0..count {
                 let t = END_MARGIN + (1.0 - 2.0 * END_MARGIN) * i as f64 / (count - 1) as f64;
-                // The expected edge: the straight side, then the fitted arc.
-                let (at, tangent) = if pass == 0 {
+                // The expected edge: the straight side, then the fitted arc;
+                // and a ray near the edge point's, that an iterative lift
+                // starts from (`CentralCamera::lift_near`): the side's last
+                // edge point's, then the arc's.
+                let (at, tangent, near) = if pass == 0 {
                     let at = corners_pixel[a] + (corners_pixel[b] - corners_pixel[a]) * t;
-                    (at, corners_pixel[b] - corners_pixel[a])
+                    let near = edge_points.last().copied().unwrap_or(raw[a]);
+                    (at, corners_pixel[b] - corners_pixel[a], near)
                 } else {
-                    let on_arc = |t: f64| -> Option<Pixel> {
+                    let on_arc = |t: f64| -> Vector3<f64> {
                         let s = corners_sphere[a] * (1.0 - t) + corners_sphere[b] * t;
-                        let s = s - normals[side] * normals[side].dot(&s);
-                        camera.project(&s).ok()
+                        s - normals[side] * normals[side].dot(&s)
                     };
-                    let (Some(at), Some(before), Some(after)) =
-                        (on_arc(t), on_arc(t - 0.01), on_arc(t + 0.01))
-                    else {
+                    let near = on_arc(t);
+                    let (Ok(at), Ok(before), Ok(after)) = (
+                        camera.project(&near),
+                        camera.project(&on_arc(t - 0.01)),
+                        camera.project(&on_arc(t + 0.01)),
+                    ) else {
                         continue;
                     };
-                    (at, after - before)
+                    (at, after - before, near.normalize())
                 };
                 let Some(outward) = outward_normal(&tangent, &at, &centre_pixel) else {
                     continue;
@@ -283,7 +289,7 @@ pub fn refine_tag(
                 let Some(offset) = edge_offset(image, &at, &outward, inner) else {
                     continue;
                 };
-                if let Ok(s) = camera.lift(&(at + outward * offset)) {
+                if let Ok(s) = camera.lift_near(&(at + outward * offset), &near) {
                     edge_points.push(s);
                     edge_pixels.push(at + outward * offset);
                 }

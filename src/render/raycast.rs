@@ -589,12 +589,17 @@ impl RaycastRenderer {
             .zip(xy_rows)
             .enumerate()
             .for_each(|(row, (line, xy))| {
+                // A lens model's lift starts from the corner before's ray
+                // (`CentralCamera::lift_near`).
+                let mut before = Vector3::repeat(f64::NAN);
                 for (col, z) in line.iter_mut().enumerate() {
                     let (u, v) = (col as f64 - 0.5, row as f64 - 0.5);
-                    let (x, y, ray_z) = batch_ray(&camera, &layout, u, v);
-                    *z = ray_z;
                     if general {
-                        xy[col] = [x, y];
+                        let ray = camera.lift_near(&Pixel::new(u, v), &before);
+                        before = ray.unwrap_or(Vector3::repeat(f64::NAN));
+                        (xy[col], *z) = ([before.x, before.y], before.z);
+                    } else {
+                        *z = batch_ray(&camera, &layout, u, v).2;
                     }
                 }
             });
@@ -1290,11 +1295,7 @@ impl RaycastRenderer {
         for &c in columns {
             let col = first_col + c;
             for (dx, dy) in sample_offsets(col, row, k) {
-                (rays.u[n], rays.v[n], rays.z[n]) =
-                    self.interpolated_ray(col, row, dx, dy).unwrap_or_else(|| {
-                        let (u, v) = (col as f64 + dx, row as f64 + dy);
-                        batch_ray(&self.camera, &self.layout, u, v)
-                    });
+                (rays.u[n], rays.v[n], rays.z[n]) = self.sample_ray(col, row, dx, dy);
                 n += 1;
             }
         }
@@ -1324,28 +1325,56 @@ impl RaycastRenderer {
         dy: f64,
     ) -> Option<(f64, f64, f64)> {
         let width = self.camera.size().width as usize;
-        if !self
-            .interpolable
-            .get(row * width + col)
-            .copied()
+        let interpolable = self.interpolable.get(row * width + col).copied();
+        // An interpolable pixel's four corners all have finite rays: a
+        // missing one makes its second differences, hence its bound, NaN
+        // or infinite (`interpolable_pixels`).
+        interpolable
             .unwrap_or(false)
-        {
-            return None;
-        }
-        let stride = width + 1;
+            .then(|| self.blended_ray(col, row, dx, dy))
+    }
+
+    /// For [`RayLayout::General`], the bilinear blend of the rays through
+    /// the four corners of pixel (col, row) at its point (col + dx,
+    /// row + dy): NaN where a corner has no ray.
+    #[inline]
+    fn blended_ray(&self, col: usize, row: usize, dx: f64, dy: f64) -> (f64, f64, f64) {
+        let stride = self.camera.size().width as usize + 1;
         let first = row * stride + col;
         let at = [first, first + 1, first + stride, first + stride + 1];
         let (a, b) = (dx + 0.5, dy + 0.5);
         let weights = [(1.0 - a) * (1.0 - b), a * (1.0 - b), (1.0 - a) * b, a * b];
-        // An interpolable pixel's four corners all have finite rays: a
-        // missing one makes its second differences, hence its bound, NaN
-        // or infinite (`interpolable_pixels`).
         let mut ray = (0.0, 0.0, 0.0);
         for (&i, w) in at.iter().zip(weights) {
             let ([x, y], z) = (self.corner_ray_xy[i], self.corner_ray_z[i]);
             ray = (ray.0 + w * x, ray.1 + w * y, ray.2 + w * z);
         }
-        Some(ray)
+        ray
+    }
+
+    /// The ray of sample (col + dx, row + dy) in [`RayBatch`]'s
+    /// coordinates: [`Self::interpolated_ray`] where the blend is exact
+    /// enough; elsewhere, for [`RayLayout::General`], the camera's lift
+    /// started from the blend ([`crate::camera::CentralCamera::lift_near`]:
+    /// the same ray, in a third of the time through radial-tangential
+    /// distortion); [`batch_ray`] for the unified layout.
+    #[inline]
+    fn sample_ray(&self, col: usize, row: usize, dx: f64, dy: f64) -> (f64, f64, f64) {
+        if let Some(ray) = self.interpolated_ray(col, row, dx, dy) {
+            return ray;
+        }
+        let (u, v) = (col as f64 + dx, row as f64 + dy);
+        if self.layout != RayLayout::General {
+            return batch_ray(&self.camera, &self.layout, u, v);
+        }
+        let (x, y, z) = self.blended_ray(col, row, dx, dy);
+        match self
+            .camera
+            .lift_near(&Pixel::new(u, v), &Vector3::new(x, y, z))
+        {
+            Ok(ray) => (ray.x, ray.y, ray.z),
+            Err(_) => (0.0, 0.0, f64::NAN),
+        }
     }
 }
 
@@ -1598,6 +1627,65 @@ mod tests {
         assert!(setup(1.0, 303.0, 4)
             .interpolated_ray(10, 10, 0.1, 0.1)
             .is_none());
+    }
+
+    /// Where a lens model's sample rays are not blended they are lifted
+    /// from the blend (`lift_near`), and its corner table from the corner
+    /// before: both the camera's own lift, to 1e-10, and no ray exactly
+    /// where the lift has none.
+    #[test]
+    fn lifted_sample_and_corner_rays_equal_the_lift() {
+        let board = crate::testing::paper_board();
+        let (mut samples, mut corners, mut missing) = (0, 0, 0);
+        for camera in crate::camera::conformance::examples() {
+            if camera.ray_layout() != RayLayout::General {
+                continue;
+            }
+            let r = RaycastRenderer::new(camera.clone(), &board, RaycastConfig::default()).unwrap();
+            let size = camera.size();
+            let (w, h) = (size.width as usize, size.height as usize);
+            let mut same =
+                |(x, y, z): (f64, f64, f64), u: f64, v: f64| match camera.lift(&Pixel::new(u, v)) {
+                    Ok(ray) => {
+                        let error = (Vector3::new(x, y, z) - ray).norm();
+                        assert!(error < 1e-10, "{}: ({u}, {v}): {error:e}", camera.model());
+                    }
+                    Err(_) => {
+                        assert!(z.is_nan(), "{}: ({u}, {v}) has a ray", camera.model());
+                        missing += 1;
+                    }
+                };
+            for i in 0..4000usize {
+                let (col, row) = ((i * 7919) % w, (i * 104_729) % h);
+                let h1 = mix(i as u64);
+                let (dx, dy) = (
+                    (h1 % 1000) as f64 / 1000.0 - 0.5,
+                    (mix(h1) % 1000) as f64 / 1000.0 - 0.5,
+                );
+                if r.interpolated_ray(col, row, dx, dy).is_none() {
+                    same(
+                        r.sample_ray(col, row, dx, dy),
+                        col as f64 + dx,
+                        row as f64 + dy,
+                    );
+                    samples += 1;
+                }
+                let at = row * (w + 1) + col;
+                let [x, y] = r.corner_ray_xy[at];
+                same(
+                    (x, y, r.corner_ray_z[at]),
+                    col as f64 - 0.5,
+                    row as f64 - 0.5,
+                );
+                corners += 1;
+            }
+        }
+        // Measured: 5,132 samples lifted, 20,000 corners, 2,195 without a ray.
+        assert!(
+            samples > 2000 && corners > 10_000,
+            "{samples} samples, {corners} corners"
+        );
+        assert!(missing > 100, "{missing} without a ray");
     }
 
     /// A frame rendered in a window equals the whole frame inside the
