@@ -1291,11 +1291,17 @@ impl RaycastRenderer {
         line: &mut [f32],
     ) {
         let k = self.config.supersampling as usize;
+        let general = self.layout == RayLayout::General;
         let mut n = 0;
         for &c in columns {
             let col = first_col + c;
             for (dx, dy) in sample_offsets(col, row, k) {
-                (rays.u[n], rays.v[n], rays.z[n]) = self.sample_ray(col, row, dx, dy);
+                (rays.u[n], rays.v[n], rays.z[n]) = if general {
+                    self.sample_ray(col, row, dx, dy)
+                } else {
+                    let (u, v) = (col as f64 + dx, row as f64 + dy);
+                    batch_ray(&self.camera, &self.layout, u, v)
+                };
                 n += 1;
             }
         }
