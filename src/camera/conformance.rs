@@ -434,111 +434,83 @@ mod tests {
         }
     }
 
+    /// A real camera with one fault the kit must catch.
+    #[derive(Debug, Clone, Copy, PartialEq)]
+    enum Fault {
+        /// ∂u/∂(second intrinsic) off by a thousandth.
+        WrongJacobian,
+        /// `lift_near` returns a hint within 1e-2 of the ray unpolished,
+        /// as an iteration cut short would.
+        TrustsItsHint,
+    }
+
+    #[derive(Debug)]
+    struct Faulty(Camera, Fault);
+
+    impl CentralCamera for Faulty {
+        fn model(&self) -> &'static str {
+            "faulty"
+        }
+        fn size(&self) -> super::super::ImageSize {
+            self.0.size()
+        }
+        fn parameters(&self) -> &'static [super::super::Parameter] {
+            self.0.parameters()
+        }
+        fn values(&self) -> Vec<f64> {
+            self.0.values()
+        }
+        fn with_values(&self, v: &[f64]) -> Result<Camera, super::super::InvalidCameraParameter> {
+            Ok(std::sync::Arc::new(Faulty(self.0.with_values(v)?, self.1)))
+        }
+        fn config(&self) -> CameraConfig {
+            self.0.config()
+        }
+        fn project_with_jacobians(
+            &self,
+            p: &Vector3<f64>,
+        ) -> Result<super::super::Projection, super::super::NotVisible> {
+            let mut j = self.0.project_with_jacobians(p)?;
+            if self.1 == Fault::WrongJacobian {
+                j.d_parameters[(0, 1)] += 1e-3 * (1.0 + j.d_parameters[(0, 1)].abs());
+            }
+            Ok(j)
+        }
+        fn lift(&self, pixel: &Pixel) -> Result<Vector3<f64>, super::super::LiftError> {
+            self.0.lift(pixel)
+        }
+        fn lift_near(
+            &self,
+            pixel: &Pixel,
+            near: &Vector3<f64>,
+        ) -> Result<Vector3<f64>, super::super::LiftError> {
+            let ray = self.0.lift(pixel)?;
+            let trusted = self.1 == Fault::TrustsItsHint && (near - ray).norm() < 1e-2;
+            Ok(if trusted { *near } else { ray })
+        }
+        fn sees_only_ahead(&self) -> bool {
+            false
+        }
+    }
+
+    /// Whether `check` panics on `camera`.
+    fn caught(check: fn(&dyn CentralCamera), camera: &Faulty) -> bool {
+        std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| check(camera))).is_err()
+    }
+
     #[test]
     fn the_kit_catches_a_wrong_jacobian() {
-        #[derive(Debug)]
-        struct Wrong(Camera);
-        impl CentralCamera for Wrong {
-            fn model(&self) -> &'static str {
-                "wrong"
-            }
-            fn size(&self) -> super::super::ImageSize {
-                self.0.size()
-            }
-            fn parameters(&self) -> &'static [super::super::Parameter] {
-                self.0.parameters()
-            }
-            fn values(&self) -> Vec<f64> {
-                self.0.values()
-            }
-            fn with_values(
-                &self,
-                v: &[f64],
-            ) -> Result<Camera, super::super::InvalidCameraParameter> {
-                Ok(std::sync::Arc::new(Wrong(self.0.with_values(v)?)))
-            }
-            fn config(&self) -> CameraConfig {
-                self.0.config()
-            }
-            fn project_with_jacobians(
-                &self,
-                p: &Vector3<f64>,
-            ) -> Result<super::super::Projection, super::super::NotVisible> {
-                let mut j = self.0.project_with_jacobians(p)?;
-                j.d_parameters[(0, 1)] += 1e-3 * (1.0 + j.d_parameters[(0, 1)].abs());
-                Ok(j)
-            }
-            fn lift(&self, pixel: &Pixel) -> Result<Vector3<f64>, super::super::LiftError> {
-                self.0.lift(pixel)
-            }
-            fn sees_only_ahead(&self) -> bool {
-                false
-            }
-        }
-        let wrong = Wrong(examples().remove(5));
-        check_round_trips(&wrong);
-        let caught =
-            std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| check_jacobians(&wrong)));
-        assert!(caught.is_err());
+        let wrong = Faulty(examples().remove(5), Fault::WrongJacobian);
+        assert!(!caught(check_round_trips, &wrong));
+        assert!(!caught(check_lift_near, &wrong));
+        assert!(caught(check_jacobians, &wrong));
     }
 
     #[test]
     fn the_kit_catches_a_lift_near_that_trusts_its_hint() {
-        /// Returns a close enough hint unpolished, as an iteration cut
-        /// short would.
-        #[derive(Debug)]
-        struct Trusting(Camera);
-        impl CentralCamera for Trusting {
-            fn model(&self) -> &'static str {
-                "trusting"
-            }
-            fn size(&self) -> super::super::ImageSize {
-                self.0.size()
-            }
-            fn parameters(&self) -> &'static [super::super::Parameter] {
-                self.0.parameters()
-            }
-            fn values(&self) -> Vec<f64> {
-                self.0.values()
-            }
-            fn with_values(
-                &self,
-                v: &[f64],
-            ) -> Result<Camera, super::super::InvalidCameraParameter> {
-                Ok(std::sync::Arc::new(Trusting(self.0.with_values(v)?)))
-            }
-            fn config(&self) -> CameraConfig {
-                self.0.config()
-            }
-            fn project_with_jacobians(
-                &self,
-                p: &Vector3<f64>,
-            ) -> Result<super::super::Projection, super::super::NotVisible> {
-                self.0.project_with_jacobians(p)
-            }
-            fn lift(&self, pixel: &Pixel) -> Result<Vector3<f64>, super::super::LiftError> {
-                self.0.lift(pixel)
-            }
-            fn lift_near(
-                &self,
-                pixel: &Pixel,
-                near: &Vector3<f64>,
-            ) -> Result<Vector3<f64>, super::super::LiftError> {
-                let ray = self.0.lift(pixel)?;
-                Ok(if (near - ray).norm() < 1e-2 {
-                    *near
-                } else {
-                    ray
-                })
-            }
-            fn sees_only_ahead(&self) -> bool {
-                false
-            }
-        }
-        let trusting = Trusting(examples().remove(4));
-        check_round_trips(&trusting);
-        let caught =
-            std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| check_lift_near(&trusting)));
-        assert!(caught.is_err());
+        let trusting = Faulty(examples().remove(4), Fault::TrustsItsHint);
+        assert!(!caught(check_round_trips, &trusting));
+        assert!(!caught(check_jacobians, &trusting));
+        assert!(caught(check_lift_near, &trusting));
     }
 }

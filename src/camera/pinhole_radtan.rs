@@ -82,11 +82,10 @@ impl PinholeRadtanCamera {
         }
         let p = &self.params;
         let (xd, yd) = ((u - p.u0) / p.fu, (v - p.v0) / p.fv);
-        let undistorted = match start {
-            Some(near) => self.distortion.undistort_near(xd, yd, near),
-            None => self.distortion.undistort(xd, yd),
-        };
-        let (x, y) = undistorted.map_err(|e| e.lift_error(u, v, "pinhole-radtan", REGION))?;
+        let (x, y) = self
+            .distortion
+            .undistort_near(xd, yd, start)
+            .map_err(|e| e.lift_error(u, v, "pinhole-radtan", REGION))?;
         Ok(Vector3::new(x, y, 1.0).normalize())
     }
 

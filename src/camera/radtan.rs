@@ -230,8 +230,8 @@ impl Radtan {
     }
 
     /// [`Self::undistort`], with Newton started from `near` (the solution
-    /// for a nearby point, say) when it lies in the valid region: a start
-    /// a thousandth of a pixel off takes one or two steps, where the
+    /// for a nearby point, say) when there is one in the valid region: a
+    /// start a thousandth of a pixel off takes one or two steps, where the
     /// radial start takes several and its bisections. The solution is the
     /// same one (the map is one-to-one on the region) to [`TOLERANCE`];
     /// when Newton from `near` fails, or `near` is not in the region, the
@@ -240,11 +240,11 @@ impl Radtan {
         &self,
         xd: f64,
         yd: f64,
-        near: (f64, f64),
+        near: Option<(f64, f64)>,
     ) -> Result<(f64, f64), Undistort> {
-        // False for NaN.
-        if self.in_region(near.0, near.1) {
-            if let Ok(solution) = self.newton(&Vector2::new(xd, yd), Vector2::new(near.0, near.1)) {
+        // in_region is false for NaN.
+        if let Some((x, y)) = near.filter(|&(x, y)| self.in_region(x, y)) {
+            if let Ok(solution) = self.newton(&Vector2::new(xd, yd), Vector2::new(x, y)) {
                 return Ok(solution);
             }
         }

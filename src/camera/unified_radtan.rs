@@ -231,11 +231,10 @@ impl UnifiedRadtanCamera {
         let p = &self.params;
         let yd = (v - p.v0) / p.fv;
         let xd = (u - p.u0 - p.skew * yd) / p.fu;
-        let undistorted = match start {
-            Some(near) => self.distortion.undistort_near(xd, yd, near),
-            None => self.distortion.undistort(xd, yd),
-        };
-        let (x, y) = undistorted.map_err(|e| e.lift_error(u, v, "unified-radtan", REGION))?;
+        let (x, y) = self
+            .distortion
+            .undistort_near(xd, yd, start)
+            .map_err(|e| e.lift_error(u, v, "unified-radtan", REGION))?;
         let r2 = x * x + y * y;
         let l = lambda(p.xi, r2).ok_or(LiftError::Unliftable { u, v, r2, xi: p.xi })?;
         Ok(Vector3::new(l * x, l * y, l - p.xi))

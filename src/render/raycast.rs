@@ -1580,6 +1580,24 @@ mod tests {
     /// camera with a general layout, at random points of pixels all over
     /// the image, within twice the tolerance in pixels (the bound uses
     /// estimated derivatives); and most pixels may blend.
+    /// `n` sample points (col, row, dx, dy) scattered over a w × h image,
+    /// |dx|, |dy| < ½.
+    fn scattered_samples(
+        w: usize,
+        h: usize,
+        n: usize,
+    ) -> impl Iterator<Item = (usize, usize, f64, f64)> {
+        (0..n).map(move |i| {
+            let h1 = mix(i as u64);
+            (
+                (i * 7919) % w,
+                (i * 104_729) % h,
+                (h1 % 1000) as f64 / 1000.0 - 0.5,
+                (mix(h1) % 1000) as f64 / 1000.0 - 0.5,
+            )
+        })
+    }
+
     #[test]
     fn interpolated_rays_equal_lifted_rays() {
         let board = crate::testing::paper_board();
@@ -1592,13 +1610,7 @@ mod tests {
             let size = camera.size();
             let (w, h) = (size.width as usize, size.height as usize);
             let mut worst = 0.0f64;
-            for i in 0..400usize {
-                let (col, row) = ((i * 7919) % w, (i * 104_729) % h);
-                let h1 = mix(i as u64);
-                let (dx, dy) = (
-                    (h1 % 1000) as f64 / 1000.0 - 0.5,
-                    (mix(h1) % 1000) as f64 / 1000.0 - 0.5,
-                );
+            for (col, row, dx, dy) in scattered_samples(w, h, 400) {
                 let Some(ray) = r.interpolated_ray(col, row, dx, dy) else {
                     continue;
                 };
@@ -1661,13 +1673,7 @@ mod tests {
                         missing += 1;
                     }
                 };
-            for i in 0..4000usize {
-                let (col, row) = ((i * 7919) % w, (i * 104_729) % h);
-                let h1 = mix(i as u64);
-                let (dx, dy) = (
-                    (h1 % 1000) as f64 / 1000.0 - 0.5,
-                    (mix(h1) % 1000) as f64 / 1000.0 - 0.5,
-                );
+            for (col, row, dx, dy) in scattered_samples(w, h, 4000) {
                 if r.interpolated_ray(col, row, dx, dy).is_none() {
                     same(
                         r.sample_ray(col, row, dx, dy),
