@@ -155,12 +155,8 @@ impl KannalaBrandtCamera {
         Ok((theta, r))
     }
 
-    /// The lift: (m_x, m_y) = K⁻¹ (u, v), r_d = |m|, θ with r(θ) = r_d by Newton
-    /// safeguarded by bisection on [0, θ_max) (r is increasing there),
-    /// converged when the Newton step is at most 1e-12 rad or the residual
-    /// is at the rounding floor of r_d; then (sin θ m/r_d, cos θ).
-    /// Pixels with r_d ≥ r(θ_max) are outside the model. Newton starts
-    /// at `start` when it lies in (0, θ_max), else at min(r_d, θ_max / 2).
+    /// The lift ([`CentralCamera::lift`]), Newton started at `start` when
+    /// it lies in (0, θ_max), else at min(r_d, θ_max / 2).
     fn lift_from(&self, pixel: &Pixel, start: Option<f64>) -> Result<Vector3<f64>, LiftError> {
         let (u, v) = (pixel.x, pixel.y);
         if !(u.is_finite() && v.is_finite()) {
@@ -319,7 +315,11 @@ impl CentralCamera for KannalaBrandtCamera {
         })
     }
 
-    /// [`Self::lift_from`] with no start.
+    /// (m_x, m_y) = K⁻¹ (u, v), r_d = |m|, θ with r(θ) = r_d by Newton
+    /// safeguarded by bisection on [0, θ_max) (r is increasing there),
+    /// converged when the Newton step is at most 1e-12 rad or the residual
+    /// is at the rounding floor of r_d; then (sin θ m/r_d, cos θ).
+    /// Pixels with r_d ≥ r(θ_max) are outside the model.
     fn lift(&self, pixel: &Pixel) -> Result<Vector3<f64>, LiftError> {
         self.lift_from(pixel, None)
     }

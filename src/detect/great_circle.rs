@@ -24,6 +24,9 @@ const RETURN_SHARE: f64 = 0.25;
 const INNER_REACH_CELLS: f64 = 0.7;
 /// Profiles reach at most this far inside (px).
 const MAX_INNER_REACH: f64 = 3.0;
+/// The most samples a profile takes: (MAX_INNER_REACH + OUTER_REACH) /
+/// PROFILE_STEP + 1.
+const PROFILE_SAMPLES: usize = 25;
 /// Profiles need at least this much contrast (grey levels).
 const MIN_CONTRAST: f64 = 20.0;
 /// Edge samples keep this fraction of a side's length away from its corners.
@@ -65,8 +68,12 @@ fn bilinear(image: &GrayImage, p: &Pixel) -> Option<f64> {
         return None;
     }
     let (fx, fy) = (p.x - x0, p.y - y0);
-    let (x, y) = (x0 as u32, y0 as u32);
-    let at = |dx, dy| image.get_pixel(x + dx, y + dy).0[0] as f64;
+    // Row-major grey bytes: the four neighbours are in bounds (checked
+    // above), as a slice of two rows from the top-left one.
+    let width = image.width() as usize;
+    let first = y0 as usize * width + x0 as usize;
+    let rows = &image.as_raw()[first..first + width + 2];
+    let at = |dx: usize, dy: usize| f64::from(rows[dy * width + dx]);
     Some(
         at(0, 0) * (1.0 - fx) * (1.0 - fy)
             + at(1, 0) * fx * (1.0 - fy)
@@ -84,11 +91,13 @@ fn bilinear(image: &GrayImage, p: &Pixel) -> Option<f64> {
 /// unbiased as long as the profile spans the whole transition.
 fn edge_offset(image: &GrayImage, p: &Pixel, outward: &Vector2<f64>, inner: f64) -> Option<f64> {
     let n = ((inner + OUTER_REACH) / PROFILE_STEP).round() as usize + 1;
-    let mut values = Vec::with_capacity(n);
-    for i in 0..n {
+    let mut profile = [0.0; PROFILE_SAMPLES];
+    let values = profile.get_mut(..n)?;
+    for (i, value) in values.iter_mut().enumerate() {
         let s = -inner + i as f64 * PROFILE_STEP;
-        values.push(bilinear(image, &(p + outward * s))?);
+        *value = bilinear(image, &(p + outward * s))?;
     }
+    let mut values = &values[..];
     let ends = (1.0 / PROFILE_STEP) as usize; // one pixel's worth at each end
     let inside = values[..2].iter().sum::<f64>() / 2.0;
     // The white side ends where the profile falls back from its peak by more
@@ -103,7 +112,7 @@ fn edge_offset(image: &GrayImage, p: &Pixel, outward: &Vector2<f64>, inner: f64)
         }
         let rise = values[peak] - inside;
         if rise > MIN_CONTRAST && v < values[peak] - RETURN_SHARE * rise {
-            values.truncate(peak + 1);
+            values = &values[..=peak];
             cut = true;
             break;
         }
@@ -383,6 +392,26 @@ pub enum KeptRaw {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_profile_buffer_holds_the_longest_profile() {
+        let longest = ((MAX_INNER_REACH + OUTER_REACH) / PROFILE_STEP).round() as usize + 1;
+        assert_eq!(longest, PROFILE_SAMPLES);
+    }
+
+    #[test]
+    fn bilinear_interpolates_between_pixel_centres_and_refuses_the_border() {
+        let image = GrayImage::from_fn(4, 3, |x, y| image::Luma([(10 * x + 50 * y) as u8]));
+        // A plane in x and y is reproduced exactly.
+        let value = bilinear(&image, &Pixel::new(1.25, 0.5)).unwrap();
+        assert!((value - (12.5 + 25.0)).abs() < 1e-12, "{value}");
+        assert_eq!(bilinear(&image, &Pixel::new(2.0, 1.0)), Some(70.0));
+        // The last column and row have no right or lower neighbours.
+        assert_eq!(bilinear(&image, &Pixel::new(3.0, 1.0)), None);
+        assert_eq!(bilinear(&image, &Pixel::new(1.0, 2.0)), None);
+        assert_eq!(bilinear(&image, &Pixel::new(-0.1, 1.0)), None);
+        assert_eq!(bilinear(&image, &Pixel::new(f64::NAN, 1.0)), None);
+    }
 
     #[test]
     fn area_method_locates_a_blurred_step_without_bias() {
