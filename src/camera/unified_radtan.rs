@@ -109,6 +109,29 @@ impl UnifiedRadtanCamera {
         }
         Ok(m)
     }
+
+    /// The lift, its undistortion started from `start` when given
+    /// ([`Radtan::undistort_near`]).
+    fn lift_from(
+        &self,
+        pixel: &Pixel,
+        start: Option<(f64, f64)>,
+    ) -> Result<Vector3<f64>, LiftError> {
+        let (u, v) = (pixel.x, pixel.y);
+        if !(u.is_finite() && v.is_finite()) {
+            return Err(LiftError::NonFinite { u, v });
+        }
+        let p = &self.params;
+        let yd = (v - p.v0) / p.fv;
+        let xd = (u - p.u0 - p.skew * yd) / p.fu;
+        let (x, y) = self
+            .distortion
+            .undistort_near(xd, yd, start)
+            .map_err(|e| e.lift_error(u, v, "unified-radtan", REGION))?;
+        let r2 = x * x + y * y;
+        let l = lambda(p.xi, r2).ok_or(LiftError::Unliftable { u, v, r2, xi: p.xi })?;
+        Ok(Vector3::new(l * x, l * y, l - p.xi))
+    }
 }
 
 fn values(p: &UnifiedRadtanParams) -> [f64; 10] {
@@ -213,30 +236,5 @@ impl CentralCamera for UnifiedRadtanCamera {
 
     fn sees_only_ahead(&self) -> bool {
         self.params.xi == 0.0
-    }
-}
-
-impl UnifiedRadtanCamera {
-    /// The lift, its undistortion started from `start` when given
-    /// ([`Radtan::undistort_near`]).
-    fn lift_from(
-        &self,
-        pixel: &Pixel,
-        start: Option<(f64, f64)>,
-    ) -> Result<Vector3<f64>, LiftError> {
-        let (u, v) = (pixel.x, pixel.y);
-        if !(u.is_finite() && v.is_finite()) {
-            return Err(LiftError::NonFinite { u, v });
-        }
-        let p = &self.params;
-        let yd = (v - p.v0) / p.fv;
-        let xd = (u - p.u0 - p.skew * yd) / p.fu;
-        let (x, y) = self
-            .distortion
-            .undistort_near(xd, yd, start)
-            .map_err(|e| e.lift_error(u, v, "unified-radtan", REGION))?;
-        let r2 = x * x + y * y;
-        let l = lambda(p.xi, r2).ok_or(LiftError::Unliftable { u, v, r2, xi: p.xi })?;
-        Ok(Vector3::new(l * x, l * y, l - p.xi))
     }
 }

@@ -97,7 +97,7 @@ fn edge_offset(image: &GrayImage, p: &Pixel, outward: &Vector2<f64>, inner: f64)
         let s = -inner + i as f64 * PROFILE_STEP;
         *value = bilinear(image, &(p + outward * s))?;
     }
-    let mut values = &values[..];
+    let mut values: &[f64] = values;
     let ends = (1.0 / PROFILE_STEP) as usize; // one pixel's worth at each end
     let inside = values[..2].iter().sum::<f64>() / 2.0;
     // The white side ends where the profile falls back from its peak by more

@@ -1291,17 +1291,11 @@ impl RaycastRenderer {
         line: &mut [f32],
     ) {
         let k = self.config.supersampling as usize;
-        let general = self.layout == RayLayout::General;
         let mut n = 0;
         for &c in columns {
             let col = first_col + c;
             for (dx, dy) in sample_offsets(col, row, k) {
-                (rays.u[n], rays.v[n], rays.z[n]) = if general {
-                    self.sample_ray(col, row, dx, dy)
-                } else {
-                    let (u, v) = (col as f64 + dx, row as f64 + dy);
-                    batch_ray(&self.camera, &self.layout, u, v)
-                };
+                (rays.u[n], rays.v[n], rays.z[n]) = self.sample_ray(col, row, dx, dy);
                 n += 1;
             }
         }
@@ -1359,19 +1353,20 @@ impl RaycastRenderer {
     }
 
     /// The ray of sample (col + dx, row + dy) in [`RayBatch`]'s
-    /// coordinates: [`Self::interpolated_ray`] where the blend is exact
-    /// enough; elsewhere, for [`RayLayout::General`], the camera's lift
-    /// started from the blend ([`crate::camera::CentralCamera::lift_near`]:
-    /// the same ray, in a third of the time through radial-tangential
-    /// distortion); [`batch_ray`] for the unified layout.
+    /// coordinates: [`batch_ray`] for the unified layout (decided first: it
+    /// has no blend table); for [`RayLayout::General`],
+    /// [`Self::interpolated_ray`] where the blend is exact enough, and
+    /// elsewhere the camera's lift started from the blend
+    /// ([`crate::camera::CentralCamera::lift_near`]: the same ray, in a
+    /// third of the time through radial-tangential distortion).
     #[inline]
     fn sample_ray(&self, col: usize, row: usize, dx: f64, dy: f64) -> (f64, f64, f64) {
+        let (u, v) = (col as f64 + dx, row as f64 + dy);
+        if !matches!(self.layout, RayLayout::General) {
+            return batch_ray(&self.camera, &self.layout, u, v);
+        }
         if let Some(ray) = self.interpolated_ray(col, row, dx, dy) {
             return ray;
-        }
-        let (u, v) = (col as f64 + dx, row as f64 + dy);
-        if self.layout != RayLayout::General {
-            return batch_ray(&self.camera, &self.layout, u, v);
         }
         let (x, y, z) = self.blended_ray(col, row, dx, dy);
         match self
@@ -1576,10 +1571,6 @@ mod tests {
         ]
     }
 
-    /// Interpolated sample rays are the lifted ones: for every example
-    /// camera with a general layout, at random points of pixels all over
-    /// the image, within twice the tolerance in pixels (the bound uses
-    /// estimated derivatives); and most pixels may blend.
     /// `n` sample points (col, row, dx, dy) scattered over a w × h image,
     /// |dx|, |dy| < ½.
     fn scattered_samples(
@@ -1598,17 +1589,31 @@ mod tests {
         })
     }
 
+    /// The example cameras with a general ray layout (the lens models),
+    /// each with its default renderer of the paper's board and its image
+    /// width and height.
+    fn lens_model_renderers() -> Vec<(Camera, RaycastRenderer, usize, usize)> {
+        let board = crate::testing::paper_board();
+        crate::camera::conformance::examples()
+            .into_iter()
+            .filter(|camera| camera.ray_layout() == RayLayout::General)
+            .map(|camera| {
+                let r =
+                    RaycastRenderer::new(camera.clone(), &board, RaycastConfig::default()).unwrap();
+                let size = camera.size();
+                (camera, r, size.width as usize, size.height as usize)
+            })
+            .collect()
+    }
+
+    /// Interpolated sample rays are the lifted ones: for every example
+    /// camera with a general layout, at random points of pixels all over
+    /// the image, within twice the tolerance in pixels (the bound uses
+    /// estimated derivatives); and most pixels may blend.
     #[test]
     fn interpolated_rays_equal_lifted_rays() {
-        let board = crate::testing::paper_board();
         let mut checked = 0;
-        for camera in crate::camera::conformance::examples() {
-            if camera.ray_layout() != RayLayout::General {
-                continue;
-            }
-            let r = RaycastRenderer::new(camera.clone(), &board, RaycastConfig::default()).unwrap();
-            let size = camera.size();
-            let (w, h) = (size.width as usize, size.height as usize);
+        for (camera, r, w, h) in lens_model_renderers() {
             let mut worst = 0.0f64;
             for (col, row, dx, dy) in scattered_samples(w, h, 400) {
                 let Some(ray) = r.interpolated_ray(col, row, dx, dy) else {
@@ -1653,15 +1658,8 @@ mod tests {
     /// where the lift has none.
     #[test]
     fn lifted_sample_and_corner_rays_equal_the_lift() {
-        let board = crate::testing::paper_board();
         let (mut samples, mut corners, mut missing) = (0, 0, 0);
-        for camera in crate::camera::conformance::examples() {
-            if camera.ray_layout() != RayLayout::General {
-                continue;
-            }
-            let r = RaycastRenderer::new(camera.clone(), &board, RaycastConfig::default()).unwrap();
-            let size = camera.size();
-            let (w, h) = (size.width as usize, size.height as usize);
+        for (camera, r, w, h) in lens_model_renderers() {
             let mut same =
                 |(x, y, z): (f64, f64, f64), u: f64, v: f64| match camera.lift(&Pixel::new(u, v)) {
                     Ok(ray) => {
