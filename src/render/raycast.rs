@@ -5,7 +5,7 @@ use super::blur::{defocus_radius, GaussianKernel};
 use super::noise::{frame_key, PixelNoise};
 use super::optics::OpticalGain;
 use super::plane::Plane;
-use super::scene::{Distractors, EnvironmentMap, Room, Scene, SceneConfig};
+use super::scene::{Distractors, EnvironmentMap, Exit, Room, Scene, SceneConfig};
 use super::texture::{BoardTexture, Region, BACKGROUND, NO_RAY};
 use super::{GrayImage, RaycastConfig, Renderer, RendererError};
 use crate::board::Board;
@@ -209,20 +209,21 @@ pub(super) fn sample_offsets(col: usize, row: usize, k: usize) -> impl Iterator<
 /// What rays see. A batch at a time: the arithmetic of a whole batch runs
 /// first (it vectorises), then the texture lookups.
 trait Shade: Sync {
+    /// What [`Shade::common_value`] needs to know of one ray.
+    type Vertex: Copy + Send + Sync;
+
     /// `out[i]` = what ray i of `rays` sees, for i < out.len() ≤ [`BATCH`].
     fn shade(&self, rays: &mut RayBatch, out: &mut [f32]);
 
     /// Where the ray through (u, v) with third coordinate z ([`RayBatch`])
     /// meets the scene, for [`Shade::common_value`].
-    fn locate(&self, _u: f64, _v: f64, _z: f64) -> Located {
-        Located::Unknown
-    }
+    fn locate(&self, u: f64, v: f64, z: f64) -> Self::Vertex;
 
     /// What every ray of the convex cone spanned by four rays sees, when
     /// where they meet the scene (`vertices`, [`Shade::locate`]) shows it
     /// is one value; for a perspective camera (only there do the rays
     /// through a block of pixels form that cone of its corner rays).
-    fn common_value(&self, _vertices: &[Located; 4]) -> Option<f32> {
+    fn common_value(&self, _vertices: &[Self::Vertex; 4]) -> Option<f32> {
         None
     }
 
@@ -235,14 +236,12 @@ trait Shade: Sync {
     }
 }
 
-/// Where a ray meets the scene ([`Shade::locate`]).
+/// Where a ray meets the board plane ([`BoardView`]'s [`Shade::locate`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
 enum Located {
-    /// Not said.
-    Unknown,
-    /// The board plane, nowhere (at or behind the camera, or parallel).
+    /// Nowhere (at or behind the camera, or parallel).
     Miss,
-    /// The board plane, in this region of the texture.
+    /// In this region of the texture.
     At(Region),
 }
 
@@ -283,6 +282,10 @@ impl RayBatch {
 struct Blank;
 
 impl Shade for Blank {
+    type Vertex = ();
+
+    fn locate(&self, _u: f64, _v: f64, _z: f64) {}
+
     fn shade(&self, rays: &mut RayBatch, out: &mut [f32]) {
         for (value, z) in out.iter_mut().zip(&rays.z) {
             *value = if z.is_nan() { NO_RAY } else { BACKGROUND };
@@ -329,6 +332,8 @@ impl BoardView<'_> {
 }
 
 impl Shade for BoardView<'_> {
+    type Vertex = Located;
+
     fn locate(&self, u: f64, v: f64, z: f64) -> Located {
         match self.board_point(u, v, z) {
             Some((x, y)) => Located::At(self.texture.region(x, y)),
@@ -412,17 +417,78 @@ impl SceneView<'_> {
     }
 }
 
+/// Where a ray meets a [`SceneView`]: the board plane (and where on it),
+/// and where it leaves the room when the scene is one.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct SceneVertex {
+    board: Located,
+    plane_point: Option<[f64; 2]>,
+    exit: Option<Exit>,
+}
+
 impl Shade for SceneView<'_> {
-    fn locate(&self, u: f64, v: f64, z: f64) -> Located {
-        self.board.locate(u, v, z)
+    /// `None` for a ray that does not exist.
+    type Vertex = Option<SceneVertex>;
+
+    fn locate(&self, u: f64, v: f64, z: f64) -> Option<SceneVertex> {
+        if z.is_nan() {
+            return None;
+        }
+        let plane_point = self.board.board_point(u, v, z).map(|(x, y)| [x, y]);
+        let exit = match self.scene {
+            Some(Scene::Room(_)) => {
+                let (dx, dy, dz) = self.board.direction(u, v, z);
+                let o = &self.board.origin;
+                Room::exit([o.x, o.y, o.z], [dx, dy, dz])
+            }
+            _ => None,
+        };
+        Some(SceneVertex {
+            board: plane_point.map_or(Located::Miss, |[x, y]| {
+                Located::At(self.board.texture.region(x, y))
+            }),
+            plane_point,
+            exit,
+        })
     }
 
-    /// The board's common value, unless it is the background: beyond the
-    /// board the scene varies.
-    fn common_value(&self, vertices: &[Located; 4]) -> Option<f32> {
-        self.board
-            .common_value(vertices)
-            .filter(|&v| v != BACKGROUND)
+    /// The board's common value where it is not the background. Where
+    /// the whole cone sees beyond the board: the plain background without
+    /// a scene, else the room's common level ([`Room::common_level`]) when
+    /// the cone is clear of every distractor (all four rays miss the board
+    /// plane, or its rectangle of their points is clear of them,
+    /// [`Distractors::clear_of`]). An environment map varies.
+    fn common_value(&self, vertices: &[Option<SceneVertex>; 4]) -> Option<f32> {
+        let [a, b, c, d] = *vertices;
+        let vertices = [a?, b?, c?, d?];
+        let board = self.board.common_value(&vertices.map(|v| v.board))?;
+        if board != BACKGROUND {
+            return Some(board);
+        }
+        if let Some(distractors) = self.distractors {
+            let points = vertices.map(|v| v.plane_point);
+            if points.iter().any(Option::is_some) {
+                let [a, b, c, d] = points;
+                let points = [a?, b?, c?, d?];
+                let lo = points
+                    .iter()
+                    .fold([f64::INFINITY; 2], |m, p| [m[0].min(p[0]), m[1].min(p[1])]);
+                let hi = points.iter().fold([f64::NEG_INFINITY; 2], |m, p| {
+                    [m[0].max(p[0]), m[1].max(p[1])]
+                });
+                if !distractors.clear_of(lo, hi) {
+                    return None;
+                }
+            }
+        }
+        match self.scene {
+            None => Some(BACKGROUND),
+            Some(Scene::Room(room)) => {
+                let o = &self.board.origin;
+                room.common_level([o.x, o.y, o.z], &vertices.map(|v| v.exit))
+            }
+            Some(Scene::EnvironmentMap(_)) => None,
+        }
     }
 
     /// An environment map is smooth (bilinear between its pixels, coarser
@@ -1169,9 +1235,9 @@ impl RaycastRenderer {
     /// from the block's four vertices alone ([`Shade::common_value`]);
     /// row-major, blocks at the right and bottom edges cut short. `None`
     /// for other cameras.
-    fn common_block_values(
+    fn common_block_values<S: Shade>(
         &self,
-        view: &impl Shade,
+        view: &S,
         x0: usize,
         y0: usize,
         w: usize,
@@ -1183,7 +1249,7 @@ impl RaycastRenderer {
         }
         let (rows, cols) = (h.div_ceil(CULL_BLOCK), w.div_ceil(CULL_BLOCK));
         // The vertices: corner rows and columns 0, B, 2B, … and the last.
-        let vertices: Vec<Located> = (0..=rows)
+        let vertices: Vec<S::Vertex> = (0..=rows)
             .flat_map(|i| (0..=cols).map(move |j| (i, j)))
             .map(|(i, j)| {
                 let (r, c) = ((i * CULL_BLOCK).min(h), (j * CULL_BLOCK).min(w));
@@ -1784,6 +1850,73 @@ mod tests {
             assert_eq!(exact.cast(pose), cast.cast(pose), "{pose}");
         }
         assert!(known_blocks > 100_000, "{known_blocks} blocks known");
+    }
+
+    /// The scene seen from `pose` by `r` (built with a scene or
+    /// distractors).
+    fn scene_view<'a>(r: &'a RaycastRenderer, pose: &Pose) -> SceneView<'a> {
+        let effects = r.effects.as_ref().unwrap();
+        SceneView {
+            board: r.board_view(pose),
+            scene: effects.scene.as_ref(),
+            distractors: effects.distractors.as_ref(),
+        }
+    }
+
+    #[test]
+    fn room_blocks_known_from_their_vertices_equal_the_cast_pixels() {
+        // As for the board alone: ξ = 1e-300 casts the same rays but knows
+        // no block, so it shades every corner.
+        let config = RaycastConfig {
+            supersampling: 2,
+            scene: Some(SceneConfig::Room { seed: 1 }),
+            distractors: Some(crate::render::scene::DistractorsConfig {
+                tags: 6,
+                tag_size: None,
+                pattern: true,
+                seed: 1,
+            }),
+            ..Default::default()
+        };
+        let board = crate::testing::paper_board();
+        let make = |xi: f64| {
+            RaycastRenderer::new(crate::testing::camera(xi, 900.0), &board, config.clone()).unwrap()
+        };
+        let (mut exact, mut cast) = (make(0.0), make(1e-300));
+        let turn = |wx: f64, wy: f64| {
+            crate::geometry::se3::exp(&nalgebra::Vector6::new(0.0, 0.0, 0.0, wx, wy, 0.0))
+        };
+        let mut poses = test_poses(2.0);
+        poses.extend([
+            // The distractors and the back wall's posters, from afar.
+            Pose::translation(0.0, 0.0, 4.0),
+            // Toward a side wall, the floor's tiles, the ceiling.
+            turn(0.0, 1.2) * Pose::translation(0.3, 0.0, 2.5),
+            turn(-0.9, 0.0) * Pose::translation(0.0, -0.5, 2.0),
+            turn(0.9, 0.3) * Pose::translation(0.0, 0.5, 3.0),
+            // From outside the room: the plain background beyond the board.
+            Pose::translation(0.0, 0.0, 6.0),
+        ]);
+        let (mut room_blocks, mut outside_blocks) = (0, 0);
+        for (n, pose) in poses.iter().enumerate() {
+            let full = exact.full_window();
+            let blocks = exact
+                .common_block_values(&scene_view(&exact, pose), 0, 0, full.x1, full.y1)
+                .unwrap();
+            let beyond = blocks
+                .iter()
+                .flatten()
+                .filter(|&&v| v != BLACK && v != WHITE);
+            if n + 1 == poses.len() {
+                outside_blocks += beyond.filter(|&&v| v == BACKGROUND).count();
+            } else {
+                room_blocks += beyond.count();
+            }
+            let (a, b) = (exact.cast_scene(pose, full), cast.cast_scene(pose, full));
+            assert!(a.data == b.data, "pose {n}: {pose}");
+        }
+        assert!(room_blocks > 50_000, "{room_blocks} room blocks known");
+        assert!(outside_blocks > 10_000, "{outside_blocks} blocks outside");
     }
 
     #[test]

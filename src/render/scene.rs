@@ -200,6 +200,31 @@ impl Wall {
             None => self.base,
         }
     }
+
+    /// The one level of every point of the rectangle [lo, hi] (the
+    /// wall's coordinates), if it has one: the first poster from the top
+    /// that is not clear of it must hold it whole (its level is then every
+    /// point's), and with no such poster, it must lie in one floor tile.
+    /// "Clear" and "whole" keep [`CONE_MARGIN`] from the edges.
+    fn common_level(&self, lo: [f64; 2], hi: [f64; 2]) -> Option<f32> {
+        let m = CONE_MARGIN;
+        for p in self.posters.iter().rev() {
+            let clear = (0..2).any(|k| hi[k] + m < p.lo[k] || lo[k] - m >= p.hi[k]);
+            if clear {
+                continue;
+            }
+            let whole = (0..2).all(|k| lo[k] - m >= p.lo[k] && hi[k] + m < p.hi[k]);
+            return whole.then_some(p.level);
+        }
+        match self.tiles {
+            Some((side, _, _)) => {
+                let tile = |x: f64| (x / side).floor();
+                let one = (0..2).all(|k| tile(lo[k] - m) == tile(hi[k] + m));
+                one.then(|| self.level(lo[0], lo[1]))
+            }
+            None => Some(self.base),
+        }
+    }
 }
 
 /// The room: six walls in the order back (z = 0), front (z = −5), left
@@ -264,23 +289,27 @@ impl Room {
         inside && x > -ROOM_X && x < ROOM_X && y > -ROOM_CEILING && y < ROOM_FLOOR
     }
 
-    /// Where the ray leaves the room. A camera outside the room sees the
-    /// plain background.
-    pub fn sample(&self, o: [f64; 3], d: [f64; 3]) -> Hit {
-        let bounds = [
+    /// Whether the camera at `o` is in the room (walls included): only
+    /// then does it see the room ([`Room::sample`]).
+    fn contains(o: [f64; 3]) -> bool {
+        let bounds = Self::bounds();
+        (0..3).all(|i| o[i] >= bounds[i].0 && o[i] <= bounds[i].1)
+    }
+
+    /// The room's extent along x, y and z (board frame).
+    fn bounds() -> [(f64, f64); 3] {
+        [
             (-ROOM_X, ROOM_X),
             (-ROOM_CEILING, ROOM_FLOOR),
             (-ROOM_DEPTH, 0.0),
-        ];
-        let inside = (0..3).all(|i| o[i] >= bounds[i].0 && o[i] <= bounds[i].1);
-        let plain = Hit {
-            level: BACKGROUND,
-            distance: f64::INFINITY,
-            on_board_wall: false,
-        };
-        if !inside {
-            return plain;
-        }
+        ]
+    }
+
+    /// Where the ray from `o` (in the room) along `d` leaves it: the wall,
+    /// the point in that wall's coordinates and the distance in units of
+    /// the ray's length; `None` for a ray of no direction.
+    pub fn exit(o: [f64; 3], d: [f64; 3]) -> Option<Exit> {
+        let bounds = Self::bounds();
         // The exit distance along each axis, and the wall it reaches.
         let mut best = (f64::INFINITY, usize::MAX);
         let walls_of_axis = [(2, 3), (4, 5), (1, 0)];
@@ -299,20 +328,91 @@ impl Room {
         }
         let (t, wall) = best;
         if wall == usize::MAX || !t.is_finite() {
-            return plain;
+            return None;
         }
         let p = [o[0] + t * d[0], o[1] + t * d[1], o[2] + t * d[2]];
-        let (a, b) = match wall {
-            0 | 1 => (p[0], p[1]),
-            2 | 3 => (p[1], p[2]),
-            _ => (p[0], p[2]),
+        let point = match wall {
+            0 | 1 => [p[0], p[1]],
+            2 | 3 => [p[1], p[2]],
+            _ => [p[0], p[2]],
         };
-        Hit {
-            level: self.walls[wall].level(a, b),
+        Some(Exit {
+            wall,
+            point,
             distance: t,
-            on_board_wall: wall == 0,
+        })
+    }
+
+    /// Where the ray leaves the room. A camera outside the room sees the
+    /// plain background.
+    pub fn sample(&self, o: [f64; 3], d: [f64; 3]) -> Hit {
+        match Self::contains(o).then(|| Self::exit(o, d)).flatten() {
+            Some(exit) => Hit {
+                level: self.walls[exit.wall].level(exit.point[0], exit.point[1]),
+                distance: exit.distance,
+                on_board_wall: exit.wall == 0,
+            },
+            None => Hit {
+                level: BACKGROUND,
+                distance: f64::INFINITY,
+                on_board_wall: false,
+            },
         }
     }
+
+    /// The one level [`Room::sample`] gives every ray from `o` in the
+    /// convex cone spanned by four rays, which leave the room at `exits`
+    /// ([`Room::exit`]; `None` for a ray that does not), if they show it
+    /// has one. Outside the room, every ray sees the plain background.
+    /// Inside, the four must leave through one wall, the rectangle their
+    /// points span lying inside it by [`CONE_MARGIN`]: every ray of the
+    /// cone then meets that wall's plane (a half-space of directions) in
+    /// the convex hull of the four points (a central projection keeps
+    /// segments), so it leaves through the same wall, inside the same
+    /// rectangle, whose level [`Wall::common_level`] decides.
+    pub fn common_level(&self, o: [f64; 3], exits: &[Option<Exit>; 4]) -> Option<f32> {
+        if !Self::contains(o) {
+            return Some(BACKGROUND);
+        }
+        let first = exits[0]?;
+        let (mut lo, mut hi) = (first.point, first.point);
+        for exit in exits {
+            let exit = (*exit)?;
+            if exit.wall != first.wall {
+                return None;
+            }
+            for k in 0..2 {
+                lo[k] = lo[k].min(exit.point[k]);
+                hi[k] = hi[k].max(exit.point[k]);
+            }
+        }
+        let (a, b) = Self::spans()[first.wall];
+        let inside = lo[0] - CONE_MARGIN > a.0
+            && hi[0] + CONE_MARGIN < a.1
+            && lo[1] - CONE_MARGIN > b.0
+            && hi[1] + CONE_MARGIN < b.1;
+        inside
+            .then(|| self.walls[first.wall].common_level(lo, hi))
+            .flatten()
+    }
+}
+
+/// How far (m) a rectangle of ray points must keep from an edge for
+/// [`Room::common_level`] and [`Distractors::clear_of`] to count it on one
+/// side: far beyond the rounding of a point (≈ 1e-15 m), so that every
+/// ray of a cone, computed in floating point, lands on the side its
+/// vertices' rectangle shows.
+pub const CONE_MARGIN: f64 = 1e-9;
+
+/// Where a ray leaves the room ([`Room::exit`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Exit {
+    /// The wall, in [`Room`]'s order.
+    pub wall: usize,
+    /// The point in that wall's two coordinates.
+    pub point: [f64; 2],
+    /// How far along the ray, in units of the ray's length.
+    pub distance: f64,
 }
 
 /// An equirectangular panorama of grey levels
@@ -555,11 +655,163 @@ impl Distractors {
     pub fn corners(&self) -> Vec<(f64, f64)> {
         self.patches.iter().flat_map(Patch::corners).collect()
     }
+
+    /// Whether the rectangle [lo, hi] of the board plane is clear of every
+    /// patch by [`CONE_MARGIN`] ([`Distractors::level`] is `None` on it).
+    pub fn clear_of(&self, lo: [f64; 2], hi: [f64; 2]) -> bool {
+        self.patches.iter().all(|p| {
+            // The patch's axis-aligned bounding box.
+            let reach = p.half * (p.cos.abs() + p.sin.abs()) + CONE_MARGIN;
+            (0..2).any(|k| hi[k] < p.centre[k] - reach || lo[k] > p.centre[k] + reach)
+        })
+    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The ray `a` + s (±`b`) + t (±`c`) for s, t ∈ [−1, 1] that
+    /// `weights` (in [0, 1]²) picks: a point of the cone of the four rays
+    /// a ± b ± c.
+    fn ray_in(a: [f64; 3], b: [f64; 3], c: [f64; 3], weights: (f64, f64)) -> [f64; 3] {
+        let (s, t) = (2.0 * weights.0 - 1.0, 2.0 * weights.1 - 1.0);
+        std::array::from_fn(|k| a[k] + s * b[k] + t * c[k])
+    }
+
+    #[test]
+    fn a_common_room_level_is_what_every_ray_of_the_cone_sees() {
+        let room = Room::new(1);
+        let mut rng = ChaCha8Rng::seed_from_u64(7);
+        let (mut known, mut unknown) = (0, 0);
+        for _ in 0..20_000 {
+            let o = [
+                rng.random_range(-2.9..2.9),
+                rng.random_range(-1.9..1.4),
+                rng.random_range(-4.9..-0.1),
+            ];
+            let unit = |rng: &mut ChaCha8Rng| -> [f64; 3] {
+                std::array::from_fn(|_| rng.random_range(-1.0..1.0))
+            };
+            let spread: f64 = 10f64.powf(rng.random_range(-4.0..-0.5));
+            let (a, b, c) = (unit(&mut rng), unit(&mut rng), unit(&mut rng));
+            let (b, c) = (b.map(|v| v * spread), c.map(|v| v * spread));
+            let rays = [(0.0, 0.0), (1.0, 0.0), (1.0, 1.0), (0.0, 1.0)].map(|w| ray_in(a, b, c, w));
+            let exits = rays.map(|d| Room::exit(o, d));
+            let Some(level) = room.common_level(o, &exits) else {
+                unknown += 1;
+                continue;
+            };
+            known += 1;
+            for _ in 0..30 {
+                let w = (rng.random_range(0.0..=1.0), rng.random_range(0.0..=1.0));
+                let d = ray_in(a, b, c, w);
+                assert_eq!(room.sample(o, d).level, level, "o = {o:?}, d = {d:?}");
+            }
+        }
+        // Both answers are common: the test exercises the posters, the
+        // tiles and the walls' edges.
+        assert!(
+            known > 5_000 && unknown > 2_000,
+            "{known} known, {unknown} not"
+        );
+        // Outside the room every ray sees the plain background.
+        let outside = [0.0, 0.0, 1.0];
+        let exits = [[0.0, 0.0, 1.0]; 4].map(|d| Room::exit(outside, d));
+        assert_eq!(room.common_level(outside, &exits), Some(BACKGROUND));
+        assert_eq!(room.sample(outside, [0.0, 0.0, 1.0]).level, BACKGROUND);
+    }
+
+    #[test]
+    fn a_cone_across_a_poster_edge_or_a_tile_edge_has_no_common_level() {
+        let room = Room::new(1);
+        let o = [0.0, 0.0, -2.0];
+        // The cone of half-width 1e-6 m around wall point `at` of `wall`
+        // (its coordinates, [`Room`]), and whether the wall's level differs
+        // across it along the first coordinate.
+        let target = |wall: usize, at: [f64; 2]| -> [f64; 3] {
+            match wall {
+                0 => [at[0], at[1], 0.0],
+                5 => [at[0], ROOM_FLOOR, at[1]],
+                _ => unreachable!(),
+            }
+        };
+        let check = |wall: usize, at: [f64; 2]| -> bool {
+            let w = &room.walls[wall];
+            let (a, b) = Room::spans()[wall];
+            let inside = at[0] > a.0 + 1e-3
+                && at[0] < a.1 - 1e-3
+                && at[1] > b.0 + 1e-3
+                && at[1] < b.1 - 1e-3;
+            if !inside || w.level(at[0] - 1e-6, at[1]) == w.level(at[0] + 1e-6, at[1]) {
+                return false;
+            }
+            let exits = [(-1e-6, 0.0), (1e-6, 0.0), (1e-6, 1e-6), (-1e-6, 1e-6)].map(|(da, db)| {
+                let p = target(wall, [at[0] + da, at[1] + db]);
+                Room::exit(o, std::array::from_fn(|k| p[k] - o[k]))
+            });
+            assert!(exits.iter().all(|e| e.is_some_and(|e| e.wall == wall)));
+            assert_eq!(room.common_level(o, &exits), None, "wall {wall} at {at:?}");
+            true
+        };
+        // Every poster's left edge halfway up where it shows, on the back
+        // wall and the floor, and the floor's tile edges x = k/2.
+        let mut edges = 0;
+        for wall in [0, 5] {
+            for p in &room.walls[wall].posters {
+                edges += usize::from(check(wall, [p.lo[0], 0.5 * (p.lo[1] + p.hi[1])]));
+            }
+        }
+        for k in -5..=5 {
+            edges += usize::from(check(5, [0.5 * k as f64, -0.25]));
+        }
+        assert!(edges > 12, "{edges} edges checked");
+        // Two walls: where the back wall meets the floor.
+        let exits = [[0.0, 1.49], [0.0, 1.51], [0.01, 1.51], [0.01, 1.49]]
+            .map(|[x, y]| Room::exit(o, [x, y, 2.0]));
+        let walls: Vec<usize> = exits.iter().flatten().map(|e| e.wall).collect();
+        assert!(walls.contains(&0) && walls.contains(&5), "{walls:?}");
+        assert_eq!(room.common_level(o, &exits), None);
+    }
+
+    #[test]
+    fn a_rectangle_clear_of_the_distractors_sees_none_of_them() {
+        let board = crate::testing::paper_board();
+        let config = DistractorsConfig {
+            tags: 8,
+            tag_size: None,
+            pattern: true,
+            seed: 2,
+        };
+        let d = Distractors::new(&config, &board).unwrap();
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let (mut clear, mut not) = (0, 0);
+        for _ in 0..5_000 {
+            let lo = [rng.random_range(-0.8..0.8), rng.random_range(-0.6..0.6)];
+            let size = [rng.random_range(0.0..0.1), rng.random_range(0.0..0.1)];
+            let hi = [lo[0] + size[0], lo[1] + size[1]];
+            if !d.clear_of(lo, hi) {
+                not += 1;
+                continue;
+            }
+            clear += 1;
+            for _ in 0..50 {
+                let (x, y) = (
+                    rng.random_range(lo[0]..=hi[0]),
+                    rng.random_range(lo[1]..=hi[1]),
+                );
+                assert_eq!(d.level(x, y), None, "({x}, {y}) in {lo:?}..{hi:?}");
+            }
+        }
+        assert!(clear > 1_000 && not > 200, "{clear} clear, {not} not");
+        for p in &d.patches {
+            // A patch's corner, moved a thousandth of the way to its centre.
+            let (x, y) = p.corners().next().unwrap();
+            let q = [x + 1e-3 * (p.centre[0] - x), y + 1e-3 * (p.centre[1] - y)];
+            assert!(d.level(q[0], q[1]).is_some());
+            assert!(!d.clear_of(q, q));
+        }
+    }
 
     #[test]
     fn room_rays_end_on_the_wall_they_reach() {
