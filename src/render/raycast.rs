@@ -542,10 +542,12 @@ pub(super) const INTERPOLATION_TOLERANCE_PX: f64 = 1e-3;
 
 /// Which pixels of a `w − 1` × `h − 1` image (corner tables `w` × `h`)
 /// may blend their sample rays: bilinear interpolation over a unit cell errs
-/// by at most (|∂²r/∂u²| + |∂²r/∂v²|) / 8, the second differences of the
-/// corner rays around the pixel's corners estimate those derivatives, and
-/// the bound must stay below [`INTERPOLATION_TOLERANCE_PX`] of the angle
-/// between the pixel's first two corners.
+/// by at most (|∂²r/∂u²| + |∂²r/∂v²|) / 8, of which only the part across
+/// the ray turns it; the second differences of the corner rays around the
+/// pixel's corners, less their part along the ray, estimate those
+/// derivatives, and the bound must stay below
+/// [`INTERPOLATION_TOLERANCE_PX`] of the angle between the pixel's first
+/// two corners.
 fn interpolable_pixels(xy: &[[f64; 2]], z: &[f64], w: usize, h: usize) -> Vec<bool> {
     let ray = |col: usize, row: usize| {
         let i = row * w + col;
@@ -567,11 +569,16 @@ fn interpolable_pixels(xy: &[[f64; 2]], z: &[f64], w: usize, h: usize) -> Vec<bo
         };
         match (a, b) {
             (Some(a), Some(b)) => {
-                let d = ray(a.0, a.1) - 2.0 * ray(col, row) + ray(b.0, b.1);
-                if d.x.is_nan() || d.y.is_nan() || d.z.is_nan() {
+                let r = ray(col, row);
+                let d = ray(a.0, a.1) - 2.0 * r + ray(b.0, b.1);
+                // Only the part across the ray turns it: along the ray the
+                // blend is merely longer or shorter (the rays' curvature
+                // on the unit sphere), which no shade sees.
+                let across = d - r * (d.dot(&r) / r.norm_squared());
+                if across.x.is_nan() || across.y.is_nan() || across.z.is_nan() {
                     f64::INFINITY
                 } else {
-                    d.norm()
+                    across.norm()
                 }
             }
             _ => f64::INFINITY,
@@ -1675,7 +1682,8 @@ mod tests {
     /// Interpolated sample rays are the lifted ones: for every example
     /// camera with a general layout, at random points of pixels all over
     /// the image, within twice the tolerance in pixels (the bound uses
-    /// estimated derivatives); and most pixels may blend.
+    /// estimated derivatives); and most pixels may blend (more than half:
+    /// the bound counts only what turns a ray).
     #[test]
     fn interpolated_rays_equal_lifted_rays() {
         let mut checked = 0;
@@ -1703,10 +1711,11 @@ mod tests {
             );
             let share =
                 r.interpolable.iter().filter(|&&b| b).count() as f64 / r.interpolable.len() as f64;
-            // Measured: 40% of the catadioptric radial-tangential camera's
-            // pixels, 50–96% of the others', each at worst 6.4e-4 px.
+            // Measured: 79% of the catadioptric radial-tangential camera's
+            // pixels, 62–97% of the others', each at worst 8.4e-4 px (with
+            // the whole second difference, along the ray too: 40%).
             assert!(
-                share > 0.3,
+                share > 0.55,
                 "{:?}: {share} of the pixels blend",
                 camera.values()
             );
