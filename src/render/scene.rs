@@ -308,7 +308,7 @@ impl Room {
     /// Where the ray from `o` (in the room) along `d` leaves it: the wall,
     /// the point in that wall's coordinates and the distance in units of
     /// the ray's length; `None` for a ray of no direction.
-    pub fn exit(o: [f64; 3], d: [f64; 3]) -> Option<Exit> {
+    pub(crate) fn exit(o: [f64; 3], d: [f64; 3]) -> Option<Exit> {
         let bounds = Self::bounds();
         // The exit distance along each axis, and the wall it reaches.
         let mut best = (f64::INFINITY, usize::MAX);
@@ -370,7 +370,7 @@ impl Room {
     /// the convex hull of the four points (a central projection keeps
     /// segments), so it leaves through the same wall, inside the same
     /// rectangle, whose level [`Wall::common_level`] decides.
-    pub fn common_level(&self, o: [f64; 3], exits: &[Option<Exit>; 4]) -> Option<f32> {
+    pub(crate) fn common_level(&self, o: [f64; 3], exits: &[Option<Exit>; 4]) -> Option<f32> {
         if !Self::contains(o) {
             return Some(BACKGROUND);
         }
@@ -402,11 +402,11 @@ impl Room {
 /// side: far beyond the rounding of a point (≈ 1e-15 m), so that every
 /// ray of a cone, computed in floating point, lands on the side its
 /// vertices' rectangle shows.
-pub const CONE_MARGIN: f64 = 1e-9;
+pub(crate) const CONE_MARGIN: f64 = 1e-9;
 
 /// Where a ray leaves the room ([`Room::exit`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Exit {
+pub(crate) struct Exit {
     /// The wall, in [`Room`]'s order.
     pub wall: usize,
     /// The point in that wall's two coordinates.
@@ -658,7 +658,7 @@ impl Distractors {
 
     /// Whether the rectangle [lo, hi] of the board plane is clear of every
     /// patch by [`CONE_MARGIN`] ([`Distractors::level`] is `None` on it).
-    pub fn clear_of(&self, lo: [f64; 2], hi: [f64; 2]) -> bool {
+    pub(crate) fn clear_of(&self, lo: [f64; 2], hi: [f64; 2]) -> bool {
         self.patches.iter().all(|p| {
             // The patch's axis-aligned bounding box.
             let reach = p.half * (p.cos.abs() + p.sin.abs()) + CONE_MARGIN;
