@@ -774,16 +774,21 @@ mod tests {
         assert_eq!(room.common_level(o, &exits), None);
     }
 
-    #[test]
-    fn a_rectangle_clear_of_the_distractors_sees_none_of_them() {
-        let board = crate::testing::paper_board();
+    /// Eight tags and the checkerboard beside `board`.
+    fn eight_distractors(board: &Board) -> Distractors {
         let config = DistractorsConfig {
             tags: 8,
             tag_size: None,
             pattern: true,
             seed: 2,
         };
-        let d = Distractors::new(&config, &board).unwrap();
+        Distractors::new(&config, board).unwrap()
+    }
+
+    #[test]
+    fn a_rectangle_clear_of_the_distractors_sees_none_of_them() {
+        let board = crate::testing::paper_board();
+        let d = eight_distractors(&board);
         let mut rng = ChaCha8Rng::seed_from_u64(3);
         let (mut clear, mut not) = (0, 0);
         for _ in 0..5_000 {
@@ -866,13 +871,7 @@ mod tests {
     #[test]
     fn distractors_are_other_ids_clear_of_the_board_and_of_each_other() {
         let board = crate::testing::paper_board();
-        let config = DistractorsConfig {
-            tags: 8,
-            tag_size: None,
-            pattern: true,
-            seed: 2,
-        };
-        let d = Distractors::new(&config, &board).unwrap();
+        let d = eight_distractors(&board);
         assert_eq!(d.ids().len(), 8);
         assert!(d.ids().iter().all(|id| !board.tag_ids().any(|b| b == *id)));
         assert_eq!(d.patches.len(), 9);
