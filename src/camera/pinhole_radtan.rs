@@ -2,7 +2,7 @@
 //! OpenCV `calibrateCamera` with k1, k2, p1, p2, k3; ROS `plumb_bob`;
 //! Kalibr `pinhole` + `radtan`).
 
-use super::radtan::Radtan;
+use super::radtan::{PixelMap, Radtan};
 use super::{
     centre_u, centre_v, check_size, check_values, coefficient, d_parameters_through_focal, focal,
     Camera, CameraConfig, CentralCamera, ImageSize, InvalidCameraParameter, LiftError, NotVisible,
@@ -76,16 +76,11 @@ impl PinholeRadtanCamera {
         pixel: &Pixel,
         start: Option<(f64, f64)>,
     ) -> Result<Vector3<f64>, LiftError> {
-        let (u, v) = (pixel.x, pixel.y);
-        if !(u.is_finite() && v.is_finite()) {
-            return Err(LiftError::NonFinite { u, v });
-        }
         let p = &self.params;
-        let (xd, yd) = ((u - p.u0) / p.fu, (v - p.v0) / p.fv);
-        let (x, y) = self
-            .distortion
-            .undistort_near(xd, yd, start)
-            .map_err(|e| e.lift_error(u, v, "pinhole-radtan", REGION))?;
+        let pixels = PixelMap::new(p.fu, 0.0, p.u0, p.fv, p.v0);
+        let (x, y) =
+            self.distortion
+                .undistort_pixel(pixel, &pixels, start, "pinhole-radtan", REGION)?;
         Ok(Vector3::new(x, y, 1.0).normalize())
     }
 

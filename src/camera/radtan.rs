@@ -18,7 +18,7 @@
 //! and J + Jᵀ is positive definite, so the map is one-to-one on the disc
 //! (Gale–Nikaidô) and resolvable in doubles; its inverse is Newton's.
 
-use super::{LiftError, MIN_RADIAL_SLOPE};
+use super::{LiftError, Pixel, MIN_RADIAL_SLOPE};
 use nalgebra::{Matrix2, Matrix2x5, Vector2};
 
 /// Newton steps the inverse may take.
@@ -37,6 +37,31 @@ const START_BISECTIONS: usize = 20;
 /// where the monotonicity search stops: beyond it a polynomial of degree 7
 /// reaches 10⁴² and its inverse is no longer resolvable in doubles.
 const R2_LIMIT: f64 = 1e6;
+
+/// The affine map from distorted normalised points (x_d, y_d) to pixels:
+/// u = fu x_d + skew y_d + u0, v = fv y_d + v0.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct PixelMap {
+    fu: f64,
+    fv: f64,
+    u0: f64,
+    v0: f64,
+    skew: f64,
+}
+
+impl PixelMap {
+    /// The map of focal lengths fu, fv (px), principal point (u0, v0)
+    /// (px) and skew, in the order of K's first row, then its second.
+    pub(crate) fn new(fu: f64, skew: f64, u0: f64, fv: f64, v0: f64) -> Self {
+        Self {
+            fu,
+            fv,
+            u0,
+            v0,
+            skew,
+        }
+    }
+}
 
 /// Why (x_d, y_d) has no undistorted point.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -249,6 +274,29 @@ impl Radtan {
             }
         }
         self.undistort(xd, yd)
+    }
+
+    /// The undistorted normalised point of `pixel`, seen through the pixel
+    /// map `pixels` and this distortion: [`Self::undistort_near`] of its
+    /// distorted point, with the [`LiftError`]s of the `model` camera whose
+    /// region is `condition`. The first step of both radial-tangential
+    /// models' lifts.
+    pub(crate) fn undistort_pixel(
+        &self,
+        pixel: &Pixel,
+        pixels: &PixelMap,
+        near: Option<(f64, f64)>,
+        model: &'static str,
+        condition: &'static str,
+    ) -> Result<(f64, f64), LiftError> {
+        let (u, v) = (pixel.x, pixel.y);
+        if !(u.is_finite() && v.is_finite()) {
+            return Err(LiftError::NonFinite { u, v });
+        }
+        let yd = (v - pixels.v0) / pixels.fv;
+        let xd = (u - pixels.u0 - pixels.skew * yd) / pixels.fu;
+        self.undistort_near(xd, yd, near)
+            .map_err(|e| e.lift_error(u, v, model, condition))
     }
 
     /// Newton's iteration for distort(x, y) = `target` from `start`, in

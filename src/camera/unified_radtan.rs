@@ -2,7 +2,7 @@
 //! plane (Mei and Rives 2007; Kalibr `omni` + `radtan`; OpenCV `omnidir`
 //! with K, ξ, D = (k1, k2, p1, p2)).
 
-use super::radtan::Radtan;
+use super::radtan::{PixelMap, Radtan};
 use super::unified::{lambda, normalised_from_point, normalised_jacobians};
 use super::{
     centre_u, centre_v, check_size, check_values, coefficient, focal, skew, Camera, CameraConfig,
@@ -117,17 +117,12 @@ impl UnifiedRadtanCamera {
         pixel: &Pixel,
         start: Option<(f64, f64)>,
     ) -> Result<Vector3<f64>, LiftError> {
-        let (u, v) = (pixel.x, pixel.y);
-        if !(u.is_finite() && v.is_finite()) {
-            return Err(LiftError::NonFinite { u, v });
-        }
         let p = &self.params;
-        let yd = (v - p.v0) / p.fv;
-        let xd = (u - p.u0 - p.skew * yd) / p.fu;
-        let (x, y) = self
-            .distortion
-            .undistort_near(xd, yd, start)
-            .map_err(|e| e.lift_error(u, v, "unified-radtan", REGION))?;
+        let pixels = PixelMap::new(p.fu, p.skew, p.u0, p.fv, p.v0);
+        let (x, y) =
+            self.distortion
+                .undistort_pixel(pixel, &pixels, start, "unified-radtan", REGION)?;
+        let (u, v) = (pixel.x, pixel.y);
         let r2 = x * x + y * y;
         let l = lambda(p.xi, r2).ok_or(LiftError::Unliftable { u, v, r2, xi: p.xi })?;
         Ok(Vector3::new(l * x, l * y, l - p.xi))
