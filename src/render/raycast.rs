@@ -5,7 +5,9 @@ use super::blur::{defocus_radius, GaussianKernel};
 use super::noise::{frame_key, PixelNoise};
 use super::optics::OpticalGain;
 use super::plane::Plane;
-use super::scene::{Distractors, EnvironmentMap, Exit, Room, Scene, SceneConfig};
+use super::scene::{
+    bounding_rectangle, Distractors, EnvironmentMap, Exit, Room, Scene, SceneConfig,
+};
 use super::texture::{BoardTexture, Region, BACKGROUND, NO_RAY};
 use super::{GrayImage, RaycastConfig, Renderer, RendererError};
 use crate::board::Board;
@@ -469,13 +471,7 @@ impl Shade for SceneView<'_> {
             let points = vertices.map(|v| v.plane_point);
             if points.iter().any(Option::is_some) {
                 let [a, b, c, d] = points;
-                let points = [a?, b?, c?, d?];
-                let lo = points
-                    .iter()
-                    .fold([f64::INFINITY; 2], |m, p| [m[0].min(p[0]), m[1].min(p[1])]);
-                let hi = points.iter().fold([f64::NEG_INFINITY; 2], |m, p| {
-                    [m[0].max(p[0]), m[1].max(p[1])]
-                });
+                let (lo, hi) = bounding_rectangle(&[a?, b?, c?, d?]);
                 if !distractors.clear_of(lo, hi) {
                     return None;
                 }
@@ -850,6 +846,17 @@ impl RaycastRenderer {
         }
     }
 
+    /// The board in its scene (the renderer's room or environment map and
+    /// distractors, if any) seen from `current_from_board`.
+    fn scene_view(&self, current_from_board: &Pose) -> SceneView<'_> {
+        let effects = self.effects.as_ref();
+        SceneView {
+            board: self.board_view(current_from_board),
+            scene: effects.and_then(|e| e.scene.as_ref()),
+            distractors: effects.and_then(|e| e.distractors.as_ref()),
+        }
+    }
+
     /// Cast the board over `window` of `out`.
     fn cast_board(
         &self,
@@ -899,11 +906,7 @@ impl RaycastRenderer {
             }
             plane
         } else {
-            let view = SceneView {
-                board: self.board_view(current_from_board),
-                scene,
-                distractors,
-            };
+            let view = self.scene_view(current_from_board);
             let mut points: Vec<(f64, f64)> = self.texture.corners().to_vec();
             if let Some(d) = distractors {
                 points.extend(d.corners());
@@ -1861,17 +1864,6 @@ mod tests {
         assert!(known_blocks > 100_000, "{known_blocks} blocks known");
     }
 
-    /// The scene seen from `pose` by `r` (built with a scene or
-    /// distractors).
-    fn scene_view<'a>(r: &'a RaycastRenderer, pose: &Pose) -> SceneView<'a> {
-        let effects = r.effects.as_ref().unwrap();
-        SceneView {
-            board: r.board_view(pose),
-            scene: effects.scene.as_ref(),
-            distractors: effects.distractors.as_ref(),
-        }
-    }
-
     #[test]
     fn room_blocks_known_from_their_vertices_equal_the_cast_pixels() {
         // As for the board alone: ξ = 1e-300 casts the same rays but knows
@@ -1910,7 +1902,7 @@ mod tests {
         for (n, pose) in poses.iter().enumerate() {
             let full = exact.full_window();
             let blocks = exact
-                .common_block_values(&scene_view(&exact, pose), 0, 0, full.x1, full.y1)
+                .common_block_values(&exact.scene_view(pose), 0, 0, full.x1, full.y1)
                 .unwrap();
             let beyond = blocks
                 .iter()

@@ -374,18 +374,13 @@ impl Room {
         if !Self::contains(o) {
             return Some(BACKGROUND);
         }
-        let first = exits[0]?;
-        let (mut lo, mut hi) = (first.point, first.point);
-        for exit in exits {
-            let exit = (*exit)?;
-            if exit.wall != first.wall {
-                return None;
-            }
-            for k in 0..2 {
-                lo[k] = lo[k].min(exit.point[k]);
-                hi[k] = hi[k].max(exit.point[k]);
-            }
+        let [a, b, c, d] = *exits;
+        let exits = [a?, b?, c?, d?];
+        let first = exits[0];
+        if exits.iter().any(|e| e.wall != first.wall) {
+            return None;
         }
+        let (lo, hi) = bounding_rectangle(&exits.map(|e| e.point));
         let (a, b) = Self::spans()[first.wall];
         let inside = lo[0] - CONE_MARGIN > a.0
             && hi[0] + CONE_MARGIN < a.1
@@ -395,6 +390,24 @@ impl Room {
             .then(|| self.walls[first.wall].common_level(lo, hi))
             .flatten()
     }
+}
+
+/// The smallest axis-aligned rectangle (lo, hi) holding `points`; all NaN
+/// when a coordinate is NaN, so that no test of [`Room::common_level`] or
+/// [`Distractors::clear_of`] passes on it.
+pub(crate) fn bounding_rectangle(points: &[[f64; 2]]) -> ([f64; 2], [f64; 2]) {
+    if points.iter().flatten().any(|v| v.is_nan()) {
+        return ([f64::NAN; 2], [f64::NAN; 2]);
+    }
+    points.iter().fold(
+        ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]),
+        |(lo, hi), p| {
+            (
+                [lo[0].min(p[0]), lo[1].min(p[1])],
+                [hi[0].max(p[0]), hi[1].max(p[1])],
+            )
+        },
+    )
 }
 
 /// How far (m) a rectangle of ray points must keep from an edge for
