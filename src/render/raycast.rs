@@ -91,6 +91,10 @@ struct Effects {
     scene: Option<Scene>,
     distractors: Option<Distractors>,
     gain: Option<OpticalGain>,
+    /// With motion blur, the least angle a one-pixel step spans
+    /// ([`RaycastRenderer::smallest_pixel_angle`]), which sets how many
+    /// sub-frames an exposure needs.
+    pixel_angle: Option<f64>,
 }
 
 /// The largest side JPEG can hold (px).
@@ -156,6 +160,7 @@ impl Effects {
             scene,
             distractors,
             gain,
+            pixel_angle: None,
         })
     }
 }
@@ -625,8 +630,78 @@ impl RaycastRenderer {
             None
         };
         let mut renderer = Self::plain(camera, board, config);
-        renderer.effects = effects;
+        renderer.effects = effects.map(|mut effects| {
+            if renderer.config.motion.is_some() {
+                effects.pixel_angle = Some(renderer.smallest_pixel_angle());
+            }
+            effects
+        });
         Ok(renderer)
+    }
+
+    /// The least angle (rad) a one-pixel step spans, in any direction,
+    /// anywhere in the image: over each pixel, the smallest singular value
+    /// of the differences of the unit rays through its corners (skipping
+    /// pixels with a corner that has no ray; ∞ when none is left).
+    fn smallest_pixel_angle(&self) -> f64 {
+        let size = self.camera.size();
+        let (w, h) = (size.width as usize, size.height as usize);
+        let corner = |col: usize, row: usize| -> Option<Vector3<f64>> {
+            let ray = match self.layout {
+                RayLayout::General => {
+                    let i = row * (w + 1) + col;
+                    let [x, y] = self.corner_ray_xy[i];
+                    Vector3::new(x, y, self.corner_ray_z[i])
+                }
+                RayLayout::Unified(unified) => {
+                    let corner = Pixel::new(col as f64 - 0.5, row as f64 - 0.5);
+                    let (x, y) = unified.normalised_from_pixel(&corner);
+                    Vector3::new(x, y, unified.ray_z(x, y)?)
+                }
+            };
+            let length = ray.norm();
+            (length > 0.0 && length < f64::INFINITY).then(|| ray / length)
+        };
+        (0..h)
+            .into_par_iter()
+            .map(|row| {
+                let above: Vec<_> = (0..=w).map(|col| corner(col, row)).collect();
+                let mut least = f64::INFINITY;
+                for col in 0..w {
+                    let (Some(o), Some(right), Some(down)) =
+                        (above[col], above[col + 1], corner(col, row + 1))
+                    else {
+                        continue;
+                    };
+                    let (a, b) = (right - o, down - o);
+                    let (aa, ab, bb) = (a.dot(&a), a.dot(&b), b.dot(&b));
+                    let gap = (0.25 * (aa - bb).powi(2) + ab * ab).sqrt();
+                    let smallest = (0.5 * (aa + bb) - gap).max(0.0).sqrt();
+                    if smallest < least {
+                        least = smallest;
+                    }
+                }
+                least
+            })
+            .reduce(|| f64::INFINITY, f64::min)
+    }
+
+    /// The least distance (m) from the camera at `current_from_board` to
+    /// the planes of what it sees: the board's (with the distractors) and
+    /// the scene's; NaN for a pose that is not finite.
+    fn nearest_surface(&self, current_from_board: &Pose) -> f64 {
+        let o = current_from_board.inverse().translation.vector;
+        let plane = o.z.abs();
+        let scene = self
+            .effects
+            .as_ref()
+            .and_then(|e| e.scene.as_ref())
+            .map_or(f64::INFINITY, |s| s.nearest_surface([o.x, o.y, o.z]));
+        if scene.is_nan() || scene < plane {
+            scene
+        } else {
+            plane
+        }
     }
 
     /// The renderer without its effects.
@@ -1058,7 +1133,18 @@ impl RaycastRenderer {
             factor = Some(self.surfaces(current_from_board, cast, Some(known)).factor);
         }
         let poses = match &self.config.motion {
-            Some(motion) => motion.subframe_poses(current_from_board, camera_velocity),
+            Some(motion) => {
+                let subframes = motion.subframes_needed(
+                    camera_velocity,
+                    self.nearest_surface(current_from_board),
+                    self.effects
+                        .as_ref()
+                        .and_then(|e| e.pixel_angle)
+                        .unwrap_or(f64::NAN),
+                    self.config.supersampling,
+                );
+                motion.subframe_poses(current_from_board, camera_velocity, subframes)
+            }
             None => vec![*current_from_board],
         };
         let mut light = self.cast_scene(&poses[0], cast);

@@ -357,6 +357,162 @@ fn motion_blur_is_the_mean_of_the_renders_along_the_exposure() {
 }
 
 #[test]
+fn the_smallest_pixel_angle_is_a_perspective_cameras_radial_step_at_its_corners() {
+    // f = 900 px, principal point (652, 511): the farthest pixel corner,
+    // (−½, −½), is 829.1 px off axis, at tan θ = 829.1 / 900; a radial
+    // step of one pixel there spans cos²θ / f rad, the least anywhere.
+    let r = renderer(
+        crate::testing::camera(0.0, 900.0),
+        with(|c| c.motion = Some(MotionConfig { exposure: 0.1, subframes: 4 })),
+    );
+    let tan = (652.5f64.hypot(511.5)) / 900.0;
+    let expected = 1.0 / (1.0 + tan * tan) / 900.0;
+    let angle = r.smallest_pixel_angle();
+    assert!((angle / expected - 1.0).abs() < 2e-3, "{angle} {expected}");
+    assert_eq!(r.effects.as_ref().and_then(|e| e.pixel_angle), Some(angle));
+}
+
+#[test]
+fn no_scene_point_moves_in_the_image_by_more_than_the_subframe_bound() {
+    // Cameras in the room, turning and moving at random: every scene
+    // point a pixel sees at the exposure's end moves in the image, from the
+    // exposure's start, by no more than the bound the sub-frame count is
+    // made from, and the bound is not vacuous.
+    use rand::{Rng, SeedableRng};
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+    let exposure = 0.05;
+    let motion = MotionConfig { exposure, subframes: 64 };
+    let mut worst_share: f64 = 0.0;
+    for camera in [
+        crate::testing::camera(0.0, 900.0),
+        crate::testing::camera(0.8, 600.0),
+        camera_named("kannala-brandt"),
+    ] {
+        let r = renderer(
+            camera.clone(),
+            with(|c| {
+                c.scene = Some(SceneConfig::Room { seed: 1 });
+                c.motion = Some(motion);
+            }),
+        );
+        let angle = r.smallest_pixel_angle();
+        let size = camera.size();
+        let Some(Scene::Room(room)) = r.effects.as_ref().and_then(|e| e.scene.as_ref()) else {
+            panic!("a room");
+        };
+        for _ in 0..40 {
+            let current_from_board = crate::geometry::se3::exp(&nalgebra::Vector6::new(
+                rng.random_range(-0.5..0.5),
+                rng.random_range(-0.5..0.5),
+                rng.random_range(-0.5..0.5),
+                rng.random_range(-0.4..0.4),
+                rng.random_range(-0.4..0.4),
+                rng.random_range(-3.0..3.0),
+            )) * Pose::translation(0.0, 0.0, rng.random_range(0.8..3.0));
+            let scale = 10f64.powf(rng.random_range(-2.0..0.5));
+            let screw = nalgebra::Vector6::from_fn(|_, _| rng.random_range(-1.0..1.0)) * scale;
+            let nearest = r.nearest_surface(&current_from_board);
+            let speed = screw.fixed_rows::<3>(0).norm();
+            let turn = (screw.fixed_rows::<3>(3).norm() + speed / (nearest - speed * exposure))
+                * exposure;
+            let bound_px = turn / angle;
+            let start_from_end = crate::geometry::se3::exp(&(screw * exposure));
+            let board_from_current = current_from_board.inverse();
+            let o = board_from_current.translation.vector;
+            let mut largest: f64 = 0.0;
+            for _ in 0..400 {
+                let pixel = Pixel::new(
+                    rng.random_range(0.0..f64::from(size.width)),
+                    rng.random_range(0.0..f64::from(size.height)),
+                );
+                let Ok(ray) = camera.lift(&pixel) else { continue };
+                let d = board_from_current.rotation * ray;
+                let hit = room.sample([o.x, o.y, o.z], [d.x, d.y, d.z]);
+                if !hit.distance.is_finite() {
+                    continue;
+                }
+                let seen = ray * hit.distance;
+                let Ok(before) = camera.project(&(start_from_end * nalgebra::Point3::from(seen)).coords)
+                else {
+                    continue;
+                };
+                largest = largest.max((before.coords - pixel.coords).norm());
+            }
+            assert!(
+                largest <= bound_px * 1.001 + 1e-9,
+                "{}: moved {largest} px, bound {bound_px} px",
+                camera.model()
+            );
+            worst_share = worst_share.max(largest / bound_px);
+        }
+    }
+    assert!(worst_share > 0.3, "the bound is {worst_share} of the motion at most");
+}
+
+#[test]
+fn a_slow_exposure_takes_fewer_subframes_and_keeps_the_frame_within_a_sample() {
+    // A turn of 0.003 rad/s over 0.05 s moves the image by at most
+    // 1.5e-4 rad / 6.0e-4 rad = 0.25 px: one sub-frame at k = 4 where 8
+    // are allowed. An edge that sweeps less than a sample spacing flips at
+    // most one column of a pixel's 4 × 4 samples over the exposure, and the
+    // middle sub-frame has it half-way: the frame differs from the 8
+    // sub-frames' mean by at most half a column, an eighth of the levels,
+    // and at few pixels at all. A fast one takes all 8 and equals their
+    // mean.
+    let camera = crate::testing::camera(0.0, 900.0);
+    let motion = MotionConfig { exposure: 0.05, subframes: 8 };
+    let mut r = renderer(
+        camera,
+        RaycastConfig {
+            supersampling: 4,
+            motion: Some(motion),
+            ..Default::default()
+        },
+    );
+    let current_from_board = crate::geometry::se3::exp(&nalgebra::Vector6::new(
+        0.05, 0.02, -0.1, 0.05, 0.1, 0.3,
+    )) * Pose::translation(0.0, 0.0, 2.0);
+    let mean_of_all = |r: &RaycastRenderer, screw: &nalgebra::Vector6<f64>| -> Vec<u8> {
+        let poses = motion.subframe_poses(&current_from_board, screw, 8);
+        let mut mean = vec![0f32; r.blank.len()];
+        for pose in &poses {
+            mean.iter_mut().zip(r.cast(pose)).for_each(|(m, v)| *m += v);
+        }
+        mean.iter().map(|&v| to_byte(v / 8.0)).collect()
+    };
+    let slow = nalgebra::Vector6::new(0.0, 0.0, 0.0, 0.003, 0.0, 0.0);
+    let nearest = r.nearest_surface(&current_from_board);
+    let angle = r.smallest_pixel_angle();
+    assert_eq!(motion.subframes_needed(&slow, nearest, angle, 4), 1);
+    let frame = r.render_moving(&current_from_board, &slow);
+    let off: Vec<i32> = frame
+        .as_raw()
+        .iter()
+        .zip(mean_of_all(&r, &slow))
+        .map(|(&a, b)| (i32::from(a) - i32::from(b)).abs())
+        .collect();
+    let worst = off.iter().copied().max().unwrap();
+    let changed = off.iter().filter(|&&d| d > 1).count();
+    // Measured: worst 21, 3517 of 1.33 M pixels off by more than 1.
+    assert!(worst <= 255 / 8, "worst {worst}");
+    assert!(changed < off.len() / 200, "{changed} pixels off by more than 1");
+    // And the one sub-frame is the render at the exposure's middle.
+    let middle = motion.subframe_poses(&current_from_board, &slow, 1)[0];
+    let cast: Vec<u8> = r.cast(&middle).iter().map(|&v| to_byte(v)).collect();
+    assert_eq!(frame.as_raw(), &cast);
+    let fast = nalgebra::Vector6::new(0.0, 0.0, 0.0, 0.2, 0.0, 0.0);
+    assert_eq!(motion.subframes_needed(&fast, nearest, angle, 4), 8);
+    let off_fast = r
+        .render_moving(&current_from_board, &fast)
+        .as_raw()
+        .iter()
+        .zip(mean_of_all(&r, &fast))
+        .filter(|(&a, b)| (i32::from(a) - i32::from(*b)).abs() > 1)
+        .count();
+    assert_eq!(off_fast, 0);
+}
+
+#[test]
 fn defocus_is_sharp_at_the_focus_distance_and_a_gaussian_away_from_it() {
     use crate::render::optics::DefocusConfig;
     let camera = crate::testing::camera(0.0, 900.0);

@@ -132,6 +132,21 @@ pub enum Scene {
 }
 
 impl Scene {
+    /// The distance (m) from a camera at `o` (board frame) to the nearest
+    /// plane of the scene's surfaces, which no point it sees of them is
+    /// nearer than: the room's six walls (the back wall is the board's
+    /// plane); ∞ for an environment map, which lies at infinity.
+    pub(crate) fn nearest_surface(&self, o: [f64; 3]) -> f64 {
+        match self {
+            Scene::Room(_) => Room::bounds()
+                .iter()
+                .zip(o)
+                .flat_map(|(&(lo, hi), c)| [(c - lo).abs(), (hi - c).abs()])
+                .fold(f64::INFINITY, |m, d| if d.is_nan() || d < m { d } else { m }),
+            Scene::EnvironmentMap(_) => f64::INFINITY,
+        }
+    }
+
     /// What the ray from `origin` along `direction` sees (it has missed
     /// the board and the distractors), and how far away (m along the ray
     /// of unit length; ∞ for an environment map), and whether it is the
