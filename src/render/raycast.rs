@@ -848,34 +848,43 @@ impl RaycastRenderer {
         std::mem::take(&mut self.scratch)
     }
 
-    /// Frame `shot` with Gaussian noise and no blur, as bytes: the board
-    /// cast over its window within `region`, the noise of `region` added
-    /// ([`PixelNoise`]: a pixel's noise does not depend on the region) and
-    /// rounded. Pixels outside `region` keep the blank frame's bytes.
+    /// Frame `shot` with Gaussian noise and no blur, as bytes: the board's
+    /// light over `region` ([`RaycastRenderer::board_light`]), the noise
+    /// of `region` added ([`PixelNoise`]: a pixel's noise does not depend
+    /// on the region) and rounded. Pixels outside `region` keep the blank
+    /// frame's bytes.
     fn render_noisy(&mut self, current_from_board: &Pose, region: Window, shot: u64) -> Vec<u8> {
-        let width = self.camera.size().width as usize;
-        let board = self.board_window(current_from_board).intersection(&region);
-        let mut scratch = self.take_scratch();
-        self.cast_board(&mut scratch, current_from_board, board, true);
+        let mut light = self.board_light(current_from_board, region);
+        let noise = self.noise.as_ref().map(|n| n.frame(shot));
         let mut bytes = self.blank_bytes.clone();
-        let mut line = vec![0f32; region.x1.saturating_sub(region.x0)];
-        for row in region.y0..region.y1 {
-            let start = row * width + region.x0;
-            let range = start..start + line.len();
-            line.copy_from_slice(&self.blank[range.clone()]);
-            if (board.y0..board.y1).contains(&row) {
-                let cast = row * width + board.x0..row * width + board.x1;
-                line[board.x0 - region.x0..board.x1 - region.x0].copy_from_slice(&scratch[cast]);
+        for (first, row) in light.rows_mut() {
+            if let Some(noise) = &noise {
+                noise.add(first, row);
             }
-            if let Some(noise) = &self.noise {
-                noise.frame(shot).add(start, &mut line);
-            }
-            for (byte, &v) in bytes[range].iter_mut().zip(&line) {
+            for (byte, &v) in bytes[first..first + row.len()].iter_mut().zip(row.iter()) {
                 *byte = to_byte(v);
             }
         }
-        self.scratch = scratch;
         bytes
+    }
+
+    /// The light of `region` from `current_from_board` with no scene or
+    /// distractors: the blank frame's, with the board cast over its window
+    /// there (into the reused scratch frame, which also makes the blank
+    /// frame's bytes).
+    fn board_light(&mut self, current_from_board: &Pose, region: Window) -> Plane {
+        let size = self.camera.size();
+        let (w, h) = (size.width as usize, size.height as usize);
+        let board = self.board_window(current_from_board).intersection(&region);
+        let mut scratch = self.take_scratch();
+        self.cast_board(&mut scratch, current_from_board, board, true);
+        let mut plane = Plane::crop(&self.blank, w, h, region);
+        for row in board.y0..board.y1 {
+            plane.row_mut(row)[board.x0 - region.x0..board.x1 - region.x0]
+                .copy_from_slice(&scratch[row * w + board.x0..row * w + board.x1]);
+        }
+        self.scratch = scratch;
+        plane
     }
 
     /// Frame `shot` as bytes, with only `region` sure to be made; the
@@ -965,31 +974,25 @@ impl RaycastRenderer {
     /// The light of `region` from `current_from_board`: the board, the
     /// distractors and the scene, unblurred and noise-free.
     fn cast_scene(&mut self, current_from_board: &Pose, region: Window) -> Plane {
+        let board_alone = self
+            .effects
+            .as_ref()
+            .is_none_or(|e| e.scene.is_none() && e.distractors.is_none());
+        if board_alone {
+            return self.board_light(current_from_board, region);
+        }
         let size = self.camera.size();
         let (w, h) = (size.width as usize, size.height as usize);
         let mut scratch = self.take_scratch();
-        let effects = self.effects.as_ref();
-        let scene = effects.and_then(|e| e.scene.as_ref());
-        let distractors = effects.and_then(|e| e.distractors.as_ref());
-        let plane = if scene.is_none() && distractors.is_none() {
-            let board = self.board_window(current_from_board).intersection(&region);
-            self.cast_board(&mut scratch, current_from_board, board, true);
-            let mut plane = Plane::crop(&self.blank, w, h, region);
-            for row in board.y0..board.y1 {
-                plane.row_mut(row)[board.x0 - region.x0..board.x1 - region.x0]
-                    .copy_from_slice(&scratch[row * w + board.x0..row * w + board.x1]);
-            }
-            plane
-        } else {
-            let view = self.scene_view(current_from_board);
-            let mut points: Vec<(f64, f64)> = self.texture.corners().to_vec();
-            if let Some(d) = distractors {
-                points.extend(d.corners());
-            }
-            let poked = self.poked(current_from_board, points.into_iter());
-            self.cast_into(&mut scratch, region, true, &poked, &view);
-            Plane::crop(&scratch, w, h, region)
-        };
+        let distractors = self.effects.as_ref().and_then(|e| e.distractors.as_ref());
+        let view = self.scene_view(current_from_board);
+        let mut points: Vec<(f64, f64)> = self.texture.corners().to_vec();
+        if let Some(d) = distractors {
+            points.extend(d.corners());
+        }
+        let poked = self.poked(current_from_board, points.into_iter());
+        self.cast_into(&mut scratch, region, true, &poked, &view);
+        let plane = Plane::crop(&scratch, w, h, region);
         self.scratch = scratch;
         plane
     }
