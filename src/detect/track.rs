@@ -178,15 +178,13 @@ impl<S: WindowSearch> Tracking<S> {
         self.search.search(image, whole, None)
     }
 
-    /// With tracking and `adapt`, the whole image at the coarsest settings the search
-    /// has for large tags, kept when it finds every one of `board_ids`:
-    /// the first image of a loop, or one after the tags were lost, where no
-    /// tracked size says which settings suffice.
-    fn search_whole_coarse(
-        &mut self,
-        image: &GrayImage,
-        board_ids: &[u32],
-    ) -> Option<Vec<TagDetection>> {
+    /// With tracking and `adapt`, when a board is searched for, the whole
+    /// image at the coarsest settings the search has for large tags, kept
+    /// when it finds every one of the board's ids: the first image of a
+    /// loop, or one after the tags were lost, where no tracked size says
+    /// which settings suffice.
+    fn search_whole_coarse(&mut self, image: &GrayImage) -> Option<Vec<TagDetection>> {
+        let board_ids = self.board_ids.as_deref()?;
         if !(self.track && self.adapt && self.search.adapts_to(f64::INFINITY)) {
             return None;
         }
@@ -202,13 +200,10 @@ impl<S: WindowSearch> Tracking<S> {
     }
 
     /// [`TagDetector::detect`], with a coarse whole-image search first
-    /// when there is nothing to track and the board's ids are known; only
-    /// the board's tags are tracked then.
-    fn detect_expecting(
-        &mut self,
-        image: &GrayImage,
-        board_ids: Option<&[u32]>,
-    ) -> Vec<TagDetection> {
+    /// when there is nothing to track and the board's ids are known
+    /// (`board_ids`, set by [`TagDetector::detect_board`]); only the
+    /// board's tags are tracked then.
+    fn detect_searching(&mut self, image: &GrayImage) -> Vec<TagDetection> {
         let window_missed = std::mem::take(&mut self.window_missed);
         let tracked = if !self.track || window_missed {
             None
@@ -217,7 +212,7 @@ impl<S: WindowSearch> Tracking<S> {
         };
         let detections = match tracked {
             Some(found) => found,
-            None => match board_ids.and_then(|ids| self.search_whole_coarse(image, ids)) {
+            None => match self.search_whole_coarse(image) {
                 Some(found) => found,
                 None => self.search_whole(image),
             },
@@ -253,7 +248,7 @@ pub fn board_tags_found(detections: &[TagDetection], board_ids: &[u32]) -> usize
 impl<S: WindowSearch> TagDetector for Tracking<S> {
     fn detect(&mut self, image: &GrayImage) -> Vec<TagDetection> {
         self.board_ids = None;
-        self.detect_expecting(image, None)
+        self.detect_searching(image)
     }
 
     /// [`TagDetector::detect`] (where a whole-image search is due, with
@@ -265,7 +260,7 @@ impl<S: WindowSearch> TagDetector for Tracking<S> {
         if self.board_ids.as_deref() != Some(board_ids) {
             self.board_ids = Some(board_ids.to_vec());
         }
-        let found = self.detect_expecting(image, Some(board_ids));
+        let found = self.detect_searching(image);
         let on_board = board_tags_found(&found, board_ids);
         if on_board >= board_ids.len() {
             return found;
