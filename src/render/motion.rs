@@ -154,7 +154,12 @@ mod tests {
         assert_eq!(count(Vector6::new(0.0, 0.0, 0.0099, 0.0, 0.0, 0.0)), 1);
         // What cannot be bounded takes the most.
         let slow = Vector6::new(0.0, 0.0, 0.0099, 0.0, 0.0, 0.0);
-        for (nearest, angle) in [(0.0001, 1e-3), (2.0, 0.0), (f64::NAN, 1e-3), (2.0, f64::NAN)] {
+        for (nearest, angle) in [
+            (0.0001, 1e-3),
+            (2.0, 0.0),
+            (f64::NAN, 1e-3),
+            (2.0, f64::NAN),
+        ] {
             assert_eq!(motion.subframes_needed(&slow, nearest, angle, 4), 8);
         }
         let nan = Vector6::new(f64::NAN, 0.0, 0.0, 0.0, 0.0, 0.0);

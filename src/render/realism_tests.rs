@@ -363,7 +363,12 @@ fn the_smallest_pixel_angle_is_a_perspective_cameras_radial_step_at_its_corners(
     // step of one pixel there spans cos²θ / f rad, the least anywhere.
     let r = renderer(
         crate::testing::camera(0.0, 900.0),
-        with(|c| c.motion = Some(MotionConfig { exposure: 0.1, subframes: 4 })),
+        with(|c| {
+            c.motion = Some(MotionConfig {
+                exposure: 0.1,
+                subframes: 4,
+            })
+        }),
     );
     let tan = (652.5f64.hypot(511.5)) / 900.0;
     let expected = 1.0 / (1.0 + tan * tan) / 900.0;
@@ -381,7 +386,10 @@ fn no_scene_point_moves_in_the_image_by_more_than_the_subframe_bound() {
     use rand::{Rng, SeedableRng};
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
     let exposure = 0.05;
-    let motion = MotionConfig { exposure, subframes: 64 };
+    let motion = MotionConfig {
+        exposure,
+        subframes: 64,
+    };
     let mut worst_share: f64 = 0.0;
     for camera in [
         crate::testing::camera(0.0, 900.0),
@@ -413,8 +421,8 @@ fn no_scene_point_moves_in_the_image_by_more_than_the_subframe_bound() {
             let screw = nalgebra::Vector6::from_fn(|_, _| rng.random_range(-1.0..1.0)) * scale;
             let nearest = r.nearest_surface(&current_from_board);
             let speed = screw.fixed_rows::<3>(0).norm();
-            let turn = (screw.fixed_rows::<3>(3).norm() + speed / (nearest - speed * exposure))
-                * exposure;
+            let turn =
+                (screw.fixed_rows::<3>(3).norm() + speed / (nearest - speed * exposure)) * exposure;
             let bound_px = turn / angle;
             let start_from_end = crate::geometry::se3::exp(&(screw * exposure));
             let board_from_current = current_from_board.inverse();
@@ -425,14 +433,17 @@ fn no_scene_point_moves_in_the_image_by_more_than_the_subframe_bound() {
                     rng.random_range(0.0..f64::from(size.width)),
                     rng.random_range(0.0..f64::from(size.height)),
                 );
-                let Ok(ray) = camera.lift(&pixel) else { continue };
+                let Ok(ray) = camera.lift(&pixel) else {
+                    continue;
+                };
                 let d = board_from_current.rotation * ray;
                 let hit = room.sample([o.x, o.y, o.z], [d.x, d.y, d.z]);
                 if !hit.distance.is_finite() {
                     continue;
                 }
                 let seen = ray * hit.distance;
-                let Ok(before) = camera.project(&(start_from_end * nalgebra::Point3::from(seen)).coords)
+                let Ok(before) =
+                    camera.project(&(start_from_end * nalgebra::Point3::from(seen)).coords)
                 else {
                     continue;
                 };
@@ -446,7 +457,10 @@ fn no_scene_point_moves_in_the_image_by_more_than_the_subframe_bound() {
             worst_share = worst_share.max(largest / bound_px);
         }
     }
-    assert!(worst_share > 0.3, "the bound is {worst_share} of the motion at most");
+    assert!(
+        worst_share > 0.3,
+        "the bound is {worst_share} of the motion at most"
+    );
 }
 
 #[test]
@@ -460,7 +474,10 @@ fn a_slow_exposure_takes_fewer_subframes_and_keeps_the_frame_within_a_sample() {
     // and at few pixels at all. A fast one takes all 8 and equals their
     // mean.
     let camera = crate::testing::camera(0.0, 900.0);
-    let motion = MotionConfig { exposure: 0.05, subframes: 8 };
+    let motion = MotionConfig {
+        exposure: 0.05,
+        subframes: 8,
+    };
     let mut r = renderer(
         camera,
         RaycastConfig {
@@ -469,9 +486,9 @@ fn a_slow_exposure_takes_fewer_subframes_and_keeps_the_frame_within_a_sample() {
             ..Default::default()
         },
     );
-    let current_from_board = crate::geometry::se3::exp(&nalgebra::Vector6::new(
-        0.05, 0.02, -0.1, 0.05, 0.1, 0.3,
-    )) * Pose::translation(0.0, 0.0, 2.0);
+    let current_from_board =
+        crate::geometry::se3::exp(&nalgebra::Vector6::new(0.05, 0.02, -0.1, 0.05, 0.1, 0.3))
+            * Pose::translation(0.0, 0.0, 2.0);
     let mean_of_all = |r: &RaycastRenderer, screw: &nalgebra::Vector6<f64>| -> Vec<u8> {
         let poses = motion.subframe_poses(&current_from_board, screw, 8);
         let mut mean = vec![0f32; r.blank.len()];
@@ -495,7 +512,10 @@ fn a_slow_exposure_takes_fewer_subframes_and_keeps_the_frame_within_a_sample() {
     let changed = off.iter().filter(|&&d| d > 1).count();
     // Measured: worst 21, 3517 of 1.33 M pixels off by more than 1.
     assert!(worst <= 255 / 8, "worst {worst}");
-    assert!(changed < off.len() / 200, "{changed} pixels off by more than 1");
+    assert!(
+        changed < off.len() / 200,
+        "{changed} pixels off by more than 1"
+    );
     // And the one sub-frame is the render at the exposure's middle.
     let middle = motion.subframe_poses(&current_from_board, &slow, 1)[0];
     let cast: Vec<u8> = r.cast(&middle).iter().map(|&v| to_byte(v)).collect();

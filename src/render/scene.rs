@@ -142,7 +142,10 @@ impl Scene {
                 .iter()
                 .zip(o)
                 .flat_map(|(&(lo, hi), c)| [(c - lo).abs(), (hi - c).abs()])
-                .fold(f64::INFINITY, |m, d| if d.is_nan() || d < m { d } else { m }),
+                .fold(
+                    f64::INFINITY,
+                    |m, d| if d.is_nan() || d < m { d } else { m },
+                ),
             Scene::EnvironmentMap(_) => f64::INFINITY,
         }
     }
