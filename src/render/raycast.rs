@@ -413,11 +413,17 @@ impl SceneView<'_> {
         {
             return level;
         }
+        let o = &self.board.origin;
+        let o = [o.x, o.y, o.z];
         match self.scene {
+            // The board plane's point is where the room would find the
+            // ray's exit, to the bit (both are o + (−o_z / d_z) d).
+            Some(Scene::Room(room)) if Room::ends_on_back_wall(o, board_x, board_y) => {
+                room.back_wall_level(board_x, board_y)
+            }
             Some(scene) => {
                 let (dx, dy, dz) = self.board.direction(u, v, z);
-                let o = &self.board.origin;
-                scene.sample([o.x, o.y, o.z], [dx, dy, dz]).level
+                scene.sample(o, [dx, dy, dz]).level
             }
             None => BACKGROUND,
         }

@@ -307,6 +307,13 @@ impl Room {
         inside && x > -ROOM_X && x < ROOM_X && y > -ROOM_CEILING && y < ROOM_FLOOR
     }
 
+    /// The level of the back wall (the board's plane) at (x, y): what
+    /// [`Room::sample`] gives a ray that ends there
+    /// ([`Room::ends_on_back_wall`]), without finding its exit.
+    pub(crate) fn back_wall_level(&self, x: f64, y: f64) -> f32 {
+        self.walls[0].level(x, y)
+    }
+
     /// Whether the camera at `o` is in the room (walls included): only
     /// then does it see the room ([`Room::sample`]).
     fn contains(o: [f64; 3]) -> bool {
@@ -936,7 +943,8 @@ mod tests {
 
     /// Where [`Room::ends_on_back_wall`] says so, [`Room::sample`] finds
     /// the back wall (the board's) at the board plane's distance, to the
-    /// bit; and it says so for many rays.
+    /// bit, and sees [`Room::back_wall_level`] there; and it says so for
+    /// many rays.
     #[test]
     fn rays_that_end_on_the_back_wall_are_what_the_room_samples() {
         let room = Room::new(4);
@@ -960,6 +968,7 @@ mod tests {
                 let hit = room.sample(o, d);
                 assert!(hit.on_board_wall, "{o:?} {d:?}");
                 assert_eq!(hit.distance, lambda, "{o:?} {d:?}");
+                assert_eq!(hit.level, room.back_wall_level(x, y), "{o:?} {d:?}");
             }
         }
         assert!(ended > 2_000, "{ended}");
