@@ -135,6 +135,44 @@ impl UnifiedCamera {
         Some(1.0 - self.params.xi / lambda)
     }
 
+    /// A bound on the norm of the Hessian of [`UnifiedCamera::ray_z`] over
+    /// the normalised points with x² + y² ≤ `r2_max`, for 0 ≤ ξ ≤ 1 (where
+    /// `ray_z` is smooth everywhere); `None` for ξ > 1 or a `r2_max` that is
+    /// not finite and non-negative.
+    ///
+    /// `ray_z` = G(r²) with G(q) = 1 − ξ (1 + q) / (ξ + s), s = √(1 + (1 − ξ²) q),
+    /// so its Hessian 2G′ I + 4G″ (x, y)(x, y)ᵀ has the eigenvalues 2G′ and
+    /// 2G′ + 4 q G″. Their largest magnitude is taken over 4096 steps of
+    /// q ∈ [0, `r2_max`] (G′ and G″ in closed form) and widened by a
+    /// quarter: both are smooth and vary over the scale of q ~ 1, far
+    /// coarser than the steps (`the_ray_z_hessian_bound_holds_over_the_disc`).
+    pub fn ray_z_hessian_bound(&self, r2_max: f64) -> Option<f64> {
+        let xi = self.params.xi;
+        if !(0.0..=1.0).contains(&xi) || !(0.0..f64::INFINITY).contains(&r2_max) {
+            return None;
+        }
+        let a = 1.0 - xi * xi;
+        let eigenvalues = |q: f64| -> (f64, f64) {
+            let s = (1.0 + a * q).sqrt();
+            let (d, n) = (xi + s, 1.0 + q);
+            // G′ = −ξ P / D², P = D − N s′ with s′ = a / (2s), P′ = N a² / (4s³).
+            let ds = a / (2.0 * s);
+            let p = d - n * ds;
+            let dp = n * a * a / (4.0 * s * s * s);
+            let g1 = -xi * p / (d * d);
+            let g2 = -xi * (dp * d - 2.0 * p * ds) / (d * d * d);
+            (2.0 * g1, 2.0 * g1 + 4.0 * q * g2)
+        };
+        const STEPS: u32 = 4096;
+        let largest = (0..=STEPS)
+            .map(|i| {
+                let (tangential, radial) = eigenvalues(r2_max * f64::from(i) / f64::from(STEPS));
+                tangential.abs().max(radial.abs())
+            })
+            .fold(0.0, f64::max);
+        largest.is_finite().then_some(1.25 * largest)
+    }
+
     /// (x, y) of eq. (1) with D = Z + ξρ and ρ ([`normalised_from_point`]).
     fn normalised_from_point(
         &self,
@@ -341,6 +379,66 @@ impl CentralCamera for UnifiedCamera {
 
 #[cfg(test)]
 mod tests {
+
+    #[test]
+    fn the_ray_z_hessian_bound_holds_over_the_disc() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        for xi in [0.0, 0.2, 0.5, 0.8, 0.95, 1.0] {
+            let camera = UnifiedCamera::new(UnifiedParams {
+                fu: 300.0,
+                fv: 300.0,
+                skew: 0.0,
+                u0: 320.0,
+                v0: 240.0,
+                xi,
+                width: 640,
+                height: 480,
+            })
+            .unwrap();
+            let r2_max = 9.0;
+            let bound = camera.ray_z_hessian_bound(r2_max).unwrap();
+            let z = |x: f64, y: f64| camera.ray_z(x, y).unwrap();
+            let h = 1e-4;
+            let mut largest: f64 = 0.0;
+            for _ in 0..20_000 {
+                let (r, t) = (
+                    rng.random_range(0.0..r2_max.sqrt() - h),
+                    rng.random_range(0.0..6.3),
+                );
+                let (x, y) = (r * f64::cos(t), r * f64::sin(t));
+                let zxx = (z(x + h, y) - 2.0 * z(x, y) + z(x - h, y)) / (h * h);
+                let zyy = (z(x, y + h) - 2.0 * z(x, y) + z(x, y - h)) / (h * h);
+                let zxy = (z(x + h, y + h) - z(x + h, y - h) - z(x - h, y + h) + z(x - h, y - h))
+                    / (4.0 * h * h);
+                let hessian = nalgebra::Matrix2::new(zxx, zxy, zxy, zyy);
+                let norm = hessian.symmetric_eigenvalues().abs().max();
+                assert!(norm <= bound, "ξ = {xi} at ({x}, {y}): {norm} > {bound}");
+                largest = largest.max(norm);
+            }
+            // Tight: the quarter of slack, and no more than a little besides.
+            if xi > 0.0 {
+                assert!(
+                    bound <= 1.3 * largest,
+                    "ξ = {xi}: {bound} against {largest}"
+                );
+            } else {
+                assert_eq!(bound, 0.0);
+            }
+        }
+        let fold = UnifiedCamera::new(UnifiedParams {
+            fu: 300.0,
+            fv: 300.0,
+            skew: 0.0,
+            u0: 320.0,
+            v0: 240.0,
+            xi: 1.2,
+            width: 640,
+            height: 480,
+        })
+        .unwrap();
+        assert_eq!(fold.ray_z_hessian_bound(1.0), None);
+    }
     use super::*;
     use crate::camera::conformance;
 

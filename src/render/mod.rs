@@ -5,6 +5,7 @@
 //! default; with all of them off a render is what it always was.
 
 mod blur;
+mod cone;
 pub mod motion;
 mod noise;
 pub mod optics;

@@ -75,6 +75,11 @@ pub struct RaycastRenderer {
     /// bound there is below [`INTERPOLATION_TOLERANCE_PX`]); empty
     /// otherwise.
     interpolable: Vec<bool>,
+    /// For a unified camera with 0 < ξ ≤ 1, a bound on the Hessian of its
+    /// ray_z over the image ([`crate::camera::UnifiedCamera::ray_z_hessian_bound`]),
+    /// which widens a block's corner rays into a cone that holds all its
+    /// rays ([`super::cone::widened_cone`]); `None` otherwise.
+    ray_z_hessian: Option<f64>,
     /// The frame without the board, cast once.
     blank: Vec<f32>,
     /// `blank` rounded to bytes (made with `scratch`).
@@ -228,8 +233,10 @@ trait Shade: Sync {
 
     /// What every ray of the convex cone spanned by four rays sees, when
     /// where they meet the scene (`vertices`, [`Shade::locate`]) shows it
-    /// is one value; for a perspective camera (only there do the rays
-    /// through a block of pixels form that cone of its corner rays).
+    /// is one value: a block's corner rays for a perspective camera (only
+    /// there do the rays through a block of pixels form that cone), or
+    /// those rays widened to hold them all
+    /// ([`RaycastRenderer::common_block_values`]).
     fn common_value(&self, _vertices: &[Self::Vertex; 4]) -> Option<f32> {
         None
     }
@@ -758,9 +765,29 @@ impl RaycastRenderer {
         } else {
             Vec::new()
         };
+        let ray_z_hessian = match layout {
+            RayLayout::Unified(unified) if unified.xi() > 0.0 => {
+                let (w, h) = (f64::from(size.width), f64::from(size.height));
+                let r2_max = [
+                    (-0.5, -0.5),
+                    (w - 0.5, -0.5),
+                    (-0.5, h - 0.5),
+                    (w - 0.5, h - 0.5),
+                ]
+                .iter()
+                .map(|&(u, v)| {
+                    let (x, y) = unified.normalised_from_pixel(&Pixel::new(u, v));
+                    x * x + y * y
+                })
+                .fold(0.0, f64::max);
+                unified.ray_z_hessian_bound(r2_max)
+            }
+            _ => None,
+        };
         let mut renderer = Self {
             camera,
             layout,
+            ray_z_hessian,
             texture: BoardTexture::new(board),
             noise: (config.noise_sigma > 0.0)
                 .then(|| PixelNoise::new(config.noise_sigma, config.seed)),
@@ -1334,12 +1361,13 @@ impl RaycastRenderer {
             );
     }
 
-    /// For a perspective camera, the value of each block of
+    /// For a unified camera with ξ ≤ 1, the value of each block of
     /// [`CULL_BLOCK`] × [`CULL_BLOCK`] pixel corners of the (w + 1) × (h + 1)
     /// corners from (x0 − ½, y0 − ½) whose every corner sees one value, known
-    /// from the block's four vertices alone ([`Shade::common_value`]);
-    /// row-major, blocks at the right and bottom edges cut short. `None`
-    /// for other cameras.
+    /// from the block's four vertices alone ([`Shade::common_value`]; for
+    /// ξ > 0, those of its widened cone,
+    /// [`RaycastRenderer::widened_block_values`]); row-major, blocks at the
+    /// right and bottom edges cut short. `None` for other cameras.
     fn common_block_values<S: Shade>(
         &self,
         view: &S,
@@ -1348,9 +1376,16 @@ impl RaycastRenderer {
         w: usize,
         h: usize,
     ) -> Option<Vec<Option<f32>>> {
-        let perspective = matches!(self.layout, RayLayout::Unified(c) if c.xi() == 0.0);
-        if !perspective || w == 0 || h == 0 {
+        if w == 0 || h == 0 {
             return None;
+        }
+        match self.layout {
+            RayLayout::Unified(c) if c.xi() == 0.0 => {}
+            RayLayout::Unified(c) => {
+                let hessian = self.ray_z_hessian?;
+                return Some(Self::widened_block_values(view, &c, hessian, x0, y0, w, h));
+            }
+            RayLayout::General => return None,
         }
         let (rows, cols) = (h.div_ceil(CULL_BLOCK), w.div_ceil(CULL_BLOCK));
         // The vertices: corner rows and columns 0, B, 2B, … and the last.
@@ -1372,6 +1407,62 @@ impl RaycastRenderer {
                 })
                 .collect(),
         )
+    }
+
+    /// [`RaycastRenderer::common_block_values`] for a unified camera with
+    /// ξ > 0, whose rays through a block are not in the cone of its corner
+    /// rays: each block's corner rays are widened first into a cone that
+    /// holds them all. Over a block of B_u × B_v pixels the rays' first two
+    /// coordinates are affine, so bilinear interpolation of the corners'
+    /// rays (a ray of their cone) misses a ray only in its third,
+    /// ray_z, by at most (B_u² |z_uu| + B_v² |z_vv|) / 8, with |z_uu| ≤
+    /// `hessian` |∂(x, y)/∂u|² (and so for v).
+    fn widened_block_values<S: Shade>(
+        view: &S,
+        camera: &crate::camera::UnifiedCamera,
+        hessian: f64,
+        x0: usize,
+        y0: usize,
+        w: usize,
+        h: usize,
+    ) -> Vec<Option<f32>> {
+        let (rows, cols) = (h.div_ceil(CULL_BLOCK), w.div_ceil(CULL_BLOCK));
+        let k_inverse = camera.k_inverse();
+        let along_u = k_inverse.fixed_view::<2, 1>(0, 0).norm_squared();
+        let along_v = k_inverse.fixed_view::<2, 1>(0, 1).norm_squared();
+        let p = camera.params();
+        let ray = |u: f64, v: f64| -> Option<Vector3<f64>> {
+            let (x, y) = camera.normalised_from_pixel(&Pixel::new(u, v));
+            Some(Vector3::new(x, y, camera.ray_z(x, y)?))
+        };
+        // The corner rows and columns 0, B, 2B, … and the last.
+        let corner = |i: usize, j: usize| ((i * CULL_BLOCK).min(h), (j * CULL_BLOCK).min(w));
+        let vertex_rays: Vec<Option<Vector3<f64>>> = (0..=rows)
+            .flat_map(|i| (0..=cols).map(move |j| (i, j)))
+            .map(|(i, j)| {
+                let (r, c) = corner(i, j);
+                ray((x0 + c) as f64 - 0.5, (y0 + r) as f64 - 0.5)
+            })
+            .collect();
+        let at = |i: usize, j: usize| vertex_rays[i * (cols + 1) + j];
+        (0..rows * cols)
+            .map(|b| {
+                let (i, j) = (b / cols, b % cols);
+                let corners = [at(i, j)?, at(i, j + 1)?, at(i + 1, j + 1)?, at(i + 1, j)?];
+                let ((r0, c0), (r1, c1)) = (corner(i, j), corner(i + 1, j + 1));
+                let centre = ray(
+                    x0 as f64 + 0.5 * (c0 + c1) as f64 - 0.5,
+                    y0 as f64 + 0.5 * (r0 + r1) as f64 - 0.5,
+                )?;
+                let (bu, bv) = ((c1 - c0) as f64, (r1 - r0) as f64);
+                let deviation = hessian * (bu * bu * along_u + bv * bv * along_v) / 8.0;
+                let cone = super::cone::widened_cone(corners, centre, deviation)?;
+                // Back to RayBatch's coordinates: (u, v) with K⁻¹ (u, v) = (x, y).
+                let vertices = cone
+                    .map(|r| view.locate(p.fu * r.x + p.skew * r.y + p.u0, p.fv * r.y + p.v0, r.z));
+                view.common_value(&vertices)
+            })
+            .collect()
     }
 
     /// Shade the pixel corners (col − ½, row − ½) for col = first_col, … into
@@ -1925,8 +2016,10 @@ mod tests {
     #[test]
     fn blocks_known_from_their_vertices_equal_the_cast_pixels() {
         // ξ = 1e-300 casts bit-identical rays (z = 1 − ξ/λ rounds to 1) but
-        // is no perspective camera, so it knows no block from its vertices.
-        let (exact, cast) = (setup(0.0, 900.0, 4), setup(1e-300, 900.0, 4));
+        // is no perspective camera: without the Hessian bound that widens
+        // its blocks' cones, it knows no block from its vertices.
+        let (exact, mut cast) = (setup(0.0, 900.0, 4), setup(1e-300, 900.0, 4));
+        cast.ray_z_hessian = None;
         let mut poses = test_poses(2.0);
         // Views that cross the camera's horizon: the board plane seen
         // edge-on, close, part of it behind the camera.
@@ -1961,8 +2054,8 @@ mod tests {
 
     #[test]
     fn room_blocks_known_from_their_vertices_equal_the_cast_pixels() {
-        // As for the board alone: ξ = 1e-300 casts the same rays but knows
-        // no block, so it shades every corner.
+        // As for the board alone: ξ = 1e-300 without its Hessian bound casts
+        // the same rays but knows no block, so it shades every corner.
         let config = RaycastConfig {
             supersampling: 2,
             scene: Some(SceneConfig::Room { seed: 1 }),
@@ -1979,6 +2072,7 @@ mod tests {
             RaycastRenderer::new(crate::testing::camera(xi, 900.0), &board, config.clone()).unwrap()
         };
         let (mut exact, mut cast) = (make(0.0), make(1e-300));
+        cast.ray_z_hessian = None;
         let turn = |wx: f64, wy: f64| {
             crate::geometry::se3::exp(&nalgebra::Vector6::new(0.0, 0.0, 0.0, wx, wy, 0.0))
         };
@@ -2013,6 +2107,73 @@ mod tests {
         }
         assert!(room_blocks > 50_000, "{room_blocks} room blocks known");
         assert!(outside_blocks > 10_000, "{outside_blocks} blocks outside");
+    }
+
+    #[test]
+    fn catadioptric_blocks_known_from_their_widened_cones_equal_the_cast_pixels() {
+        // The renderer without the Hessian bound knows no block of a ξ > 0
+        // camera, so it shades every corner: the same frames, bit for bit,
+        // for the board alone and in its room, with mirrors of ξ = 0.5, 0.8
+        // and 1 (exp2's paraboloid), and many blocks known.
+        let board = crate::testing::paper_board();
+        let turn = |wx: f64, wy: f64| {
+            crate::geometry::se3::exp(&nalgebra::Vector6::new(0.0, 0.0, 0.0, wx, wy, 0.0))
+        };
+        let room = RaycastConfig {
+            supersampling: 2,
+            scene: Some(SceneConfig::Room { seed: 1 }),
+            distractors: Some(crate::render::scene::DistractorsConfig {
+                tags: 6,
+                tag_size: None,
+                pattern: true,
+                seed: 1,
+            }),
+            ..Default::default()
+        };
+        let plain = RaycastConfig {
+            supersampling: 2,
+            ..Default::default()
+        };
+        let (mut known, mut corners) = (0, 0);
+        for (xi, f) in [(0.5, 500.0), (0.8, 400.0), (1.0, 303.0)] {
+            for config in [&plain, &room] {
+                let camera = crate::testing::camera(xi, f);
+                let mut culled =
+                    RaycastRenderer::new(camera.clone(), &board, config.clone()).unwrap();
+                let mut cast = RaycastRenderer::new(camera, &board, config.clone()).unwrap();
+                assert!(culled.ray_z_hessian.is_some());
+                cast.ray_z_hessian = None;
+                let mut poses = test_poses(0.9);
+                poses.extend([
+                    Pose::translation(0.0, 0.0, 3.0),
+                    turn(0.0, 0.8) * Pose::translation(0.3, 0.0, 1.5),
+                    turn(-0.7, 0.2) * Pose::translation(0.0, -0.4, 1.2),
+                ]);
+                for pose in &poses {
+                    let full = culled.full_window();
+                    let blocks = culled
+                        .common_block_values(&culled.scene_view(pose), 0, 0, full.x1, full.y1)
+                        .unwrap();
+                    known += blocks.iter().flatten().count();
+                    corners += blocks.len();
+                    assert!(cast
+                        .common_block_values(&cast.scene_view(pose), 0, 0, full.x1, full.y1)
+                        .is_none());
+                    let (mut a, mut b) = (culled.blank.clone(), cast.blank.clone());
+                    assert!(a == b);
+                    if config.scene.is_some() {
+                        let (a, b) = (culled.cast_scene(pose, full), cast.cast_scene(pose, full));
+                        assert!(a.data == b.data, "ξ = {xi}, room, {pose}");
+                    } else {
+                        let window = culled.board_window(pose);
+                        culled.cast_board(&mut a, pose, window, true);
+                        cast.cast_board(&mut b, pose, window, true);
+                        assert!(a == b, "ξ = {xi}, {pose}");
+                    }
+                }
+            }
+        }
+        assert!(known * 2 > corners, "{known} of {corners} blocks known");
     }
 
     #[test]
