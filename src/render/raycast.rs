@@ -2052,11 +2052,10 @@ mod tests {
         assert!(known_blocks > 100_000, "{known_blocks} blocks known");
     }
 
-    #[test]
-    fn room_blocks_known_from_their_vertices_equal_the_cast_pixels() {
-        // As for the board alone: ξ = 1e-300 without its Hessian bound casts
-        // the same rays but knows no block, so it shades every corner.
-        let config = RaycastConfig {
+    /// The room of seed 1 with six distractor tags and the checkerboard,
+    /// at k = 2.
+    fn room_with_distractors() -> RaycastConfig {
+        RaycastConfig {
             supersampling: 2,
             scene: Some(SceneConfig::Room { seed: 1 }),
             distractors: Some(crate::render::scene::DistractorsConfig {
@@ -2066,16 +2065,25 @@ mod tests {
                 seed: 1,
             }),
             ..Default::default()
-        };
+        }
+    }
+
+    /// A turn about the camera's x and y axes (rad).
+    fn turn(wx: f64, wy: f64) -> Pose {
+        crate::geometry::se3::exp(&nalgebra::Vector6::new(0.0, 0.0, 0.0, wx, wy, 0.0))
+    }
+
+    #[test]
+    fn room_blocks_known_from_their_vertices_equal_the_cast_pixels() {
+        // As for the board alone: ξ = 1e-300 without its Hessian bound casts
+        // the same rays but knows no block, so it shades every corner.
+        let config = room_with_distractors();
         let board = crate::testing::paper_board();
         let make = |xi: f64| {
             RaycastRenderer::new(crate::testing::camera(xi, 900.0), &board, config.clone()).unwrap()
         };
         let (mut exact, mut cast) = (make(0.0), make(1e-300));
         cast.ray_z_hessian = None;
-        let turn = |wx: f64, wy: f64| {
-            crate::geometry::se3::exp(&nalgebra::Vector6::new(0.0, 0.0, 0.0, wx, wy, 0.0))
-        };
         let mut poses = test_poses(2.0);
         poses.extend([
             // The distractors and the back wall's posters, from afar.
@@ -2116,20 +2124,7 @@ mod tests {
         // for the board alone and in its room, with mirrors of ξ = 0.5, 0.8
         // and 1 (exp2's paraboloid), and many blocks known.
         let board = crate::testing::paper_board();
-        let turn = |wx: f64, wy: f64| {
-            crate::geometry::se3::exp(&nalgebra::Vector6::new(0.0, 0.0, 0.0, wx, wy, 0.0))
-        };
-        let room = RaycastConfig {
-            supersampling: 2,
-            scene: Some(SceneConfig::Room { seed: 1 }),
-            distractors: Some(crate::render::scene::DistractorsConfig {
-                tags: 6,
-                tag_size: None,
-                pattern: true,
-                seed: 1,
-            }),
-            ..Default::default()
-        };
+        let room = room_with_distractors();
         let plain = RaycastConfig {
             supersampling: 2,
             ..Default::default()
