@@ -81,7 +81,7 @@ impl SensorConfig {
                 let electrons = f64::from(v.max(0.0)) / self.gain;
                 let drawn = if electrons >= NORMAL_ELECTRONS {
                     let z: f64 = StandardNormal.sample(&mut rng);
-                    (electrons + electrons.sqrt() * z).round().max(0.0)
+                    round_half_away(electrons + electrons.sqrt() * z).max(0.0)
                 } else {
                     // Poisson::new fails only for λ ≤ 0 (no light, no shot).
                     Poisson::new(electrons).map_or(0.0, |law| law.sample(&mut rng))
@@ -103,7 +103,7 @@ impl SensorConfig {
         let linear = self.gamma == 1.0;
         data.iter()
             .map(|&v| {
-                let q = (v * per_level).max(0.0).min(top).round();
+                let q = round_half_away_f32((v * per_level).max(0.0).min(top));
                 let out = if linear {
                     255.0 * q / top
                 } else {
@@ -141,6 +141,49 @@ impl SensorConfig {
     }
 }
 
+/// `x.round()` (half away from zero), to the bit, without the library
+/// call Rust makes for it on x86-64 without SSE4.1 (it was a tenth of an
+/// exposure's time): below 2⁵² the truncation `x as i64` is exact, and so
+/// is the fraction `x − trunc(x)`, which decides the step. ±0 take the sign
+/// of `x`, as `round` gives it; NaN, infinities and larger values (all
+/// whole already) go through `round`.
+#[inline]
+fn round_half_away(x: f64) -> f64 {
+    if x.abs() < 4_503_599_627_370_496.0 {
+        let whole = x as i64 as f64;
+        let fraction = x - whole;
+        let step = if fraction >= 0.5 {
+            1.0
+        } else if fraction <= -0.5 {
+            -1.0
+        } else {
+            0.0
+        };
+        (whole + step).copysign(x)
+    } else {
+        x.round()
+    }
+}
+
+/// [`round_half_away`] for `f32` (exact below 2²³).
+#[inline]
+fn round_half_away_f32(x: f32) -> f32 {
+    if x.abs() < 8_388_608.0 {
+        let whole = x as i32 as f32;
+        let fraction = x - whole;
+        let step = if fraction >= 0.5 {
+            1.0
+        } else if fraction <= -0.5 {
+            -1.0
+        } else {
+            0.0
+        };
+        (whole + step).copysign(x)
+    } else {
+        x.round()
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -150,6 +193,48 @@ mod tests {
         let mean = values.iter().sum::<f64>() / n;
         let var = values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1.0);
         (mean, var)
+    }
+
+    /// The inline rounding equals `round` to the bit, at the halves, next
+    /// to them, at ±0, near the exactness limit and beyond it, and on NaN.
+    #[test]
+    fn the_inline_rounding_equals_round_to_the_bit() {
+        let mut specials: Vec<f64> = vec![
+            0.0, -0.0, 0.5, -0.5, 1.5, -1.5, 2.5, -2.5, 0.3, -0.3, 0.7, -0.7,
+            0.49999999999999994, -0.49999999999999994, 4503599627370495.5,
+            -4503599627370495.5, 4503599627370496.0, 1e300, -1e300,
+            f64::INFINITY, f64::NEG_INFINITY, f64::MIN_POSITIVE, -f64::MIN_POSITIVE,
+        ];
+        for k in -2000..2000 {
+            let half = k as f64 + 0.5;
+            specials.extend([half, half.next_up(), half.next_down()]);
+        }
+        let mut state = 0x1234_5678_9abc_def0u64;
+        for _ in 0..200_000 {
+            state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            specials.push(f64::from_bits(state));
+            specials.push((state >> 11) as f64 / (1u64 << 42) as f64 - 1024.0);
+        }
+        for x in specials {
+            let (ours, theirs) = (round_half_away(x), x.round());
+            assert!(
+                ours.to_bits() == theirs.to_bits() || (ours.is_nan() && theirs.is_nan()),
+                "{x:e}: {ours:e} against {theirs:e}"
+            );
+            let x = x as f32;
+            let (ours, theirs) = (round_half_away_f32(x), x.round());
+            assert!(
+                ours.to_bits() == theirs.to_bits() || (ours.is_nan() && theirs.is_nan()),
+                "{x:e}: {ours:e} against {theirs:e}"
+            );
+        }
+        for k in -2000..2000 {
+            let half = k as f32 + 0.5;
+            for x in [half, half.next_up(), half.next_down(), 0.49999997f32] {
+                assert_eq!(round_half_away_f32(x).to_bits(), x.round().to_bits(), "{x:e}");
+            }
+        }
+        assert!(round_half_away(f64::NAN).is_nan() && round_half_away_f32(f32::NAN).is_nan());
     }
 
     #[test]
