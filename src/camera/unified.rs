@@ -120,6 +120,22 @@ impl UnifiedCamera {
         (x, y)
     }
 
+    /// The pixel x_i = K (x, y, 1)ᵀ of the normalised point (x, y), eq.
+    /// (1)'s last step: the inverse of
+    /// [`UnifiedCamera::normalised_from_pixel`].
+    pub fn pixel_from_normalised(&self, x: f64, y: f64) -> Pixel {
+        let p = &self.params;
+        Pixel::new(p.fu * x + p.skew * y + p.u0, p.fv * y + p.v0)
+    }
+
+    /// The ray through `pixel` unnormalised, (x, y, [`UnifiedCamera::ray_z`])
+    /// with (x, y) = K⁻¹ x_i: [`CentralCamera::lift`]'s direction without
+    /// its root and division; `None` where the lift fails.
+    pub fn unnormalised_ray(&self, pixel: &Pixel) -> Option<Vector3<f64>> {
+        let (x, y) = self.normalised_from_pixel(pixel);
+        Some(Vector3::new(x, y, self.ray_z(x, y)?))
+    }
+
     /// The third coordinate of the ray through the normalised point (x, y)
     /// when its first two are x and y: eq. (3) lifts it to
     /// X_m = λ (x, y, 1 − ξ/λ) with λ > 0 (ξ ≥ 0), so (x, y, 1 − ξ/λ) is the
@@ -294,8 +310,7 @@ impl CentralCamera for UnifiedCamera {
     /// defined. Never returns a non-finite pixel.
     fn project(&self, p_camera: &Vector3<f64>) -> Result<Pixel, NotVisible> {
         let (x, y, _, _) = self.normalised_from_point(p_camera)?;
-        let p = &self.params;
-        let pixel = Pixel::new(p.fu * x + p.skew * y + p.u0, p.fv * y + p.v0);
+        let pixel = self.pixel_from_normalised(x, y);
         if pixel.x.is_finite() && pixel.y.is_finite() {
             Ok(pixel)
         } else {
@@ -485,16 +500,22 @@ mod tests {
             for (u, v) in [(652.0, 511.0), (0.0, 0.0), (1303.5, 200.25), (40.0, 1000.0)] {
                 let pixel = Pixel::new(u, v);
                 let (x, y) = cam.normalised_from_pixel(&pixel);
+                let back = cam.pixel_from_normalised(x, y);
+                assert!((back - pixel).norm() < 1e-9, "ξ = {xi}, ({u}, {v}): {back}");
                 match (cam.lift(&pixel), cam.ray_z(x, y)) {
                     (Ok(lifted), Some(z)) => {
                         let ray = Vector3::new(x, y, z);
+                        assert_eq!(cam.unnormalised_ray(&pixel), Some(ray));
                         // Same direction, same sense.
                         assert!(
                             (ray.normalize() - lifted).norm() < 1e-12,
                             "ξ = {xi}, ({u}, {v})"
                         );
                     }
-                    (Err(_), None) => assert!(xi > 1.0),
+                    (Err(_), None) => {
+                        assert!(xi > 1.0);
+                        assert_eq!(cam.unnormalised_ray(&pixel), None);
+                    }
                     (l, z) => panic!("ξ = {xi}, ({u}, {v}): lift {l:?}, ray_z {z:?}"),
                 }
             }

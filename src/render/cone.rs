@@ -137,10 +137,7 @@ mod tests {
                 k_inverse.fixed_view::<2, 1>(0, 0).norm_squared(),
                 k_inverse.fixed_view::<2, 1>(0, 1).norm_squared(),
             );
-            let ray = |u: f64, v: f64| {
-                let (x, y) = camera.normalised_from_pixel(&Pixel::new(u, v));
-                Vector3::new(x, y, camera.ray_z(x, y).unwrap())
-            };
+            let ray = |u: f64, v: f64| camera.unnormalised_ray(&Pixel::new(u, v)).unwrap();
             for side in [8.0, 64.0] {
                 for _ in 0..300 {
                     let (u0, v0) = (rng.random_range(0.0..1200.0), rng.random_range(0.0..950.0));

@@ -338,7 +338,12 @@ impl BoardView<'_> {
     /// Where that ray meets the board plane, `None` where it does not (at
     /// or behind the camera, or parallel).
     fn board_point(&self, u: f64, v: f64, z: f64) -> Option<(f64, f64)> {
-        let (dx, dy, dz) = self.direction(u, v, z);
+        self.plane_point(self.direction(u, v, z))
+    }
+
+    /// Where the ray of board-frame direction (dx, dy, dz) from the camera
+    /// meets the board plane, as [`BoardView::board_point`].
+    fn plane_point(&self, (dx, dy, dz): (f64, f64, f64)) -> Option<(f64, f64)> {
         let lambda = -self.origin.z / dz;
         (lambda > 0.0 && lambda < f64::INFINITY)
             .then(|| (self.origin.x + lambda * dx, self.origin.y + lambda * dy))
@@ -454,10 +459,11 @@ impl Shade for SceneView<'_> {
         if z.is_nan() {
             return None;
         }
-        let plane_point = self.board.board_point(u, v, z).map(|(x, y)| [x, y]);
+        let direction = self.board.direction(u, v, z);
+        let plane_point = self.board.plane_point(direction).map(|(x, y)| [x, y]);
         let exit = match self.scene {
             Some(Scene::Room(_)) => {
-                let (dx, dy, dz) = self.board.direction(u, v, z);
+                let (dx, dy, dz) = direction;
                 let o = &self.board.origin;
                 Room::exit([o.x, o.y, o.z], [dx, dy, dz])
             }
@@ -667,32 +673,38 @@ impl RaycastRenderer {
                     Vector3::new(x, y, self.corner_ray_z[i])
                 }
                 RayLayout::Unified(unified) => {
-                    let corner = Pixel::new(col as f64 - 0.5, row as f64 - 0.5);
-                    let (x, y) = unified.normalised_from_pixel(&corner);
-                    Vector3::new(x, y, unified.ray_z(x, y)?)
+                    unified.unnormalised_ray(&Pixel::new(col as f64 - 0.5, row as f64 - 0.5))?
                 }
             };
             let length = ray.norm();
             (length > 0.0 && length < f64::INFINITY).then(|| ray / length)
         };
-        (0..h)
+        let corner_row = |row: usize| -> Vec<_> { (0..=w).map(|col| corner(col, row)).collect() };
+        // Bands of rows in parallel, each corner row cast once per band
+        // (once in all but the bands' first rows).
+        const BAND: usize = 32;
+        (0..h.div_ceil(BAND))
             .into_par_iter()
-            .map(|row| {
-                let above: Vec<_> = (0..=w).map(|col| corner(col, row)).collect();
+            .map(|band| {
                 let mut least = f64::INFINITY;
-                for col in 0..w {
-                    let (Some(o), Some(right), Some(down)) =
-                        (above[col], above[col + 1], corner(col, row + 1))
-                    else {
-                        continue;
-                    };
-                    let (a, b) = (right - o, down - o);
-                    let (aa, ab, bb) = (a.dot(&a), a.dot(&b), b.dot(&b));
-                    let gap = (0.25 * (aa - bb).powi(2) + ab * ab).sqrt();
-                    let smallest = (0.5 * (aa + bb) - gap).max(0.0).sqrt();
-                    if smallest < least {
-                        least = smallest;
+                let mut above = corner_row(band * BAND);
+                for row in band * BAND..((band + 1) * BAND).min(h) {
+                    let below = corner_row(row + 1);
+                    for col in 0..w {
+                        let (Some(o), Some(right), Some(down)) =
+                            (above[col], above[col + 1], below[col])
+                        else {
+                            continue;
+                        };
+                        let (a, b) = (right - o, down - o);
+                        let (aa, ab, bb) = (a.dot(&a), a.dot(&b), b.dot(&b));
+                        let gap = (0.25 * (aa - bb).powi(2) + ab * ab).sqrt();
+                        let smallest = (0.5 * (aa + bb) - gap).max(0.0).sqrt();
+                        if smallest < least {
+                            least = smallest;
+                        }
                     }
+                    above = below;
                 }
                 least
             })
@@ -1430,11 +1442,7 @@ impl RaycastRenderer {
         let k_inverse = camera.k_inverse();
         let along_u = k_inverse.fixed_view::<2, 1>(0, 0).norm_squared();
         let along_v = k_inverse.fixed_view::<2, 1>(0, 1).norm_squared();
-        let p = camera.params();
-        let ray = |u: f64, v: f64| -> Option<Vector3<f64>> {
-            let (x, y) = camera.normalised_from_pixel(&Pixel::new(u, v));
-            Some(Vector3::new(x, y, camera.ray_z(x, y)?))
-        };
+        let ray = |u: f64, v: f64| camera.unnormalised_ray(&Pixel::new(u, v));
         // The corner rows and columns 0, B, 2B, … and the last.
         let corner = |i: usize, j: usize| ((i * CULL_BLOCK).min(h), (j * CULL_BLOCK).min(w));
         let vertex_rays: Vec<Option<Vector3<f64>>> = (0..=rows)
@@ -1458,8 +1466,10 @@ impl RaycastRenderer {
                 let deviation = hessian * (bu * bu * along_u + bv * bv * along_v) / 8.0;
                 let cone = super::cone::widened_cone(corners, centre, deviation)?;
                 // Back to RayBatch's coordinates: (u, v) with K⁻¹ (u, v) = (x, y).
-                let vertices = cone
-                    .map(|r| view.locate(p.fu * r.x + p.skew * r.y + p.u0, p.fv * r.y + p.v0, r.z));
+                let vertices = cone.map(|r| {
+                    let pixel = camera.pixel_from_normalised(r.x, r.y);
+                    view.locate(pixel.x, pixel.y, r.z)
+                });
                 view.common_value(&vertices)
             })
             .collect()

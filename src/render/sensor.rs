@@ -200,10 +200,29 @@ mod tests {
     #[test]
     fn the_inline_rounding_equals_round_to_the_bit() {
         let mut specials: Vec<f64> = vec![
-            0.0, -0.0, 0.5, -0.5, 1.5, -1.5, 2.5, -2.5, 0.3, -0.3, 0.7, -0.7,
-            0.49999999999999994, -0.49999999999999994, 4503599627370495.5,
-            -4503599627370495.5, 4503599627370496.0, 1e300, -1e300,
-            f64::INFINITY, f64::NEG_INFINITY, f64::MIN_POSITIVE, -f64::MIN_POSITIVE,
+            0.0,
+            -0.0,
+            0.5,
+            -0.5,
+            1.5,
+            -1.5,
+            2.5,
+            -2.5,
+            0.3,
+            -0.3,
+            0.7,
+            -0.7,
+            0.49999999999999994,
+            -0.49999999999999994,
+            4503599627370495.5,
+            -4503599627370495.5,
+            4503599627370496.0,
+            1e300,
+            -1e300,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::MIN_POSITIVE,
+            -f64::MIN_POSITIVE,
         ];
         for k in -2000..2000 {
             let half = k as f64 + 0.5;
@@ -211,7 +230,9 @@ mod tests {
         }
         let mut state = 0x1234_5678_9abc_def0u64;
         for _ in 0..200_000 {
-            state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            state = state
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
             specials.push(f64::from_bits(state));
             specials.push((state >> 11) as f64 / (1u64 << 42) as f64 - 1024.0);
         }
@@ -231,7 +252,11 @@ mod tests {
         for k in -2000..2000 {
             let half = k as f32 + 0.5;
             for x in [half, half.next_up(), half.next_down(), 0.49999997f32] {
-                assert_eq!(round_half_away_f32(x).to_bits(), x.round().to_bits(), "{x:e}");
+                assert_eq!(
+                    round_half_away_f32(x).to_bits(),
+                    x.round().to_bits(),
+                    "{x:e}"
+                );
             }
         }
         assert!(round_half_away(f64::NAN).is_nan() && round_half_away_f32(f32::NAN).is_nan());
