@@ -42,12 +42,6 @@ impl Plane {
         }
     }
 
-    /// The value at image pixel (x, y), which must be in the window.
-    #[inline]
-    pub fn at(&self, x: usize, y: usize) -> f32 {
-        self.data[(y - self.window.y0) * self.window.width() + x - self.window.x0]
-    }
-
     /// Row `y` of the image (in the window's rows), the window's columns.
     #[inline]
     pub fn row(&self, y: usize) -> &[f32] {
@@ -105,8 +99,9 @@ mod tests {
         };
         let plane = Plane::crop(&image, w, h, window);
         assert_eq!(plane.data.len(), 9);
-        assert_eq!(plane.at(2, 1), 9.0);
-        assert_eq!(plane.at(4, 3), 25.0);
+        // Image pixels (2, 1) and (4, 3).
+        assert_eq!(plane.row(1)[0], 9.0);
+        assert_eq!(plane.row(3)[2], 25.0);
         assert_eq!(plane.row(2), &[16.0, 17.0, 18.0]);
         let inner = Window {
             x0: 3,

@@ -290,6 +290,25 @@ impl RayBatch {
             board_y: [0.0; BATCH],
         }
     }
+
+    /// The first `n` rays: [`batch_ray`] through the image points (`u0` +
+    /// i, `v`), with the layout's case decided once (the perspective rays
+    /// then fill without a branch).
+    #[inline]
+    fn fill_row(&mut self, camera: &Camera, layout: &RayLayout, u0: f64, v: f64, n: usize) {
+        match layout {
+            RayLayout::Unified(unified) if unified.xi() == 0.0 => {
+                for i in 0..n {
+                    (self.u[i], self.v[i], self.z[i]) = (u0 + i as f64, v, 1.0);
+                }
+            }
+            _ => {
+                for i in 0..n {
+                    (self.u[i], self.v[i], self.z[i]) = batch_ray(camera, layout, u0 + i as f64, v);
+                }
+            }
+        }
+    }
 }
 
 /// The frame without the board: background, black where no ray.
@@ -1068,9 +1087,6 @@ impl RaycastRenderer {
         let o = view.origin;
         let room = matches!(scene, Some(Scene::Room(_)));
         let at = |col: usize, row: usize| -> (f32, f32) {
-            if let Some(k) = known_factor.filter(|k| k.window.contains(col, row)) {
-                return (f32::INFINITY, k.at(col, row));
-            }
             let (x, y, z) = batch_ray(&self.camera, &self.layout, col as f64, row as f64);
             if z.is_nan() {
                 return (f32::INFINITY, 1.0);
@@ -1105,6 +1121,54 @@ impl RaycastRenderer {
                 None => (f32::INFINITY, 1.0),
             }
         };
+        // Inside the room nearly every ray ends on its back wall: a span of
+        // a row's rays is first all taken to end there, in loops without
+        // branches (half the time of `at` pixel by pixel), with the same
+        // operations as `at`, so the same values; `at` then redoes every
+        // pixel that does not.
+        let span = |rays: &mut RayBatch, first: usize, row: usize, d: &mut [f32], f: &mut [f32]| {
+            if !room {
+                for (j, (d, f)) in d.iter_mut().zip(f.iter_mut()).enumerate() {
+                    (*d, *f) = at(first + j, row);
+                }
+                return;
+            }
+            for (start, (d, f)) in d.chunks_mut(BATCH).zip(f.chunks_mut(BATCH)).enumerate() {
+                let first = first + start * BATCH;
+                let n = d.len();
+                rays.fill_row(&self.camera, &self.layout, first as f64, row as f64, n);
+                // Where each ray meets the board plane, its distance, and
+                // (in the rays' z) λ.
+                for j in 0..n {
+                    let (dx, dy, dz) = view.direction(rays.u[j], rays.v[j], rays.z[j]);
+                    let length = (dx * dx + dy * dy + dz * dz).sqrt();
+                    let lambda = -o.z / dz;
+                    rays.board_x[j] = o.x + lambda * dx;
+                    rays.board_y[j] = o.y + lambda * dy;
+                    rays.z[j] = lambda;
+                    d[j] = (lambda * length) as f32;
+                }
+                let (xs, ys) = (&rays.board_x[..n], &rays.board_y[..n]);
+                match light {
+                    Some(light) => {
+                        for ((f, &x), &y) in f.iter_mut().zip(xs).zip(ys) {
+                            *f = light.factor(x, y) as f32;
+                        }
+                    }
+                    None => f.fill(1.0),
+                }
+                for j in 0..n {
+                    let lambda = rays.z[j];
+                    // False for NaN (no ray, no crossing).
+                    let ended = lambda > 0.0
+                        && lambda < f64::INFINITY
+                        && Room::ends_on_back_wall([o.x, o.y, o.z], xs[j], ys[j]);
+                    if !ended {
+                        (d[j], f[j]) = at(first + j, row);
+                    }
+                }
+            }
+        };
         let mut distance = Plane::filled(region, w, h, 0.0);
         let mut factor = Plane::filled(region, w, h, 0.0);
         let row_len = region.width().max(1);
@@ -1113,10 +1177,28 @@ impl RaycastRenderer {
             .par_chunks_mut(row_len)
             .zip(factor.data.par_chunks_mut(row_len))
             .enumerate()
-            .for_each(|(i, (d, f))| {
-                for (j, (d, f)) in d.iter_mut().zip(f.iter_mut()).enumerate() {
-                    (*d, *f) = at(region.x0 + j, region.y0 + i);
+            .for_each_init(RayBatch::new, |rays, (i, (d, f))| {
+                let row = region.y0 + i;
+                // The known pixels of the row, as columns of the region.
+                let (lo, hi) = match known_factor {
+                    Some(k) if (k.window.y0..k.window.y1).contains(&row) => (
+                        k.window.x0.clamp(region.x0, region.x1) - region.x0,
+                        k.window.x1.clamp(region.x0, region.x1) - region.x0,
+                    ),
+                    _ => (0, 0),
+                };
+                let (lo, hi) = if lo < hi { (lo, hi) } else { (0, 0) };
+                let (d_before, d_rest) = d.split_at_mut(lo);
+                let (d_known, d_after) = d_rest.split_at_mut(hi - lo);
+                let (f_before, f_rest) = f.split_at_mut(lo);
+                let (f_known, f_after) = f_rest.split_at_mut(hi - lo);
+                span(rays, region.x0, row, d_before, f_before);
+                if let Some(k) = known_factor.filter(|_| hi > lo) {
+                    d_known.fill(f32::INFINITY);
+                    let from = region.x0 + lo - k.window.x0;
+                    f_known.copy_from_slice(&k.row(row)[from..from + (hi - lo)]);
                 }
+                span(rays, region.x0 + hi, row, d_after, f_after);
             });
         Surfaces { distance, factor }
     }
@@ -1505,11 +1587,8 @@ impl RaycastRenderer {
                         }
                     }
                     None => {
-                        for (i, col) in (start..end).enumerate() {
-                            let u = (first_col + col) as f64 - 0.5;
-                            (rays.u[i], rays.v[i], rays.z[i]) =
-                                batch_ray(&self.camera, &self.layout, u, v);
-                        }
+                        let u0 = (first_col + start) as f64 - 0.5;
+                        rays.fill_row(&self.camera, &self.layout, u0, v, end - start);
                     }
                 }
                 view.shade(rays, &mut line[start..end]);

@@ -804,3 +804,85 @@ fn windowed_effects_equal_whole_frames() {
         }
     }
 }
+
+/// The surfaces of a render in the room (the distance the defocus reads,
+/// the light factor) are, at each pixel, where its lifted ray ends: on
+/// the board's plane inside the back wall (the batched pass), else where
+/// the ray leaves the room; a pass over a larger window takes the factor
+/// of the pixels a first pass knows.
+#[test]
+fn room_surfaces_are_where_each_pixels_ray_ends() {
+    use crate::render::scene::{ROOM_CEILING, ROOM_FLOOR, ROOM_X};
+    let camera = crate::testing::camera(0.0, 900.0);
+    let light = IlluminationConfig {
+        gradient: 0.25,
+        direction_deg: 30.0,
+    };
+    let r = renderer(
+        camera.clone(),
+        with(|c| {
+            c.scene = Some(SceneConfig::Room { seed: 1 });
+            c.illumination = Some(light);
+        }),
+    );
+    let scene = r.effects.as_ref().and_then(|e| e.scene.as_ref()).unwrap();
+    // Inside the room, turned towards a side wall: the view holds the
+    // back wall, the board and the side wall.
+    let pose = crate::geometry::se3::exp(&nalgebra::Vector6::new(0.0, 0.0, 0.0, 0.2, 0.9, 0.0))
+        * Pose::translation(0.3, 0.2, 1.2);
+    let (w, h) = (camera.size().width as usize, camera.size().height as usize);
+    let inner = Window {
+        x0: 200,
+        y0: 150,
+        x1: 900,
+        y1: 700,
+    };
+    let first = r.surfaces(&pose, inner, None);
+    let whole = r.surfaces(&pose, Window::whole(w, h), Some(&first.factor));
+    let board_from_current = pose.inverse();
+    let o = board_from_current.translation.vector;
+    let (mut on_back_wall, mut elsewhere) = (0, 0);
+    for row in (0..h).step_by(3) {
+        for col in (0..w).step_by(3) {
+            let ray = camera.lift(&Pixel::new(col as f64, row as f64)).unwrap();
+            let d = board_from_current.rotation * ray;
+            let lambda = -o.z / d.z;
+            let p = o + lambda * d;
+            let ends_on_back_wall =
+                lambda > 0.0 && p.x.abs() < ROOM_X && p.y > -ROOM_CEILING && p.y < ROOM_FLOOR;
+            let (distance, factor) = if ends_on_back_wall {
+                on_back_wall += 1;
+                (lambda, light.factor(p.x, p.y, r.texture.half_extent()))
+            } else {
+                elsewhere += 1;
+                let hit = scene.sample([o.x, o.y, o.z], [d.x, d.y, d.z]);
+                assert!(!hit.on_board_wall, "({col}, {row})");
+                (hit.distance, 1.0)
+            };
+            let close = |plane: &Plane, expected: f64, tolerance: f64| {
+                let v = f64::from(plane.row(row)[col - plane.window.x0]);
+                v == expected || (v - expected).abs() <= tolerance
+            };
+            if inner.contains(col, row) {
+                assert!(
+                    close(&first.distance, distance, 1e-6 * distance)
+                        && close(&first.factor, factor, 1e-6),
+                    "({col}, {row}): {distance} m, {factor}"
+                );
+                let known = f64::from(first.factor.row(row)[col - inner.x0]);
+                assert!(close(&whole.factor, known, 0.0), "({col}, {row})");
+                assert!(close(&whole.distance, f64::INFINITY, 0.0), "({col}, {row})");
+            } else {
+                assert!(
+                    close(&whole.distance, distance, 1e-6 * distance)
+                        && close(&whole.factor, factor, 1e-6),
+                    "({col}, {row}): {distance} m, {factor}"
+                );
+            }
+        }
+    }
+    assert!(
+        on_back_wall > 20_000 && elsewhere > 20_000,
+        "{on_back_wall} on the back wall, {elsewhere} elsewhere"
+    );
+}
