@@ -1139,14 +1139,22 @@ impl RaycastRenderer {
                 rays.fill_row(&self.camera, &self.layout, first as f64, row as f64, n);
                 // Where each ray meets the board plane, its distance, and
                 // (in the rays' z) λ.
-                for j in 0..n {
-                    let (dx, dy, dz) = view.direction(rays.u[j], rays.v[j], rays.z[j]);
+                let RayBatch {
+                    u,
+                    v,
+                    z,
+                    board_x,
+                    board_y,
+                } = &mut *rays;
+                let points = board_x[..n].iter_mut().zip(&mut board_y[..n]);
+                let batch = u[..n].iter().zip(&v[..n]).zip(&mut z[..n]).zip(points);
+                for (d, (((&u, &v), z), (x, y))) in d.iter_mut().zip(batch) {
+                    let (dx, dy, dz) = view.direction(u, v, *z);
                     let length = (dx * dx + dy * dy + dz * dz).sqrt();
                     let lambda = -o.z / dz;
-                    rays.board_x[j] = o.x + lambda * dx;
-                    rays.board_y[j] = o.y + lambda * dy;
-                    rays.z[j] = lambda;
-                    d[j] = (lambda * length) as f32;
+                    (*x, *y) = (o.x + lambda * dx, o.y + lambda * dy);
+                    *z = lambda;
+                    *d = (lambda * length) as f32;
                 }
                 let (xs, ys) = (&rays.board_x[..n], &rays.board_y[..n]);
                 match light {
