@@ -103,7 +103,9 @@ impl SensorConfig {
         let linear = self.gamma == 1.0;
         data.iter()
             .map(|&v| {
-                let q = round_half_away_f32((v * per_level).max(0.0).min(top));
+                // f32::round to the bit: the f32 widens exactly, and its
+                // rounding, whole, narrows back exactly.
+                let q = round_half_away(f64::from((v * per_level).max(0.0).min(top))) as f32;
                 let out = if linear {
                     255.0 * q / top
                 } else {
@@ -151,25 +153,6 @@ impl SensorConfig {
 fn round_half_away(x: f64) -> f64 {
     if x.abs() < 4_503_599_627_370_496.0 {
         let whole = x as i64 as f64;
-        let fraction = x - whole;
-        let step = if fraction >= 0.5 {
-            1.0
-        } else if fraction <= -0.5 {
-            -1.0
-        } else {
-            0.0
-        };
-        (whole + step).copysign(x)
-    } else {
-        x.round()
-    }
-}
-
-/// [`round_half_away`] for `f32` (exact below 2²³).
-#[inline]
-fn round_half_away_f32(x: f32) -> f32 {
-    if x.abs() < 8_388_608.0 {
-        let whole = x as i32 as f32;
         let fraction = x - whole;
         let step = if fraction >= 0.5 {
             1.0
@@ -243,7 +226,7 @@ mod tests {
                 "{x:e}: {ours:e} against {theirs:e}"
             );
             let x = x as f32;
-            let (ours, theirs) = (round_half_away_f32(x), x.round());
+            let (ours, theirs) = (round_half_away(f64::from(x)) as f32, x.round());
             assert!(
                 ours.to_bits() == theirs.to_bits() || (ours.is_nan() && theirs.is_nan()),
                 "{x:e}: {ours:e} against {theirs:e}"
@@ -252,14 +235,11 @@ mod tests {
         for k in -2000..2000 {
             let half = k as f32 + 0.5;
             for x in [half, half.next_up(), half.next_down(), 0.49999997f32] {
-                assert_eq!(
-                    round_half_away_f32(x).to_bits(),
-                    x.round().to_bits(),
-                    "{x:e}"
-                );
+                let ours = round_half_away(f64::from(x)) as f32;
+                assert_eq!(ours.to_bits(), x.round().to_bits(), "{x:e}");
             }
         }
-        assert!(round_half_away(f64::NAN).is_nan() && round_half_away_f32(f32::NAN).is_nan());
+        assert!(round_half_away(f64::NAN).is_nan());
     }
 
     #[test]
