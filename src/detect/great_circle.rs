@@ -57,21 +57,25 @@ const MAX_CORNER_SHIFT: f64 = 4.0;
 const MAX_CORNER_SHIFT_SIDES: f64 = 0.15;
 
 /// Grey level at `p` by bilinear interpolation, pixel centres at integers
-/// ([`crate::conventions::pixel_centre`]).
+/// ([`crate::conventions::pixel_centre`]); None unless all four neighbours
+/// are in the image. On the coordinates it accepts (0 ≤ x < width − 1,
+/// and so for y), truncation is the floor: no library call for `floor`
+/// (it was a tenth of the refinement's time on x86-64 without SSE4.1).
 fn bilinear(image: &GrayImage, p: &Pixel) -> Option<f64> {
-    let (x0, y0) = (p.x.floor(), p.y.floor());
-    if !(x0 >= 0.0
-        && y0 >= 0.0
-        && x0 + 1.0 < image.width() as f64
-        && y0 + 1.0 < image.height() as f64)
+    // NaN fails every comparison.
+    if !(p.x >= 0.0
+        && p.y >= 0.0
+        && p.x < f64::from(image.width()) - 1.0
+        && p.y < f64::from(image.height()) - 1.0)
     {
         return None;
     }
-    let (fx, fy) = (p.x - x0, p.y - y0);
+    let (col, row) = (p.x as usize, p.y as usize);
+    let (fx, fy) = (p.x - col as f64, p.y - row as f64);
     // Row-major grey bytes: the four neighbours are in bounds (checked
     // above), as a slice of two rows from the top-left one.
     let width = image.width() as usize;
-    let first = y0 as usize * width + x0 as usize;
+    let first = row * width + col;
     let rows = &image.as_raw()[first..first + width + 2];
     let at = |dx: usize, dy: usize| f64::from(rows[dy * width + dx]);
     Some(
@@ -411,6 +415,69 @@ mod tests {
         assert_eq!(bilinear(&image, &Pixel::new(1.0, 2.0)), None);
         assert_eq!(bilinear(&image, &Pixel::new(-0.1, 1.0)), None);
         assert_eq!(bilinear(&image, &Pixel::new(f64::NAN, 1.0)), None);
+    }
+
+    /// The interpolation written with the floor, as the conventions state
+    /// it: the weights of the pixel centres ⌊x⌋, ⌊x⌋ + 1 (and so for y).
+    fn bilinear_from_floor(image: &GrayImage, p: &Pixel) -> Option<f64> {
+        let (x0, y0) = (p.x.floor(), p.y.floor());
+        let inside = x0 >= 0.0
+            && y0 >= 0.0
+            && x0 + 1.0 < f64::from(image.width())
+            && y0 + 1.0 < f64::from(image.height());
+        if !inside {
+            return None;
+        }
+        let (fx, fy) = (p.x - x0, p.y - y0);
+        let at = |x: f64, y: f64| f64::from(image.get_pixel(x as u32, y as u32).0[0]);
+        Some(
+            at(x0, y0) * (1.0 - fx) * (1.0 - fy)
+                + at(x0 + 1.0, y0) * fx * (1.0 - fy)
+                + at(x0, y0 + 1.0) * (1.0 - fx) * fy
+                + at(x0 + 1.0, y0 + 1.0) * fx * fy,
+        )
+    }
+
+    #[test]
+    fn bilinear_equals_the_floor_formula_to_the_bit() {
+        use rand::{Rng, SeedableRng};
+        let image = GrayImage::from_fn(37, 23, |x, y| {
+            image::Luma([((x * 97 + y * 31) % 251) as u8])
+        });
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(17);
+        let mut points: Vec<Pixel> = (0..200_000)
+            .map(|_| Pixel::new(rng.random_range(-2.0..39.0), rng.random_range(-2.0..25.0)))
+            .collect();
+        // The edges of the accepted range, whole and just off whole.
+        for x in [
+            -1.0,
+            -0.0,
+            0.0,
+            1e-300,
+            35.0,
+            35.999999999999,
+            36.0,
+            36.0000001,
+        ] {
+            for y in [-1e-300, 0.0, 0.5, 21.9999999999, 22.0, 23.0] {
+                points.push(Pixel::new(x, y));
+            }
+        }
+        for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY, 1e300, -1e300] {
+            points.push(Pixel::new(bad, 3.0));
+            points.push(Pixel::new(3.0, bad));
+        }
+        let (mut inside, mut outside) = (0, 0);
+        for p in &points {
+            let (got, want) = (bilinear(&image, p), bilinear_from_floor(&image, p));
+            assert_eq!(got.map(f64::to_bits), want.map(f64::to_bits), "at {p:?}");
+            if want.is_some() {
+                inside += 1;
+            } else {
+                outside += 1;
+            }
+        }
+        assert!(inside > 100_000 && outside > 10_000, "{inside} {outside}");
     }
 
     #[test]
