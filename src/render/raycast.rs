@@ -833,12 +833,33 @@ impl RaycastRenderer {
             scratch: Vec::new(),
             effects: None,
         };
-        let full = renderer.full_window();
-        let mut blank = vec![0f32; size.width as usize * size.height as usize];
-        renderer.cast_into(&mut blank, full, true, &[], &Blank);
-        renderer.blank = blank;
+        renderer.blank = renderer.blank_frame();
         renderer
     }
+
+    /// The frame without the board ([`Blank`]). A unified camera with
+    /// ξ ≤ 1 lifts every point of its image (λ of eq. (3) exists for every
+    /// r² when 1 − ξ² ≥ 0), so its blank frame is the background
+    /// everywhere, with nothing to cast
+    /// (`the_blank_frame_is_the_cast_of_the_blank_view`); other cameras
+    /// cast it, black where no ray.
+    fn blank_frame(&self) -> Vec<f32> {
+        let size = self.camera.size();
+        let pixels = size.width as usize * size.height as usize;
+        match self.layout {
+            RayLayout::Unified(unified) if unified.xi() <= 1.0 => vec![BACKGROUND; pixels],
+            _ => self.cast_blank(),
+        }
+    }
+
+    /// [`Blank`] cast over the whole frame.
+    fn cast_blank(&self) -> Vec<f32> {
+        let size = self.camera.size();
+        let mut blank = vec![0f32; size.width as usize * size.height as usize];
+        self.cast_into(&mut blank, self.full_window(), true, &[], &Blank);
+        blank
+    }
+
 
     fn full_window(&self) -> Window {
         let size = self.camera.size();
@@ -1885,6 +1906,33 @@ mod tests {
             },
         )
         .unwrap()
+    }
+
+    /// The blank frame a renderer keeps is the [`Blank`] view cast over the
+    /// whole frame, to the bit, for every example camera and three more
+    /// unified ones (ξ = 0.5 and 1 skip the cast, ξ = 1.5 does not); and
+    /// the cameras whose image has points without a ray show them black.
+    #[test]
+    fn the_blank_frame_is_the_cast_of_the_blank_view() {
+        let board = crate::testing::paper_board();
+        let mut cameras = crate::camera::conformance::examples();
+        cameras.extend([0.5, 1.0, 1.5].map(|xi| crate::testing::camera(xi, 300.0)));
+        let (mut skipped, mut with_black) = (0, 0);
+        for camera in cameras {
+            let r = RaycastRenderer::new(camera.clone(), &board, RaycastConfig::default()).unwrap();
+            let cast = r.cast_blank();
+            assert_eq!(r.blank.len(), cast.len(), "{}", camera.model());
+            let differ = r
+                .blank
+                .iter()
+                .zip(&cast)
+                .filter(|(a, b)| a.to_bits() != b.to_bits())
+                .count();
+            assert_eq!(differ, 0, "{} ξ-layout {:?}", camera.model(), r.layout);
+            skipped += usize::from(matches!(r.layout, RayLayout::Unified(u) if u.xi() <= 1.0));
+            with_black += usize::from(cast.contains(&NO_RAY));
+        }
+        assert!(skipped >= 4 && with_black >= 2, "{skipped} {with_black}");
     }
 
     #[test]
