@@ -34,7 +34,7 @@ pub use double_sphere::{DoubleSphereCamera, DoubleSphereParams};
 pub use eucm::{EucmCamera, EucmParams};
 pub use kannala_brandt::{KannalaBrandtCamera, KannalaBrandtParams};
 pub use pinhole_radtan::{PinholeRadtanCamera, PinholeRadtanParams};
-pub use unified::{UnifiedCamera, UnifiedParams};
+pub use unified::{RayZBlendBound, UnifiedCamera, UnifiedParams};
 pub use unified_radtan::{UnifiedRadtanCamera, UnifiedRadtanParams};
 
 use nalgebra::{Dim, Dyn, Matrix, Matrix2x3, OMatrix, Point2, RawStorage, Vector3, U2};

@@ -189,6 +189,34 @@ impl UnifiedCamera {
         largest.is_finite().then_some(1.25 * largest)
     }
 
+    /// How far the bilinear blend of [`UnifiedCamera::ray_z`] over a block
+    /// of pixels can miss it anywhere in the image, for 0 ≤ ξ ≤ 1 (None
+    /// otherwise): [`UnifiedCamera::ray_z_hessian_bound`] over the largest
+    /// r² of the image, at a corner of the pixels' span [−½, width − ½] ×
+    /// [−½, height − ½] ([`crate::conventions::pixel_centre`]; r² is convex
+    /// in the pixel, the normalised point being affine in it).
+    pub fn ray_z_blend_bound(&self) -> Option<RayZBlendBound> {
+        let (w, h) = (f64::from(self.params.width), f64::from(self.params.height));
+        let r2_max = [
+            (-0.5, -0.5),
+            (w - 0.5, -0.5),
+            (-0.5, h - 0.5),
+            (w - 0.5, h - 0.5),
+        ]
+        .iter()
+        .map(|&(u, v)| {
+            let (x, y) = self.normalised_from_pixel(&Pixel::new(u, v));
+            x * x + y * y
+        })
+        .fold(0.0, f64::max);
+        let k_inverse = self.k_inverse();
+        Some(RayZBlendBound {
+            hessian: self.ray_z_hessian_bound(r2_max)?,
+            along_u: k_inverse.fixed_view::<2, 1>(0, 0).norm_squared(),
+            along_v: k_inverse.fixed_view::<2, 1>(0, 1).norm_squared(),
+        })
+    }
+
     /// (x, y) of eq. (1) with D = Z + ξρ and ρ ([`normalised_from_point`]).
     fn normalised_from_point(
         &self,
@@ -200,6 +228,28 @@ impl UnifiedCamera {
     /// λ of eq. (3) at r² = x² + y² ([`lambda`]).
     fn lambda(&self, r2: f64) -> Option<f64> {
         lambda(self.params.xi, r2)
+    }
+}
+
+/// How far the bilinear blend of [`UnifiedCamera::ray_z`] from the
+/// corners of a block of pixels can miss it inside the block
+/// ([`UnifiedCamera::ray_z_blend_bound`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RayZBlendBound {
+    /// [`UnifiedCamera::ray_z_hessian_bound`] over the image.
+    hessian: f64,
+    /// |∂(x, y)/∂u|² and |∂(x, y)/∂v|²: the squared step of the normalised
+    /// point per pixel along u and v (the columns of K⁻¹).
+    along_u: f64,
+    along_v: f64,
+}
+
+impl RayZBlendBound {
+    /// The bound over a block `bu` × `bv` pixels wide: the blend misses
+    /// ray_z by at most (bu² |z_uu| + bv² |z_vv|) / 8, with |z_uu| ≤
+    /// hessian |∂(x, y)/∂u|² (and so for v).
+    pub fn over(&self, bu: f64, bv: f64) -> f64 {
+        self.hessian * (bu * bu * self.along_u + bv * bv * self.along_v) / 8.0
     }
 }
 
@@ -453,6 +503,51 @@ mod tests {
         })
         .unwrap();
         assert_eq!(fold.ray_z_hessian_bound(1.0), None);
+    }
+
+    /// The blend of ray_z from a block's four corners misses it by no more
+    /// than the bound, in blocks all over the image (to its outermost
+    /// corners, where r² is largest); a bound a quarter as large is broken
+    /// there, so it is not loose; a camera with ξ > 1 has none.
+    #[test]
+    fn the_blend_of_ray_z_over_a_block_stays_within_its_bound() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        for xi in [0.3, 0.8, 1.0] {
+            let camera = camera(xi, 250.0);
+            let blend = camera.ray_z_blend_bound().unwrap();
+            let z = |u: f64, v: f64| camera.unnormalised_ray(&Pixel::new(u, v)).unwrap().z;
+            let mut worst_share: f64 = 0.0;
+            for side in [8.0, 64.0] {
+                for _ in 0..2000 {
+                    let (bu, bv) = (side, side * 0.75);
+                    let u0 = rng.random_range(-0.5..=1303.5 - bu);
+                    let v0 = rng.random_range(-0.5..=1021.5 - bv);
+                    let corners = [
+                        z(u0, v0),
+                        z(u0 + bu, v0),
+                        z(u0, v0 + bv),
+                        z(u0 + bu, v0 + bv),
+                    ];
+                    let bound = blend.over(bu, bv);
+                    for _ in 0..20 {
+                        let (a, b) = (rng.random_range(0.0..=1.0), rng.random_range(0.0..=1.0));
+                        let blended = corners[0] * (1.0 - a) * (1.0 - b)
+                            + corners[1] * a * (1.0 - b)
+                            + corners[2] * (1.0 - a) * b
+                            + corners[3] * a * b;
+                        let miss = (blended - z(u0 + a * bu, v0 + b * bv)).abs();
+                        assert!(miss <= bound, "ξ = {xi}: {miss} > {bound}");
+                        worst_share = worst_share.max(miss / bound);
+                    }
+                }
+            }
+            assert!(
+                worst_share > 0.25,
+                "ξ = {xi}: at most {worst_share} of the bound"
+            );
+        }
+        assert_eq!(camera(1.2, 250.0).ray_z_blend_bound(), None);
     }
     use super::*;
     use crate::camera::conformance;

@@ -124,19 +124,7 @@ mod tests {
         let (mut outside_corner_cone, mut blocks) = (0, 0);
         for xi in [0.8, 1.0] {
             let camera = catadioptric(xi);
-            let r2_max = [(0.0, 0.0), (1280.0, 0.0), (0.0, 1024.0), (1280.0, 1024.0)]
-                .iter()
-                .map(|&(u, v)| {
-                    let (x, y) = camera.normalised_from_pixel(&Pixel::new(u, v));
-                    x * x + y * y
-                })
-                .fold(0.0, f64::max);
-            let hessian = camera.ray_z_hessian_bound(r2_max).unwrap();
-            let k_inverse = camera.k_inverse();
-            let (cu, cv) = (
-                k_inverse.fixed_view::<2, 1>(0, 0).norm_squared(),
-                k_inverse.fixed_view::<2, 1>(0, 1).norm_squared(),
-            );
+            let blend = camera.ray_z_blend_bound().unwrap();
             let ray = |u: f64, v: f64| camera.unnormalised_ray(&Pixel::new(u, v)).unwrap();
             for side in [8.0, 64.0] {
                 for _ in 0..300 {
@@ -145,8 +133,7 @@ mod tests {
                     let corners = [ray(u0, v0), ray(u1, v0), ray(u1, v1), ray(u0, v1)];
                     let centre = ray(0.5 * (u0 + u1), 0.5 * (v0 + v1));
                     let (bu, bv) = (u1 - u0, v1 - v0);
-                    let deviation = hessian * (bu * bu * cu + bv * bv * cv) / 8.0;
-                    let Some(widened) = widened_cone(corners, centre, deviation) else {
+                    let Some(widened) = widened_cone(corners, centre, blend.over(bu, bv)) else {
                         continue;
                     };
                     blocks += 1;

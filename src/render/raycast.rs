@@ -11,7 +11,7 @@ use super::scene::{
 use super::texture::{BoardTexture, Region, BACKGROUND, NO_RAY};
 use super::{GrayImage, RaycastConfig, Renderer, RendererError};
 use crate::board::Board;
-use crate::camera::{Camera, Pixel, PixelWindow as Window, RayLayout};
+use crate::camera::{Camera, Pixel, PixelWindow as Window, RayLayout, RayZBlendBound};
 use crate::geometry::Pose;
 use nalgebra::{Matrix3, Vector3, Vector6};
 use rayon::prelude::*;
@@ -75,11 +75,11 @@ pub struct RaycastRenderer {
     /// bound there is below [`INTERPOLATION_TOLERANCE_PX`]); empty
     /// otherwise.
     interpolable: Vec<bool>,
-    /// For a unified camera with 0 < ξ ≤ 1, a bound on the Hessian of its
-    /// ray_z over the image ([`crate::camera::UnifiedCamera::ray_z_hessian_bound`]),
+    /// For a unified camera with 0 < ξ ≤ 1, how far the blend of its ray_z
+    /// over a block can miss it ([`crate::camera::UnifiedCamera::ray_z_blend_bound`]),
     /// which widens a block's corner rays into a cone that holds all its
     /// rays ([`super::cone::widened_cone`]); `None` otherwise.
-    ray_z_hessian: Option<f64>,
+    ray_z_blend: Option<RayZBlendBound>,
     /// The frame without the board, cast once.
     blank: Vec<f32>,
     /// `blank` rounded to bytes (made with `scratch`).
@@ -796,29 +796,14 @@ impl RaycastRenderer {
         } else {
             Vec::new()
         };
-        let ray_z_hessian = match layout {
-            RayLayout::Unified(unified) if unified.xi() > 0.0 => {
-                let (w, h) = (f64::from(size.width), f64::from(size.height));
-                let r2_max = [
-                    (-0.5, -0.5),
-                    (w - 0.5, -0.5),
-                    (-0.5, h - 0.5),
-                    (w - 0.5, h - 0.5),
-                ]
-                .iter()
-                .map(|&(u, v)| {
-                    let (x, y) = unified.normalised_from_pixel(&Pixel::new(u, v));
-                    x * x + y * y
-                })
-                .fold(0.0, f64::max);
-                unified.ray_z_hessian_bound(r2_max)
-            }
+        let ray_z_blend = match layout {
+            RayLayout::Unified(unified) if unified.xi() > 0.0 => unified.ray_z_blend_bound(),
             _ => None,
         };
         let mut renderer = Self {
             camera,
             layout,
-            ray_z_hessian,
+            ray_z_blend,
             texture: BoardTexture::new(board),
             noise: (config.noise_sigma > 0.0)
                 .then(|| PixelNoise::new(config.noise_sigma, config.seed)),
@@ -859,7 +844,6 @@ impl RaycastRenderer {
         self.cast_into(&mut blank, self.full_window(), true, &[], &Blank);
         blank
     }
-
 
     fn full_window(&self) -> Window {
         let size = self.camera.size();
@@ -1505,8 +1489,8 @@ impl RaycastRenderer {
         match self.layout {
             RayLayout::Unified(c) if c.xi() == 0.0 => {}
             RayLayout::Unified(c) => {
-                let hessian = self.ray_z_hessian?;
-                return Some(Self::widened_block_values(view, &c, hessian, x0, y0, w, h));
+                let blend = self.ray_z_blend?;
+                return Some(Self::widened_block_values(view, &c, &blend, x0, y0, w, h));
             }
             RayLayout::General => return None,
         }
@@ -1543,16 +1527,13 @@ impl RaycastRenderer {
     fn widened_block_values<S: Shade>(
         view: &S,
         camera: &crate::camera::UnifiedCamera,
-        hessian: f64,
+        blend: &RayZBlendBound,
         x0: usize,
         y0: usize,
         w: usize,
         h: usize,
     ) -> Vec<Option<f32>> {
         let (rows, cols) = (h.div_ceil(CULL_BLOCK), w.div_ceil(CULL_BLOCK));
-        let k_inverse = camera.k_inverse();
-        let along_u = k_inverse.fixed_view::<2, 1>(0, 0).norm_squared();
-        let along_v = k_inverse.fixed_view::<2, 1>(0, 1).norm_squared();
         let ray = |u: f64, v: f64| camera.unnormalised_ray(&Pixel::new(u, v));
         // The corner rows and columns 0, B, 2B, … and the last.
         let corner = |i: usize, j: usize| ((i * CULL_BLOCK).min(h), (j * CULL_BLOCK).min(w));
@@ -1574,8 +1555,7 @@ impl RaycastRenderer {
                     y0 as f64 + 0.5 * (r0 + r1) as f64 - 0.5,
                 )?;
                 let (bu, bv) = ((c1 - c0) as f64, (r1 - r0) as f64);
-                let deviation = hessian * (bu * bu * along_u + bv * bv * along_v) / 8.0;
-                let cone = super::cone::widened_cone(corners, centre, deviation)?;
+                let cone = super::cone::widened_cone(corners, centre, blend.over(bu, bv))?;
                 // Back to RayBatch's coordinates: (u, v) with K⁻¹ (u, v) = (x, y).
                 let vertices = cone.map(|r| {
                     let pixel = camera.pixel_from_normalised(r.x, r.y);
@@ -2164,7 +2144,7 @@ mod tests {
         // is no perspective camera: without the Hessian bound that widens
         // its blocks' cones, it knows no block from its vertices.
         let (exact, mut cast) = (setup(0.0, 900.0, 4), setup(1e-300, 900.0, 4));
-        cast.ray_z_hessian = None;
+        cast.ray_z_blend = None;
         let mut poses = test_poses(2.0);
         // Views that cross the camera's horizon: the board plane seen
         // edge-on, close, part of it behind the camera.
@@ -2228,7 +2208,7 @@ mod tests {
             RaycastRenderer::new(crate::testing::camera(xi, 900.0), &board, config.clone()).unwrap()
         };
         let (mut exact, mut cast) = (make(0.0), make(1e-300));
-        cast.ray_z_hessian = None;
+        cast.ray_z_blend = None;
         let mut poses = test_poses(2.0);
         poses.extend([
             // The distractors and the back wall's posters, from afar.
@@ -2281,8 +2261,8 @@ mod tests {
                 let mut culled =
                     RaycastRenderer::new(camera.clone(), &board, config.clone()).unwrap();
                 let mut cast = RaycastRenderer::new(camera, &board, config.clone()).unwrap();
-                assert!(culled.ray_z_hessian.is_some());
-                cast.ray_z_hessian = None;
+                assert!(culled.ray_z_blend.is_some());
+                cast.ray_z_blend = None;
                 let mut poses = test_poses(0.9);
                 poses.extend([
                     Pose::translation(0.0, 0.0, 3.0),
