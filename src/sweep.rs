@@ -234,8 +234,21 @@ fn scaled(camera: &dyn CentralCamera, factor: f64) -> Option<Camera> {
     camera.with_values(&values).ok()
 }
 
-/// Run number `run` of `sweep` from its start pose.
-fn run_one(sweep: &Sweep, run: usize, desired_from_start: &Pose) -> RunRow {
+/// Whole-image searches a sweep remembers per thread
+/// ([`crate::detect::SearchMemo`]): the laws of one start and base see the
+/// same desired and start images (their noise is seeded per start and base),
+/// so those searches are made once. A start's runs are next to each other in
+/// run order, so a few starts' worth per thread is enough.
+const MEMO_SEARCHES_PER_THREAD: usize = 16;
+
+/// Run number `run` of `sweep` from its start pose, its whole-image
+/// searches through `memo`.
+fn run_one(
+    sweep: &Sweep,
+    run: usize,
+    desired_from_start: &Pose,
+    memo: &crate::detect::SearchMemo,
+) -> RunRow {
     let per_start = sweep.total_runs() / sweep.starts;
     let (start, rest) = (run / per_start, run % per_start);
     let n_error = sweep.model_error.len();
@@ -293,7 +306,7 @@ fn run_one(sweep: &Sweep, run: usize, desired_from_start: &Pose) -> RunRow {
         final_t_m: start_t.norm(),
         final_r_deg: 0.0,
     };
-    let mut simulation = match Simulation::new(&scenario) {
+    let mut simulation = match Simulation::remembering(&scenario, Some(memo)) {
         Ok(s) => s,
         Err(_) => {
             row.outcome = Outcome::TargetLost;
@@ -389,10 +402,12 @@ pub fn run(
         .par_iter()
         .map(|&s| start_pose(sweep, s).map(|p| (s, p)))
         .collect::<Result<_, _>>()?;
+    let memo =
+        crate::detect::SearchMemo::new(MEMO_SEARCHES_PER_THREAD * rayon::current_num_threads());
     let mut rows: Vec<RunRow> = runs
         .par_iter()
         .map(|&r| {
-            let row = run_one(sweep, r, &poses[&(r / per_start)]);
+            let row = run_one(sweep, r, &poses[&(r / per_start)], &memo);
             progress();
             row
         })

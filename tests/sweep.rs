@@ -169,26 +169,32 @@ fn bad_shards_and_sweep_files_are_usage_errors() {
 
 /// A sweep whose bases observe through images runs them as images: the
 /// `observer` column says so, the rows are the same whatever the thread
-/// count and sharding, the runs stop once they stayed within the bounds,
-/// and a point-noise level with an image base is refused.
+/// count and sharding, and a law's rows are those of a sweep of that law
+/// alone (whose whole-image searches are its own, not read back from the
+/// other law's runs of the same start), the runs stop once they stayed
+/// within the bounds, and a point-noise level with an image base is refused.
 #[test]
 fn image_bases_run_as_images_deterministically() {
     let tmp = tempfile::tempdir().unwrap();
     let dir = tmp.path();
     let scenarios = root().join("datasets/scenarios");
     let file = dir.join("images.toml");
-    let write = |noise: &str| {
+    let write = |noise: &str, laws: &[&str]| {
+        let laws: String = laws
+            .iter()
+            .map(|law| format!("\n[[laws]]\nkind = \"{law}\"\n"))
+            .collect();
         std::fs::write(
             &file,
             format!(
-                "name = \"images\"\nbases = [\"{}\", \"{}\"]\nseed = 3\nstarts = 2\nrotation_deg = [0.0, 30.0]\ntranslation_m = [0.0, 0.2]\nnoise_variance_px2 = [{noise}]\nmodel_error = [1.1]\nmax_iterations = 120\nstop_within_bounds_for = 5\n\n[[laws]]\nkind = \"virtual-sphere\"\n",
+                "name = \"images\"\nbases = [\"{}\", \"{}\"]\nseed = 3\nstarts = 2\nrotation_deg = [0.0, 30.0]\ntranslation_m = [0.0, 0.2]\nnoise_variance_px2 = [{noise}]\nmodel_error = [1.1]\nmax_iterations = 120\nstop_within_bounds_for = 5\n{laws}",
                 scenarios.join("exp1-images-paper.toml").display(),
                 scenarios.join("exp2-images-paper.toml").display()
             ),
         )
         .unwrap();
     };
-    write("0.0");
+    write("0.0", &["pbvs"]);
     let run = |out: &str, extra: &[&str], threads: &str| {
         let mut command = common::command(&root());
         command
@@ -200,10 +206,22 @@ fn image_bases_run_as_images_deterministically() {
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
         read(&dir.join(out).join("runs.csv"))
     };
+    // Every row but its run number.
+    let rows = |runs: &str, law: &str| -> Vec<String> {
+        runs.lines()
+            .skip(1)
+            .filter(|l| l.split(',').nth(2) == Some(law))
+            .map(|l| l.split_once(',').unwrap().1.to_string())
+            .collect()
+    };
+    let pbvs_alone = rows(&run("pbvs", &[], "2"), "pbvs");
+    assert_eq!(pbvs_alone.len(), 4);
+    write("0.0", &["virtual-sphere", "pbvs"]);
     let whole = run("whole", &[], "2");
+    assert_eq!(rows(&whole, "pbvs"), pbvs_alone, "the other law changed pbvs's runs");
     let table = common::parse_table(&whole);
-    assert_eq!(table.column("observer"), vec!["images"; 4], "{whole}");
-    assert_eq!(table.column("outcome"), vec!["converged"; 4], "{whole}");
+    assert_eq!(table.column("observer"), vec!["images"; 8], "{whole}");
+    assert_eq!(table.column("outcome"), vec!["converged"; 8], "{whole}");
     // Stopped 5 iterations after entering the bounds, well before 120.
     for (k, n) in table.numbers("iterations").iter().enumerate() {
         assert!((1.0..60.0).contains(n), "run {k}: {n} iterations");
@@ -216,7 +234,7 @@ fn image_bases_run_as_images_deterministically() {
     lines.sort_by_key(|l| l.split(',').next().unwrap().parse::<usize>().unwrap());
     assert_eq!(lines, whole.lines().skip(1).collect::<Vec<_>>());
 
-    write("2.0");
+    write("2.0", &["virtual-sphere"]);
     let mut command = common::command(&root());
     command
         .args(["sweep", file.to_str().unwrap(), "--out"])

@@ -8,6 +8,7 @@
 mod apriltag;
 mod great_circle;
 mod kornia;
+mod memo;
 pub mod report;
 pub mod track;
 
@@ -17,6 +18,7 @@ pub use self::apriltag::{
 };
 pub use great_circle::{refine_tag, KeptRaw, Refined, MAX_EDGE_FIT_RMS};
 pub use kornia::{pixel_from_kornia, KorniaConfig, KorniaDetector, KorniaSearch, TAG_FRAME_CORNER};
+pub use memo::{Remembering, SearchMemo};
 pub use track::{
     board_tags_found, smallest_tag_side, track_window, TrackCounts, Tracking, WindowSearch,
 };
@@ -301,26 +303,66 @@ impl DetectorConfig {
     /// Build the raw detector for images that need not be alike (stills,
     /// sequences): tracking only when the configuration asks for it.
     pub fn build(&self) -> Result<Box<dyn TagDetector>, DetectorError> {
-        self.build_tracking(false)
+        self.build_tracking(false, None)
     }
 
     /// Build the raw detector for a simulated closed loop: tracking unless
     /// the configuration turns it off.
     pub fn build_for_loop(&self) -> Result<Box<dyn TagDetector>, DetectorError> {
-        self.build_tracking(true)
+        self.build_tracking(true, None)
     }
 
-    fn build_tracking(&self, by_default: bool) -> Result<Box<dyn TagDetector>, DetectorError> {
+    /// [`DetectorConfig::build_for_loop`], its whole-image searches
+    /// remembered in `memo` ([`Remembering`]): what it finds is the same,
+    /// and a search another detector of this configuration made of the
+    /// same image is read back.
+    pub fn build_for_loop_remembering(
+        &self,
+        memo: &SearchMemo,
+    ) -> Result<Box<dyn TagDetector>, DetectorError> {
+        self.build_tracking(true, Some(memo))
+    }
+
+    fn build_tracking(
+        &self,
+        by_default: bool,
+        memo: Option<&SearchMemo>,
+    ) -> Result<Box<dyn TagDetector>, DetectorError> {
         self.validate()?;
+        // The configuration written out names a remembered search's detector.
+        let memo = memo.map(|m| (m, format!("{self:?}")));
         Ok(match self {
-            DetectorConfig::Apriltag(c) => Box::new(ApriltagDetector::with_tracking(
-                c,
+            DetectorConfig::Apriltag(c) => tracking(
+                ApriltagSearch::new(c)?,
                 c.track.unwrap_or(by_default),
-            )?),
-            DetectorConfig::KorniaApriltag(c) => {
-                Box::new(KorniaDetector::kornia(c, c.track.unwrap_or(by_default))?)
-            }
+                c.adapt_window,
+                memo,
+            ),
+            DetectorConfig::KorniaApriltag(c) => tracking(
+                KorniaSearch::new(c)?,
+                c.track.unwrap_or(by_default),
+                c.adapt_window,
+                memo,
+            ),
         })
+    }
+}
+
+/// `search` behind [`Tracking`], through `memo` (with the detector's
+/// identity) when given.
+fn tracking<S: WindowSearch + 'static>(
+    search: S,
+    track: bool,
+    adapt: bool,
+    memo: Option<(&SearchMemo, String)>,
+) -> Box<dyn TagDetector> {
+    match memo {
+        Some((memo, identity)) => Box::new(Tracking::with(
+            Remembering::new(search, identity, memo.clone()),
+            track,
+            adapt,
+        )),
+        None => Box::new(Tracking::with(search, track, adapt)),
     }
 }
 

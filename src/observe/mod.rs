@@ -202,6 +202,20 @@ impl ObserverConfig {
         board: Board,
         detector: &DetectorConfig,
     ) -> Result<Box<dyn Observer>, ObserverBuildError> {
+        self.build_remembering(camera, controller, board, detector, None)
+    }
+
+    /// [`ObserverConfig::build`], the image observer's whole-image searches
+    /// remembered in `memo` when given
+    /// ([`DetectorConfig::build_for_loop_remembering`]).
+    pub fn build_remembering(
+        &self,
+        camera: Camera,
+        controller: Camera,
+        board: Board,
+        detector: &DetectorConfig,
+        memo: Option<&crate::detect::SearchMemo>,
+    ) -> Result<Box<dyn Observer>, ObserverBuildError> {
         self.validate()?;
         match self {
             &ObserverConfig::Projection {
@@ -215,7 +229,10 @@ impl ObserverConfig {
             ))),
             ObserverConfig::Images { renderer } => Ok(Box::new(ImagesObserver::new(
                 renderer.build(camera.clone(), &board)?,
-                detector.build_for_loop()?,
+                match memo {
+                    Some(memo) => detector.build_for_loop_remembering(memo)?,
+                    None => detector.build_for_loop()?,
+                },
                 detector.refinement(),
                 camera,
                 controller,

@@ -218,6 +218,17 @@ pub struct Simulation<'a> {
 impl<'a> Simulation<'a> {
     /// Observe the desired view and build the pipeline on it.
     pub fn new(scenario: &'a Scenario) -> Result<Self, StartError> {
+        Self::remembering(scenario, None)
+    }
+
+    /// [`Simulation::new`], the image observer's whole-image searches
+    /// remembered in `memo` when given: for runs that see the same first
+    /// images (a sweep's laws from one start), which then search them once
+    /// ([`crate::detect::SearchMemo`]).
+    pub fn remembering(
+        scenario: &'a Scenario,
+        memo: Option<&crate::detect::SearchMemo>,
+    ) -> Result<Self, StartError> {
         let start_error = |source| StartError {
             scenario: scenario.name.clone(),
             source,
@@ -225,11 +236,12 @@ impl<'a> Simulation<'a> {
         };
         let mut observer = scenario
             .observer
-            .build(
+            .build_remembering(
                 scenario.true_camera.clone(),
                 scenario.controller_camera.clone(),
                 scenario.board.clone(),
                 &scenario.stages.detector,
+                memo,
             )
             .map_err(|e| {
                 start_error(PipelineError::Config {
