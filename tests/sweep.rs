@@ -218,7 +218,11 @@ fn image_bases_run_as_images_deterministically() {
     assert_eq!(pbvs_alone.len(), 4);
     write("0.0", &["virtual-sphere", "pbvs"]);
     let whole = run("whole", &[], "2");
-    assert_eq!(rows(&whole, "pbvs"), pbvs_alone, "the other law changed pbvs's runs");
+    assert_eq!(
+        rows(&whole, "pbvs"),
+        pbvs_alone,
+        "the other law changed pbvs's runs"
+    );
     let table = common::parse_table(&whole);
     assert_eq!(table.column("observer"), vec!["images"; 8], "{whole}");
     assert_eq!(table.column("outcome"), vec!["converged"; 8], "{whole}");

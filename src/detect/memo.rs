@@ -66,13 +66,9 @@ impl SearchMemo {
     }
 
     /// How many searches it holds.
-    pub fn len(&self) -> usize {
+    #[cfg(test)]
+    fn len(&self) -> usize {
         self.lock().len()
-    }
-
-    /// Whether it holds none.
-    pub fn is_empty(&self) -> bool {
-        self.len() == 0
     }
 
     fn lock(&self) -> std::sync::MutexGuard<'_, VecDeque<Remembered>> {
@@ -303,7 +299,7 @@ mod tests {
         a.search(&image(3, 0), window, None);
         a.search(&image(3, 0), window, None);
         assert_eq!(a.search.calls, 2);
-        assert!(memo.is_empty());
+        assert_eq!(memo.len(), 0);
         let whole = PixelWindow::whole(64, 48);
         a.search(&image(3, 0), whole, None);
         other.search(&image(3, 0), whole, None);
