@@ -309,18 +309,18 @@ impl DetectorConfig {
     /// Build the raw detector for a simulated closed loop: tracking unless
     /// the configuration turns it off.
     pub fn build_for_loop(&self) -> Result<Box<dyn TagDetector>, DetectorError> {
-        self.build_tracking(true, None)
+        self.build_for_loop_remembering(None)
     }
 
     /// [`DetectorConfig::build_for_loop`], its whole-image searches
-    /// remembered in `memo` ([`Remembering`]): what it finds is the same,
-    /// and a search another detector of this configuration made of the
-    /// same image is read back.
+    /// remembered in `memo` when given ([`Remembering`]): what it finds is
+    /// the same, and a search another detector of this configuration made
+    /// of the same image is read back.
     pub fn build_for_loop_remembering(
         &self,
-        memo: &SearchMemo,
+        memo: Option<&SearchMemo>,
     ) -> Result<Box<dyn TagDetector>, DetectorError> {
-        self.build_tracking(true, Some(memo))
+        self.build_tracking(true, memo)
     }
 
     fn build_tracking(

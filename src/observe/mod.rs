@@ -229,10 +229,7 @@ impl ObserverConfig {
             ))),
             ObserverConfig::Images { renderer } => Ok(Box::new(ImagesObserver::new(
                 renderer.build(camera.clone(), &board)?,
-                match memo {
-                    Some(memo) => detector.build_for_loop_remembering(memo)?,
-                    None => detector.build_for_loop()?,
-                },
+                detector.build_for_loop_remembering(memo)?,
                 detector.refinement(),
                 camera,
                 controller,
