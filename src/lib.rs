@@ -43,6 +43,7 @@ pub mod geometry;
 pub mod homography;
 pub mod jpeg;
 pub mod lift;
+pub mod memo;
 pub mod observe;
 pub mod opencv_child;
 pub mod pipeline;

@@ -235,19 +235,23 @@ fn scaled(camera: &dyn CentralCamera, factor: f64) -> Option<Camera> {
 }
 
 /// Whole-image searches a sweep remembers per thread
-/// ([`crate::detect::SearchMemo`]): the laws of one start and base see the
+/// ([`crate::memo::StartMemo`]): the laws of one start and base see the
 /// same desired and start images (their noise is seeded per start and base),
-/// so those searches are made once. A start's runs are next to each other in
-/// run order, so a few starts' worth per thread is enough.
+/// so those images are rendered and searched once. A start's runs are next
+/// to each other in run order, so a few starts' worth per thread is enough.
 const MEMO_SEARCHES_PER_THREAD: usize = 16;
 
-/// Run number `run` of `sweep` from its start pose, its whole-image
-/// searches through `memo`.
+/// Whole frames a sweep remembers per thread: a start's two first frames
+/// per base, for two starts.
+const MEMO_FRAMES_PER_THREAD: usize = 8;
+
+/// Run number `run` of `sweep` from its start pose, its whole frames and
+/// whole-image searches through `memo`.
 fn run_one(
     sweep: &Sweep,
     run: usize,
     desired_from_start: &Pose,
-    memo: &crate::detect::SearchMemo,
+    memo: &crate::memo::StartMemo,
 ) -> RunRow {
     let per_start = sweep.total_runs() / sweep.starts;
     let (start, rest) = (run / per_start, run % per_start);
@@ -402,8 +406,11 @@ pub fn run(
         .par_iter()
         .map(|&s| start_pose(sweep, s).map(|p| (s, p)))
         .collect::<Result<_, _>>()?;
-    let memo =
-        crate::detect::SearchMemo::new(MEMO_SEARCHES_PER_THREAD * rayon::current_num_threads());
+    let threads = rayon::current_num_threads();
+    let memo = crate::memo::StartMemo::new(
+        MEMO_FRAMES_PER_THREAD * threads,
+        MEMO_SEARCHES_PER_THREAD * threads,
+    );
     let mut rows: Vec<RunRow> = runs
         .par_iter()
         .map(|&r| {

@@ -12,9 +12,9 @@
 use super::track::WindowSearch;
 use super::TagDetection;
 use crate::camera::PixelWindow;
+use crate::memo::Recent;
 use crate::render::GrayImage;
-use std::collections::VecDeque;
-use std::sync::{Arc, Mutex};
+use std::sync::Arc;
 
 /// What a remembered search was asked, besides its image.
 #[derive(Debug, Clone, PartialEq)]
@@ -43,15 +43,12 @@ struct Remembered {
 /// (cloning shares it), at most `capacity` of them, the oldest forgotten
 /// first. Each holds a copy of its image, to be compared byte for byte.
 #[derive(Clone)]
-pub struct SearchMemo {
-    entries: Arc<Mutex<VecDeque<Remembered>>>,
-    capacity: usize,
-}
+pub struct SearchMemo(Recent<Remembered>);
 
 impl std::fmt::Debug for SearchMemo {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("SearchMemo")
-            .field("capacity", &self.capacity)
+            .field("capacity", &self.0.capacity())
             .finish_non_exhaustive()
     }
 }
@@ -59,24 +56,13 @@ impl std::fmt::Debug for SearchMemo {
 impl SearchMemo {
     /// A memo of the last `capacity` searches.
     pub fn new(capacity: usize) -> Self {
-        Self {
-            entries: Arc::new(Mutex::new(VecDeque::with_capacity(capacity))),
-            capacity,
-        }
+        Self(Recent::new(capacity))
     }
 
     /// How many searches it holds.
     #[cfg(test)]
     fn len(&self) -> usize {
-        self.lock().len()
-    }
-
-    fn lock(&self) -> std::sync::MutexGuard<'_, VecDeque<Remembered>> {
-        // A thread that panicked holding the lock left whole entries only
-        // (each is pushed complete), so the memo stays usable.
-        self.entries
-            .lock()
-            .unwrap_or_else(std::sync::PoisonError::into_inner)
+        self.0.len()
     }
 
     fn recall(
@@ -86,28 +72,18 @@ impl SearchMemo {
         image: &GrayImage,
         sample_hash: u64,
     ) -> Option<Option<Vec<TagDetection>>> {
-        let entries = self.lock();
-        entries
-            .iter()
-            .find(|e| {
-                e.sample_hash == sample_hash
-                    && e.query == *query
-                    && (e.width, e.height) == image.dimensions()
-                    && *e.detector == *detector
-                    && e.image == image.as_raw().as_slice()
-            })
-            .map(|e| e.found.clone())
+        self.0.find_map(|e| {
+            (e.sample_hash == sample_hash
+                && e.query == *query
+                && (e.width, e.height) == image.dimensions()
+                && *e.detector == *detector
+                && e.image == image.as_raw().as_slice())
+            .then(|| e.found.clone())
+        })
     }
 
     fn remember(&self, entry: Remembered) {
-        if self.capacity == 0 {
-            return;
-        }
-        let mut entries = self.lock();
-        while entries.len() >= self.capacity {
-            entries.pop_front();
-        }
-        entries.push_back(entry);
+        self.0.push(entry);
     }
 }
 

@@ -205,16 +205,17 @@ impl ObserverConfig {
         self.build_remembering(camera, controller, board, detector, None)
     }
 
-    /// [`ObserverConfig::build`], the image observer's whole-image searches
-    /// remembered in `memo` when given
-    /// ([`DetectorConfig::build_for_loop_remembering`]).
+    /// [`ObserverConfig::build`], the image observer's whole frames and
+    /// whole-image searches remembered in `memo` when given
+    /// ([`crate::render::RendererConfig::build_remembering`],
+    /// [`DetectorConfig::build_for_loop_remembering`]).
     pub fn build_remembering(
         &self,
         camera: Camera,
         controller: Camera,
         board: Board,
         detector: &DetectorConfig,
-        memo: Option<&crate::detect::SearchMemo>,
+        memo: Option<&crate::memo::StartMemo>,
     ) -> Result<Box<dyn Observer>, ObserverBuildError> {
         self.validate()?;
         match self {
@@ -228,8 +229,8 @@ impl ObserverConfig {
                 seed,
             ))),
             ObserverConfig::Images { renderer } => Ok(Box::new(ImagesObserver::new(
-                renderer.build(camera.clone(), &board)?,
-                detector.build_for_loop_remembering(memo)?,
+                renderer.build_remembering(camera.clone(), &board, memo.map(|m| &m.frames))?,
+                detector.build_for_loop_remembering(memo.map(|m| &m.searches))?,
                 detector.refinement(),
                 camera,
                 controller,

@@ -6,6 +6,7 @@
 
 mod blur;
 mod cone;
+mod memo;
 pub mod motion;
 mod noise;
 pub mod optics;
@@ -15,6 +16,7 @@ pub mod scene;
 pub mod sensor;
 mod texture;
 
+pub use memo::FrameMemo;
 pub use raycast::RaycastRenderer;
 pub use texture::{BoardTexture, Region, BACKGROUND, BLACK, NO_RAY, WHITE};
 
@@ -360,8 +362,23 @@ impl RendererConfig {
     /// Build the renderer for the true `camera` and `board` (reading the
     /// environment map, if any).
     pub fn build(&self, camera: Camera, board: &Board) -> Result<Box<dyn Renderer>, RendererError> {
+        self.build_remembering(camera, board, None)
+    }
+
+    /// [`RendererConfig::build`], its whole frames remembered in `memo`
+    /// when given ([`FrameMemo`]): for renderers that make the same first
+    /// frames (a sweep's laws from one start), which then render them once.
+    pub fn build_remembering(
+        &self,
+        camera: Camera,
+        board: &Board,
+        memo: Option<&FrameMemo>,
+    ) -> Result<Box<dyn Renderer>, RendererError> {
         self.validate()?;
         let RendererConfig::Raycast(c) = self;
-        Ok(Box::new(RaycastRenderer::new(camera, board, c.clone())?))
+        Ok(Box::new(match memo {
+            Some(memo) => RaycastRenderer::remembering(camera, board, c.clone(), memo.clone())?,
+            None => RaycastRenderer::new(camera, board, c.clone())?,
+        }))
     }
 }

@@ -2,6 +2,7 @@
 //! the ray through each sample ([`RayLayout`]).
 
 use super::blur::{defocus_radius, GaussianKernel};
+use super::memo::{FrameKey, FrameMemo};
 use super::noise::{frame_key, PixelNoise};
 use super::optics::OpticalGain;
 use super::plane::Plane;
@@ -15,6 +16,7 @@ use crate::camera::{Camera, Pixel, PixelWindow as Window, RayLayout, RayZBlendBo
 use crate::geometry::Pose;
 use nalgebra::{Matrix3, Vector3, Vector6};
 use rayon::prelude::*;
+use std::sync::Arc;
 
 /// For every sample: lift the sample's position through the true camera
 /// (eqs. 2–3), intersect the ray with the board plane z = 0, and sample the
@@ -89,6 +91,9 @@ pub struct RaycastRenderer {
     scratch: Vec<f32>,
     /// What the realistic effects need, built once; None when none is set.
     effects: Option<Effects>,
+    /// Where whole frames are remembered and read back, with this
+    /// renderer's identity there ([`RaycastRenderer::remembering`]).
+    memo: Option<(FrameMemo, Arc<str>)>,
 }
 
 /// The prepared state of the effects.
@@ -677,6 +682,23 @@ impl RaycastRenderer {
         Ok(renderer)
     }
 
+    /// [`RaycastRenderer::new`], its whole frames remembered in `memo`
+    /// ([`FrameMemo`]): a frame another renderer of the same camera, board
+    /// and configuration (the seed included) made from the same pose and
+    /// velocity, with the same number, is read back instead of made. Its
+    /// identity there is all of those written out (their `Debug` text).
+    pub fn remembering(
+        camera: Camera,
+        board: &Board,
+        config: RaycastConfig,
+        memo: FrameMemo,
+    ) -> Result<Self, RendererError> {
+        let identity = format!("{config:?} {camera:?} {board:?}");
+        let mut renderer = Self::new(camera, board, config)?;
+        renderer.memo = Some((memo, identity.into()));
+        Ok(renderer)
+    }
+
     /// The least angle (rad) a one-pixel step spans, in any direction,
     /// anywhere in the image: over each pixel, the smallest singular value
     /// of the differences of the unit rays through its corners (skipping
@@ -817,6 +839,7 @@ impl RaycastRenderer {
             blank_bytes: Vec::new(),
             scratch: Vec::new(),
             effects: None,
+            memo: None,
         };
         renderer.blank = renderer.blank_frame();
         renderer
@@ -1748,9 +1771,21 @@ impl Renderer for RaycastRenderer {
         let shot = self.shots;
         self.shots += 1;
         self.pending = None;
+        let Some((memo, identity)) = &self.memo else {
+            let full = self.full_window();
+            let bytes = self.render_frame(current_from_board, camera_velocity, full, shot);
+            return self.image(bytes);
+        };
+        let key = FrameKey::new(current_from_board, camera_velocity, shot);
+        if let Some(frame) = memo.recall(identity, &key) {
+            return frame;
+        }
+        let (memo, identity) = (memo.clone(), Arc::clone(identity));
         let full = self.full_window();
         let bytes = self.render_frame(current_from_board, camera_velocity, full, shot);
-        self.image(bytes)
+        let frame = self.image(bytes);
+        memo.remember(&identity, key, &frame);
+        frame
     }
 
     /// Makes only `window` (grown to what the frame's effects need there).

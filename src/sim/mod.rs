@@ -221,13 +221,13 @@ impl<'a> Simulation<'a> {
         Self::remembering(scenario, None)
     }
 
-    /// [`Simulation::new`], the image observer's whole-image searches
-    /// remembered in `memo` when given: for runs that see the same first
-    /// images (a sweep's laws from one start), which then search them once
-    /// ([`crate::detect::SearchMemo`]).
+    /// [`Simulation::new`], the image observer's whole frames and
+    /// whole-image searches remembered in `memo` when given: for runs that
+    /// see the same first images (a sweep's laws from one start), which
+    /// then render and search them once ([`crate::memo::StartMemo`]).
     pub fn remembering(
         scenario: &'a Scenario,
-        memo: Option<&crate::detect::SearchMemo>,
+        memo: Option<&crate::memo::StartMemo>,
     ) -> Result<Self, StartError> {
         let start_error = |source| StartError {
             scenario: scenario.name.clone(),
