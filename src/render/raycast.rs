@@ -940,23 +940,39 @@ impl RaycastRenderer {
         std::mem::take(&mut self.scratch)
     }
 
-    /// Frame `shot` with Gaussian noise and no blur, as bytes: the board's
-    /// light over `region` ([`RaycastRenderer::board_light`]), the noise
-    /// of `region` added ([`PixelNoise`]: a pixel's noise does not depend
-    /// on the region) and rounded. Pixels outside `region` keep the blank
-    /// frame's bytes.
+    /// Frame `shot` with Gaussian noise and no blur, as bytes: over
+    /// `region`, the board's light ([`RaycastRenderer::board_light`], made
+    /// in place in the scratch frame) with the noise of `region` added
+    /// ([`PixelNoise`]: a pixel's noise does not depend on the region) and
+    /// rounded. Pixels outside `region` keep the blank frame's bytes.
     fn render_noisy(&mut self, current_from_board: &Pose, region: Window, shot: u64) -> Vec<u8> {
-        let mut light = self.board_light(current_from_board, region);
+        let width = self.camera.size().width as usize;
+        let board = self.board_window(current_from_board).intersection(&region);
+        let mut scratch = self.take_scratch();
+        self.cast_board(&mut scratch, current_from_board, board, true);
         let noise = self.noise.as_ref().map(|n| n.frame(shot));
         let mut bytes = self.blank_bytes.clone();
-        for (first, row) in light.rows_mut() {
-            if let Some(noise) = &noise {
-                noise.add(first, row);
+        for (row, range) in (region.y0..).zip(region.rows(width)) {
+            // The blank frame's light where the board's window does not
+            // reach (EMPTY's rows are none).
+            let first = range.start;
+            let cast = if (board.y0..board.y1).contains(&row) {
+                first - region.x0 + board.x0..first - region.x0 + board.x1
+            } else {
+                first..first
+            };
+            for part in [range.start..cast.start, cast.end..range.end] {
+                scratch[part.clone()].copy_from_slice(&self.blank[part]);
             }
-            for (byte, &v) in bytes[first..first + row.len()].iter_mut().zip(row.iter()) {
+            let light = &mut scratch[range.clone()];
+            if let Some(noise) = &noise {
+                noise.add(first, light);
+            }
+            for (byte, &v) in bytes[range].iter_mut().zip(light.iter()) {
                 *byte = to_byte(v);
             }
         }
+        self.scratch = scratch;
         bytes
     }
 
