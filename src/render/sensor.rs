@@ -97,23 +97,49 @@ impl SensorConfig {
     /// The 8-bit output of the light levels: converted at the bit depth,
     /// through the response curve, rounded (NaN to 0).
     pub fn output(&self, data: &[f32]) -> Vec<u8> {
-        let top = ((1u32 << self.bit_depth) - 1) as f32;
+        // Each converter count's byte is found once when there are fewer
+        // counts than pixels (a window of a 10-bit frame: 1024 against
+        // 10⁵): a lookup a pixel takes half the time of the division (and
+        // a fraction of the `powf`).
+        self.output_by(data, self.levels() <= data.len())
+    }
+
+    /// How many converter counts there are: 2ᵇ.
+    fn levels(&self) -> usize {
+        1 << self.bit_depth
+    }
+
+    /// [`SensorConfig::output`], by a table of the counts' bytes or not.
+    fn output_by(&self, data: &[f32], table: bool) -> Vec<u8> {
+        let top = (self.levels() - 1) as f32;
         let per_level = top / 255.0;
         let inverse_gamma = (1.0 / self.gamma) as f32;
         let linear = self.gamma == 1.0;
-        data.iter()
-            .map(|&v| {
-                // f32::round to the bit: the f32 widens exactly, and its
-                // rounding, whole, narrows back exactly.
-                let q = round_half_away(f64::from((v * per_level).max(0.0).min(top))) as f32;
-                let out = if linear {
-                    255.0 * q / top
-                } else {
-                    255.0 * (q / top).powf(inverse_gamma)
-                };
-                super::raycast::to_byte(out)
-            })
-            .collect()
+        // The count, v × 2ᵇ⁻¹/255 clamped (`max` takes 0 over NaN) and
+        // rounded half away from zero, in f32: x ≤ 2¹⁶ − 1 is at least its
+        // truncation, and at most twice it from 1 on, so the fraction is
+        // exact (`the_count_is_the_rounded_level`).
+        let count = |v: f32| -> u32 {
+            let x = (v * per_level).max(0.0).min(top);
+            // SAFETY: x is in [0, 65535], representable as i32.
+            let whole = unsafe { x.to_int_unchecked::<i32>() };
+            (whole + i32::from(x - whole as f32 >= 0.5)) as u32
+        };
+        let byte = |q: u32| {
+            let q = q as f32;
+            let out = if linear {
+                255.0 * q / top
+            } else {
+                255.0 * (q / top).powf(inverse_gamma)
+            };
+            super::raycast::to_byte(out)
+        };
+        if table {
+            let bytes: Vec<u8> = (0..self.levels() as u32).map(byte).collect();
+            data.iter().map(|&v| bytes[count(v) as usize]).collect()
+        } else {
+            data.iter().map(|&v| byte(count(v))).collect()
+        }
     }
 
     /// The frame compressed and read back, if compression is set: JPEG
@@ -176,6 +202,79 @@ mod tests {
         let mean = values.iter().sum::<f64>() / n;
         let var = values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1.0);
         (mean, var)
+    }
+
+    /// The output by the table of counts is the output count by count,
+    /// at every bit depth, linear or not, over a fine ramp beyond both
+    /// ends, NaN and infinities included; and the table is used only when
+    /// the counts are no more than the pixels.
+    #[test]
+    fn the_table_of_counts_gives_the_output_of_each_count() {
+        let mut levels: Vec<f32> = (-400..=2800).map(|i| i as f32 * 0.1).collect();
+        levels.extend([f32::NAN, f32::INFINITY, f32::NEG_INFINITY, -0.0, 1e30]);
+        for bit_depth in 1..=16 {
+            for gamma in [1.0, 2.2, 0.45] {
+                let sensor = SensorConfig {
+                    bit_depth,
+                    gamma,
+                    ..Default::default()
+                };
+                assert_eq!(
+                    sensor.output_by(&levels, true),
+                    sensor.output_by(&levels, false),
+                    "{bit_depth} bits, γ = {gamma}"
+                );
+            }
+        }
+        let ten = SensorConfig {
+            bit_depth: 10,
+            ..Default::default()
+        };
+        assert_eq!((ten.levels(), ten.levels() <= levels.len()), (1024, true));
+    }
+
+    /// The count is f32 rounding of the clamped level, as f64 `round`
+    /// gives it: at every half count and one f32 step either side, over
+    /// one f32 in 997 of [0, 4] (the subnormals among them), over a fine
+    /// ramp, at 2ᵇ − 1 for every depth and beyond the ends.
+    #[test]
+    fn the_count_is_the_rounded_level() {
+        let mut common: Vec<f32> = (0..=4f32.to_bits())
+            .step_by(997)
+            .map(f32::from_bits)
+            .collect();
+        common.extend((0..300_000).map(|i| i as f32 * 0.001));
+        common.extend([
+            255.0,
+            254.99998,
+            255.00002,
+            -1.0,
+            1e9,
+            f32::NAN,
+            f32::INFINITY,
+        ]);
+        for bit_depth in 1..=16 {
+            let sensor = SensorConfig {
+                bit_depth,
+                ..Default::default()
+            };
+            let top = ((1u32 << bit_depth) - 1) as f32;
+            let per_level = top / 255.0;
+            // The levels nearest each half count, two f32 steps either side.
+            let mut levels = common.clone();
+            for q in 0..top as u32 {
+                let half = ((q as f32 + 0.5) / per_level).to_bits();
+                levels.extend((half - 2..=half + 2).map(f32::from_bits));
+            }
+            let expected: Vec<u8> = levels
+                .iter()
+                .map(|&v| {
+                    let q = f64::from((v * per_level).max(0.0).min(top)).round() as f32;
+                    crate::render::raycast::to_byte(255.0 * q / top)
+                })
+                .collect();
+            assert!(sensor.output(&levels) == expected, "{bit_depth} bits");
+        }
     }
 
     /// The inline rounding equals `round` to the bit, at the halves, next
