@@ -941,10 +941,12 @@ impl RaycastRenderer {
     }
 
     /// Frame `shot` with Gaussian noise and no blur, as bytes: over
-    /// `region`, the board's light ([`RaycastRenderer::board_light`], made
-    /// in place in the scratch frame) with the noise of `region` added
-    /// ([`PixelNoise`]: a pixel's noise does not depend on the region) and
-    /// rounded. Pixels outside `region` keep the blank frame's bytes.
+    /// `region`, the board's light ([`RaycastRenderer::board_light`], a row
+    /// at a time: the scratch frame's cast where the board's window
+    /// reaches, the blank frame's elsewhere) with the noise of `region`
+    /// added ([`PixelNoise`]: a pixel's noise does not depend on the
+    /// region) and rounded. Pixels outside `region` keep the blank frame's
+    /// bytes.
     fn render_noisy(&mut self, current_from_board: &Pose, region: Window, shot: u64) -> Vec<u8> {
         let width = self.camera.size().width as usize;
         let board = self.board_window(current_from_board).intersection(&region);
@@ -952,21 +954,21 @@ impl RaycastRenderer {
         self.cast_board(&mut scratch, current_from_board, board, true);
         let noise = self.noise.as_ref().map(|n| n.frame(shot));
         let mut bytes = self.blank_bytes.clone();
+        let mut light = vec![0f32; region.width()];
         for (row, range) in (region.y0..).zip(region.rows(width)) {
-            // The blank frame's light where the board's window does not
-            // reach (EMPTY's rows are none).
             let first = range.start;
+            // EMPTY's rows are none.
             let cast = if (board.y0..board.y1).contains(&row) {
                 first - region.x0 + board.x0..first - region.x0 + board.x1
             } else {
                 first..first
             };
-            for part in [range.start..cast.start, cast.end..range.end] {
-                scratch[part.clone()].copy_from_slice(&self.blank[part]);
-            }
-            let light = &mut scratch[range.clone()];
+            let (left, right) = (cast.start - first, cast.end - first);
+            light[..left].copy_from_slice(&self.blank[first..cast.start]);
+            light[left..right].copy_from_slice(&scratch[cast.clone()]);
+            light[right..].copy_from_slice(&self.blank[cast.end..range.end]);
             if let Some(noise) = &noise {
-                noise.add(first, light);
+                noise.add(first, &mut light);
             }
             for (byte, &v) in bytes[range].iter_mut().zip(light.iter()) {
                 *byte = to_byte(v);
