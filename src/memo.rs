@@ -40,7 +40,16 @@ pub(crate) struct Recent<T> {
     capacity: usize,
 }
 
-// Derived Clone would ask T: Clone; a clone shares the entries.
+// Derived, Debug and Clone would ask the same of T; a clone shares the
+// entries, and only the capacity is shown.
+impl<T> std::fmt::Debug for Recent<T> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Recent")
+            .field("capacity", &self.capacity)
+            .finish_non_exhaustive()
+    }
+}
+
 impl<T> Clone for Recent<T> {
     fn clone(&self) -> Self {
         Self {

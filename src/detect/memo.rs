@@ -42,16 +42,8 @@ struct Remembered {
 /// The most recent whole-image searches of the detectors that share it
 /// (cloning shares it), at most `capacity` of them, the oldest forgotten
 /// first. Each holds a copy of its image, to be compared byte for byte.
-#[derive(Clone)]
+#[derive(Debug, Clone)]
 pub struct SearchMemo(Recent<Remembered>);
-
-impl std::fmt::Debug for SearchMemo {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("SearchMemo")
-            .field("capacity", &self.0.capacity())
-            .finish_non_exhaustive()
-    }
-}
 
 impl SearchMemo {
     /// A memo of the last `capacity` searches.

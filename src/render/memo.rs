@@ -55,16 +55,8 @@ struct Remembered {
 
 /// The most recent whole frames of the renderers that share it (cloning
 /// shares it), at most `capacity` of them, the oldest forgotten first.
-#[derive(Clone)]
+#[derive(Debug, Clone)]
 pub struct FrameMemo(Recent<Remembered>);
-
-impl std::fmt::Debug for FrameMemo {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("FrameMemo")
-            .field("capacity", &self.0.capacity())
-            .finish_non_exhaustive()
-    }
-}
 
 impl FrameMemo {
     /// A memo of the last `capacity` frames.
