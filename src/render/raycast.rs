@@ -1789,20 +1789,16 @@ impl Renderer for RaycastRenderer {
         let shot = self.shots;
         self.shots += 1;
         self.pending = None;
-        let Some((memo, identity)) = &self.memo else {
-            let full = self.full_window();
-            let bytes = self.render_frame(current_from_board, camera_velocity, full, shot);
-            return self.image(bytes);
-        };
         let key = FrameKey::new(current_from_board, camera_velocity, shot);
-        if let Some(frame) = memo.recall(identity, &key) {
+        if let Some(frame) = self.memo.as_ref().and_then(|(m, id)| m.recall(id, &key)) {
             return frame;
         }
-        let (memo, identity) = (memo.clone(), Arc::clone(identity));
         let full = self.full_window();
         let bytes = self.render_frame(current_from_board, camera_velocity, full, shot);
         let frame = self.image(bytes);
-        memo.remember(&identity, key, &frame);
+        if let Some((memo, identity)) = &self.memo {
+            memo.remember(identity, key, &frame);
+        }
         frame
     }
 
