@@ -58,18 +58,51 @@ impl FrameNoise<'_> {
     /// Add the noise of pixels `first..first + values.len()` (row-major
     /// indices) to `values`.
     pub fn add(&self, first: usize, values: &mut [f32]) {
+        self.each(first, values.len(), |i, noise| values[i] += noise);
+    }
+
+    /// `out[i] = f(light[i] + noise)` for pixels `first + i` (row-major
+    /// indices): [`FrameNoise::add`] and a conversion in one pass, with no
+    /// noisy copy of `light` (a noisy frame's bytes straight from its
+    /// light). Over the shorter of the two slices.
+    pub fn apply<T>(&self, first: usize, light: &[f32], out: &mut [T], f: impl Fn(f32) -> T) {
+        let n = light.len().min(out.len());
+        let (light, out) = (&light[..n], &mut out[..n]);
+        self.each(first, n, |i, noise| out[i] = f(light[i] + noise));
+    }
+
+    /// `visit(i, noise of pixel first + i)` for i in 0..len, in order: a
+    /// hash per group of four pixels, whole groups without a test per
+    /// pixel.
+    #[inline(always)]
+    fn each(&self, first: usize, len: usize, mut visit: impl FnMut(usize, f32)) {
+        let lane_noise = |bits: u64, lane: usize| {
+            self.table[(bits >> (INDEX_BITS * lane as u32)) as usize & (TABLE_LEN - 1)]
+        };
         let mut group = first / 4;
-        let mut bits = self.group_bits(group);
-        let mut lane = first % 4;
-        for v in values.iter_mut() {
-            if lane == 4 {
-                group += 1;
-                bits = self.group_bits(group);
-                lane = 0;
+        let offset = first % 4;
+        let head = ((4 - offset) % 4).min(len);
+        if head > 0 {
+            let bits = self.group_bits(group);
+            for i in 0..head {
+                visit(i, lane_noise(bits, offset + i));
             }
-            let index = (bits >> (INDEX_BITS * lane as u32)) as usize & (TABLE_LEN - 1);
-            *v += self.table[index];
-            lane += 1;
+            group += 1;
+        }
+        let mut i = head;
+        while i + 4 <= len {
+            let bits = self.group_bits(group);
+            for lane in 0..4 {
+                visit(i + lane, lane_noise(bits, lane));
+            }
+            group += 1;
+            i += 4;
+        }
+        if i < len {
+            let bits = self.group_bits(group);
+            for lane in 0..len - i {
+                visit(i + lane, lane_noise(bits, lane));
+            }
         }
     }
 
@@ -271,6 +304,53 @@ mod tests {
                 / (n / 4.0);
             assert!(m.abs() < 0.02, "lane {lane}: mean {m}");
         }
+    }
+
+    /// The noise of pixel i is the table's entry at lane i mod 4 (16 bits
+    /// each, lowest first) of the hash of group ⌊i / 4⌋, whatever slice
+    /// of the row `add` is given.
+    #[test]
+    fn add_draws_each_pixel_from_its_lane_of_its_groups_hash() {
+        let noise = PixelNoise::new(2.0, 9);
+        let frame = noise.frame(4);
+        let of_pixel = |i: usize| {
+            let bits = frame.group_bits(i / 4);
+            noise.table[((bits >> (16 * (i % 4))) & 0xffff) as usize]
+        };
+        for first in 0..9 {
+            for len in 0..23 {
+                let mut values = vec![0.5f32; len];
+                frame.add(first, &mut values);
+                let expected: Vec<f32> = (first..first + len).map(|i| 0.5 + of_pixel(i)).collect();
+                assert_eq!(values, expected, "first {first}, len {len}");
+            }
+        }
+    }
+
+    /// `apply` gives what `add` then the conversion give, at every
+    /// alignment of the first pixel to its group and every length around a
+    /// group's; its output stops at the shorter slice.
+    #[test]
+    fn apply_is_add_then_the_conversion() {
+        let noise = PixelNoise::new(2.0, 9);
+        let frame = noise.frame(4);
+        let light: Vec<f32> = (0..40).map(|i| 100.0 + 0.37 * i as f32).collect();
+        let byte = |v: f32| (v * 16.0) as i64;
+        for first in 0..9 {
+            for len in 0..light.len() {
+                let mut added = light[..len].to_vec();
+                frame.add(first, &mut added);
+                let expected: Vec<i64> = added.iter().map(|&v| byte(v)).collect();
+                let mut out = vec![-1i64; len];
+                frame.apply(first, &light[..len], &mut out, byte);
+                assert_eq!(out, expected, "first {first}, len {len}");
+            }
+        }
+        let mut short = vec![-1i64; 3];
+        frame.apply(1, &light, &mut short, byte);
+        let mut added = light[..3].to_vec();
+        frame.add(1, &mut added);
+        assert_eq!(short, added.iter().map(|&v| byte(v)).collect::<Vec<_>>());
     }
 
     #[test]

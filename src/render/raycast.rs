@@ -954,7 +954,6 @@ impl RaycastRenderer {
         self.cast_board(&mut scratch, current_from_board, board, true);
         let noise = self.noise.as_ref().map(|n| n.frame(shot));
         let mut bytes = self.blank_bytes.clone();
-        let mut light = vec![0f32; region.width()];
         for (row, range) in (region.y0..).zip(region.rows(width)) {
             let first = range.start;
             // EMPTY's rows are none.
@@ -963,15 +962,22 @@ impl RaycastRenderer {
             } else {
                 first..first
             };
-            let (left, right) = (cast.start - first, cast.end - first);
-            light[..left].copy_from_slice(&self.blank[first..cast.start]);
-            light[left..right].copy_from_slice(&scratch[cast.clone()]);
-            light[right..].copy_from_slice(&self.blank[cast.end..range.end]);
-            if let Some(noise) = &noise {
-                noise.add(first, &mut light);
-            }
-            for (byte, &v) in bytes[range].iter_mut().zip(light.iter()) {
-                *byte = to_byte(v);
+            // The blank frame's light, the board's cast, the blank frame's:
+            // each made noisy bytes straight from where it is.
+            let parts: [(usize, &[f32]); 3] = [
+                (first, &self.blank[first..cast.start]),
+                (cast.start, &scratch[cast.clone()]),
+                (cast.end, &self.blank[cast.end..range.end]),
+            ];
+            for (start, light) in parts {
+                let out = &mut bytes[start..start + light.len()];
+                match &noise {
+                    Some(noise) => noise.apply(start, light, out, to_byte),
+                    None => out
+                        .iter_mut()
+                        .zip(light)
+                        .for_each(|(b, &v)| *b = to_byte(v)),
+                }
             }
         }
         self.scratch = scratch;
