@@ -1,7 +1,7 @@
 //! AprilTag 3 (bundled 3.4.5, linked statically) through the `apriltag` crate.
 
 use super::track::{Tracking, WindowSearch};
-use super::{ApriltagConfig, DetectorError, TagDetection};
+use super::{ApriltagConfig, CornerRefinement, DetectorError, TagDetection};
 use crate::camera::{Pixel, PixelWindow};
 use crate::render::GrayImage;
 use apriltag::{Detector, Image};
@@ -39,21 +39,38 @@ pub const MIN_SIDE: usize = 16;
 /// The largest image side (px) AprilTag accepts.
 pub const MAX_SIDE: usize = 32767;
 
-/// Tags whose shortest side spans at least this (px) are searched at
-/// decimate 2 with a 0.8 px pre-blur when the configured settings are
-/// finer: 2.5 px per bit (tag36h11's black square is 8 bits wide), 1.25
+/// A window of tags whose shortest side spans at least this many px per
+/// unit of decimation d is searched at decimate d when the configured
+/// decimation is finer ([`ApriltagSearch::settings_for`]): 10 d px is
+/// 1.25 d px per bit of tag36h11's 8-bit black square, 1.25 px per bit
 /// after decimation. Measured on the tracked windows of exp2-images-paper
-/// (σ = 2 noise, 20.5–22.7 px tags): all 9 tags found at 0.7 ms against
-/// 4.3–8.8 ms at decimate 1, the raw corners within 0.19 px of decimate 1's;
-/// at 18.6 px one tag of 9 was lost.
-pub const DECIMATE_2_SIDE_PX: f64 = 20.0;
-/// Tags whose shortest side spans at least this (px) are searched at
-/// decimate 1.5 when the configured settings are finer (1.9 px per bit
-/// before decimation): on the same windows, all 9 tags from 18.6 px up, in
-/// 1.5–3.0 ms, the raw corners within 0.11 px of decimate 1's.
-pub const DECIMATE_1_5_SIDE_PX: f64 = 15.0;
-/// The pre-blur (px) used with decimate 2 on large tags.
+/// (σ = 2 noise, 20.5–22.7 px tags): at decimate 2, all 9 tags found at
+/// 0.7 ms against 4.3–8.8 ms at decimate 1, the raw corners within 0.19 px
+/// of decimate 1's (at 18.6 px one tag of 9 was lost); at decimate 1.5,
+/// all 9 from 18.6 px up in 1.5–3.0 ms, within 0.11 px. On exp1-images-
+/// paper (40–60 px tags, decimate 2 configured) decimate 3 and 4 took the
+/// loop's detection from 3.2 to 2.1 ms with the loop's corner RMS
+/// unchanged (0.0272 px).
+pub const SIDE_PX_PER_DECIMATION: f64 = 10.0;
+/// The pre-blur (px) used with decimate 2 and coarser on large tags.
 pub const LARGE_TAG_QUAD_SIGMA: f32 = 0.8;
+/// The decimations a window search adapts to, coarsest first, each with
+/// the least pre-blur it uses (the configured one if more) and whether it
+/// needs the corners refined afterwards. Decimate 3 and 4 only then
+/// (`refine = "great-circle"`, which re-locates every edge at full
+/// resolution): `vsphere corners` on exp1-images-paper's 50 poses, σ = 2,
+/// whole images, read AprilTag's own corners at 0.043 px RMS at decimate
+/// 2, 0.048 at 3 and 0.145 at 4 (max 1.6 px, 12 of 450 tags missed), and
+/// the refined ones at 0.0331, 0.0330 and 0.0329. Decimate 6 also falls
+/// on [`super::track::TRACK_ALIGN`] but is left out: at decimate 4 the
+/// quad search is already a small share of AprilTag's time (decoding
+/// samples the full image).
+const ADAPTED_SETTINGS: [(f32, f32, bool); 4] = [
+    (4.0, LARGE_TAG_QUAD_SIGMA, true),
+    (3.0, LARGE_TAG_QUAD_SIGMA, true),
+    (2.0, LARGE_TAG_QUAD_SIGMA, false),
+    (1.5, 0.0, false),
+];
 
 /// AprilTag's search for tag36h11 ([`WindowSearch`]); [`ApriltagDetector`]
 /// tracks with it.
@@ -125,17 +142,24 @@ impl ApriltagSearch {
     }
 
     /// The decimation and pre-blur for tags whose shortest side is `side`
-    /// px: coarser than the configured ones only ([`DECIMATE_2_SIDE_PX`],
-    /// [`DECIMATE_1_5_SIDE_PX`]).
+    /// px: the coarsest of decimate 4, 3 (both only for refined corners:
+    /// [`CornerRefinement::GreatCircle`]), 2 and 1.5 that is coarser than
+    /// the configured one and has at least [`SIDE_PX_PER_DECIMATION`] px of
+    /// side per unit, with at least [`LARGE_TAG_QUAD_SIGMA`] of pre-blur
+    /// from decimate 2 up; else the configured settings.
     pub fn settings_for(&self, side: f64) -> (f32, f32) {
         let c = &self.config;
-        if side >= DECIMATE_2_SIDE_PX && c.decimate < 2.0 {
-            (2.0, c.quad_sigma.max(LARGE_TAG_QUAD_SIGMA))
-        } else if side >= DECIMATE_1_5_SIDE_PX && c.decimate < 1.5 {
-            (1.5, c.quad_sigma)
-        } else {
-            (c.decimate, c.quad_sigma)
-        }
+        let refined = c.refine == CornerRefinement::GreatCircle;
+        ADAPTED_SETTINGS
+            .iter()
+            .find(|&&(d, _, needs_refinement)| {
+                d > c.decimate
+                    && side >= SIDE_PX_PER_DECIMATION * f64::from(d)
+                    && (refined || !needs_refinement)
+            })
+            .map_or((c.decimate, c.quad_sigma), |&(d, sigma, _)| {
+                (d, c.quad_sigma.max(sigma))
+            })
     }
 
     fn set(&mut self, settings: (f32, f32)) {
@@ -351,51 +375,142 @@ mod tests {
         }
     }
 
-    /// Tracked windows of large tags at coarse settings, on σ = 2 noise
+    /// The ladder of window settings: the coarsest rung coarser than the
+    /// configured decimation with 10 px of tag side per unit of it (above
+    /// 2, only for refined corners); the pre-blur at least 0.8 px from
+    /// decimate 2 up, the configured one if more; the configured settings
+    /// when no rung is coarser.
+    #[test]
+    fn window_settings_climb_with_the_tags_side() {
+        let refined = |decimate: f32, quad_sigma: f32, refine: CornerRefinement| {
+            ApriltagSearch::new(&ApriltagConfig {
+                decimate,
+                quad_sigma,
+                refine,
+                ..Default::default()
+            })
+            .unwrap()
+        };
+        let search = |d, s| refined(d, s, CornerRefinement::GreatCircle);
+        let fine = search(1.0, 0.0);
+        for (side, expected) in [
+            (0.0, (1.0, 0.0)),
+            (14.99, (1.0, 0.0)),
+            (15.0, (1.5, 0.0)),
+            (19.99, (1.5, 0.0)),
+            (20.0, (2.0, 0.8)),
+            (29.99, (2.0, 0.8)),
+            (30.0, (3.0, 0.8)),
+            (39.99, (3.0, 0.8)),
+            (40.0, (4.0, 0.8)),
+            (1e6, (4.0, 0.8)),
+            (f64::INFINITY, (4.0, 0.8)),
+            (f64::NAN, (1.0, 0.0)),
+        ] {
+            assert_eq!(fine.settings_for(side), expected, "side {side}");
+        }
+        // Configured at decimate 2 with more blur: only 3 and 4 are
+        // coarser, and the blur is kept.
+        let coarse = search(2.0, 1.2);
+        assert_eq!(coarse.settings_for(29.0), (2.0, 1.2));
+        assert_eq!(coarse.settings_for(30.0), (3.0, 1.2));
+        assert_eq!(coarse.settings_for(45.0), (4.0, 1.2));
+        assert!(!coarse.adapts_to(29.0) && coarse.adapts_to(30.0));
+        // Configured at 4: nothing coarser.
+        assert!(!search(4.0, 0.0).adapts_to(f64::INFINITY));
+        // AprilTag's own corners: decimate 2 at most.
+        let raw = refined(1.0, 0.0, CornerRefinement::None);
+        assert_eq!(raw.settings_for(19.0), (1.5, 0.0));
+        assert_eq!(raw.settings_for(35.0), (2.0, 0.8));
+        assert_eq!(raw.settings_for(f64::INFINITY), (2.0, 0.8));
+        assert!(!refined(2.0, 0.0, CornerRefinement::None).adapts_to(f64::INFINITY));
+    }
+
+    /// Tracked windows of large tags at coarse settings, on σ = 2 noise:
     /// through the catadioptric camera (configured for 12 px tags:
-    /// decimate 1, no pre-blur): every tag of every image found, each
-    /// corner within 0.3 px of the whole image's at the configured
-    /// settings, the first image searched whole at coarse settings and the
-    /// others in windows at coarse settings.
+    /// decimate 1, no pre-blur; its 21–23 px tags searched at decimate 2)
+    /// and the perspective one (configured at decimate 2, as
+    /// exp1-images-paper; 36 px tags at decimate 3, 54 px at 4). Every tag
+    /// of every image found; each corner, refined on the sphere, within
+    /// 0.05 px of the whole image's at the configured settings refined
+    /// alike (AprilTag's own within 0.3 px at decimate 2, 1 px at 3 and 4);
+    /// the first image searched whole at the
+    /// settings for 20 px tags (the catadioptric camera's: the perspective
+    /// search is configured there already) and the others in windows at
+    /// the coarse settings.
     #[test]
     fn adapted_windows_find_the_configured_searchs_tags() {
-        let mut renderer = RaycastRenderer::new(
-            crate::testing::camera(1.0, 303.0),
-            &crate::testing::paper_board(),
-            RaycastConfig {
-                noise_sigma: 2.0,
-                seed: 4,
+        // Measured: refined within 0.029 px; AprilTag's own corners within
+        // 0.13 px at decimate 2, 0.64 at 3 and 0.81 at 4.
+        const REFINED_BOUND_PX: f64 = 0.05;
+        for (xi, f, depth, decimate, quad_sigma, window_settings, raw_bound) in [
+            (1.0, 303.0, 0.6, 1.0, 0.0, (2.0, 0.8), 0.3),
+            (0.0, 900.0, 3.0, 2.0, 0.8, (3.0, 0.8), 1.0),
+            (0.0, 900.0, 2.0, 2.0, 0.8, (4.0, 0.8), 1.0),
+        ] {
+            let context = format!("ξ = {xi}, depth {depth} m");
+            let camera = crate::testing::camera(xi, f);
+            let mut renderer = RaycastRenderer::new(
+                camera.clone(),
+                &crate::testing::paper_board(),
+                RaycastConfig {
+                    noise_sigma: 2.0,
+                    seed: 4,
+                    ..Default::default()
+                },
+            )
+            .unwrap();
+            let images: Vec<GrayImage> =
+                drift(depth, 6).iter().map(|p| renderer.render(p)).collect();
+            let configured = ApriltagConfig {
+                decimate,
+                quad_sigma,
+                refine: CornerRefinement::GreatCircle,
                 ..Default::default()
-            },
-        )
-        .unwrap();
-        let images: Vec<GrayImage> = drift(0.6, 6).iter().map(|p| renderer.render(p)).collect();
-        let configured = ApriltagConfig {
-            decimate: 1.0,
-            quad_sigma: 0.0,
-            ..Default::default()
-        };
-        let mut adapted = ApriltagDetector::with_tracking(&configured, true).unwrap();
-        let mut whole = ApriltagDetector::with_tracking(&configured, false).unwrap();
-        for (i, image) in images.iter().enumerate() {
-            let side = smallest_tag_side(&whole.detect(image)).unwrap();
-            assert!(side > DECIMATE_2_SIDE_PX, "image {i}: {side} px tags");
-            let (a, b) = (
-                adapted.detect_board(image, &(0..9).collect::<Vec<_>>()),
-                whole.detect(image),
-            );
-            assert_eq!(a.len(), 9, "image {i}");
-            for x in &a {
-                let y = b.iter().find(|y| y.id == x.id).unwrap();
-                for k in 0..4 {
-                    let d = (x.corners[k] - y.corners[k]).norm();
-                    assert!(d < 0.3, "image {i}, tag {}, corner {k}: {d} px", x.id);
+            };
+            let settings = ApriltagSearch::new(&configured).unwrap();
+            let mut adapted = ApriltagDetector::with_tracking(&configured, true).unwrap();
+            let mut whole = ApriltagDetector::with_tracking(&configured, false).unwrap();
+            for (i, image) in images.iter().enumerate() {
+                let side = smallest_tag_side(&whole.detect(image)).unwrap();
+                assert_eq!(
+                    settings.settings_for(side),
+                    window_settings,
+                    "{context}, image {i}: {side} px tags"
+                );
+                let (a, b) = (
+                    adapted.detect_board(image, &(0..9).collect::<Vec<_>>()),
+                    whole.detect(image),
+                );
+                assert_eq!(a.len(), 9, "{context}, image {i}");
+                let refined = |t: &TagDetection| {
+                    crate::detect::refine_tag(image, camera.as_ref(), t)
+                        .map(|r| r.tag.corners)
+                        .unwrap()
+                };
+                for x in &a {
+                    let y = b.iter().find(|y| y.id == x.id).unwrap();
+                    let (rx, ry) = (refined(x), refined(y));
+                    for k in 0..4 {
+                        let raw = (x.corners[k] - y.corners[k]).norm();
+                        let d = (rx[k] - ry[k]).norm();
+                        assert!(
+                            raw < raw_bound && d < REFINED_BOUND_PX,
+                            "{context}, image {i}, tag {}, corner {k}: {raw} px raw, {d} px refined",
+                            x.id
+                        );
+                    }
                 }
             }
+            let c = adapted.counts();
+            let coarse_first = if decimate < 2.0 { (1, 0) } else { (0, 0) };
+            assert_eq!(
+                (c.whole, c.coarse),
+                (1 - coarse_first.0, coarse_first),
+                "{context}: {c:?}"
+            );
+            assert_eq!(c.adapted, (5, 0), "{context}: {c:?}");
         }
-        let c = adapted.counts();
-        assert_eq!((c.whole, c.coarse), (0, (1, 0)), "{c:?}");
-        assert_eq!(c.adapted, (5, 0), "{c:?}");
     }
 
     #[test]

@@ -147,7 +147,7 @@ impl KorniaSearch {
     fn factor_for(&self, smallest_side: Option<f64>) -> usize {
         let configured = self.config.decimate as usize;
         match smallest_side {
-            Some(side) if side >= super::DECIMATE_2_SIDE_PX && configured < 2 => 2,
+            Some(side) if side >= 2.0 * super::SIDE_PX_PER_DECIMATION && configured < 2 => 2,
             _ => configured,
         }
     }

@@ -13,8 +13,8 @@ pub mod report;
 pub mod track;
 
 pub use self::apriltag::{
-    pixel_from_apriltag, ApriltagDetector, ApriltagSearch, DECIMATE_1_5_SIDE_PX,
-    DECIMATE_2_SIDE_PX, LARGE_TAG_QUAD_SIGMA,
+    pixel_from_apriltag, ApriltagDetector, ApriltagSearch, LARGE_TAG_QUAD_SIGMA,
+    SIDE_PX_PER_DECIMATION,
 };
 pub use great_circle::{refine_tag, KeptRaw, Refined, MAX_EDGE_FIT_RMS};
 pub use kornia::{pixel_from_kornia, KorniaConfig, KorniaDetector, KorniaSearch, TAG_FRAME_CORNER};
@@ -128,11 +128,12 @@ pub struct ApriltagConfig {
     pub track: Option<bool>,
     /// With tracking, search the window at settings chosen from the
     /// tracked tags' size when they are coarser than the configured ones
-    /// ([`ApriltagSearch::settings_for`]: decimate 2 and a 0.8 px pre-blur
-    /// for tags of 20 px and more, decimate 1.5 from 15 px), then at the
-    /// configured ones when that misses a tag; and search a board's first
-    /// image (or one after the tags were lost) whole at those coarse
-    /// settings first, kept when it shows every tag. On by default.
+    /// ([`ApriltagSearch::settings_for`]: decimate 4, 3 or 2 with at least
+    /// a 0.8 px pre-blur for tags of 40, 30 or 20 px and more, decimate 1.5
+    /// from 15 px), then at the configured ones when that misses a tag; and
+    /// search a board's first image (or one after the tags were lost) whole
+    /// at the settings for 20 px tags first ([`track::WHOLE_IMAGE_TAG_SIDE_PX`]),
+    /// kept when it shows every tag. On by default.
     #[serde(default = "default_true")]
     pub adapt_window: bool,
     /// When an image shows fewer of the board's tags than it has, search it

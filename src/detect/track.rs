@@ -18,6 +18,13 @@ pub const TRACK_MARGIN: f64 = 32.0;
 /// window gives the whole image's detections, to AprilTag's f32 rounding
 /// (`tracking_finds_what_the_whole_image_finds`: within 2e-4 px).
 pub const TRACK_ALIGN: usize = 48;
+/// The shortest tag side (px) a board's whole-image search assumes first,
+/// with nothing tracked to say how large its tags are
+/// (`Tracking::search_whole_coarse`): 20 px, decimate 2 for AprilTag
+/// ([`super::SIDE_PX_PER_DECIMATION`]). Tags too small for it are found by
+/// the configured search that follows; larger windows, once tracked, are
+/// searched coarser still.
+pub const WHOLE_IMAGE_TAG_SIDE_PX: f64 = 20.0;
 
 /// The window searched after `detections` in a `width` × `height` image:
 /// the bounding box of their corners grown by an eighth of its larger side plus
@@ -179,18 +186,20 @@ impl<S: WindowSearch> Tracking<S> {
     }
 
     /// With tracking and `adapt`, when a board is searched for, the whole
-    /// image at the coarsest settings the search has for large tags, kept
+    /// image at the settings for [`WHOLE_IMAGE_TAG_SIDE_PX`] tags, kept
     /// when it finds every one of the board's ids: the first image of a
     /// loop, or one after the tags were lost, where no tracked size says
     /// which settings suffice.
     fn search_whole_coarse(&mut self, image: &GrayImage) -> Option<Vec<TagDetection>> {
         let board_ids = self.board_ids.as_deref()?;
-        if !(self.track && self.adapt && self.search.adapts_to(f64::INFINITY)) {
+        if !(self.track && self.adapt && self.search.adapts_to(WHOLE_IMAGE_TAG_SIDE_PX)) {
             return None;
         }
         self.counts.coarse.0 += 1;
         let whole = PixelWindow::whole(image.width() as usize, image.height() as usize);
-        let found = self.search.search(image, whole, Some(f64::INFINITY));
+        let found = self
+            .search
+            .search(image, whole, Some(WHOLE_IMAGE_TAG_SIDE_PX));
         if board_tags_found(&found, board_ids) >= board_ids.len() {
             Some(found)
         } else {
