@@ -30,6 +30,11 @@ pub fn bench_loop(args: BenchLoopArgs) -> Result<ExitCode, Failure> {
     overrides.push("sim.tol=1e-300".into());
     let scenario = Scenario::load(&args.scenario, &overrides)?;
     let mut simulation = vsphere::sim::Simulation::new(&scenario).map_err(Failure::runtime)?;
+    let mut bare = BareDetection::new(&scenario).map_err(Failure::runtime)?;
+    // The bare passes are spread over the run, between its iterations (out
+    // of their times): the machine's speed drifts over a long run, and the
+    // ratio compares the two at the same moments.
+    let bare_stride = (args.iterations as usize / BARE_RUNS).max(1);
     const STAGES: [&str; 8] = [
         "render",
         "detect",
@@ -64,12 +69,16 @@ pub fn bench_loop(args: BenchLoopArgs) -> Result<ExitCode, Failure> {
             row[7] = (total - row[..7].iter().sum::<f64>()).max(0.0);
             rows.push(row);
             totals.push(total);
+            if let Some(bare) = bare.as_mut() {
+                if r.iteration as usize % bare_stride == 0 {
+                    bare.time_one();
+                }
+            }
             bar.inc(1);
             Ok::<(), ()>(())
         })
         .unwrap_or(vsphere::sim::Stop::MaxIterations);
     bar.finish_and_clear();
-    // Freed before the baseline builds its own renderer and detector.
     drop(simulation);
     if stop.is_fault() || totals.is_empty() {
         return Err(Failure::runtime(anyhow::anyhow!(
@@ -109,7 +118,7 @@ pub fn bench_loop(args: BenchLoopArgs) -> Result<ExitCode, Failure> {
             corner_errors.len()
         );
     }
-    if let Some(bare) = bare_detection_ms(&scenario).map_err(Failure::runtime)? {
+    if let Some(bare) = bare.map(BareDetection::median_ms) {
         println!(
             "bare whole-image detection of the start frame at the scenario's settings: median {bare:.3} ms over {BARE_RUNS} runs; loop / bare = {:.3}",
             median / bare
@@ -126,26 +135,51 @@ pub fn bench_loop(args: BenchLoopArgs) -> Result<ExitCode, Failure> {
 /// Detections timed for the bare-detection baseline.
 const BARE_RUNS: usize = 21;
 
-/// The median time (ms) of one AprilTag pass over the whole start frame of
-/// an image scenario, at its detector's settings without tracking or a
-/// second search: the cost a loop without any of vsphere's savings pays per
-/// image. None for a geometry scenario.
-fn bare_detection_ms(scenario: &Scenario) -> anyhow::Result<Option<f64>> {
-    let vsphere::observe::ObserverConfig::Images { renderer } = &scenario.observer else {
-        return Ok(None);
-    };
-    let mut renderer = renderer.build(scenario.true_camera.clone(), &scenario.board)?;
-    let start_from_board = scenario.desired_from_start.inverse() * scenario.desired_from_board();
-    let image = renderer.render(&start_from_board);
-    let mut detector = scenario.stages.detector.bare().build()?;
-    let times: Vec<f64> = (0..BARE_RUNS)
-        .map(|_| {
+/// The bare-detection baseline: one AprilTag pass over the whole start
+/// frame of an image scenario, at its detector's settings without tracking
+/// or a second search: the cost a loop without any of vsphere's savings
+/// pays per image.
+struct BareDetection {
+    image: vsphere::render::GrayImage,
+    detector: Box<dyn vsphere::detect::TagDetector>,
+    times_ms: Vec<f64>,
+}
+
+impl BareDetection {
+    /// The start frame (from a renderer of its own, dropped once it is
+    /// made) and the bare detector; None for a geometry scenario.
+    fn new(scenario: &Scenario) -> anyhow::Result<Option<Self>> {
+        let vsphere::observe::ObserverConfig::Images { renderer } = &scenario.observer else {
+            return Ok(None);
+        };
+        let mut renderer = renderer.build(scenario.true_camera.clone(), &scenario.board)?;
+        let start_from_board =
+            scenario.desired_from_start.inverse() * scenario.desired_from_board();
+        let image = renderer.render(&start_from_board);
+        Ok(Some(Self {
+            image,
+            detector: scenario.stages.detector.bare().build()?,
+            times_ms: Vec::with_capacity(BARE_RUNS),
+        }))
+    }
+
+    /// Time one pass, up to [`BARE_RUNS`] of them.
+    fn time_one(&mut self) {
+        if self.times_ms.len() < BARE_RUNS {
             let clock = std::time::Instant::now();
-            std::hint::black_box(detector.detect(&image));
-            clock.elapsed().as_secs_f64() * 1e3
-        })
-        .collect();
-    Ok(Some(quantile(times, 0.5)))
+            std::hint::black_box(self.detector.detect(&self.image));
+            self.times_ms.push(clock.elapsed().as_secs_f64() * 1e3);
+        }
+    }
+
+    /// The median of [`BARE_RUNS`] passes, those the loop left to make
+    /// (when it ran fewer iterations) made now.
+    fn median_ms(mut self) -> f64 {
+        while self.times_ms.len() < BARE_RUNS {
+            self.time_one();
+        }
+        quantile(self.times_ms, 0.5)
+    }
 }
 
 /// The `q` quantile of `v` (non-empty): its element nearest rank
