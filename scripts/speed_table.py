@@ -117,7 +117,7 @@ def main():
         "scenario's settings (the median of 21, made between the loop's iterations",
         "and spread over the run); *RMS* is the board points the loop used against their",
         "true projections, over every iteration; *RSS* the peak resident memory (GNU",
-        "time) of bench-loop, which adds the bare pass and a second renderer, and",
+        "time) of bench-loop, which keeps the bare pass's detector and frame beside the loop, and",
         f"*run RSS* that of the scenario's own run (`vsphere simulate SCENARIO --set sim.max_iterations={args.iterations}",
         "--set sim.tol=1e-12`), in MB of 10⁶ bytes. `vsphere` runs OpenCV's videoio and",
         "ccalib in its helper `vsphere-opencv` (src/opencv_child/), so neither run",
