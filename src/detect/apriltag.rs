@@ -60,7 +60,7 @@ pub const LARGE_TAG_QUAD_SIGMA: f32 = 0.8;
 /// (`refine = "great-circle"`, which re-locates every edge at full
 /// resolution): `vsphere corners` on exp1-images-paper's 50 poses, σ = 2,
 /// whole images, read AprilTag's own corners at 0.043 px RMS at decimate
-/// 2, 0.048 at 3 and 0.145 at 4 (max 1.6 px, 12 of 450 tags missed), and
+/// 2, 0.048 at 3 and 0.145 at 4 (max 1.6 px, 12 of 1800 corners missed), and
 /// the refined ones at 0.0331, 0.0330 and 0.0329. Decimate 6 also falls
 /// on [`super::track::TRACK_ALIGN`] but is left out: at decimate 4 the
 /// quad search is already a small share of AprilTag's time (decoding
