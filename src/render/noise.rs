@@ -71,38 +71,21 @@ impl FrameNoise<'_> {
         self.each(first, n, |i, noise| out[i] = f(light[i] + noise));
     }
 
-    /// `visit(i, noise of pixel first + i)` for i in 0..len, in order: a
-    /// hash per group of four pixels, whole groups without a test per
-    /// pixel.
+    /// `visit(i, noise of pixel first + i)` for i in 0..len, in order: one
+    /// hash per group of four pixels, each group's lanes from the first
+    /// pixel's (the first group) or 0 to its last or the slice's end.
     #[inline(always)]
     fn each(&self, first: usize, len: usize, mut visit: impl FnMut(usize, f32)) {
-        let lane_noise = |bits: u64, lane: usize| {
-            self.table[(bits >> (INDEX_BITS * lane as u32)) as usize & (TABLE_LEN - 1)]
-        };
-        let mut group = first / 4;
-        let offset = first % 4;
-        let head = ((4 - offset) % 4).min(len);
-        if head > 0 {
+        let (mut group, mut lane) = (first / 4, first % 4);
+        let mut i = 0;
+        while i < len {
             let bits = self.group_bits(group);
-            for i in 0..head {
-                visit(i, lane_noise(bits, offset + i));
+            let lanes = (4 - lane).min(len - i);
+            for k in 0..lanes {
+                let index = (bits >> (INDEX_BITS * (lane + k) as u32)) as usize & (TABLE_LEN - 1);
+                visit(i + k, self.table[index]);
             }
-            group += 1;
-        }
-        let mut i = head;
-        while i + 4 <= len {
-            let bits = self.group_bits(group);
-            for lane in 0..4 {
-                visit(i + lane, lane_noise(bits, lane));
-            }
-            group += 1;
-            i += 4;
-        }
-        if i < len {
-            let bits = self.group_bits(group);
-            for lane in 0..len - i {
-                visit(i + lane, lane_noise(bits, lane));
-            }
+            (group, lane, i) = (group + 1, 0, i + lanes);
         }
     }
 
