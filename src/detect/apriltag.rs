@@ -382,7 +382,7 @@ mod tests {
     /// when no rung is coarser.
     #[test]
     fn window_settings_climb_with_the_tags_side() {
-        let refined = |decimate: f32, quad_sigma: f32, refine: CornerRefinement| {
+        let search_refining = |decimate: f32, quad_sigma: f32, refine: CornerRefinement| {
             ApriltagSearch::new(&ApriltagConfig {
                 decimate,
                 quad_sigma,
@@ -391,7 +391,7 @@ mod tests {
             })
             .unwrap()
         };
-        let search = |d, s| refined(d, s, CornerRefinement::GreatCircle);
+        let search = |d, s| search_refining(d, s, CornerRefinement::GreatCircle);
         let fine = search(1.0, 0.0);
         for (side, expected) in [
             (0.0, (1.0, 0.0)),
@@ -419,11 +419,11 @@ mod tests {
         // Configured at 4: nothing coarser.
         assert!(!search(4.0, 0.0).adapts_to(f64::INFINITY));
         // AprilTag's own corners: decimate 2 at most.
-        let raw = refined(1.0, 0.0, CornerRefinement::None);
+        let raw = search_refining(1.0, 0.0, CornerRefinement::None);
         assert_eq!(raw.settings_for(19.0), (1.5, 0.0));
         assert_eq!(raw.settings_for(35.0), (2.0, 0.8));
         assert_eq!(raw.settings_for(f64::INFINITY), (2.0, 0.8));
-        assert!(!refined(2.0, 0.0, CornerRefinement::None).adapts_to(f64::INFINITY));
+        assert!(!search_refining(2.0, 0.0, CornerRefinement::None).adapts_to(f64::INFINITY));
     }
 
     /// Tracked windows of large tags at coarse settings, on σ = 2 noise:
@@ -472,16 +472,14 @@ mod tests {
             let mut adapted = ApriltagDetector::with_tracking(&configured, true).unwrap();
             let mut whole = ApriltagDetector::with_tracking(&configured, false).unwrap();
             for (i, image) in images.iter().enumerate() {
-                let side = smallest_tag_side(&whole.detect(image)).unwrap();
+                let b = whole.detect(image);
+                let side = smallest_tag_side(&b).unwrap();
                 assert_eq!(
                     settings.settings_for(side),
                     window_settings,
                     "{context}, image {i}: {side} px tags"
                 );
-                let (a, b) = (
-                    adapted.detect_board(image, &(0..9).collect::<Vec<_>>()),
-                    whole.detect(image),
-                );
+                let a = adapted.detect_board(image, &(0..9).collect::<Vec<_>>());
                 assert_eq!(a.len(), 9, "{context}, image {i}");
                 let refined = |t: &TagDetection| {
                     crate::detect::refine_tag(image, camera.as_ref(), t)
