@@ -72,6 +72,21 @@ const ADAPTED_SETTINGS: [(f32, f32, bool); 4] = [
     (1.5, 0.0, false),
 ];
 
+/// How far (px of the decimated image) AprilTag's threshold reads around
+/// a pixel: it compares each pixel with the extremes of the 3 × 3 tiles
+/// of 4 px around its own, so with pixels at most 7 away; 8 with the
+/// decimated pixel's own extent. Kornia's detector thresholds alike.
+pub const THRESHOLD_REACH: f64 = 8.0;
+
+/// [`WindowSearch::reach_px`] at decimate `decimate` and pre-blur
+/// `quad_sigma` (px of the decimated image, whose kernel has 4σ taps,
+/// made odd): the threshold's reach and the blur's, in image pixels.
+pub fn search_reach_px(decimate: f32, quad_sigma: f32) -> f64 {
+    let taps = (4.0 * f64::from(quad_sigma)).floor();
+    let blur = (taps + if taps % 2.0 == 0.0 { 1.0 } else { 0.0 }) / 2.0;
+    f64::from(decimate) * (THRESHOLD_REACH + blur.floor())
+}
+
 /// AprilTag's search for tag36h11 ([`WindowSearch`]); [`ApriltagDetector`]
 /// tracks with it.
 pub struct ApriltagSearch {
@@ -231,6 +246,14 @@ impl WindowSearch for ApriltagSearch {
         self.settings_for(smallest_side) != (self.config.decimate, self.config.quad_sigma)
     }
 
+    fn reach_px(&self, smallest_side: Option<f64>) -> f64 {
+        let (decimate, quad_sigma) = match smallest_side {
+            Some(side) => self.settings_for(side),
+            None => (self.config.decimate, self.config.quad_sigma),
+        };
+        search_reach_px(decimate, quad_sigma)
+    }
+
     /// With [`ApriltagConfig::retry_full_resolution`]: the whole image at
     /// decimate 1 without pre-blur.
     fn search_finer(&mut self, image: &GrayImage) -> Option<Vec<TagDetection>> {
@@ -258,7 +281,7 @@ impl WindowSearch for ApriltagSearch {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::detect::track::{smallest_tag_side, track_window, TRACK_ALIGN};
+    use crate::detect::track::{aligned, smallest_tag_side, track_window, TRACK_ALIGN};
     use crate::detect::TagDetector;
     use crate::geometry::Pose;
     use crate::render::{RaycastConfig, RaycastRenderer, Renderer};
@@ -373,6 +396,38 @@ mod tests {
             // Only the first image was searched whole.
             assert_eq!(tracked.counts().whole, 1, "ξ = {xi}, decimate {decimate}");
         }
+    }
+
+    /// The reach: two threshold tiles of 4 decimated pixels, and the
+    /// pre-blur's half-kernel (4σ taps made odd: 3 for σ = 0.8, 5 for 1.0,
+    /// none for σ = 0), all in decimated pixels.
+    #[test]
+    fn the_search_reach_is_the_thresholds_and_the_blurs() {
+        for (decimate, sigma, reach) in [
+            (1.0, 0.0, 8.0),
+            (1.5, 0.0, 12.0),
+            (2.0, 0.0, 16.0),
+            (2.0, 0.8, 18.0),
+            (3.0, 0.8, 27.0),
+            (4.0, 0.8, 36.0),
+            (2.0, 1.0, 20.0),
+        ] {
+            assert_eq!(
+                search_reach_px(decimate, sigma),
+                reach,
+                "{decimate}, {sigma}"
+            );
+        }
+        let search = ApriltagSearch::new(&ApriltagConfig {
+            decimate: 2.0,
+            quad_sigma: 0.0,
+            refine: CornerRefinement::GreatCircle,
+            ..Default::default()
+        })
+        .unwrap();
+        // The configured settings, and those for 54 px tags (decimate 4).
+        assert_eq!(search.reach_px(None), 16.0);
+        assert_eq!(search.reach_px(Some(54.0)), 36.0);
     }
 
     /// The ladder of window settings: the coarsest rung coarser than the
@@ -557,17 +612,34 @@ mod tests {
         // Box [500, 600] × [400, 440]: grown by 12.5 + 32 = 44.5 px.
         let w = track_window(
             &[tag(500.0, 400.0, 40.0), tag(560.0, 400.0, 40.0)],
+            None,
             1304,
             1022,
         )
         .unwrap();
-        assert_eq!((w.x0, w.y0, w.x1, w.y1), (432, 336, 646, 486));
-        assert_eq!((w.x0 % TRACK_ALIGN, w.y0 % TRACK_ALIGN), (0, 0));
+        assert_eq!((w.x0, w.y0, w.x1, w.y1), (455, 355, 646, 486));
+        let a = aligned(w);
+        assert_eq!((a.x0, a.y0, a.x1, a.y1), (432, 336, 646, 486));
+        assert_eq!((a.x0 % TRACK_ALIGN, a.y0 % TRACK_ALIGN), (0, 0));
+        // A smaller `grow` is taken (10 px: [490, 610] × [390, 450]); a
+        // larger or NaN one is not.
+        let pair = [tag(500.0, 400.0, 40.0), tag(560.0, 400.0, 40.0)];
+        let w = track_window(&pair, Some(10.0), 1304, 1022).unwrap();
+        assert_eq!((w.x0, w.y0, w.x1, w.y1), (490, 390, 611, 451));
+        let a = aligned(w);
+        assert_eq!((a.x0, a.y0, a.x1, a.y1), (480, 384, 611, 451));
+        for grow in [44.5, 100.0, f64::NAN] {
+            let w = track_window(&pair, Some(grow), 1304, 1022).unwrap();
+            assert_eq!((w.x0, w.y0, w.x1, w.y1), (455, 355, 646, 486), "{grow}");
+        }
         // Clamped to the image.
-        let w = track_window(&[tag(1250.0, 980.0, 40.0)], 1304, 1022).unwrap();
+        let w = track_window(&[tag(1250.0, 980.0, 40.0)], None, 1304, 1022).unwrap();
         assert_eq!((w.x1, w.y1), (1304, 1022));
         // Nothing to track, or a window as large as the image: none.
-        assert_eq!(track_window(&[], 1304, 1022), None);
-        assert_eq!(track_window(&[tag(100.0, 100.0, 800.0)], 1304, 1022), None);
+        assert_eq!(track_window(&[], None, 1304, 1022), None);
+        assert_eq!(
+            track_window(&[tag(100.0, 100.0, 800.0)], None, 1304, 1022),
+            None
+        );
     }
 }

@@ -214,6 +214,12 @@ impl WindowSearch for KorniaSearch {
         self.factor_for(Some(smallest_side)) != self.config.decimate as usize
     }
 
+    /// Its threshold's reach ([`super::apriltag::THRESHOLD_REACH`]) at the
+    /// decimation used, without a pre-blur.
+    fn reach_px(&self, smallest_side: Option<f64>) -> f64 {
+        super::apriltag::search_reach_px(self.factor_for(smallest_side) as f32, 0.0)
+    }
+
     fn search_finer(&mut self, image: &GrayImage) -> Option<Vec<TagDetection>> {
         if !(self.config.retry_full_resolution && self.config.decimate > 1.0) {
             return None;

@@ -161,6 +161,10 @@ impl<S: WindowSearch> WindowSearch for Remembering<S> {
         self.search.adapts_to(smallest_side)
     }
 
+    fn reach_px(&self, smallest_side: Option<f64>) -> f64 {
+        self.search.reach_px(smallest_side)
+    }
+
     fn search_finer(&mut self, image: &GrayImage) -> Option<Vec<TagDetection>> {
         self.through_memo(image, Query::Finer, |s| s.search_finer(image))
     }
@@ -202,6 +206,10 @@ mod tests {
 
         fn adapts_to(&self, _smallest_side: f64) -> bool {
             true
+        }
+
+        fn reach_px(&self, _smallest_side: Option<f64>) -> f64 {
+            0.0
         }
 
         fn search_finer(&mut self, image: &GrayImage) -> Option<Vec<TagDetection>> {

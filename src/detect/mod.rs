@@ -61,10 +61,12 @@ pub trait TagDetector: Send {
         self.detect(image)
     }
 
-    /// With tracking ([`Tracking`]): the window that
-    /// [`TagDetector::detect_tracked`] would search in the next image,
-    /// the only part of it that it reads. None without tracking or before
-    /// there is anything to track.
+    /// With tracking ([`Tracking`]): the part of the next image that
+    /// [`TagDetector::detect_tracked`]'s detections depend on. It searches
+    /// this window [`track::aligned`], whose added rows and columns are
+    /// beyond the search's reach of the tracked tags
+    /// ([`WindowSearch::reach_px`]). None without tracking or before there
+    /// is anything to track.
     fn tracking_window(&self, _width: usize, _height: usize) -> Option<PixelWindow> {
         None
     }

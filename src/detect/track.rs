@@ -7,7 +7,9 @@ use crate::camera::PixelWindow;
 use crate::render::GrayImage;
 
 /// Pixels added around the tracked tags' bounding box, beyond an eighth
-/// of its larger side: room for the motion between two images. In
+/// of its larger side: room for the motion between two images while it is
+/// unknown (a window from the tags' last motion replaces it when smaller,
+/// [`MOTION_ALLOWANCE`]). In
 /// exp1-images-fast (300 iterations) an eighth, a quarter and a half of the
 /// side all searched the whole image twice (the first image, and the
 /// first after the desired one) and took about 1.8, 2.1 and 2.4 ms.
@@ -26,13 +28,21 @@ pub const TRACK_ALIGN: usize = 48;
 /// searched coarser still.
 pub const WHOLE_IMAGE_TAG_SIDE_PX: f64 = 20.0;
 
-/// The window searched after `detections` in a `width` × `height` image:
-/// the bounding box of their corners grown by an eighth of its larger side plus
-/// [`TRACK_MARGIN`], its origin moved down to multiples of [`TRACK_ALIGN`],
-/// clamped to the image. `None` without detections, when none of the window
-/// is on the image, or when it would cover most (¾) of the image anyway.
+/// How many times the tracked tags' last motion between two images a
+/// window leaves room for ([`Tracking`]): at the paper's gain the loop's
+/// motion shrinks by a tenth an iteration, so this holds a motion that
+/// doubled from one image to the next.
+pub const MOTION_ALLOWANCE: f64 = 2.0;
+
+/// The window tracked after `detections` in a `width` × `height` image:
+/// the bounding box of their corners grown by an eighth of its larger side
+/// plus [`TRACK_MARGIN`], or by `grow` px when that is less, clamped to
+/// the image. It is searched [`aligned`]. `None` without detections, when
+/// none of the window is on the image, or when the aligned window would
+/// cover most (¾) of the image anyway.
 pub fn track_window(
     detections: &[TagDetection],
+    grow: Option<f64>,
     width: usize,
     height: usize,
 ) -> Option<PixelWindow> {
@@ -45,14 +55,56 @@ pub fn track_window(
     if !(lo[0] <= hi[0] && lo[1] <= hi[1]) {
         return None;
     }
-    let grow = 0.125 * (hi[0] - lo[0]).max(hi[1] - lo[1]) + TRACK_MARGIN;
-    let mut window = PixelWindow::around(lo, hi, grow, width, height);
+    let most = 0.125 * (hi[0] - lo[0]).max(hi[1] - lo[1]) + TRACK_MARGIN;
+    // A NaN `grow` fails the comparison: the larger margin stays.
+    let grow = grow.filter(|g| *g < most).unwrap_or(most);
+    let window = PixelWindow::around(lo, hi, grow, width, height);
     if window.is_empty() {
         return None;
     }
-    window.x0 -= window.x0 % TRACK_ALIGN;
-    window.y0 -= window.y0 % TRACK_ALIGN;
-    (window.area() * 4 < width * height * 3).then_some(window)
+    (aligned(window).area() * 4 < width * height * 3).then_some(window)
+}
+
+/// `window` with its origin moved down to multiples of [`TRACK_ALIGN`].
+pub fn aligned(window: PixelWindow) -> PixelWindow {
+    PixelWindow {
+        x0: window.x0 - window.x0 % TRACK_ALIGN,
+        y0: window.y0 - window.y0 % TRACK_ALIGN,
+        ..window
+    }
+}
+
+/// The largest distance (px) any corner of a tag in both `before` and
+/// `after` (matched by id) moved between them; None when no tag is in
+/// both, NaN when a corner is.
+pub fn largest_motion(before: &[TagDetection], after: &[TagDetection]) -> Option<f64> {
+    // `f64::max` would drop a NaN.
+    let max = |m: f64, d: f64| {
+        if m.is_nan() || d.is_nan() {
+            f64::NAN
+        } else {
+            m.max(d)
+        }
+    };
+    after
+        .iter()
+        .filter_map(|new| {
+            let old = before.iter().find(|old| old.id == new.id)?;
+            Some(
+                (0..4)
+                    .map(|k| (new.corners[k] - old.corners[k]).norm())
+                    .fold(0.0, max),
+            )
+        })
+        .reduce(max)
+}
+
+/// The largest side (px) of any of `detections`' quads; None without any.
+fn largest_tag_side(detections: &[TagDetection]) -> Option<f64> {
+    detections
+        .iter()
+        .flat_map(|d| (0..4).map(move |k| (d.corners[k] - d.corners[(k + 1) % 4]).norm()))
+        .reduce(f64::max)
 }
 
 /// The shortest side (px) of any of `detections`' quads; None without any.
@@ -80,6 +132,13 @@ pub trait WindowSearch: Send {
     /// [`WindowSearch::search`] use cheaper settings than the configured
     /// ones.
     fn adapts_to(&self, smallest_side: f64) -> bool;
+
+    /// How far (px) beyond a tag's outline the image decides what
+    /// [`WindowSearch::search`] finds of it, at the settings it uses for
+    /// `smallest_side` (as there): with nothing else in a window that
+    /// reaches this far around each tag (and its white border), the
+    /// search finds what it finds in the whole image.
+    fn reach_px(&self, smallest_side: Option<f64>) -> f64;
 
     /// The whole of `image` searched again at settings that find smaller
     /// tags, for a board that showed fewer tags than it has; None when
@@ -110,7 +169,8 @@ pub struct TrackCounts {
 
 /// A [`TagDetector`] from a [`WindowSearch`]: with tracking on, each
 /// image is searched first in the [`track_window`] of the last image's
-/// tags, at settings chosen from their size when
+/// tags (once their motion is known, only as large as twice it, their
+/// border and the search's reach need), at settings chosen from their size when
 /// [`WindowSearch::adapts_to`] it (then again at the configured settings
 /// when that misses a tag), and whole only when the window misses one of
 /// the tracked tags. A tag that enters the image far from the tracked ones
@@ -127,6 +187,10 @@ pub struct Tracking<S> {
     /// The last detections (with `track`), of the board's tags only once
     /// a board was searched for.
     last: Vec<TagDetection>,
+    /// How far (px) the tracked tags moved into `last` from the image
+    /// before ([`largest_motion`]); None unless `last` was found in the
+    /// tracked window.
+    motion: Option<f64>,
     /// The ids of the board last searched for ([`TagDetector::detect_board`]);
     /// None after a plain [`TagDetector::detect`].
     board_ids: Option<Vec<u32>>,
@@ -145,6 +209,7 @@ impl<S: WindowSearch> Tracking<S> {
             track,
             adapt,
             last: Vec::new(),
+            motion: None,
             board_ids: None,
             window_missed: false,
             counts: TrackCounts::default(),
@@ -162,11 +227,31 @@ impl<S: WindowSearch> Tracking<S> {
             .all(|old| found.iter().any(|new| new.id == old.id))
     }
 
-    /// The tracked window search: Some when it found every tracked tag.
+    /// The settings' tag side for a window search around `last`
+    /// ([`WindowSearch::search`]'s `smallest_side`).
+    fn window_side(&self) -> Option<f64> {
+        smallest_tag_side(&self.last).filter(|&side| self.adapt && self.search.adapts_to(side))
+    }
+
+    /// The window around the tracked tags ([`track_window`]): once their
+    /// motion between two images is known, grown by
+    /// [`MOTION_ALLOWANCE`] times it, their white border (an eighth of the
+    /// largest side: tag36h11, the family searched for) and the search's
+    /// reach ([`WindowSearch::reach_px`]), when that is less than the
+    /// margin for an unknown motion.
+    fn window(&self, width: usize, height: usize) -> Option<PixelWindow> {
+        let grow = self.motion.map(|motion| {
+            let border = largest_tag_side(&self.last).unwrap_or(f64::NAN) / 8.0;
+            MOTION_ALLOWANCE * motion + border + self.search.reach_px(self.window_side())
+        });
+        track_window(&self.last, grow, width, height)
+    }
+
+    /// The tracked window search, in the [`aligned`] window: Some when it
+    /// found every tracked tag.
     fn search_tracked(&mut self, image: &GrayImage) -> Option<Vec<TagDetection>> {
-        let window = track_window(&self.last, image.width() as usize, image.height() as usize)?;
-        let side =
-            smallest_tag_side(&self.last).filter(|&side| self.adapt && self.search.adapts_to(side));
+        let window = aligned(self.window(image.width() as usize, image.height() as usize)?);
+        let side = self.window_side();
         if side.is_some() {
             self.counts.adapted.0 += 1;
             let found = self.search.search(image, window, side);
@@ -219,6 +304,7 @@ impl<S: WindowSearch> Tracking<S> {
         } else {
             self.search_tracked(image)
         };
+        let in_window = tracked.is_some();
         let detections = match tracked {
             Some(found) => found,
             None => match self.search_whole_coarse(image) {
@@ -227,15 +313,18 @@ impl<S: WindowSearch> Tracking<S> {
             },
         };
         if self.track {
-            self.track_from(&detections);
+            self.track_from(&detections, in_window);
         }
         detections
     }
 
-    /// Track `detections`: only the board's tags when a board is searched
-    /// for.
-    fn track_from(&mut self, detections: &[TagDetection]) {
-        self.last = match &self.board_ids {
+    /// Track `detections` (found in the tracked window when `in_window`):
+    /// only the board's tags when a board is searched for. Their motion
+    /// from the last ones is kept only when they were found in the window:
+    /// a whole-image search follows a window that missed, or an image
+    /// with nothing tracked, after which the motion is unknown.
+    fn track_from(&mut self, detections: &[TagDetection], in_window: bool) {
+        let last = match &self.board_ids {
             Some(ids) => detections
                 .iter()
                 .filter(|d| ids.contains(&d.id))
@@ -243,6 +332,8 @@ impl<S: WindowSearch> Tracking<S> {
                 .collect(),
             None => detections.to_vec(),
         };
+        self.motion = largest_motion(&self.last, &last).filter(|_| in_window);
+        self.last = last;
     }
 }
 
@@ -281,7 +372,7 @@ impl<S: WindowSearch> TagDetector for Tracking<S> {
         if board_tags_found(&more, board_ids) > on_board {
             self.counts.finer.1 += 1;
             if self.track {
-                self.track_from(&more);
+                self.track_from(&more, false);
             }
             more
         } else {
@@ -291,7 +382,7 @@ impl<S: WindowSearch> TagDetector for Tracking<S> {
 
     fn tracking_window(&self, width: usize, height: usize) -> Option<PixelWindow> {
         if self.track && !self.window_missed {
-            track_window(&self.last, width, height)
+            self.window(width, height)
         } else {
             None
         }
@@ -303,7 +394,7 @@ impl<S: WindowSearch> TagDetector for Tracking<S> {
         }
         match self.search_tracked(image) {
             Some(found) => {
-                self.track_from(&found);
+                self.track_from(&found, true);
                 Some(found)
             }
             None => {
@@ -346,6 +437,7 @@ mod tests {
     struct FixedTags {
         tags: Vec<TagDetection>,
         searched_px: usize,
+        reach: f64,
     }
 
     fn tag(id: u32, x: f64, y: f64, side: f64) -> TagDetection {
@@ -385,6 +477,10 @@ mod tests {
             false
         }
 
+        fn reach_px(&self, _smallest_side: Option<f64>) -> f64 {
+            self.reach
+        }
+
         fn describe(&self) -> String {
             "fixed".into()
         }
@@ -409,6 +505,7 @@ mod tests {
             FixedTags {
                 tags,
                 searched_px: 0,
+                reach: 0.0,
             },
             true,
             false,
@@ -430,14 +527,73 @@ mod tests {
             window.x0 >= 300 && window.x1 <= 620 && window.y0 >= 200 && window.y1 <= 520,
             "{window:?}"
         );
+        let mut searched = 1000 * 800;
         for frame in 0..5 {
+            searched += aligned(tracking.tracking_window(1000, 800).unwrap()).area();
             let found = tracking
                 .detect_tracked(&image)
                 .expect("the window finds the board");
             assert_eq!(board_tags_found(&found, &board), 9, "frame {frame}");
         }
         assert_eq!(tracking.counts().whole, 1);
-        assert_eq!(tracking.search.searched_px, 1000 * 800 + 5 * window.area());
+        assert_eq!(tracking.search.searched_px, searched);
+    }
+
+    /// Once the tags' motion between two images is known, the window
+    /// leaves room for twice it, their white border (5 px for 40 px tags)
+    /// and the search's reach (3 px here); a motion beyond that loses them,
+    /// the image is searched whole, and the next window is the one for an
+    /// unknown motion again.
+    #[test]
+    fn the_window_leaves_room_for_twice_the_last_motion() {
+        let image = GrayImage::new(1000, 800);
+        let board: Vec<u32> = (0..9).collect();
+        let mut tracking = scene();
+        tracking.search.reach = 3.0;
+        let shift = |tracking: &mut Tracking<FixedTags>, dx: f64| {
+            for t in tracking.search.tags.iter_mut().filter(|t| t.id < 9) {
+                t.corners.iter_mut().for_each(|c| c.x += dx);
+            }
+        };
+        tracking.detect_board(&image, &board);
+        let unknown = track_window(&tracking.last, None, 1000, 800);
+        assert_eq!(tracking.tracking_window(1000, 800), unknown);
+        for (dx, grow) in [(3.0, 2.0 * 3.0 + 5.0 + 3.0), (6.0, 2.0 * 6.0 + 5.0 + 3.0)] {
+            shift(&mut tracking, dx);
+            assert!(
+                tracking.detect_tracked(&image).is_some(),
+                "a shift of {dx} px"
+            );
+            assert_eq!(tracking.motion, Some(dx));
+            let expected = track_window(&tracking.last, Some(grow), 1000, 800);
+            assert_eq!(tracking.tracking_window(1000, 800), expected, "{dx}");
+            assert!(expected.unwrap().area() < unknown.unwrap().area());
+        }
+        // 21 px is more than the window's 20 px of room.
+        shift(&mut tracking, 21.0);
+        assert_eq!(tracking.detect_tracked(&image), None);
+        assert_eq!(
+            board_tags_found(&tracking.detect_board(&image, &board), &board),
+            9
+        );
+        assert_eq!(tracking.counts().whole, 2);
+        assert_eq!(tracking.motion, None);
+        let unknown = track_window(&tracking.last, None, 1000, 800);
+        assert_eq!(tracking.tracking_window(1000, 800), unknown);
+    }
+
+    /// The largest motion is over the tags in both sets, matched by id;
+    /// none without a common tag; NaN when a corner is.
+    #[test]
+    fn the_largest_motion_is_over_common_tags() {
+        let before = [tag(1, 0.0, 0.0, 10.0), tag(2, 100.0, 0.0, 10.0)];
+        let after = [tag(2, 104.0, 3.0, 10.0), tag(3, 0.0, 0.0, 10.0)];
+        assert_eq!(largest_motion(&before, &after), Some(5.0));
+        assert_eq!(largest_motion(&before, &[tag(3, 0.0, 0.0, 10.0)]), None);
+        let mut broken = tag(1, 0.0, 0.0, 10.0);
+        broken.corners[2].x = f64::NAN;
+        let moved = largest_motion(&before, &[broken, tag(2, 130.0, 0.0, 10.0)]);
+        assert!(moved.is_some_and(f64::is_nan), "{moved:?}");
     }
 
     /// A plain detection tracks every tag it found: the window then spans
