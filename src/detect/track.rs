@@ -99,6 +99,32 @@ pub fn largest_motion(before: &[TagDetection], after: &[TagDetection]) -> Option
         .reduce(max)
 }
 
+/// Whether `tag`, with its white border (an eighth of its largest side
+/// beyond its corners' bounding box), lies inside `window` of a `width` ×
+/// `height` image; sides of the window on the image's edges hold anything
+/// (a tag can be found cut by the image's edge, never by a window's).
+pub fn holds_tag(window: PixelWindow, tag: &TagDetection, width: usize, height: usize) -> bool {
+    if !tag
+        .corners
+        .iter()
+        .all(|p| p.x.is_finite() && p.y.is_finite())
+    {
+        return false;
+    }
+    let border = largest_tag_side(std::slice::from_ref(tag)).unwrap_or(0.0) / 8.0;
+    let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+    for p in tag.corners {
+        lo = [lo[0].min(p.x - border), lo[1].min(p.y - border)];
+        hi = [hi[0].max(p.x + border), hi[1].max(p.y + border)];
+    }
+    // Pixel centres at integers: the window holds [x0 − ½, x1 − ½).
+    let within = |lo: f64, hi: f64, start: usize, end: usize, size: usize| {
+        (start == 0 || lo >= start as f64 - 0.5) && (end == size || hi <= end as f64 - 0.5)
+    };
+    within(lo[0], hi[0], window.x0, window.x1, width)
+        && within(lo[1], hi[1], window.y0, window.y1, height)
+}
+
 /// The largest side (px) of any of `detections`' quads; None without any.
 fn largest_tag_side(detections: &[TagDetection]) -> Option<f64> {
     detections
@@ -221,10 +247,22 @@ impl<S: WindowSearch> Tracking<S> {
         self.counts
     }
 
-    fn covers_last(&self, found: &[TagDetection]) -> bool {
-        self.last
-            .iter()
-            .all(|old| found.iter().any(|new| new.id == old.id))
+    /// Whether `found` in `window` (of a `width` × `height` image) has
+    /// every tracked tag, each with its white border inside the window
+    /// ([`holds_tag`]): one beyond it was made partly from pixels the
+    /// window did not have.
+    fn covers_last(
+        &self,
+        found: &[TagDetection],
+        window: PixelWindow,
+        width: usize,
+        height: usize,
+    ) -> bool {
+        self.last.iter().all(|old| {
+            found
+                .iter()
+                .any(|new| new.id == old.id && holds_tag(window, new, width, height))
+        })
     }
 
     /// The settings' tag side for a window search around `last`
@@ -233,35 +271,41 @@ impl<S: WindowSearch> Tracking<S> {
         smallest_tag_side(&self.last).filter(|&side| self.adapt && self.search.adapts_to(side))
     }
 
-    /// The window around the tracked tags ([`track_window`]): once their
-    /// motion between two images is known, grown by
-    /// [`MOTION_ALLOWANCE`] times it, their white border (an eighth of the
-    /// largest side: tag36h11, the family searched for) and the search's
-    /// reach ([`WindowSearch::reach_px`]), when that is less than the
-    /// margin for an unknown motion.
+    /// The window around the tracked tags ([`track_window`]), the part of
+    /// the image its search needs: once their motion between two images
+    /// is known, grown by [`MOTION_ALLOWANCE`] times it, their white
+    /// border (an eighth of the largest side: tag36h11, the family
+    /// searched for) and the search's reach ([`WindowSearch::reach_px`]),
+    /// when that is less than the margin for an unknown motion; the rows
+    /// and columns that [`aligned`] adds are then beyond that reach. While
+    /// the motion is unknown, the aligned window itself.
     fn window(&self, width: usize, height: usize) -> Option<PixelWindow> {
-        let grow = self.motion.map(|motion| {
-            let border = largest_tag_side(&self.last).unwrap_or(f64::NAN) / 8.0;
-            MOTION_ALLOWANCE * motion + border + self.search.reach_px(self.window_side())
-        });
-        track_window(&self.last, grow, width, height)
+        let Some(motion) = self.motion else {
+            return track_window(&self.last, None, width, height).map(aligned);
+        };
+        let border = largest_tag_side(&self.last).unwrap_or(f64::NAN) / 8.0;
+        let grow = MOTION_ALLOWANCE * motion + border + self.search.reach_px(self.window_side());
+        track_window(&self.last, Some(grow), width, height)
     }
 
     /// The tracked window search, in the [`aligned`] window: Some when it
-    /// found every tracked tag.
+    /// found every tracked tag within the window ([`Tracking::window`]).
     fn search_tracked(&mut self, image: &GrayImage) -> Option<Vec<TagDetection>> {
-        let window = aligned(self.window(image.width() as usize, image.height() as usize)?);
+        let (width, height) = (image.width() as usize, image.height() as usize);
+        let needed = self.window(width, height)?;
+        let window = aligned(needed);
         let side = self.window_side();
         if side.is_some() {
             self.counts.adapted.0 += 1;
             let found = self.search.search(image, window, side);
-            if self.covers_last(&found) {
+            if self.covers_last(&found, needed, width, height) {
                 return Some(found);
             }
             self.counts.adapted.1 += 1;
         }
         let found = self.search.search(image, window, None);
-        self.covers_last(&found).then_some(found)
+        self.covers_last(&found, needed, width, height)
+            .then_some(found)
     }
 
     fn search_whole(&mut self, image: &GrayImage) -> Vec<TagDetection> {
@@ -556,7 +600,7 @@ mod tests {
             }
         };
         tracking.detect_board(&image, &board);
-        let unknown = track_window(&tracking.last, None, 1000, 800);
+        let unknown = track_window(&tracking.last, None, 1000, 800).map(aligned);
         assert_eq!(tracking.tracking_window(1000, 800), unknown);
         for (dx, grow) in [(3.0, 2.0 * 3.0 + 5.0 + 3.0), (6.0, 2.0 * 6.0 + 5.0 + 3.0)] {
             shift(&mut tracking, dx);
@@ -569,8 +613,12 @@ mod tests {
             assert_eq!(tracking.tracking_window(1000, 800), expected, "{dx}");
             assert!(expected.unwrap().area() < unknown.unwrap().area());
         }
-        // 21 px is more than the window's 20 px of room.
-        shift(&mut tracking, 21.0);
+        // 16 px to the left is within the searched window (its origin
+        // aligned from 389 down to 384, the tags now from 393) but takes
+        // their white border out of the window the search needs: a miss.
+        let needed = tracking.tracking_window(1000, 800).unwrap();
+        assert_eq!((needed.x0, aligned(needed).x0), (389, 384));
+        shift(&mut tracking, -16.0);
         assert_eq!(tracking.detect_tracked(&image), None);
         assert_eq!(
             board_tags_found(&tracking.detect_board(&image, &board), &board),
@@ -578,8 +626,37 @@ mod tests {
         );
         assert_eq!(tracking.counts().whole, 2);
         assert_eq!(tracking.motion, None);
-        let unknown = track_window(&tracking.last, None, 1000, 800);
+        let unknown = track_window(&tracking.last, None, 1000, 800).map(aligned);
         assert_eq!(tracking.tracking_window(1000, 800), unknown);
+    }
+
+    /// A window holds a tag with its white border (an eighth of its side)
+    /// inside; on the image's edges it holds what crosses them; NaN
+    /// corners are never held.
+    #[test]
+    fn a_window_holds_a_tag_with_its_border() {
+        let window = PixelWindow {
+            x0: 100,
+            y0: 100,
+            x1: 300,
+            y1: 300,
+        };
+        // A 40 px tag: 5 px of border; the window spans [99.5, 299.5).
+        assert!(holds_tag(window, &tag(1, 104.5, 104.5, 40.0), 1000, 800));
+        assert!(!holds_tag(window, &tag(1, 104.4, 150.0, 40.0), 1000, 800));
+        assert!(holds_tag(window, &tag(1, 254.5, 254.5, 40.0), 1000, 800));
+        assert!(!holds_tag(window, &tag(1, 150.0, 254.6, 40.0), 1000, 800));
+        // The same window at the image's top-left and bottom-right edges.
+        let corner = PixelWindow {
+            x0: 0,
+            y0: 0,
+            ..window
+        };
+        assert!(holds_tag(corner, &tag(1, -10.0, -10.0, 40.0), 1000, 800));
+        assert!(holds_tag(window, &tag(1, 280.0, 280.0, 40.0), 300, 300));
+        let mut broken = tag(1, 150.0, 150.0, 40.0);
+        broken.corners[1].y = f64::NAN;
+        assert!(!holds_tag(window, &broken, 1000, 800));
     }
 
     /// The largest motion is over the tags in both sets, matched by id;
