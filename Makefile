@@ -35,8 +35,8 @@ demo-all: build
 # Tests build in release mode: the same artefacts serve `make demo`, and
 # the closed-loop tests run hundreds of iterations.
 test: deps
-	$(CARGO) test --release --locked
-	$(MAKE) python-test
+	time $(CARGO) test --release --locked
+	time $(MAKE) python-test
 
 # The Python package, as the README installs it: a venv, `pip install .`
 # (maturin, from PyPI into pip's build environment, builds python/ against
