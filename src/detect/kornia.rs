@@ -214,7 +214,7 @@ impl WindowSearch for KorniaSearch {
         self.factor_for(Some(smallest_side)) != self.config.decimate as usize
     }
 
-    /// Its threshold's reach ([`super::apriltag::THRESHOLD_REACH`]) at the
+    /// Its threshold's reach (two 4-pixel tiles, as AprilTag's) at the
     /// decimation used, without a pre-blur.
     fn reach_px(&self, smallest_side: Option<f64>) -> f64 {
         super::apriltag::search_reach_px(self.factor_for(smallest_side) as f32, 0.0)
