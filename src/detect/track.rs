@@ -46,12 +46,7 @@ pub fn track_window(
     width: usize,
     height: usize,
 ) -> Option<PixelWindow> {
-    let points = detections.iter().flat_map(|d| d.corners);
-    let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
-    for p in points {
-        lo = [lo[0].min(p.x), lo[1].min(p.y)];
-        hi = [hi[0].max(p.x), hi[1].max(p.y)];
-    }
+    let (lo, hi) = corner_box(detections);
     if !(lo[0] <= hi[0] && lo[1] <= hi[1]) {
         return None;
     }
@@ -111,12 +106,10 @@ pub fn holds_tag(window: PixelWindow, tag: &TagDetection, width: usize, height: 
     {
         return false;
     }
-    let border = largest_tag_side(std::slice::from_ref(tag)).unwrap_or(0.0) / 8.0;
-    let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
-    for p in tag.corners {
-        lo = [lo[0].min(p.x - border), lo[1].min(p.y - border)];
-        hi = [hi[0].max(p.x + border), hi[1].max(p.y + border)];
-    }
+    let tag = std::slice::from_ref(tag);
+    let border = largest_tag_side(tag).unwrap_or(0.0) / 8.0;
+    let (lo, hi) = corner_box(tag);
+    let (lo, hi) = (lo.map(|v| v - border), hi.map(|v| v + border));
     // Pixel centres at integers: the window holds [x0 − ½, x1 − ½).
     let within = |lo: f64, hi: f64, start: usize, end: usize, size: usize| {
         (start == 0 || lo >= start as f64 - 0.5) && (end == size || hi <= end as f64 - 0.5)
@@ -125,20 +118,32 @@ pub fn holds_tag(window: PixelWindow, tag: &TagDetection, width: usize, height: 
         && within(lo[1], hi[1], window.y0, window.y1, height)
 }
 
-/// The largest side (px) of any of `detections`' quads; None without any.
-fn largest_tag_side(detections: &[TagDetection]) -> Option<f64> {
+/// The bounding box (lowest and highest x and y) of `detections`'
+/// corners; empty (lo > hi) without any.
+fn corner_box(detections: &[TagDetection]) -> ([f64; 2], [f64; 2]) {
+    let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+    for p in detections.iter().flat_map(|d| d.corners) {
+        lo = [lo[0].min(p.x), lo[1].min(p.y)];
+        hi = [hi[0].max(p.x), hi[1].max(p.y)];
+    }
+    (lo, hi)
+}
+
+/// The sides (px) of `detections`' quads.
+fn tag_sides(detections: &[TagDetection]) -> impl Iterator<Item = f64> + '_ {
     detections
         .iter()
         .flat_map(|d| (0..4).map(move |k| (d.corners[k] - d.corners[(k + 1) % 4]).norm()))
-        .reduce(f64::max)
+}
+
+/// The largest side (px) of any of `detections`' quads; None without any.
+fn largest_tag_side(detections: &[TagDetection]) -> Option<f64> {
+    tag_sides(detections).reduce(f64::max)
 }
 
 /// The shortest side (px) of any of `detections`' quads; None without any.
 pub fn smallest_tag_side(detections: &[TagDetection]) -> Option<f64> {
-    detections
-        .iter()
-        .flat_map(|d| (0..4).map(move |k| (d.corners[k] - d.corners[(k + 1) % 4]).norm()))
-        .reduce(f64::min)
+    tag_sides(detections).reduce(f64::min)
 }
 
 /// A detector that can search part of an image.
