@@ -33,9 +33,13 @@ demo-all: build
 	./target/release/vsphere simulate --all datasets/scenarios --out runs
 
 # Tests build in release mode: the same artefacts serve `make demo`, and
-# the closed-loop tests run hundreds of iterations.
+# the closed-loop tests run hundreds of iterations. Both build the whole
+# workspace, so that the library's dependencies get the features the
+# Python package adds (numpy's num-complex and ndarray's matrixmultiply)
+# and maturin's build of the package reuses the library built here rather
+# than building it, kornia and nalgebra again.
 test: deps
-	time $(CARGO) test --release --locked
+	time $(CARGO) test --release --locked --workspace
 	time $(MAKE) python-test
 
 # The Python package, as the README installs it: a venv, `pip install .`
@@ -50,7 +54,7 @@ test: deps
 # vsphere-opencv, which VSPHERE_OPENCV names (or PATH holds).
 PY_VENV := target/python-venv
 python-test: deps
-	$(CARGO) build --release --locked
+	$(CARGO) build --release --locked --workspace
 	[ -x $(PY_VENV)/bin/python ] || python3 -m venv $(PY_VENV)
 	$(PY_VENV)/bin/pip install --quiet --disable-pip-version-check pytest pandas \
 	  mcap mcap-ros2-support zstandard lz4 pillow jsonschema
