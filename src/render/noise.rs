@@ -99,6 +99,62 @@ impl FrameNoise<'_> {
     }
 }
 
+/// Bits of a [`PixelNormals`] draw: its table has 2¹² entries (16 KB,
+/// which stays in the first-level cache; a 2¹⁶-entry table's lookups
+/// missed it and took half of an exposure's time).
+const NORMAL_BITS: u32 = 12;
+const NORMAL_LEN: usize = 1 << NORMAL_BITS;
+
+/// Two independent standard normal draws per pixel of one frame: pixel
+/// `i`'s are the entries of the unit normal table at the lowest and the
+/// next 12 bits of splitmix64's finaliser of the frame's key plus `i`
+/// times an odd constant. One hash per pixel, and no rejection, branch or
+/// logarithm (a ziggurat pair took more than twice as long).
+///
+/// Entry j of the table is the mean of N(0, 1) over its j-th of 2¹²
+/// equiprobable slices, (φ(Φ⁻¹(j / 2¹²)) − φ(Φ⁻¹((j + 1) / 2¹²))) 2¹²: a
+/// draw has the law's mean exactly, its variance to 4e-5 (what a slice's
+/// spread lacks), and is at most 3.74 from 0 (the outer slices' means).
+#[derive(Debug, Clone, Copy)]
+pub struct PixelNormals {
+    key: u64,
+    table: &'static [f32; NORMAL_LEN],
+}
+
+impl PixelNormals {
+    /// The draws of the frame whose noise key is `key` ([`frame_key`]).
+    pub fn new(key: u64) -> Self {
+        static TABLE: std::sync::OnceLock<[f32; NORMAL_LEN]> = std::sync::OnceLock::new();
+        Self {
+            key,
+            table: TABLE.get_or_init(slice_means),
+        }
+    }
+
+    /// The two draws of pixel `index` (row-major).
+    #[inline]
+    pub fn pair(&self, index: usize) -> (f32, f32) {
+        let bits = finalise(
+            self.key
+                .wrapping_add((index as u64).wrapping_mul(GROUP_STEP)),
+        );
+        let at = |shift: u32| self.table[(bits >> shift) as usize & (NORMAL_LEN - 1)];
+        (at(0), at(NORMAL_BITS))
+    }
+}
+
+/// The means of N(0, 1) over its 2¹² equiprobable slices, lowest first
+/// ([`PixelNormals`]).
+fn slice_means() -> [f32; NORMAL_LEN] {
+    let density = |z: f64| (-0.5 * z * z).exp() / (2.0 * std::f64::consts::PI).sqrt();
+    // φ at the slices' bounds, 0 at ±∞.
+    let bound_density = |j: usize| match j {
+        0 | NORMAL_LEN => 0.0,
+        _ => density(standard_normal_quantile(j as f64 / NORMAL_LEN as f64)),
+    };
+    std::array::from_fn(|j| ((bound_density(j) - bound_density(j + 1)) * NORMAL_LEN as f64) as f32)
+}
+
 /// The key of frame `shot` of a renderer seeded with `seed`, for the noise
 /// stream `stream` (streams of one frame are independent).
 pub fn frame_key(seed: u64, shot: u64, stream: u64) -> u64 {
@@ -334,6 +390,77 @@ mod tests {
         let mut added = light[..3].to_vec();
         frame.add(1, &mut added);
         assert_eq!(short, added.iter().map(|&v| byte(v)).collect::<Vec<_>>());
+    }
+
+    /// The slices' means: symmetric and increasing, the law's mean and
+    /// variance (0.99997, less than 1: a slice's own spread is lost), the
+    /// central slices' at their quantiles and the outer ones' at
+    /// E[z | z > Φ⁻¹(1 − 2⁻¹²)] (3.7392, by Simpson's rule independently
+    /// of the quantile function; Python's `statistics.NormalDist` gives
+    /// 3.739232 and a variance of 0.999969).
+    #[test]
+    fn the_normal_table_holds_the_means_of_equiprobable_slices() {
+        let table = slice_means();
+        let n = NORMAL_LEN as f64;
+        assert!(table.windows(2).all(|w| w[0] < w[1]));
+        for j in 0..NORMAL_LEN {
+            assert!((table[j] + table[NORMAL_LEN - 1 - j]).abs() < 1e-5, "{j}");
+        }
+        let mean = table.iter().map(|&z| f64::from(z)).sum::<f64>() / n;
+        let var = table.iter().map(|&z| f64::from(z).powi(2)).sum::<f64>() / n;
+        assert!(mean.abs() < 1e-7, "mean {mean}");
+        assert!((var - 0.999_969).abs() < 2e-6, "variance {var}");
+        let middle = standard_normal_quantile((2048.0 + 0.5) / n);
+        assert!((f64::from(table[2048]) - middle).abs() < 1e-6);
+        // E[z | z > a] = φ(a) / (1 − Φ(a)), with a = Φ⁻¹(1 − 1/n) found
+        // by bisection on the Simpson Φ.
+        let (mut lo, mut hi) = (3.0, 4.5);
+        for _ in 0..60 {
+            let mid = 0.5 * (lo + hi);
+            if cdf(mid) < 1.0 - 1.0 / n {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        let density = (-0.5 * lo * lo).exp() / (2.0 * std::f64::consts::PI).sqrt();
+        let outer = density * n;
+        assert!((outer - 3.739_232).abs() < 1e-5, "{outer}");
+        assert!((f64::from(table[NORMAL_LEN - 1]) - outer).abs() < 1e-4);
+    }
+
+    /// Pixel i's pair is the table's entries at the lowest 12 bits and the
+    /// next 12 of the hash of i; its draws are uncorrelated with each
+    /// other and with their neighbours', and depend on the key.
+    #[test]
+    fn a_pixels_normals_are_its_hashs_two_lowest_entries() {
+        let normals = PixelNormals::new(21);
+        let table = slice_means();
+        for i in [0usize, 1, 2, 4095, 1 << 20] {
+            let bits = finalise(21u64.wrapping_add((i as u64).wrapping_mul(GROUP_STEP)));
+            let expected = (
+                table[(bits & 0xfff) as usize],
+                table[((bits >> 12) & 0xfff) as usize],
+            );
+            assert_eq!(normals.pair(i), expected, "pixel {i}");
+        }
+        let m = 1_000_000;
+        let pairs: Vec<(f64, f64)> = (0..m)
+            .map(|i| {
+                let (a, b) = normals.pair(i);
+                (f64::from(a), f64::from(b))
+            })
+            .collect();
+        let bound = 4.0 / (m as f64).sqrt();
+        let mean = |f: &dyn Fn(usize) -> f64| (0..m - 1).map(f).sum::<f64>() / (m - 1) as f64;
+        for (what, rho) in [
+            ("shot with read", mean(&|i| pairs[i].0 * pairs[i].1)),
+            ("next pixel's shot", mean(&|i| pairs[i].0 * pairs[i + 1].0)),
+            ("next pixel's read", mean(&|i| pairs[i].1 * pairs[i + 1].1)),
+        ] {
+            assert!(rho.abs() < bound, "{what}: ρ = {rho}");
+        }
+        assert_ne!(PixelNormals::new(22).pair(5), normals.pair(5));
     }
 
     #[test]

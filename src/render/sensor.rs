@@ -1,8 +1,8 @@
 //! The sensor and the camera's output: Poisson–Gaussian noise, the
 //! converter's bit depth, the response curve (gamma), JPEG compression.
 
-use super::noise::PixelRng;
-use rand_distr::{Distribution, Normal, Poisson, StandardNormal};
+use super::noise::{PixelNormals, PixelRng};
+use rand_distr::{Distribution, Poisson};
 use serde::{Deserialize, Serialize};
 
 /// Options of the sensor. Grey levels are on the 8-bit scale throughout:
@@ -60,36 +60,42 @@ impl SensorConfig {
     /// Add the shot and read noise to `values`, the light levels of the
     /// pixels `first..` (row-major indices) of the frame whose noise key
     /// is `key`: a pixel's noise depends on the key and its index only
-    /// (a splitmix64 stream seeded by both), so a window of a frame has the noise of the whole
+    /// (hashes of both), so a window of a frame has the noise of the whole
     /// frame there.
     ///
     /// The shot noise draws the electrons from the Poisson law of mean
-    /// λ = v / K below [`NORMAL_ELECTRONS`], and from its normal limit
-    /// N(λ, λ) rounded to whole electrons at and above it (the same mean
-    /// and variance, to 1/12 electron², and a skewness 1/√λ ≤ 0.1 that the
-    /// normal law lacks); the read noise is Gaussian.
+    /// λ = v / K below [`NORMAL_ELECTRONS`] (a splitmix64 stream of the
+    /// pixel), and from its normal limit N(λ, λ) rounded to whole
+    /// electrons at and above it (the same mean and variance, to 1/12
+    /// electron², and a skewness 1/√λ ≤ 0.1 that the normal law lacks);
+    /// the read noise is Gaussian. The normal draws are the pixel's pair of
+    /// [`PixelNormals`] (shot, then read), within ±3.74σ. In f32:
+    /// its 2⁻²⁴ relative step is far below the shot noise's 1/√λ at every
+    /// count the 8-bit scale and a gain above 1e-9 give.
     pub fn expose(&self, key: u64, first: usize, values: &mut [f32]) {
         if self.gain <= 0.0 && self.read_noise <= 0.0 {
             return;
         }
-        let read = Normal::new(0.0f32, self.read_noise as f32)
-            .ok()
-            .filter(|_| self.read_noise > 0.0);
-        for (i, v) in values.iter_mut().enumerate() {
-            let mut rng = PixelRng::new(key, first + i);
+        let normals = PixelNormals::new(key);
+        let read = self.read_noise.max(0.0) as f32;
+        let gain = self.gain as f32;
+        let per_electron = (1.0 / self.gain) as f32;
+        for (index, v) in (first..).zip(values.iter_mut()) {
+            let (shot, read_z) = normals.pair(index);
             if self.gain > 0.0 {
-                let electrons = f64::from(v.max(0.0)) / self.gain;
-                let drawn = if electrons >= NORMAL_ELECTRONS {
-                    let z: f64 = StandardNormal.sample(&mut rng);
-                    round_half_away(electrons + electrons.sqrt() * z).max(0.0)
+                let electrons = v.max(0.0) * per_electron;
+                let drawn = if electrons >= NORMAL_ELECTRONS as f32 {
+                    round_positive(electrons + electrons.sqrt() * shot)
                 } else {
                     // Poisson::new fails only for λ ≤ 0 (no light, no shot).
-                    Poisson::new(electrons).map_or(0.0, |law| law.sample(&mut rng))
+                    Poisson::new(f64::from(electrons))
+                        .map_or(0.0, |law| law.sample(&mut PixelRng::new(key, index)))
+                        as f32
                 };
-                *v = (drawn * self.gain) as f32;
+                *v = drawn * gain;
             }
-            if let Some(read) = &read {
-                *v += read.sample(&mut rng);
+            if read > 0.0 {
+                *v += read * read_z;
             }
         }
     }
@@ -169,27 +175,18 @@ impl SensorConfig {
     }
 }
 
-/// `x.round()` (half away from zero), to the bit, without the library
-/// call Rust makes for it on x86-64 without SSE4.1 (it was a tenth of an
-/// exposure's time): below 2⁵² the truncation `x as i64` is exact, and so
-/// is the fraction `x − trunc(x)`, which decides the step. ±0 take the sign
-/// of `x`, as `round` gives it; NaN, infinities and larger values (all
-/// whole already) go through `round`.
+/// `x.round()` for the electrons drawn ([`SensorConfig::expose`]: x > 0),
+/// to the bit, without the library call Rust makes for it on x86-64
+/// without SSE4.1: below 2²³ the truncation `x as i32` is exact, and so is
+/// the fraction `x − trunc(x)`, which decides the step; larger values
+/// are whole already. NaN gives 0 (an `as` cast's).
 #[inline]
-fn round_half_away(x: f64) -> f64 {
-    if x.abs() < 4_503_599_627_370_496.0 {
-        let whole = x as i64 as f64;
-        let fraction = x - whole;
-        let step = if fraction >= 0.5 {
-            1.0
-        } else if fraction <= -0.5 {
-            -1.0
-        } else {
-            0.0
-        };
-        (whole + step).copysign(x)
+fn round_positive(x: f32) -> f32 {
+    if x < 8_388_608.0 {
+        let whole = x as i32 as f32;
+        whole + f32::from(u8::from(x - whole >= 0.5))
     } else {
-        x.round()
+        x
     }
 }
 
@@ -277,68 +274,52 @@ mod tests {
         }
     }
 
-    /// The inline rounding equals `round` to the bit, at the halves, next
-    /// to them, at ±0, near the exactness limit and beyond it, and on NaN.
+    /// The inline rounding equals `round` to the bit over positive f32:
+    /// at the halves and next to them, one f32 in 97 of [0, 2²⁵], at and
+    /// beyond 2²³, and at infinity.
     #[test]
     fn the_inline_rounding_equals_round_to_the_bit() {
-        let mut specials: Vec<f64> = vec![
-            0.0,
-            -0.0,
-            0.5,
-            -0.5,
-            1.5,
-            -1.5,
-            2.5,
-            -2.5,
-            0.3,
-            -0.3,
-            0.7,
-            -0.7,
-            0.49999999999999994,
-            -0.49999999999999994,
-            4503599627370495.5,
-            -4503599627370495.5,
-            4503599627370496.0,
-            1e300,
-            -1e300,
-            f64::INFINITY,
-            f64::NEG_INFINITY,
-            f64::MIN_POSITIVE,
-            -f64::MIN_POSITIVE,
-        ];
-        for k in -2000..2000 {
-            let half = k as f64 + 0.5;
-            specials.extend([half, half.next_up(), half.next_down()]);
-        }
-        let mut state = 0x1234_5678_9abc_def0u64;
-        for _ in 0..200_000 {
-            state = state
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            specials.push(f64::from_bits(state));
-            specials.push((state >> 11) as f64 / (1u64 << 42) as f64 - 1024.0);
-        }
-        for x in specials {
-            let (ours, theirs) = (round_half_away(x), x.round());
-            assert!(
-                ours.to_bits() == theirs.to_bits() || (ours.is_nan() && theirs.is_nan()),
-                "{x:e}: {ours:e} against {theirs:e}"
-            );
-            let x = x as f32;
-            let (ours, theirs) = (round_half_away(f64::from(x)) as f32, x.round());
-            assert!(
-                ours.to_bits() == theirs.to_bits() || (ours.is_nan() && theirs.is_nan()),
-                "{x:e}: {ours:e} against {theirs:e}"
-            );
-        }
-        for k in -2000..2000 {
+        let mut values: Vec<f32> = (0..=33_554_432f32.to_bits())
+            .step_by(97)
+            .map(f32::from_bits)
+            .collect();
+        for k in 0..20_000 {
             let half = k as f32 + 0.5;
-            for x in [half, half.next_up(), half.next_down(), 0.49999997f32] {
-                let ours = round_half_away(f64::from(x)) as f32;
-                assert_eq!(ours.to_bits(), x.round().to_bits(), "{x:e}");
-            }
+            values.extend([half, half.next_up(), half.next_down()]);
         }
-        assert!(round_half_away(f64::NAN).is_nan());
+        values.extend([0.49999997, 8_388_607.5, 8_388_608.0, 1e30, f32::INFINITY]);
+        for x in values {
+            assert_eq!(round_positive(x).to_bits(), x.round().to_bits(), "{x:e}");
+        }
+    }
+
+    /// Above the normal limit a pixel's level is K round(λ + √λ z) + σ z′
+    /// for the pair (z, z′) of its index, exactly; no light is no shot.
+    #[test]
+    fn a_pixel_is_exposed_with_its_pair_of_normals() {
+        let sensor = SensorConfig {
+            gain: 0.06,
+            read_noise: 0.5,
+            ..Default::default()
+        };
+        let levels: Vec<f32> = (0..300).map(|i| 10.0 + 0.8 * i as f32).collect();
+        let mut exposed = levels.clone();
+        sensor.expose(5, 777, &mut exposed);
+        let normals = PixelNormals::new(5);
+        for (i, (&level, &out)) in levels.iter().zip(&exposed).enumerate() {
+            let (z, z_read) = normals.pair(777 + i);
+            let lambda = level / 0.06f32;
+            assert!(lambda >= NORMAL_ELECTRONS as f32);
+            let electrons = (lambda + lambda.sqrt() * z).round();
+            assert_eq!(out, electrons * 0.06f32 + 0.5 * z_read, "pixel {i}");
+        }
+        let mut dark = vec![0.0f32, -3.0, f32::NAN];
+        SensorConfig {
+            read_noise: 0.0,
+            ..sensor
+        }
+        .expose(5, 0, &mut dark);
+        assert_eq!(dark, [0.0; 3]);
     }
 
     #[test]
