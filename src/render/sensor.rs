@@ -68,8 +68,9 @@ impl SensorConfig {
     /// pixel), and from its normal limit N(λ, λ) rounded to whole
     /// electrons at and above it (the same mean and variance, to 1/12
     /// electron², and a skewness 1/√λ ≤ 0.1 that the normal law lacks);
-    /// the read noise is Gaussian. The normal draws are the pixel's pair of
-    /// [`PixelNormals`] (shot, then read), within ±3.74σ. In f32:
+    /// the read noise is Gaussian. The normal draws are the pixel's pair
+    /// (shot, then read) from one hash of the key and its index and a
+    /// table of the normal law's 2¹² slice means, within ±3.74σ. In f32:
     /// its 2⁻²⁴ relative step is far below the shot noise's 1/√λ at every
     /// count the 8-bit scale and a gain above 1e-9 give.
     pub fn expose(&self, key: u64, first: usize, values: &mut [f32]) {
