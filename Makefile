@@ -86,7 +86,7 @@ speed: build
 
 # docs/realism.md and docs/realism/: every renderer effect alone and all
 # together against the corners and the closed loop, and where motion blur,
-# shot noise and the mirror's body break it (about 15 min on 2 cores).
+# shot noise and the mirror's body break it (about 4 min on 2 cores).
 realism: build
 	./target/release/vsphere realism-study --out docs/realism --report docs/realism.md
 
