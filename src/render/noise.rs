@@ -92,10 +92,7 @@ impl FrameNoise<'_> {
     /// The 64 hashed bits of pixel group `group` (pixels 4g..4g + 3).
     #[inline]
     fn group_bits(&self, group: usize) -> u64 {
-        finalise(
-            self.key
-                .wrapping_add((group as u64).wrapping_mul(GROUP_STEP)),
-        )
+        counter_hash(self.key, group)
     }
 }
 
@@ -134,10 +131,7 @@ impl PixelNormals {
     /// The two draws of pixel `index` (row-major).
     #[inline]
     pub fn pair(&self, index: usize) -> (f32, f32) {
-        let bits = finalise(
-            self.key
-                .wrapping_add((index as u64).wrapping_mul(GROUP_STEP)),
-        );
+        let bits = counter_hash(self.key, index);
         let at = |shift: u32| self.table[(bits >> shift) as usize & (NORMAL_LEN - 1)];
         (at(0), at(NORMAL_BITS))
     }
@@ -153,6 +147,14 @@ fn slice_means() -> [f32; NORMAL_LEN] {
         _ => density(standard_normal_quantile(j as f64 / NORMAL_LEN as f64)),
     };
     std::array::from_fn(|j| ((bound_density(j) - bound_density(j + 1)) * NORMAL_LEN as f64) as f32)
+}
+
+/// The 64 hashed bits of counter `i` of the stream `key`: splitmix64's
+/// finaliser of the key plus `i` times an odd constant (a pixel group's
+/// for [`FrameNoise`], a pixel's for [`PixelNormals`]).
+#[inline]
+fn counter_hash(key: u64, i: usize) -> u64 {
+    finalise(key.wrapping_add((i as u64).wrapping_mul(GROUP_STEP)))
 }
 
 /// The key of frame `shot` of a renderer seeded with `seed`, for the noise
