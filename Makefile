@@ -33,13 +33,9 @@ demo-all: build
 	./target/release/vsphere simulate --all datasets/scenarios --out runs
 
 # Tests build in release mode: the same artefacts serve `make demo`, and
-# the closed-loop tests run hundreds of iterations. Both build the whole
-# workspace, so that the library's dependencies get the features the
-# Python package adds (numpy's num-complex and ndarray's matrixmultiply)
-# and maturin's build of the package reuses the library built here rather
-# than building it, kornia and nalgebra again.
+# the closed-loop tests run hundreds of iterations.
 test: deps
-	time $(CARGO) test --release --locked --workspace
+	time $(CARGO) test --release --locked
 	time $(MAKE) python-test
 
 # The Python package, as the README installs it: a venv, `pip install .`
@@ -53,6 +49,11 @@ test: deps
 # channel's schema. The package reads and writes videos through the helper
 # vsphere-opencv, which VSPHERE_OPENCV names (or PATH holds).
 PY_VENV := target/python-venv
+# The build here covers the whole workspace, so that the library's
+# dependencies get the features the Python package adds (numpy's
+# num-complex and ndarray's matrixmultiply) and maturin's build finds the
+# library, kornia and nalgebra already built. The test build above cannot
+# serve: the dev-dependencies add features of their own.
 python-test: deps
 	$(CARGO) build --release --locked --workspace
 	[ -x $(PY_VENV)/bin/python ] || python3 -m venv $(PY_VENV)
