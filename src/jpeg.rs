@@ -17,6 +17,11 @@
 //! 8-bit samples, one interleaved scan (or one component), restart
 //! intervals; the first component (Y) is decoded, the others only parsed.
 //! Progressive, arithmetic-coded and 12-bit files are refused.
+//!
+//! [`lossy_luma`] is what baseline JPEG makes of a grey image, the way the
+//! renderer's sensor compresses its frames: the encoder's lossy step and
+//! this decoder's, without the entropy coding between them (lossless, so
+//! nothing is lost by leaving it out).
 
 use crate::render::GrayImage;
 use thiserror::Error;
@@ -67,6 +72,123 @@ const NATURAL: [usize; 64] = {
     }
     order
 };
+
+/// The luminance quantisation table of ITU-T T.81 Annex K (Table K.1),
+/// row-major (row: vertical frequency), the table libjpeg and the
+/// encoders that follow it scale by quality.
+const ANNEX_K_LUMA: [u16; 64] = [
+    16, 11, 10, 16, 24, 40, 51, 61, //
+    12, 12, 14, 19, 26, 58, 60, 55, //
+    14, 13, 16, 24, 40, 57, 69, 56, //
+    14, 17, 22, 29, 51, 87, 80, 62, //
+    18, 22, 37, 56, 68, 109, 103, 77, //
+    24, 35, 55, 64, 81, 104, 113, 92, //
+    49, 64, 78, 87, 103, 121, 120, 101, //
+    72, 92, 95, 98, 112, 100, 103, 99,
+];
+
+/// The luminance quantisation steps of baseline JPEG at `quality` (1..=100,
+/// clamped), row-major: the Annex K table scaled as libjpeg scales it
+/// (by 5000 / q % below quality 50, by 200 − 2q % from 50), rounded to
+/// nearest and kept within 1..=255 for 8-bit tables: the steps
+/// libjpeg-turbo and the `image` crate's encoder write
+/// (`the_quantisation_steps_are_those_encoders_write`).
+pub fn luma_quantization(quality: u8) -> [u16; 64] {
+    let q = u32::from(quality.clamp(1, 100));
+    let percent = if q < 50 { 5000 / q } else { 200 - 2 * q };
+    ANNEX_K_LUMA.map(|step| ((u32::from(step) * percent + 50) / 100).clamp(1, 255) as u16)
+}
+
+/// The 8-point DCT of T.81 A.3.3 as a matrix: `basis[u][x]` = C(u)/2 ·
+/// cos((2x + 1)uπ/16), C(0) = 1/√2 and 1 otherwise, so that a block's
+/// coefficients are `basis · block · basisᵀ`.
+fn dct_basis() -> [[f32; 8]; 8] {
+    std::array::from_fn(|u| {
+        let c = if u == 0 {
+            std::f64::consts::FRAC_1_SQRT_2
+        } else {
+            1.0
+        };
+        std::array::from_fn(|x| {
+            let angle = (2 * x + 1) as f64 * u as f64 * std::f64::consts::PI / 16.0;
+            (0.5 * c * angle.cos()) as f32
+        })
+    })
+}
+
+/// `x` rounded to the nearest integer, halves away from zero, without the
+/// library call `f32::round` is on baseline x86-64 (|x| < 2³¹ here: DCT
+/// coefficients of 8-bit samples are within ±2048).
+#[inline]
+fn round_to_int(x: f32) -> i32 {
+    let magnitude = (x.abs() + 0.5) as i32;
+    if x < 0.0 {
+        -magnitude
+    } else {
+        magnitude
+    }
+}
+
+/// The `width` × `height` grey image `pixels` (row-major) after baseline
+/// JPEG at `quality` (1..=100, clamped) and back: each 8 × 8 block of the
+/// image's grid (those on the right and bottom edges completed by
+/// repeating the last column and row, as encoders complete them) shifted
+/// by −128, transformed by the exact DCT (T.81 A.3.3, in f32), each
+/// coefficient divided by its step of [`luma_quantization`] and rounded
+/// to nearest, multiplied back, and restored by this module's inverse DCT
+/// (AprilTag's decoder's integer rounding). Encoders differ from this in
+/// their DCT's arithmetic: libjpeg-turbo's round trip differs from it on
+/// about a fifth of the pixels, by at most 5 grey levels at quality 90
+/// (`the_lossy_step_is_what_libjpeg_makes`). Each block is a function of
+/// its own pixels alone. A `pixels` of another length than
+/// `width × height` is returned unchanged.
+pub fn lossy_luma(pixels: &[u8], width: usize, height: usize, quality: u8) -> Vec<u8> {
+    if pixels.len() != width * height || pixels.is_empty() {
+        return pixels.to_vec();
+    }
+    let steps = luma_quantization(quality);
+    let inverse = steps.map(|s| 1.0 / f32::from(s));
+    let basis = dct_basis();
+    // basis_t[x][u] = basis[u][x]: both passes then add whole rows of 8,
+    // which vectorise.
+    let basis_t: [[f32; 8]; 8] = std::array::from_fn(|x| std::array::from_fn(|u| basis[u][x]));
+    let mut out = vec![0u8; pixels.len()];
+    let mut restored = [0u8; 64];
+    for by in (0..height).step_by(8) {
+        for bx in (0..width).step_by(8) {
+            // The block, level-shifted; its rows' DCT, then the columns'.
+            let mut rows = [[0f32; 8]; 8];
+            for (y, row) in rows.iter_mut().enumerate() {
+                let line = &pixels[(by + y).min(height - 1) * width..][..width];
+                for (x, b) in basis_t.iter().enumerate() {
+                    let sample = f32::from(line[(bx + x).min(width - 1)]) - 128.0;
+                    for (r, b) in row.iter_mut().zip(b) {
+                        *r += sample * b;
+                    }
+                }
+            }
+            let mut coefficients = [0i32; 64];
+            for (v, basis_v) in basis.iter().enumerate() {
+                let mut f = [0f32; 8];
+                for (b, row) in basis_v.iter().zip(&rows) {
+                    for (f, r) in f.iter_mut().zip(row) {
+                        *f += b * r;
+                    }
+                }
+                for (u, f) in f.into_iter().enumerate() {
+                    let k = v * 8 + u;
+                    coefficients[k] = round_to_int(f * inverse[k]) * i32::from(steps[k]);
+                }
+            }
+            idct(&mut coefficients, &mut restored, 8);
+            let (bw, bh) = ((width - bx).min(8), (height - by).min(8));
+            for (y, block_row) in restored.chunks_exact(8).take(bh).enumerate() {
+                out[(by + y) * width + bx..][..bw].copy_from_slice(&block_row[..bw]);
+            }
+        }
+    }
+    out
+}
 
 /// The largest image side decoded (px), and the largest pixel count.
 const MAX_SIDE: usize = 16384;
@@ -566,6 +688,198 @@ mod tests {
             "{out:?}"
         );
         assert_eq!(u16::from(out[0]) + u16::from(out[7]), 256);
+    }
+
+    /// The oracle files (tests/data/jpeg, written by Pillow's libjpeg-turbo).
+    fn oracle(name: &str) -> std::path::PathBuf {
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("tests/data/jpeg")
+            .join(name)
+    }
+
+    /// The oracle's input image: its pixels, width and height.
+    fn oracle_input() -> (Vec<u8>, usize, usize) {
+        let image = image::open(oracle("input.pgm")).unwrap().to_luma8();
+        let (w, h) = (image.width() as usize, image.height() as usize);
+        assert_eq!((w, h), (203, 77));
+        (image.into_raw(), w, h)
+    }
+
+    /// The `image` crate's baseline JPEG of `pixels` at `quality`.
+    fn image_crate_file(pixels: &[u8], width: usize, height: usize, quality: u8) -> Vec<u8> {
+        let mut out = Vec::new();
+        image::codecs::jpeg::JpegEncoder::new_with_quality(&mut out, quality)
+            .encode(
+                pixels,
+                width as u32,
+                height as u32,
+                image::ExtendedColorType::L8,
+            )
+            .unwrap();
+        out
+    }
+
+    /// The first quantisation table of a JPEG file, row-major.
+    fn first_table(file: &[u8]) -> [u16; 64] {
+        let at = file
+            .windows(2)
+            .position(|w| w == [0xFF, 0xDB])
+            .expect("a DQT segment");
+        // Length (2 bytes), precision and id (1), 64 steps in zigzag order.
+        assert_eq!(file[at + 4] >> 4, 0, "8-bit steps");
+        let mut table = [0u16; 64];
+        for (k, &step) in file[at + 5..at + 5 + 64].iter().enumerate() {
+            table[NATURAL[k]] = u16::from(step);
+        }
+        table
+    }
+
+    /// The steps are those libjpeg-turbo (Pillow's files) and the `image`
+    /// crate's encoder write, and at quality 50 the Annex K table itself.
+    #[test]
+    fn the_quantisation_steps_are_those_encoders_write() {
+        let (pixels, _, _) = oracle_input();
+        for quality in [50, 90, 95] {
+            let file = std::fs::read(oracle(&format!("pillow-q{quality}.jpg"))).unwrap();
+            assert_eq!(
+                luma_quantization(quality),
+                first_table(&file),
+                "Pillow, quality {quality}"
+            );
+        }
+        for quality in [1, 10, 25, 49, 50, 51, 75, 90, 95, 100] {
+            assert_eq!(
+                luma_quantization(quality),
+                first_table(&image_crate_file(&pixels[..64], 8, 8, quality)),
+                "image crate, quality {quality}"
+            );
+        }
+        assert_eq!(luma_quantization(50), ANNEX_K_LUMA);
+        assert_eq!(luma_quantization(100), [1; 64]);
+        assert_eq!(luma_quantization(0), luma_quantization(1));
+        // Table K.1's first row and last entry, as printed in T.81.
+        assert_eq!(&ANNEX_K_LUMA[..8], &[16, 11, 10, 16, 24, 40, 51, 61]);
+        assert_eq!(ANNEX_K_LUMA[63], 99);
+    }
+
+    /// The basis is orthonormal (the DCT is the identity's inverse up to
+    /// f32 rounding) and its first row is flat at 1/(2√2).
+    #[test]
+    fn the_dct_basis_is_orthonormal() {
+        let basis = dct_basis();
+        for (i, a) in basis.iter().enumerate() {
+            for (j, b) in basis.iter().enumerate() {
+                let dot: f32 = a.iter().zip(b).map(|(x, y)| x * y).sum();
+                let expected = if i == j { 1.0 } else { 0.0 };
+                assert!((dot - expected).abs() < 1e-6, "rows {i}, {j}: {dot}");
+            }
+        }
+        assert!(basis[0]
+            .iter()
+            .all(|&b| (b - 0.5 * std::f32::consts::FRAC_1_SQRT_2).abs() < 1e-7));
+    }
+
+    /// Largest absolute difference, share of pixels that differ, RMS
+    /// difference; a length mismatch fails.
+    fn compare(a: &[u8], b: &[u8]) -> (i32, f64, f64) {
+        assert_eq!(a.len(), b.len());
+        let d: Vec<i32> = a
+            .iter()
+            .zip(b)
+            .map(|(&x, &y)| (i32::from(x) - i32::from(y)).abs())
+            .collect();
+        let n = d.len() as f64;
+        let largest = d.iter().copied().max().unwrap_or(i32::MAX);
+        let share = d.iter().filter(|&&v| v > 0).count() as f64 / n;
+        let rms = (d.iter().map(|&v| f64::from(v * v)).sum::<f64>() / n).sqrt();
+        (largest, share, rms)
+    }
+
+    /// The lossy step against libjpeg-turbo (Pillow's files, decoded by
+    /// this module's decoder; Pillow's own decoding differs from it by one
+    /// grey level on 1–2% of the pixels): they differ by the encoders' DCT
+    /// arithmetic only, on about a fifth of the pixels, by at most 5 grey
+    /// levels (RMS 0.66 at quality 90, where the loss itself is 2.74), and are closer
+    /// than the `image` crate's encoder is to libjpeg-turbo (RMS 1.14 at
+    /// quality 90: it truncates each coefficient before rounding).
+    #[test]
+    fn the_lossy_step_is_what_libjpeg_makes() {
+        let (pixels, w, h) = oracle_input();
+        for quality in [50, 90, 95] {
+            let file = std::fs::read(oracle(&format!("pillow-q{quality}.jpg"))).unwrap();
+            let libjpeg = decode_luma(&file).unwrap().into_raw();
+            let ours = lossy_luma(&pixels, w, h, quality);
+            let (largest, share, rms) = compare(&ours, &libjpeg);
+            let (_, _, loss) = compare(&libjpeg, &pixels);
+            let image_crate = decode_luma(&image_crate_file(&pixels, w, h, quality))
+                .unwrap()
+                .into_raw();
+            let (_, _, image_crate_rms) = compare(&image_crate, &libjpeg);
+            let (ours_loss, changed, _) = compare(&ours, &pixels);
+            assert!(
+                rms < 0.15 * loss.max(6.0) && rms < 0.7 * image_crate_rms && share < 0.3,
+                "quality {quality}: largest {largest}, share {share}, RMS {rms} \
+                 (loss {loss}, image crate {image_crate_rms})"
+            );
+            if quality >= 90 {
+                assert!(largest <= 6, "quality {quality}: largest {largest}");
+            }
+            // And the loss is a loss, of libjpeg's size.
+            assert!(
+                changed > 0.5 && ours_loss > 2,
+                "quality {quality}: {changed}"
+            );
+        }
+    }
+
+    /// Each block depends on its own pixels only: a block cut out of the
+    /// image (edges completed the same way where it is on them) comes out
+    /// as in the whole image; flat blocks come back flat, at their DC's
+    /// quantised level; a length that
+    /// is not the size's comes back unchanged.
+    #[test]
+    fn the_lossy_step_works_block_by_block() {
+        let (pixels, w, h) = oracle_input();
+        let whole = lossy_luma(&pixels, w, h, 90);
+        for (x0, y0, bw, bh) in [(0, 0, 16, 8), (40, 24, 24, 16), (200, 72, 3, 5)] {
+            let crop: Vec<u8> = (y0..y0 + bh)
+                .flat_map(|y| pixels[y * w + x0..y * w + x0 + bw].to_vec())
+                .collect();
+            let part = lossy_luma(&crop, bw, bh, 90);
+            for y in 0..bh {
+                assert_eq!(
+                    &part[y * bw..(y + 1) * bw],
+                    &whole[(y0 + y) * w + x0..(y0 + y) * w + x0 + bw],
+                    "block at ({x0}, {y0}), row {y}"
+                );
+            }
+        }
+        assert_ne!(whole, pixels);
+        // A flat block keeps only its DC, quantised: at quality 20 the step
+        // is 16 × 250 % = 40, and 8 × (77 − 128) = −408 becomes −400, so
+        // 128 − 400 / 8 = 78.
+        assert_eq!(luma_quantization(20)[0], 40);
+        assert_eq!(lossy_luma(&[77; 64 * 3], 24, 8, 20), vec![78; 64 * 3]);
+        assert_eq!(lossy_luma(&[128; 64], 8, 8, 20), vec![128; 64]);
+        assert_eq!(lossy_luma(&[1, 2, 3], 2, 2, 90), vec![1, 2, 3]);
+        assert!(lossy_luma(&[], 0, 0, 90).is_empty());
+    }
+
+    #[test]
+    fn rounding_to_int_is_to_nearest_halves_away() {
+        for (x, r) in [
+            (0.0, 0),
+            (0.49, 0),
+            (0.5, 1),
+            (-0.5, -1),
+            (-0.49, 0),
+            (2.5, 3),
+            (-2.5, -3),
+            (-7.6, -8),
+            (1000.2, 1000),
+        ] {
+            assert_eq!(round_to_int(x), r, "{x}");
+        }
     }
 
     #[test]

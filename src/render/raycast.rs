@@ -1373,14 +1373,10 @@ impl RaycastRenderer {
             }
             sensor.expose(key, first, row);
         }
-        let mut bytes = sensor.output(&light.data);
-        // The size was checked against JPEG's limits when the renderer was
-        // built, so compression cannot fail; the uncompressed frame stands in.
-        if let Ok(Some(compressed)) =
-            sensor.compress(&bytes, out.width() as u32, out.height() as u32)
-        {
-            bytes = compressed;
-        }
+        let bytes = sensor.output(&light.data);
+        let bytes = sensor
+            .compress(&bytes, out.width(), out.height())
+            .unwrap_or(bytes);
         self.take_scratch();
         let mut frame = self.blank_bytes.clone();
         for (range, made) in out.rows(w).zip(bytes.chunks(out.width().max(1))) {

@@ -149,30 +149,13 @@ impl SensorConfig {
         }
     }
 
-    /// The frame compressed and read back, if compression is set: JPEG
-    /// (baseline, the `image` crate's encoder) at the quality, decoded to
-    /// grey. None without compression.
-    pub fn compress(
-        &self,
-        bytes: &[u8],
-        width: u32,
-        height: u32,
-    ) -> Result<Option<Vec<u8>>, image::ImageError> {
-        let Some(quality) = self.jpeg_quality else {
-            return Ok(None);
-        };
-        let mut encoded = Vec::new();
-        image::codecs::jpeg::JpegEncoder::new_with_quality(&mut encoded, quality).encode(
-            bytes,
-            width,
-            height,
-            image::ExtendedColorType::L8,
-        )?;
-        Ok(Some(
-            image::load_from_memory_with_format(&encoded, image::ImageFormat::Jpeg)?
-                .to_luma8()
-                .into_raw(),
-        ))
+    /// The `width` × `height` frame compressed and read back, if
+    /// compression is set: baseline JPEG's loss at the quality
+    /// ([`crate::jpeg::lossy_luma`]: libjpeg's quantisation steps, the
+    /// exact DCT, AprilTag's decoder's inverse). None without compression.
+    pub fn compress(&self, bytes: &[u8], width: usize, height: usize) -> Option<Vec<u8>> {
+        let quality = self.jpeg_quality?;
+        Some(crate::jpeg::lossy_luma(bytes, width, height, quality))
     }
 }
 
@@ -439,7 +422,7 @@ mod tests {
 
     #[test]
     fn jpeg_loses_more_at_lower_quality() {
-        let (w, h) = (96u32, 64u32);
+        let (w, h) = (96usize, 64usize);
         let bytes: Vec<u8> = (0..w * h)
             .map(|i| {
                 if (i % w) / 6 % 2 == (i / w) / 6 % 2 {
@@ -455,7 +438,6 @@ mod tests {
                 ..Default::default()
             }
             .compress(&bytes, w, h)
-            .unwrap()
             .unwrap();
             assert_eq!(out.len(), bytes.len());
             let s: f64 = out
@@ -470,9 +452,6 @@ mod tests {
             low > 2.0 * high && high > 0.0 && high < 6.0,
             "q20 {low}, q95 {high}"
         );
-        assert_eq!(
-            SensorConfig::default().compress(&bytes, w, h).unwrap(),
-            None
-        );
+        assert_eq!(SensorConfig::default().compress(&bytes, w, h), None);
     }
 }
