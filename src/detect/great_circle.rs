@@ -45,8 +45,24 @@ const MIN_TRIM_PX: f64 = 0.05;
 /// of every model the sides that miss it by more are the ones whose
 /// corners refinement would make worse than AprilTag's.
 pub const MAX_EDGE_FIT_RMS: f64 = 0.2;
-/// Refinement passes: the second re-centres the profiles on the fitted arcs.
+/// Refinement passes at most: the second re-centres the profiles on the
+/// fitted arcs. A tag whose sides are straight in the image
+/// ([`STRAIGHT_SAG_PX`]) takes it only when the first moved a corner by
+/// more than [`SETTLED_SHIFT_PX`]: otherwise the first pass's profiles,
+/// laid along the detected sides, were centred on the arcs already.
+///
+/// Measured with `vsphere corners` (40 poses, σ = 0 and 2): through
+/// exp1-images-paper's perspective camera, one pass reads the corners at
+/// 0.0285 and 0.0334 px RMS, two at 0.0287 and 0.0334. (A first pass with
+/// a third of the profiles, to place the arcs of curved sides, read those
+/// of fisheye-eucm-images-ideal at 0.0477 px RMS against 0.0444.)
 const PASSES: usize = 2;
+/// A side is straight in the image when the middle of its arc lies within
+/// this distance (px) of the line through its ends.
+const STRAIGHT_SAG_PX: f64 = 0.05;
+/// Corners that the first pass through straight sides moved by no more
+/// than this (px) end the refinement.
+const SETTLED_SHIFT_PX: f64 = 0.5;
 /// A refined corner may move this far (px) from the detected one, or
 /// [`MAX_CORNER_SHIFT_SIDES`] of its sides' mean length if more: AprilTag
 /// fits straight lines to sides that a wide lens curves, and its corners of
@@ -222,6 +238,30 @@ fn fit_side(
     ))
 }
 
+/// Whether each side of the quadrilateral `corners` (pixels; their rays
+/// `rays`) is straight in the image through `camera`: the middle of its
+/// great-circle arc (the normalised sum of its end rays, on the circle)
+/// lies within [`STRAIGHT_SAG_PX`] of the line through its ends. Through a
+/// perspective camera every side is; through a mirror or a fisheye lens,
+/// only short ones near the centre. A comparison that meets NaN says no.
+fn sides_are_straight(
+    camera: &dyn CentralCamera,
+    corners: &[Pixel; 4],
+    rays: &[Vector3<f64>],
+) -> bool {
+    (0..4).all(|a| {
+        let b = (a + 1) % 4;
+        let chord = corners[b] - corners[a];
+        (rays[a] + rays[b])
+            .try_normalize(1e-12)
+            .and_then(|middle| camera.project(&middle).ok())
+            .is_some_and(|middle| {
+                let off = middle - corners[a];
+                (chord.x * off.y - chord.y * off.x).abs() <= STRAIGHT_SAG_PX * chord.norm()
+            })
+    })
+}
+
 /// Perpendicular of `v`, pointing away from `centre` as seen from `at`.
 fn outward_normal(v: &Vector2<f64>, at: &Pixel, centre: &Pixel) -> Option<Vector2<f64>> {
     let n = Vector2::new(-v.y, v.x).try_normalize(1e-9)?;
@@ -234,7 +274,9 @@ fn outward_normal(v: &Vector2<f64>, at: &Pixel, centre: &Pixel) -> Option<Vector
 /// to the side's edge points. Corners are the intersections of adjacent
 /// circles, the centre the intersection of the diagonals' circles (exact
 /// for any central projection of a planar square). A second pass re-centres
-/// the profiles on the fitted arcs. Returns `None` when a side has too few
+/// the profiles on the fitted arcs, where they were not centred on them
+/// ([`PASSES`]: sides that curve in the image, or corners that the first
+/// pass moved by more than half a pixel). Returns `None` when a side has too few
 /// edge points; a corner that would move further than its bound
 /// (4 px, or 0.15 of its sides' mean length if more) is kept as detected,
 /// and said so.
@@ -252,7 +294,10 @@ pub fn refine_tag(
     let mut corners_pixel = tag.corners;
     let mut normals = [Vector3::zeros(); 4];
     let mut fit_rms = [0.0; 4];
+    let straight = sides_are_straight(camera, &corners_pixel, &raw);
+    let mut passes = 0;
     for pass in 0..PASSES {
+        passes = pass + 1;
         let centre_pixel =
             Pixel::from(corners_pixel.iter().map(|c| c.coords).sum::<Vector2<f64>>() / 4.0);
         // `side` names a side and its two corners; it indexes three arrays.
@@ -311,11 +356,17 @@ pub fn refine_tag(
             normals[side] = normal;
             fit_rms[side] = rms;
         }
+        let laid_out = corners_pixel;
         for k in 0..4 {
             let previous = (k + 3) % 4;
             let s = normals[previous].cross(&normals[k]).try_normalize(1e-12)?;
             corners_sphere[k] = if s.dot(&raw[k]) < 0.0 { -s } else { s };
             corners_pixel[k] = camera.project(&corners_sphere[k]).ok()?;
+        }
+        // A NaN shift is not settled.
+        let settled = (0..4).all(|k| (corners_pixel[k] - laid_out[k]).norm() <= SETTLED_SHIFT_PX);
+        if straight && settled {
+            break;
         }
     }
     // Per corner: one on a side whose edge points stray from a great circle,
@@ -354,6 +405,7 @@ pub fn refine_tag(
         centre
     };
     Some(Refined {
+        passes,
         tag: TagDetection {
             corners: corners_pixel,
             centre: camera.project(&centre).ok()?,
@@ -370,6 +422,9 @@ pub struct Refined {
     pub tag: TagDetection,
     /// Per corner, why it was kept as detected, or `None` if refined.
     pub kept_raw: [Option<KeptRaw>; 4],
+    /// The passes made ([`refine_tag`]): 1 for straight sides whose
+    /// corners settled in the first, else 2.
+    pub passes: usize,
 }
 
 /// Why [`refine_tag`] kept a corner as AprilTag detected it.
@@ -581,6 +636,61 @@ mod tests {
                 "{got} vs ({x}, {y})"
             );
         }
+    }
+
+    /// Detected corners a few tenths of a pixel from straight sides are
+    /// refined to the truth in one pass; those 0.6 px off take two.
+    #[test]
+    fn straight_sides_whose_corners_settle_take_one_pass() {
+        let camera = crate::testing::camera(0.0, 900.0);
+        let c = |x: f64, y: f64| Pixel::new(x, y);
+        let mut near = detection();
+        near.corners = [
+            c(100.2, 99.8),
+            c(179.8, 100.2),
+            c(180.2, 179.8),
+            c(99.8, 180.2),
+        ];
+        let truth = [
+            c(100.0, 100.0),
+            c(180.0, 100.0),
+            c(180.0, 180.0),
+            c(100.0, 180.0),
+        ];
+        for (tag, passes) in [(near, 1), (detection(), 2)] {
+            let refined = refine_tag(&square(0.0), camera.as_ref(), &tag).unwrap();
+            assert_eq!(refined.passes, passes, "{:?}", tag.corners);
+            for (got, want) in refined.tag.corners.iter().zip(truth) {
+                assert!((got - want).norm() < 0.02, "{got} vs {want}");
+            }
+        }
+    }
+
+    /// A square's sides are straight through a pinhole and, by more than
+    /// the tolerance, curved through ξ = 1; a NaN corner is not straight.
+    #[test]
+    fn sides_are_straight_through_a_pinhole_only() {
+        let rays = [
+            Vector3::new(0.3, 0.3, 1.0),
+            Vector3::new(0.6, 0.3, 1.0),
+            Vector3::new(0.6, 0.6, 1.0),
+            Vector3::new(0.3, 0.6, 1.0),
+        ]
+        .map(|p| p.normalize());
+        let pinhole = crate::testing::camera(0.0, 300.0);
+        let mirror = crate::testing::camera(1.0, 300.0);
+        let pixels = |camera: &crate::camera::Camera| rays.map(|s| camera.project(&s).unwrap());
+        let (straight, curved) = (pixels(&pinhole), pixels(&mirror));
+        assert!(sides_are_straight(pinhole.as_ref(), &straight, &rays));
+        assert!(!sides_are_straight(mirror.as_ref(), &curved, &rays));
+        // The mirror's sag, computed apart: above the tolerance.
+        let middle = mirror.project(&(rays[0] + rays[1]).normalize()).unwrap();
+        let (chord, off) = (curved[1] - curved[0], middle - curved[0]);
+        let sag = (chord.x * off.y - chord.y * off.x).abs() / chord.norm();
+        assert!(sag > 2.0 * STRAIGHT_SAG_PX, "{sag}");
+        let mut lost = straight;
+        lost[2].x = f64::NAN;
+        assert!(!sides_are_straight(pinhole.as_ref(), &lost, &rays));
     }
 
     /// A side that is not a great circle (through a pinhole: not a line)
