@@ -274,9 +274,10 @@ fn outward_normal(v: &Vector2<f64>, at: &Pixel, centre: &Pixel) -> Option<Vector
 /// to the side's edge points. Corners are the intersections of adjacent
 /// circles, the centre the intersection of the diagonals' circles (exact
 /// for any central projection of a planar square). A second pass re-centres
-/// the profiles on the fitted arcs, where they were not centred on them
-/// ([`PASSES`]: sides that curve in the image, or corners that the first
-/// pass moved by more than half a pixel). Returns `None` when a side has too few
+/// the profiles on the fitted arcs, where they were not centred on them:
+/// where a side curves in the image (its arc's middle more than 0.05 px
+/// from the line through its ends) or the first pass moved a corner by
+/// more than half a pixel. Returns `None` when a side has too few
 /// edge points; a corner that would move further than its bound
 /// (4 px, or 0.15 of its sides' mean length if more) is kept as detected,
 /// and said so.
