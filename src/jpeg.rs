@@ -149,8 +149,10 @@ pub fn lossy_luma(pixels: &[u8], width: usize, height: usize, quality: u8) -> Ve
     let steps = luma_quantization(quality);
     let inverse = steps.map(|s| 1.0 / f32::from(s));
     let basis = dct_basis();
-    // basis_t[x][u] = basis[u][x]: both passes then add whole rows of 8,
-    // which vectorise.
+    // basis_t[x][u] = basis[u][x]: the row pass adds each sample times a
+    // row of it into the block row's 8 coefficients, as the column pass
+    // adds rows (the order of the sums; no faster than sums of products,
+    // 0.938 against 0.940 ms for 376 × 368 px).
     let basis_t: [[f32; 8]; 8] = std::array::from_fn(|x| std::array::from_fn(|u| basis[u][x]));
     let mut out = vec![0u8; pixels.len()];
     let mut restored = [0u8; 64];
@@ -799,9 +801,10 @@ mod tests {
     /// this module's decoder; Pillow's own decoding differs from it by one
     /// grey level on 1–2% of the pixels): they differ by the encoders' DCT
     /// arithmetic only, on about a fifth of the pixels, by at most 5 grey
-    /// levels (RMS 0.66 at quality 90, where the loss itself is 2.74), and are closer
-    /// than the `image` crate's encoder is to libjpeg-turbo (RMS 1.14 at
-    /// quality 90: it truncates each coefficient before rounding).
+    /// levels (RMS 0.66 at quality 90, where the loss itself is 2.74), and
+    /// are closer than the `image` crate's encoder is to libjpeg-turbo
+    /// (RMS 1.14 at quality 90: it truncates each coefficient before
+    /// rounding).
     #[test]
     fn the_lossy_step_is_what_libjpeg_makes() {
         let (pixels, w, h) = oracle_input();
@@ -835,8 +838,8 @@ mod tests {
     /// Each block depends on its own pixels only: a block cut out of the
     /// image (edges completed the same way where it is on them) comes out
     /// as in the whole image; flat blocks come back flat, at their DC's
-    /// quantised level; a length that
-    /// is not the size's comes back unchanged.
+    /// quantised level; a length that is not the size's comes back
+    /// unchanged.
     #[test]
     fn the_lossy_step_works_block_by_block() {
         let (pixels, w, h) = oracle_input();
