@@ -527,13 +527,31 @@ struct Patch {
     sin: f64,
     /// Half its side (m).
     half: f64,
+    /// How far (m) along x and along y from its centre the patch reaches,
+    /// [`PATCH_REACH_MARGIN`] included: half its turned square's bounding
+    /// box.
+    reach: f64,
     /// Cells a side and their greys, row-major, row 0 at the smallest
     /// local y.
     cells: usize,
     levels: Vec<f32>,
 }
 
+/// What a [`Patch`]'s reach adds to its bounding box (m): a point that
+/// [`Patch::level`] finds in the patch lies within rounding (≈ 10⁻¹⁶ m) of
+/// the turned square, so the box with this margin holds every one.
+const PATCH_REACH_MARGIN: f64 = 1e-9;
+
 impl Patch {
+    /// Whether board point (x, y) lies within the patch's [`Patch::reach`]
+    /// of its centre: false for every point [`Patch::level`] finds
+    /// nothing at, beyond that box (and for NaN), at four comparisons
+    /// against its turn's eight operations.
+    #[inline]
+    fn near(&self, x: f64, y: f64) -> bool {
+        (x - self.centre[0]).abs() <= self.reach && (y - self.centre[1]).abs() <= self.reach
+    }
+
     /// The grey level at board point (x, y), if the patch covers it.
     #[inline]
     fn level(&self, x: f64, y: f64) -> Option<f32> {
@@ -656,11 +674,13 @@ impl Distractors {
                 });
                 if clear_of_board && clear_of_others {
                     let angle: f64 = rng.random_range(-0.6..0.6);
+                    let (cos, sin) = (angle.cos(), angle.sin());
                     patches.push(Patch {
                         centre: c,
-                        cos: angle.cos(),
-                        sin: angle.sin(),
+                        cos,
+                        sin,
                         half,
+                        reach: half * (cos.abs() + sin.abs()) + PATCH_REACH_MARGIN,
                         cells,
                         levels: levels.clone(),
                     });
@@ -681,7 +701,9 @@ impl Distractors {
     /// The grey level at board-plane point (x, y), if a distractor covers it.
     #[inline]
     pub fn level(&self, x: f64, y: f64) -> Option<f32> {
-        self.patches.iter().find_map(|p| p.level(x, y))
+        self.patches
+            .iter()
+            .find_map(|p| p.near(x, y).then(|| p.level(x, y)).flatten())
     }
 
     /// The ids of the distractor tags.
@@ -939,6 +961,55 @@ mod tests {
             ),
             Err(DistractorError::NoRoom { .. })
         ));
+    }
+
+    /// The bounding boxes that [`Distractors::level`] tries first change
+    /// nothing: it finds what trying every patch's turned square finds, at
+    /// points spread over the band around the board and at points within
+    /// 10⁻¹² m of every patch's corners and of its box's corners (where a
+    /// box too tight would drop the patch); and the boxes are tight (a
+    /// box's corner lies within 1 mm of a point of its patch).
+    #[test]
+    fn the_patches_boxes_keep_every_point_they_cover() {
+        let board = crate::testing::paper_board();
+        let d = eight_distractors(&board);
+        let every = |x: f64, y: f64| d.patches.iter().find_map(|p| p.level(x, y));
+        let mut rng = ChaCha8Rng::seed_from_u64(11);
+        let mut points: Vec<(f64, f64)> = (0..200_000)
+            .map(|_| (rng.random_range(-1.2..1.2), rng.random_range(-1.2..1.2)))
+            .collect();
+        for p in &d.patches {
+            let (c, r) = (p.centre, p.reach - PATCH_REACH_MARGIN);
+            let box_corners =
+                [(-r, -r), (r, -r), (r, r), (-r, r)].map(|(a, b)| (c[0] + a, c[1] + b));
+            let side = [(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)].map(|(a, b)| {
+                let (a, b) = (a * p.half, b * p.half);
+                (c[0] + p.cos * a - p.sin * b, c[1] + p.sin * a + p.cos * b)
+            });
+            for (x, y) in box_corners.into_iter().chain(side) {
+                for (ex, ey) in [
+                    (-1.0, -1.0),
+                    (-1.0, 1.0),
+                    (1.0, -1.0),
+                    (1.0, 1.0),
+                    (0.0, 0.0),
+                ] {
+                    points.push((x + ex * 1e-12, y + ey * 1e-12));
+                }
+            }
+            // A corner of the turned square reaches each side of the box.
+            let widest = side.iter().map(|s| (s.0 - c[0]).abs()).fold(0.0, f64::max);
+            assert!((widest - r).abs() < 1e-3, "{widest} against {r}");
+        }
+        let covered = points
+            .iter()
+            .filter(|(x, y)| every(*x, *y).is_some())
+            .count();
+        assert!(covered > 1000, "{covered}");
+        for (x, y) in points {
+            assert_eq!(d.level(x, y), every(x, y), "({x}, {y})");
+        }
+        assert_eq!(d.level(f64::NAN, 0.0), None);
     }
 
     /// Where [`Room::ends_on_back_wall`] says so, [`Room::sample`] finds
