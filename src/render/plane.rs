@@ -56,6 +56,15 @@ impl Plane {
         &mut self.data[(y - self.window.y0) * w..][..w]
     }
 
+    /// [`Plane::cropped`], without a copy when `window` is its own.
+    pub fn into_cropped(self, window: Window) -> Self {
+        if window == self.window {
+            self
+        } else {
+            self.cropped(window)
+        }
+    }
+
     /// The part of it in `window` (which it must hold).
     pub fn cropped(&self, window: Window) -> Self {
         let mut data = Vec::with_capacity(window.area());

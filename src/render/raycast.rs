@@ -84,7 +84,7 @@ pub struct RaycastRenderer {
     ray_z_blend: Option<RayZBlendBound>,
     /// The frame without the board, cast once.
     blank: Vec<f32>,
-    /// `blank` rounded to bytes (made with `scratch`).
+    /// `blank` rounded to bytes, made on first use.
     blank_bytes: Vec<u8>,
     /// A full-size frame that clean renders cast their window into (only
     /// the window is ever read back, so what lies outside it is stale).
@@ -194,33 +194,46 @@ fn mix(mut x: u64) -> u64 {
     x ^ (x >> 31)
 }
 
-/// The k × k sample positions of pixel (col, row), relative to its centre:
-/// one sample in each cell of a k × k grid over the pixel's square, at a
+/// The k × k sample positions of pixel (col, row) ([`sample_offset`]),
+/// in cell order.
+#[cfg(test)]
+pub(super) fn sample_offsets(col: usize, row: usize, k: usize) -> impl Iterator<Item = (f64, f64)> {
+    let seed = pixel_seed(col, row);
+    let per_cell = 1.0 / k as f64;
+    // Cell i = b k + a, row-major; nested ranges rather than i / k and i % k
+    // (an integer division a sample).
+    (0..k)
+        .flat_map(move |b| (0..k).map(move |a| (a, b)))
+        .enumerate()
+        .map(move |(i, (a, b))| sample_offset(seed, i, a, b, per_cell))
+}
+
+/// The hash seed of pixel (col, row)'s sample positions ([`sample_offset`]).
+#[inline(always)]
+fn pixel_seed(col: usize, row: usize) -> u64 {
+    ((row as u64) << 32) ^ col as u64
+}
+
+/// Sample i = b k + a of the pixel whose seed is `seed` ([`pixel_seed`]),
+/// relative to its centre, with cells `per_cell` = 1 / k px wide: one
+/// sample in each cell of a k × k grid over the pixel's square, at a
 /// position jittered within the cell by a fixed hash of the pixel and the
 /// cell (stratified sampling). The same pixel always gets the same
 /// positions, so images are deterministic; neighbouring pixels get
 /// different ones, so a sub-pixel motion of an edge changes the image
 /// whatever the edge's direction (a regular grid would make axis-aligned
 /// edges move in steps of 1/k px).
-pub(super) fn sample_offsets(col: usize, row: usize, k: usize) -> impl Iterator<Item = (f64, f64)> {
-    let seed = ((row as u64) << 32) ^ col as u64;
-    let per_cell = 1.0 / k as f64;
+#[inline(always)]
+fn sample_offset(seed: u64, i: usize, a: usize, b: usize, per_cell: f64) -> (f64, f64) {
     // A 53-bit integer to [0, 1): exact, through i64 (one instruction; u64
     // to f64 takes several on x86-64).
     let unit = |bits: u64| (bits >> 11) as i64 as f64 * (1.0 / (1u64 << 53) as f64);
-    // Cell i = b k + a, row-major; nested ranges rather than i / k and i % k
-    // (an integer division a sample).
-    (0..k)
-        .flat_map(move |b| (0..k).map(move |a| (a, b)))
-        .enumerate()
-        .map(move |(i, (a, b))| {
-            let h = mix(seed.wrapping_mul(31).wrapping_add(i as u64));
-            let (jx, jy) = (unit(h), unit(mix(h)));
-            (
-                (a as f64 + jx) * per_cell - 0.5,
-                (b as f64 + jy) * per_cell - 0.5,
-            )
-        })
+    let h = mix(seed.wrapping_mul(31).wrapping_add(i as u64));
+    let (jx, jy) = (unit(h), unit(mix(h)));
+    (
+        (a as f64 + jx) * per_cell - 0.5,
+        (b as f64 + jy) * per_cell - 0.5,
+    )
 }
 
 /// What rays see. A batch at a time: the arithmetic of a whole batch runs
@@ -934,10 +947,17 @@ impl RaycastRenderer {
     /// them do not carry them).
     fn take_scratch(&mut self) -> Vec<f32> {
         if self.scratch.is_empty() {
-            self.blank_bytes = self.blank.iter().map(|&v| to_byte(v)).collect();
+            self.make_blank_bytes();
             self.scratch = vec![0f32; self.blank.len()];
         }
         std::mem::take(&mut self.scratch)
+    }
+
+    /// `blank_bytes`, made on first use.
+    fn make_blank_bytes(&mut self) {
+        if self.blank_bytes.is_empty() {
+            self.blank_bytes = self.blank.iter().map(|&v| to_byte(v)).collect();
+        }
     }
 
     /// Frame `shot` with Gaussian noise and no blur, as bytes: over
@@ -1217,13 +1237,17 @@ impl RaycastRenderer {
                     }
                     None => f.fill(1.0),
                 }
-                for j in 0..n {
+                // False for NaN (no ray, no crossing). Whether any ray of
+                // the span does not end there is found first, without
+                // branches (nearly every span has none).
+                let ended = |j: usize| {
                     let lambda = rays.z[j];
-                    // False for NaN (no ray, no crossing).
-                    let ended = lambda > 0.0
-                        && lambda < f64::INFINITY
-                        && Room::ends_on_back_wall([o.x, o.y, o.z], xs[j], ys[j]);
-                    if !ended {
+                    (lambda > 0.0)
+                        & (lambda < f64::INFINITY)
+                        & Room::ends_on_back_wall([o.x, o.y, o.z], xs[j], ys[j])
+                };
+                if (0..n).fold(false, |missed, j| missed | !ended(j)) {
+                    for j in (0..n).filter(|&j| !ended(j)) {
                         (d[j], f[j]) = at(first + j, row);
                     }
                 }
@@ -1359,7 +1383,7 @@ impl RaycastRenderer {
         }
         light = match &blur {
             Some(kernel) => super::blur::blur(&light, kernel, out),
-            None => light.cropped(out),
+            None => light.into_cropped(out),
         };
         let gain = self.effects.as_ref().and_then(|e| e.gain.as_ref());
         let noise = self.noise.as_ref().map(|n| n.frame(shot));
@@ -1377,7 +1401,7 @@ impl RaycastRenderer {
         let bytes = sensor
             .compress(&bytes, out.width(), out.height())
             .unwrap_or(bytes);
-        self.take_scratch();
+        self.make_blank_bytes();
         let mut frame = self.blank_bytes.clone();
         for (range, made) in out.rows(w).zip(bytes.chunks(out.width().max(1))) {
             frame[range].copy_from_slice(made);
@@ -1676,7 +1700,7 @@ impl RaycastRenderer {
         }
     }
 
-    /// `line[c]` = the mean of the k × k samples ([`sample_offsets`]) of
+    /// `line[c]` = the mean of the k × k samples ([`sample_offset`]) of
     /// pixel (first_col + c, row) for each c of `columns`, at most
     /// [`BATCH`] / k² of them: their samples are shaded as one batch. Not
     /// inlined: it runs for a few percent of the pixels, and inlined it
@@ -1694,12 +1718,26 @@ impl RaycastRenderer {
         line: &mut [f32],
     ) {
         let k = self.config.supersampling as usize;
+        let per_cell = 1.0 / k as f64;
+        // A perspective camera's sample rays are its image points
+        // ([`batch_ray`]), decided once.
+        let perspective = matches!(self.layout, RayLayout::Unified(u) if u.xi() == 0.0);
         let mut n = 0;
+        // Plain loops over the cells (an iterator over them took a third
+        // of the supersampling's instructions).
         for &c in columns {
             let col = first_col + c;
-            for (dx, dy) in sample_offsets(col, row, k) {
-                (rays.u[n], rays.v[n], rays.z[n]) = self.sample_ray(col, row, dx, dy);
-                n += 1;
+            let seed = pixel_seed(col, row);
+            for b in 0..k {
+                for a in 0..k {
+                    let (dx, dy) = sample_offset(seed, b * k + a, a, b, per_cell);
+                    (rays.u[n], rays.v[n], rays.z[n]) = if perspective {
+                        (col as f64 + dx, row as f64 + dy, 1.0)
+                    } else {
+                        self.sample_ray(col, row, dx, dy)
+                    };
+                    n += 1;
+                }
             }
         }
         view.shade(rays, &mut shaded[..n]);
