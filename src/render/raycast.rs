@@ -1723,8 +1723,8 @@ impl RaycastRenderer {
         // ([`batch_ray`]), decided once.
         let perspective = matches!(self.layout, RayLayout::Unified(u) if u.xi() == 0.0);
         let mut n = 0;
-        // Plain loops over the cells (an iterator over them took a third
-        // of the supersampling's instructions).
+        // Plain loops over the cells (an iterator over them took about a
+        // quarter of the supersampling's own instructions).
         for &c in columns {
             let col = first_col + c;
             let seed = pixel_seed(col, row);
