@@ -413,7 +413,8 @@ fn bench_loop_times_every_stage_and_ends_with_the_loop_line() {
 #[test]
 fn sigint_stops_a_run_with_whole_rows_and_an_interrupted_summary() {
     let tmp = tempfile::tempdir().unwrap();
-    // An image run long enough to be interrupted.
+    // An image run that cannot converge (a tolerance no run reaches) and
+    // runs for many seconds, however fast the loop becomes.
     let child = Command::new(env!("CARGO_BIN_EXE_vsphere"))
         .current_dir(tmp.path())
         .args([
@@ -423,6 +424,8 @@ fn sigint_stops_a_run_with_whole_rows_and_an_interrupted_summary() {
             "run",
             "--set",
             "sim.max_iterations=2000",
+            "--set",
+            "sim.tol=1e-300",
         ])
         .stdout(std::process::Stdio::piped())
         .stderr(std::process::Stdio::piped())

@@ -184,19 +184,22 @@ def test_the_example_runs_as_a_script(tmp_path):
 
 def test_ctrl_c_stops_a_run_and_keeps_its_files(tmp_path):
     scenario = SCENARIOS / "exp1-images-ideal.toml"
+    # A tolerance no run reaches and a budget of minutes: however fast the
+    # loop becomes, the run is still going when the signal comes.
+    budget = 100_000
     timer = threading.Timer(0.5, lambda: os.kill(os.getpid(), signal.SIGINT))
     clock = time.perf_counter()
     timer.start()
     with pytest.raises(KeyboardInterrupt):
-        vsphere.simulate(scenario, out=tmp_path)
+        vsphere.simulate(scenario, out=tmp_path, sim__tol=1e-300, sim__max_iterations=budget)
     elapsed = time.perf_counter() - clock
     timer.join()
-    # The whole run takes about 2 s; it stopped at the iteration under way.
+    # It stopped at the iteration under way, not at the end of its budget.
     summary = json.loads((tmp_path / "summary.json").read_text())
     assert summary["status"] == "interrupted"
     assert elapsed < 1.5, elapsed
     columns, rows = read_log(tmp_path / "log.csv")
-    assert 0 < len(rows) == summary["iterations"] < 159
+    assert 0 < len(rows) == summary["iterations"] < budget
 
 
 @pytest.mark.parametrize(
