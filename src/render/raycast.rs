@@ -315,7 +315,7 @@ impl RayBatch {
     #[inline]
     fn fill_row(&mut self, camera: &Camera, layout: &RayLayout, u0: f64, v: f64, n: usize) {
         match layout {
-            RayLayout::Unified(unified) if unified.xi() == 0.0 => {
+            _ if is_perspective(layout) => {
                 for i in 0..n {
                     (self.u[i], self.v[i], self.z[i]) = (u0 + i as f64, v, 1.0);
                 }
@@ -574,14 +574,21 @@ impl Shade for SceneView<'_> {
     }
 }
 
+/// Whether `layout` is a perspective camera's (unified, ξ = 0): the ray
+/// through image point (u, v) is then (u, v, 1) in [`RayBatch`]'s
+/// coordinates, since ray_z is 1 (u and v are finite).
+#[inline(always)]
+fn is_perspective(layout: &RayLayout) -> bool {
+    matches!(layout, RayLayout::Unified(unified) if unified.xi() == 0.0)
+}
+
 /// The ray through image point (u, v) in [`RayBatch`]'s coordinates for
 /// `layout`: (u, v, ray_z) for [`RayLayout::Unified`], the lifted ray
 /// for [`RayLayout::General`]; z is NaN where the point cannot be lifted.
 #[inline]
 fn batch_ray(camera: &Camera, layout: &RayLayout, u: f64, v: f64) -> (f64, f64, f64) {
     match layout {
-        // ray_z is 1 for a perspective camera (u and v are finite).
-        RayLayout::Unified(unified) if unified.xi() == 0.0 => (u, v, 1.0),
+        _ if is_perspective(layout) => (u, v, 1.0),
         RayLayout::Unified(unified) => {
             let (x, y) = unified.normalised_from_pixel(&Pixel::new(u, v));
             (u, v, unified.ray_z(x, y).unwrap_or(f64::NAN))
@@ -1554,7 +1561,7 @@ impl RaycastRenderer {
             return None;
         }
         match self.layout {
-            RayLayout::Unified(c) if c.xi() == 0.0 => {}
+            _ if is_perspective(&self.layout) => {}
             RayLayout::Unified(c) => {
                 let blend = self.ray_z_blend?;
                 return Some(Self::widened_block_values(view, &c, &blend, x0, y0, w, h));
@@ -1719,9 +1726,9 @@ impl RaycastRenderer {
     ) {
         let k = self.config.supersampling as usize;
         let per_cell = 1.0 / k as f64;
-        // A perspective camera's sample rays are its image points
-        // ([`batch_ray`]), decided once.
-        let perspective = matches!(self.layout, RayLayout::Unified(u) if u.xi() == 0.0);
+        // Decided once: a perspective camera's sample rays are its image
+        // points.
+        let perspective = is_perspective(&self.layout);
         let mut n = 0;
         // Plain loops over the cells (an iterator over them took about a
         // quarter of the supersampling's own instructions).
