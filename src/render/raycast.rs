@@ -939,7 +939,7 @@ impl RaycastRenderer {
         let window = self.board_window(current_from_board).intersection(&region);
         let mut scratch = self.take_scratch();
         self.cast_board(&mut scratch, current_from_board, window, true);
-        let mut bytes = self.blank_bytes.clone();
+        let mut bytes = self.blank_frame_bytes();
         for range in window.rows(width) {
             for (byte, &v) in bytes[range.clone()].iter_mut().zip(&scratch[range]) {
                 *byte = to_byte(v);
@@ -949,22 +949,21 @@ impl RaycastRenderer {
         bytes
     }
 
-    /// The reused full-size scratch frame, with the blank frame's bytes
-    /// made beside it on first use (so that renderers that never need
-    /// them do not carry them).
+    /// The reused full-size scratch frame, made on first use (so that
+    /// renderers that never need it do not carry it).
     fn take_scratch(&mut self) -> Vec<f32> {
         if self.scratch.is_empty() {
-            self.make_blank_bytes();
             self.scratch = vec![0f32; self.blank.len()];
         }
         std::mem::take(&mut self.scratch)
     }
 
-    /// `blank_bytes`, made on first use.
-    fn make_blank_bytes(&mut self) {
+    /// A copy of the blank frame's bytes, which are made on first use.
+    fn blank_frame_bytes(&mut self) -> Vec<u8> {
         if self.blank_bytes.is_empty() {
             self.blank_bytes = self.blank.iter().map(|&v| to_byte(v)).collect();
         }
+        self.blank_bytes.clone()
     }
 
     /// Frame `shot` with Gaussian noise and no blur, as bytes: over
@@ -979,8 +978,8 @@ impl RaycastRenderer {
         let board = self.board_window(current_from_board).intersection(&region);
         let mut scratch = self.take_scratch();
         self.cast_board(&mut scratch, current_from_board, board, true);
+        let mut bytes = self.blank_frame_bytes();
         let noise = self.noise.as_ref().map(|n| n.frame(shot));
-        let mut bytes = self.blank_bytes.clone();
         for (row, range) in (region.y0..).zip(region.rows(width)) {
             let first = range.start;
             // EMPTY's rows are none.
@@ -1013,8 +1012,7 @@ impl RaycastRenderer {
 
     /// The light of `region` from `current_from_board` with no scene or
     /// distractors: the blank frame's, with the board cast over its window
-    /// there (into the reused scratch frame, which also makes the blank
-    /// frame's bytes).
+    /// there (into the reused scratch frame).
     fn board_light(&mut self, current_from_board: &Pose, region: Window) -> Plane {
         let size = self.camera.size();
         let (w, h) = (size.width as usize, size.height as usize);
@@ -1408,8 +1406,7 @@ impl RaycastRenderer {
         let bytes = sensor
             .compress(&bytes, out.width(), out.height())
             .unwrap_or(bytes);
-        self.make_blank_bytes();
-        let mut frame = self.blank_bytes.clone();
+        let mut frame = self.blank_frame_bytes();
         for (range, made) in out.rows(w).zip(bytes.chunks(out.width().max(1))) {
             frame[range].copy_from_slice(made);
         }
