@@ -200,8 +200,7 @@ fn mix(mut x: u64) -> u64 {
 pub(super) fn sample_offsets(col: usize, row: usize, k: usize) -> impl Iterator<Item = (f64, f64)> {
     let seed = pixel_seed(col, row);
     let per_cell = 1.0 / k as f64;
-    // Cell i = b k + a, row-major; nested ranges rather than i / k and i % k
-    // (an integer division a sample).
+    // Cell i = b k + a, row-major, as the supersampling visits them.
     (0..k)
         .flat_map(move |b| (0..k).map(move |a| (a, b)))
         .enumerate()

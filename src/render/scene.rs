@@ -998,7 +998,10 @@ mod tests {
                 }
             }
             // A corner of the turned square reaches each side of the box.
-            let widest = side.iter().map(|s| (s.0 - c[0]).abs()).fold(0.0, f64::max);
+            let widest = side
+                .iter()
+                .map(|s| (s.0 - c[0]).abs())
+                .fold(0.0, crate::finite::max_or_nan);
             assert!((widest - r).abs() < 1e-3, "{widest} against {r}");
         }
         let covered = points
